@@ -1,0 +1,37 @@
+// MemoryTileSource: a TileSource that keeps its terrains in memory. For synthetic
+// terrains in tests and benchmarks, and for the device-only build (no SQLite).
+// Thread-safe: a mutex guards everything.
+#pragma once
+
+#include <map>
+#include <mutex>
+#include <vector>
+
+#include "vtim/tile/terrain_rasters.h"
+#include "vtim/tile/tile_source.h"
+
+namespace vtim {
+
+class MemoryTileSource : public TileSource {
+ public:
+  // Adds a terrain and cuts `rasters` into its tiles. Sets info.grid.terrain to the
+  // new id (1, 2, ...) and returns it. REQUIRES: rasters match info.grid.
+  uint32_t AddTerrain(TerrainInfo info, const TerrainRasters& rasters);
+  // REQUIRES: ValidateNurbsPatch(patch).ok(). Sets patch.id.
+  void AddPatch(uint32_t terrain, NurbsPatch patch);
+  // How many tiles were read (to check the cache pages in only what it misses).
+  uint64_t tile_reads() const;
+
+  Status ListTerrains(std::vector<TerrainInfo>* out) override;
+  Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
+  Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
+
+ private:
+  mutable std::mutex mu_;
+  std::vector<TerrainInfo> terrains_;
+  std::map<TileKey, SurfaceTile> tiles_;
+  std::vector<std::pair<uint32_t, NurbsPatch>> patches_;
+  uint64_t tile_reads_ = 0;
+};
+
+}  // namespace vtim

@@ -1,0 +1,291 @@
+#include "vtim/cache/cpu_engine.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "vtim/mechanics/surface.h"
+
+namespace vtim {
+namespace {
+
+std::string Point(size_t i, double x, double y) {
+  std::ostringstream m;
+  m.precision(12);
+  m << "point " << i << " (x[" << i << "] = " << x << ", y[" << i << "] = " << y << ")";
+  return m.str();
+}
+
+size_t TileBytes(const SurfaceTile& t, const std::vector<NurbsPatch>& patches) {
+  size_t b = t.height.size() * 4 + t.rci.size() * 4 + t.uscs.size();
+  for (const NurbsPatch& p : patches) b += sizeof(p.header) + p.data.size() * 4;
+  return b;
+}
+
+}  // namespace
+
+CpuEngine::CpuEngine(TileSource* source, const EngineOptions& options)
+    : source_(source), options_(options), resident_(options.cache_tiles), slots_(options.cache_tiles) {
+  stats_.capacity_tiles = options.cache_tiles;
+}
+
+Status CpuEngine::ListTerrains(std::vector<TerrainInfo>* out) {
+  std::vector<TerrainInfo> list;
+  VTIM_RETURN_IF_ERROR(source_->ListTerrains(&list));
+  std::lock_guard<std::mutex> lock(mu_);
+  terrains_ = list;
+  *out = std::move(list);
+  return Status::Ok();
+}
+
+StatusOr<TerrainInfo> CpuEngine::FindTerrain(const std::string& name) {
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (const TerrainInfo& t : terrains_) {
+        if (t.name == name) return t;
+      }
+    }
+    if (attempt == 0) {
+      std::vector<TerrainInfo> list;
+      VTIM_RETURN_IF_ERROR(ListTerrains(&list));
+    }
+  }
+  return Status::NotFound("no terrain named '" + name + "'");
+}
+
+StatusOr<TerrainInfo> CpuEngine::TerrainById(uint32_t id) {
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      for (const TerrainInfo& t : terrains_) {
+        if (t.grid.terrain == id) return t;
+      }
+    }
+    if (attempt == 0) {
+      std::vector<TerrainInfo> list;
+      VTIM_RETURN_IF_ERROR(ListTerrains(&list));
+    }
+  }
+  return Status::NotFound("no terrain with id " + std::to_string(id));
+}
+
+Status CpuEngine::LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* out) {
+  VTIM_RETURN_IF_ERROR(source_->ReadSurfaceTile(key, &out->tile));
+  if (out->tile.cells != grid.tile_cells) {
+    return Status::Corruption("tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ") has " +
+                              std::to_string(out->tile.cells) + " cells, its terrain " +
+                              std::to_string(grid.tile_cells));
+  }
+  const double size = grid.tile_size();
+  const LocalBox box{key.tx * size, key.ty * size, (key.tx + 1) * size, (key.ty + 1) * size};
+  return source_->FindPatches(key.terrain, box, &out->patches);
+}
+
+StatusOr<uint32_t> CpuEngine::TakeSlot() {
+  uint32_t best = kTileHashMiss;
+  for (uint32_t i = 0; i < slots_.size(); ++i) {
+    const Slot& s = slots_[i];
+    if (!s.used) return i;
+    if (s.pins == 0 && (best == kTileHashMiss || s.last_use < slots_[best].last_use)) best = i;
+  }
+  if (best == kTileHashMiss) {
+    return Status::ResourceExhausted("all " + std::to_string(slots_.size()) +
+                                     " tile cache slots are in use by concurrent requests; raise the cache size");
+  }
+  Slot& s = slots_[best];
+  resident_.Erase(s.key);
+  s.used = false;
+  s.tile = SurfaceTile();
+  s.patches.clear();
+  ++stats_.evictions;
+  return best;
+}
+
+Status CpuEngine::Acquire(const TerrainGrid& grid, const std::vector<TileKey>& keys, size_t first, size_t last,
+                          std::vector<uint32_t>* slot_of) {
+  std::vector<size_t> missing;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (size_t u = first; u < last; ++u) {
+      const uint32_t s = resident_.Find(keys[u]);
+      if (s == kTileHashMiss) {
+        (*slot_of)[u] = kTileHashMiss;
+        missing.push_back(u);
+        continue;
+      }
+      ++slots_[s].pins;
+      slots_[s].last_use = ++clock_;
+      (*slot_of)[u] = s;
+      ++stats_.hits;
+    }
+  }
+  // Page in outside the lock: the source may be slow (SQLite, disk).
+  std::vector<Loaded> loaded(missing.size());
+  Status status;
+  for (size_t m = 0; m < missing.size() && status.ok(); ++m) {
+    loaded[m].unique_index = missing[m];
+    status = LoadTile(grid, keys[missing[m]], &loaded[m]);
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  for (size_t m = 0; m < loaded.size() && status.ok(); ++m) {
+    const size_t u = loaded[m].unique_index;
+    uint32_t s = resident_.Find(keys[u]);
+    if (s == kTileHashMiss) {  // not paged in by another request meanwhile
+      StatusOr<uint32_t> taken = TakeSlot();
+      if (!taken.ok()) {
+        status = taken.status();
+        break;
+      }
+      s = *taken;
+      Slot& slot = slots_[s];
+      slot.key = keys[u];
+      slot.used = true;
+      slot.tile = std::move(loaded[m].tile);
+      slot.patches = std::move(loaded[m].patches);
+      slot.patch_headers.clear();
+      slot.patch_data.clear();
+      for (const NurbsPatch& p : slot.patches) {
+        slot.patch_headers.push_back(&p.header);
+        slot.patch_data.push_back(p.data.data());
+      }
+      resident_.Insert(slot.key, s);
+      ++stats_.misses;
+      stats_.bytes_paged_in += TileBytes(slot.tile, slot.patches);
+    } else {
+      ++stats_.hits;
+    }
+    ++slots_[s].pins;
+    slots_[s].last_use = ++clock_;
+    (*slot_of)[u] = s;
+  }
+  stats_.resident_tiles = resident_.size();
+  if (!status.ok()) {
+    for (size_t u = first; u < last; ++u) {
+      if ((*slot_of)[u] != kTileHashMiss) --slots_[(*slot_of)[u]].pins;
+      (*slot_of)[u] = kTileHashMiss;
+    }
+  }
+  return status;
+}
+
+void CpuEngine::Release(const std::vector<uint32_t>& slot_of, size_t first, size_t last) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    for (size_t u = first; u < last; ++u) --slots_[slot_of[u]].pins;
+  }
+  released_.notify_all();
+}
+
+Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
+  *result = QueryResult();
+  if (batch.count > options_.max_query_points) {
+    return Status::ResourceExhausted("a query holds " + std::to_string(batch.count) + " points; the limit is " +
+                                     std::to_string(options_.max_query_points));
+  }
+  StatusOr<TerrainInfo> terrain = TerrainById(batch.terrain);
+  if (!terrain.ok()) return terrain.status();
+  const TerrainGrid& grid = terrain->grid;
+  const uint32_t fields = batch.fields == 0 ? kQueryAll : batch.fields;
+
+  // Map: each point to its tile key; reduce: the unique keys (spatial hash).
+  const size_t n = batch.count;
+  std::vector<double> lx(n), ly(n);
+  std::vector<uint32_t> unique_of(n);
+  std::vector<TileKey> unique;
+  TileHashTable dedupe(uint32_t(std::min<size_t>(n, size_t(grid.tiles_x()) * grid.tiles_y()) + 1));
+  for (size_t i = 0; i < n; ++i) {
+    const double x = batch.x[i], y = batch.y[i];
+    if (!std::isfinite(x) || !std::isfinite(y)) {
+      return Status::InvalidArgument(Point(i, x, y) + ": coordinates must be finite");
+    }
+    lx[i] = x - grid.origin_x;
+    ly[i] = y - grid.origin_y;
+    if (!grid.ContainsLocal(lx[i], ly[i])) {
+      std::ostringstream m;
+      m.precision(12);
+      m << Point(i, x, y) << " is outside terrain '" << terrain->name << "', whose extent is x in ["
+        << grid.origin_x << ", " << grid.origin_x + grid.width() << "], y in [" << grid.origin_y << ", "
+        << grid.origin_y + grid.height() << "]";
+      return Status::OutOfRange(m.str());
+    }
+    const TileKey key = grid.TileOfLocal(lx[i], ly[i]);
+    unique_of[i] = dedupe.Insert(key, uint32_t(unique.size()));
+    if (unique_of[i] == unique.size()) unique.push_back(key);
+  }
+
+  if (fields & kQueryHeight) result->height.resize(n);
+  if (fields & kQueryUndisturbedHeight) result->undisturbed_height.resize(n);
+  if (fields & kQueryHeightChange) result->height_change.resize(n);
+  if (fields & kQueryNormal) {
+    result->normal_x.resize(n);
+    result->normal_y.resize(n);
+    result->normal_z.resize(n);
+  }
+  if (fields & kQueryRci) result->rci.resize(n);
+  if (fields & kQueryUscs) result->uscs.resize(n);
+
+  // Passes of at most half the pool, so that concurrent queries can share it.
+  const size_t per_pass = std::max<size_t>(1, options_.cache_tiles / 2);
+  std::vector<uint32_t> slot_of(unique.size(), kTileHashMiss);
+  const float h = float(grid.spacing);
+  const int cells = grid.tile_cells;
+  for (size_t first = 0; first < unique.size(); first += per_pass) {
+    const size_t last = std::min(unique.size(), first + per_pass);
+    // When concurrent queries hold every slot, wait for them to release some.
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+    Status acquired;
+    while (true) {
+      acquired = Acquire(grid, unique, first, last, &slot_of);
+      if (acquired.code() != Status::Code::kResourceExhausted || std::chrono::steady_clock::now() > deadline) break;
+      std::unique_lock<std::mutex> lock(mu_);
+      released_.wait_for(lock, std::chrono::milliseconds(5));
+    }
+    VTIM_RETURN_IF_ERROR(acquired);
+    for (size_t i = 0; i < n; ++i) {
+      const uint32_t u = unique_of[i];
+      if (u < first || u >= last) continue;
+      const Slot& slot = slots_[slot_of[u]];
+      SurfaceTileView view;
+      view.base = HaloGridView{slot.tile.height.data(), HeightStride(cells), kHaloLow, cells, h};
+      view.origin_x = float(slot.key.tx * grid.tile_size());
+      view.origin_y = float(slot.key.ty * grid.tile_size());
+      view.patch_count = int(slot.patch_headers.size());
+      view.patch_headers = slot.patch_headers.data();
+      view.patch_data = slot.patch_data.data();
+      const SurfaceSample s = EvaluateUndisturbed(view, float(lx[i]), float(ly[i]));
+      // The soil state (issue 3) will supply the change in height; none exists yet.
+      const float change = 0.0f;
+      const double undisturbed = grid.z_reference + double(s.height);
+      if (fields & kQueryHeight) result->height[i] = undisturbed + change;
+      if (fields & kQueryUndisturbedHeight) result->undisturbed_height[i] = undisturbed;
+      if (fields & kQueryHeightChange) result->height_change[i] = change;
+      if (fields & kQueryNormal) {
+        const Normal nrm = SurfaceNormal(s);
+        result->normal_x[i] = nrm.x;
+        result->normal_y[i] = nrm.y;
+        result->normal_z[i] = nrm.z;
+      }
+      if (fields & (kQueryRci | kQueryUscs)) {
+        const int ci = std::clamp(int(std::floor((lx[i] - view.origin_x) / grid.spacing)), 0, cells - 1);
+        const int cj = std::clamp(int(std::floor((ly[i] - view.origin_y) / grid.spacing)), 0, cells - 1);
+        const size_t c = size_t(cj) * cells + ci;
+        if (fields & kQueryRci) result->rci[i] = slot.tile.rci[c];
+        if (fields & kQueryUscs) result->uscs[i] = slot.tile.uscs[c];
+      }
+    }
+    Release(slot_of, first, last);
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  ++stats_.queries;
+  stats_.points += n;
+  return Status::Ok();
+}
+
+CacheStats CpuEngine::stats() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return stats_;
+}
+
+}  // namespace vtim

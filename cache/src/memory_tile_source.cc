@@ -1,0 +1,72 @@
+#include "vtim/cache/memory_tile_source.h"
+
+#include <algorithm>
+#include <limits>
+
+namespace vtim {
+
+uint32_t MemoryTileSource::AddTerrain(TerrainInfo info, const TerrainRasters& rasters) {
+  std::lock_guard<std::mutex> lock(mu_);
+  info.grid.terrain = uint32_t(terrains_.size() + 1);
+  float lo = std::numeric_limits<float>::max(), hi = std::numeric_limits<float>::lowest();
+  for (float h : rasters.height) {
+    lo = std::min(lo, h);
+    hi = std::max(hi, h);
+  }
+  info.min_height = info.grid.z_reference + lo;
+  info.max_height = info.grid.z_reference + hi;
+  for (int32_t ty = 0; ty < info.grid.tiles_y(); ++ty) {
+    for (int32_t tx = 0; tx < info.grid.tiles_x(); ++tx) {
+      SurfaceTile t = CutSurfaceTile(info.grid, rasters, tx, ty);
+      tiles_[t.key] = std::move(t);
+    }
+  }
+  terrains_.push_back(info);
+  return info.grid.terrain;
+}
+
+void MemoryTileSource::AddPatch(uint32_t terrain, NurbsPatch patch) {
+  std::lock_guard<std::mutex> lock(mu_);
+  patch.id = int64_t(patches_.size() + 1);
+  patches_.emplace_back(terrain, std::move(patch));
+  for (TerrainInfo& t : terrains_) {
+    if (t.grid.terrain == terrain) ++t.nurbs_patch_count;
+  }
+}
+
+uint64_t MemoryTileSource::tile_reads() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return tile_reads_;
+}
+
+Status MemoryTileSource::ListTerrains(std::vector<TerrainInfo>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  *out = terrains_;
+  return Status::Ok();
+}
+
+Status MemoryTileSource::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = tiles_.find(key);
+  if (it == tiles_.end()) {
+    return Status::NotFound("terrain #" + std::to_string(key.terrain) + " tile (" + std::to_string(key.tx) + ", " +
+                            std::to_string(key.ty) + ") is not stored");
+  }
+  ++tile_reads_;
+  *out = it->second;
+  return Status::Ok();
+}
+
+Status MemoryTileSource::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  for (const auto& [t, p] : patches_) {
+    const NurbsPatchHeader& h = p.header;
+    if (t == terrain && h.x_max >= box.min_x && h.x_min <= box.max_x && h.y_max >= box.min_y && h.y_min <= box.max_y) {
+      out->push_back(p);
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace vtim

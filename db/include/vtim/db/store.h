@@ -1,0 +1,108 @@
+// Store: one terrain database, a single SQLite file (WAL mode, foreign keys on,
+// versioned schema with forward migrations). It may hold several terrains. The Store
+// is the cache's TileSource and the importers' writer; docs/STORE.md documents the
+// schema and the tile payloads so that another program can read the file.
+//
+// Thread safety: all methods may be called from any thread; the Store serialises
+// them on its one connection. Writes made between BeginWrite() and Commit() form one
+// transaction; a write method called outside such a pair is its own transaction.
+// Every failed write leaves the file as it was before the call (or, inside a
+// transaction, the transaction may be rolled back to leave it as before BeginWrite).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include "vtim/base/status.h"
+#include "vtim/mechanics/soil_parameters.h"
+#include "vtim/tile/tile_source.h"
+
+struct sqlite3;
+
+namespace vtim {
+
+constexpr int kSchemaVersion = 2;
+
+struct StoreOptions {
+  // Create the file (and its schema) when it does not exist.
+  bool create_if_missing = false;
+  // Open read-only: no migration, no writes (an inspector beside a running server).
+  bool read_only = false;
+  // Migrate no further than this version (tests of migration); 0 = kSchemaVersion.
+  int target_schema_version = 0;
+};
+
+// Default soil grid of a new terrain: the seed paper's resolution (0.2 in columns,
+// 24 layers of 1 in, 0.61 m deep) is too fine for the CPU demo, so columns are 5 cm.
+constexpr double kDefaultSoilGridSpacing = 0.05;  // m
+constexpr int kDefaultLayerCount = 24;
+constexpr double kDefaultLayerThickness = 0.0254; // m
+constexpr int kDefaultSoilColumnsPerTile = 64;
+constexpr double kMinSoilDepth = 0.6;             // m, the shallowest profile allowed
+
+class Store : public TileSource {
+ public:
+  static StatusOr<std::unique_ptr<Store>> Open(const std::string& path, const StoreOptions& options = {});
+  ~Store() override;
+  Store(const Store&) = delete;
+  Store& operator=(const Store&) = delete;
+
+  const std::string& path() const { return path_; }
+  int schema_version() const { return schema_version_; }
+
+  // --- Transactions --------------------------------------------------------------
+  Status BeginWrite();
+  Status Commit();
+  void Rollback();
+
+  // --- Terrains ------------------------------------------------------------------
+  // Creates a terrain with the default soil grid, layer profile and soil classes;
+  // returns its id (also stored in info->grid.terrain). AlreadyExists for a taken name.
+  StatusOr<uint32_t> CreateTerrain(TerrainInfo* info);
+  StatusOr<TerrainInfo> FindTerrain(const std::string& name);
+  StatusOr<TerrainInfo> GetTerrain(uint32_t id);
+  Status SetHeightRange(uint32_t terrain, double min_height, double max_height);
+
+  // --- Surface tiles and detail patches ------------------------------------------
+  Status PutSurfaceTile(const SurfaceTile& tile);
+  // Stores a validated patch and indexes its rectangle; sets patch->id.
+  Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch);
+
+  // --- Soil ----------------------------------------------------------------------
+  // Sets the soil column spacing (m) and layer thicknesses (m, top first; total at
+  // least kMinSoilDepth). FailedPrecondition once soil state exists for the terrain.
+  Status SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers);
+  Status PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params);
+  StatusOr<SoilParameters> GetSoilClass(uint32_t terrain, Uscs code);
+  StatusOr<int64_t> CountSoilStateTiles(uint32_t terrain);
+
+  // --- TileSource ----------------------------------------------------------------
+  Status ListTerrains(std::vector<TerrainInfo>* out) override;
+  Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
+  Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
+
+  // Runs PRAGMA integrity_check; Corruption with its first lines when not "ok".
+  Status CheckIntegrity();
+
+ private:
+  Store(sqlite3* db, std::string path, bool read_only) : db_(db), path_(std::move(path)), read_only_(read_only) {}
+  Status Migrate(int target);                           // REQUIRES: mu_ held
+  Status ReadTerrainLocked(uint32_t id, TerrainInfo* info);  // REQUIRES: mu_ held
+  Status WriteDefaultSoil(uint32_t terrain);            // REQUIRES: mu_ held
+  std::string TileName(const TileKey& key);             // REQUIRES: mu_ held
+  Status CheckWritable() const;
+  // Runs `body` inside a savepoint: released on success, rolled back on failure.
+  template <typename F>
+  Status Atomically(const char* name, F&& body);
+
+  std::mutex mu_;
+  sqlite3* db_;  // GUARDED_BY(mu_)
+  std::string path_;
+  bool read_only_;
+  int schema_version_ = 0;
+};
+
+}  // namespace vtim

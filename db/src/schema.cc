@@ -1,0 +1,104 @@
+#include "schema.h"
+
+namespace vtim::schema {
+namespace {
+
+// Version 1: terrains, base-surface tiles, NURBS detail patches and their R*Tree.
+constexpr const char* kV1 = R"sql(
+CREATE TABLE meta (
+  key   TEXT PRIMARY KEY,
+  value TEXT NOT NULL
+);
+CREATE TABLE terrain (
+  id          INTEGER PRIMARY KEY,
+  name        TEXT NOT NULL UNIQUE CHECK (length(name) BETWEEN 1 AND 128),
+  crs         TEXT NOT NULL,
+  description TEXT NOT NULL DEFAULT '',
+  origin_x    REAL NOT NULL,
+  origin_y    REAL NOT NULL,
+  z_reference REAL NOT NULL,
+  spacing     REAL NOT NULL CHECK (spacing > 0),
+  nodes_x     INTEGER NOT NULL CHECK (nodes_x >= 2),
+  nodes_y     INTEGER NOT NULL CHECK (nodes_y >= 2),
+  tile_cells  INTEGER NOT NULL CHECK (tile_cells BETWEEN 4 AND 1024),
+  min_height  REAL NOT NULL DEFAULT 0,
+  max_height  REAL NOT NULL DEFAULT 0,
+  created_utc TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%SZ', 'now'))
+);
+CREATE TABLE surface_tile (
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx         INTEGER NOT NULL,
+  ty         INTEGER NOT NULL,
+  payload    BLOB NOT NULL,
+  PRIMARY KEY (terrain_id, tx, ty)
+) WITHOUT ROWID;
+CREATE TABLE nurbs_patch (
+  id         INTEGER PRIMARY KEY,
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  payload    BLOB NOT NULL
+);
+CREATE INDEX nurbs_patch_by_terrain ON nurbs_patch(terrain_id);
+CREATE VIRTUAL TABLE nurbs_patch_rtree USING rtree(id, min_x, max_x, min_y, max_y);
+CREATE TRIGGER nurbs_patch_unindex AFTER DELETE ON nurbs_patch BEGIN
+  DELETE FROM nurbs_patch_rtree WHERE id = old.id;
+END;
+)sql";
+
+// Version 2: the soil model's tables. Rows for terrains made under version 1 are
+// filled with the defaults by the migration code (Store::Migrate).
+constexpr const char* kV2 = R"sql(
+CREATE TABLE soil_grid (
+  terrain_id       INTEGER PRIMARY KEY REFERENCES terrain(id) ON DELETE CASCADE,
+  spacing          REAL NOT NULL CHECK (spacing > 0),
+  columns_per_tile INTEGER NOT NULL CHECK (columns_per_tile BETWEEN 4 AND 1024)
+);
+CREATE TABLE soil_layer (
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  layer      INTEGER NOT NULL CHECK (layer >= 0),
+  thickness  REAL NOT NULL CHECK (thickness > 0),
+  PRIMARY KEY (terrain_id, layer)
+) WITHOUT ROWID;
+CREATE TABLE soil_class (
+  terrain_id           INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  uscs                 INTEGER NOT NULL CHECK (uscs BETWEEN 0 AND 255),
+  code                 TEXT NOT NULL,
+  min_dry_density      REAL NOT NULL,
+  max_dry_density      REAL NOT NULL,
+  vcc_density          REAL NOT NULL,
+  vcc_stress           REAL NOT NULL,
+  compression_index    REAL NOT NULL,
+  saturation_slope     REAL NOT NULL,
+  reference_saturation REAL NOT NULL,
+  saturation           REAL NOT NULL,
+  recompression_index  REAL NOT NULL,
+  rebound_constant     REAL NOT NULL,
+  compression_time     REAL NOT NULL,
+  rebound_time         REAL NOT NULL,
+  concentration_mode   INTEGER NOT NULL,
+  concentration_factor REAL NOT NULL,
+  cohesion             REAL NOT NULL,
+  friction_angle       REAL NOT NULL,
+  shear_modulus        REAL NOT NULL,
+  bulldozing_modulus   REAL NOT NULL,
+  unit_weight          REAL NOT NULL,
+  PRIMARY KEY (terrain_id, uscs)
+) WITHOUT ROWID;
+CREATE TABLE soil_state_tile (
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx         INTEGER NOT NULL,
+  ty         INTEGER NOT NULL,
+  payload    BLOB NOT NULL,
+  PRIMARY KEY (terrain_id, tx, ty)
+) WITHOUT ROWID;
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2};
+
+}  // namespace
+
+const char* MigrationSql(int version) {
+  if (version < 1 || version > int(sizeof(kMigrations) / sizeof(kMigrations[0]))) return nullptr;
+  return kMigrations[version - 1];
+}
+
+}  // namespace vtim::schema

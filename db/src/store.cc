@@ -1,0 +1,475 @@
+#include "vtim/db/store.h"
+
+#include <sqlite3.h>
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+
+#include "schema.h"
+#include "sqlite_util.h"
+#include "vtim/tile/tile_codec.h"
+
+namespace vtim {
+
+using sqlite::Exec;
+using sqlite::Stmt;
+
+namespace {
+
+constexpr const char* kSoilColumns =
+    "min_dry_density, max_dry_density, vcc_density, vcc_stress, compression_index, saturation_slope, "
+    "reference_saturation, saturation, recompression_index, rebound_constant, compression_time, rebound_time, "
+    "concentration_mode, concentration_factor, cohesion, friction_angle, shear_modulus, bulldozing_modulus, "
+    "unit_weight";
+
+void BindSoil(Stmt& s, int first, const SoilParameters& p) {
+  const double v[] = {p.min_dry_density, p.max_dry_density, p.vcc_density, p.vcc_stress, p.compression_index,
+                      p.saturation_slope, p.reference_saturation, p.saturation, p.recompression_index,
+                      p.rebound_constant, p.compression_time, p.rebound_time};
+  int i = first;
+  for (double x : v) s.Bind(i++, x);
+  s.Bind(i++, int64_t(p.concentration_mode));
+  const double w[] = {p.concentration_factor, p.cohesion, p.friction_angle, p.shear_modulus, p.bulldozing_modulus,
+                      p.unit_weight};
+  for (double x : w) s.Bind(i++, x);
+}
+
+SoilParameters ReadSoil(const Stmt& s, int first) {
+  SoilParameters p;
+  int i = first;
+  double* v[] = {&p.min_dry_density, &p.max_dry_density, &p.vcc_density, &p.vcc_stress, &p.compression_index,
+                 &p.saturation_slope, &p.reference_saturation, &p.saturation, &p.recompression_index,
+                 &p.rebound_constant, &p.compression_time, &p.rebound_time};
+  for (double* x : v) *x = s.Double(i++);
+  p.concentration_mode = ConcentrationMode(s.Int(i++));
+  double* w[] = {&p.concentration_factor, &p.cohesion, &p.friction_angle, &p.shear_modulus, &p.bulldozing_modulus,
+                 &p.unit_weight};
+  for (double* x : w) *x = s.Double(i++);
+  return p;
+}
+
+std::string Quote(const std::string& s) { return "'" + s + "'"; }
+
+}  // namespace
+
+StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const StoreOptions& options) {
+  if (options.read_only && options.create_if_missing) {
+    return Status::InvalidArgument("a store cannot be both read-only and created");
+  }
+  std::error_code ec;
+  const bool exists = std::filesystem::exists(path, ec);
+  if (!exists && !options.create_if_missing) return Status::NotFound(path + ": no such database file");
+  int flags = SQLITE_OPEN_FULLMUTEX;
+  flags |= options.read_only ? SQLITE_OPEN_READONLY : (SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
+  sqlite3* db = nullptr;
+  if (sqlite3_open_v2(path.c_str(), &db, flags, nullptr) != SQLITE_OK) {
+    Status s = Status::IOError(path + ": cannot open: " + (db ? sqlite3_errmsg(db) : "out of memory"));
+    sqlite3_close(db);
+    return s;
+  }
+  std::unique_ptr<Store> store(new Store(db, path, options.read_only));
+  sqlite3_busy_timeout(db, 5000);
+  sqlite3_extended_result_codes(db, 1);
+  std::lock_guard<std::mutex> lock(store->mu_);
+  {
+    // Reading the schema version is the first read: a file that is not a database fails here.
+    Stmt v(db, "PRAGMA user_version");
+    if (!v.Step()) {
+      Status s = v.status().ok() ? Status::Corruption("no user_version") : v.status();
+      return s.WithContext(path);
+    }
+    store->schema_version_ = int(v.Int(0));
+  }
+  VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA foreign_keys = ON").WithContext(path));
+  if (!options.read_only) {
+    VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA journal_mode = WAL").WithContext(path));
+    VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA synchronous = FULL").WithContext(path));
+  }
+  const int target = options.target_schema_version > 0 ? options.target_schema_version : kSchemaVersion;
+  if (store->schema_version_ > kSchemaVersion) {
+    return Status::FailedPrecondition(path + ": schema version " + std::to_string(store->schema_version_) +
+                                      " is newer than this build's " + std::to_string(kSchemaVersion));
+  }
+  if (store->schema_version_ < target) {
+    if (options.read_only) {
+      return Status::FailedPrecondition(path + ": schema version " + std::to_string(store->schema_version_) +
+                                        " needs migration; open it writable once");
+    }
+    VTIM_RETURN_IF_ERROR(store->Migrate(target).WithContext(path));
+  }
+  return store;
+}
+
+Store::~Store() { sqlite3_close(db_); }
+
+Status Store::Migrate(int target) {
+  while (schema_version_ < target) {
+    const int next = schema_version_ + 1;
+    const char* sql = schema::MigrationSql(next);
+    if (!sql) return Status::Internal("no migration to schema version " + std::to_string(next));
+    VTIM_RETURN_IF_ERROR(Exec(db_, "BEGIN IMMEDIATE"));
+    Status s = Exec(db_, sql);
+    if (s.ok() && next == 2) {
+      // Terrains made under version 1 get the default soil grid, profile and classes.
+      std::vector<uint32_t> ids;
+      Stmt q(db_, "SELECT id FROM terrain ORDER BY id");
+      while (q.Step()) ids.push_back(uint32_t(q.Int(0)));
+      s = q.status();
+      for (size_t i = 0; s.ok() && i < ids.size(); ++i) s = WriteDefaultSoil(ids[i]);
+    }
+    if (s.ok()) s = Exec(db_, ("PRAGMA user_version = " + std::to_string(next)).c_str());
+    if (s.ok() && next == 1) {
+      s = Exec(db_, "INSERT INTO meta(key, value) VALUES ('application', 'vtim terrain database')");
+    }
+    if (s.ok()) s = Exec(db_, "COMMIT");
+    if (!s.ok()) {
+      Exec(db_, "ROLLBACK");
+      return s.WithContext("migration to schema version " + std::to_string(next));
+    }
+    schema_version_ = next;
+  }
+  return Status::Ok();
+}
+
+Status Store::CheckWritable() const {
+  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only");
+  return Status::Ok();
+}
+
+template <typename F>
+Status Store::Atomically(const char* name, F&& body) {
+  VTIM_RETURN_IF_ERROR(CheckWritable());
+  const bool outer = sqlite3_get_autocommit(db_) != 0;
+  VTIM_RETURN_IF_ERROR(Exec(db_, outer ? "BEGIN IMMEDIATE" : "SAVEPOINT w"));
+  Status s = body();
+  if (s.ok()) {
+    s = Exec(db_, outer ? "COMMIT" : "RELEASE w");
+    if (s.ok()) return s;
+  }
+  if (outer) {
+    Exec(db_, "ROLLBACK");
+  } else {
+    Exec(db_, "ROLLBACK TO w");
+    Exec(db_, "RELEASE w");
+  }
+  return s.WithContext(name);
+}
+
+Status Store::BeginWrite() {
+  std::lock_guard<std::mutex> lock(mu_);
+  VTIM_RETURN_IF_ERROR(CheckWritable());
+  return Exec(db_, "BEGIN IMMEDIATE");
+}
+
+Status Store::Commit() {
+  std::lock_guard<std::mutex> lock(mu_);
+  Status s = Exec(db_, "COMMIT");
+  if (!s.ok()) Exec(db_, "ROLLBACK");
+  return s;
+}
+
+void Store::Rollback() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!sqlite3_get_autocommit(db_)) Exec(db_, "ROLLBACK");
+}
+
+Status Store::WriteDefaultSoil(uint32_t terrain) {
+  {
+    Stmt s(db_, "INSERT INTO soil_grid(terrain_id, spacing, columns_per_tile) VALUES (?, ?, ?)");
+    s.Bind(1, int64_t(terrain)).Bind(2, kDefaultSoilGridSpacing).Bind(3, int64_t(kDefaultSoilColumnsPerTile));
+    VTIM_RETURN_IF_ERROR(s.Run());
+  }
+  for (int i = 0; i < kDefaultLayerCount; ++i) {
+    Stmt s(db_, "INSERT INTO soil_layer(terrain_id, layer, thickness) VALUES (?, ?, ?)");
+    s.Bind(1, int64_t(terrain)).Bind(2, int64_t(i)).Bind(3, kDefaultLayerThickness);
+    VTIM_RETURN_IF_ERROR(s.Run());
+  }
+  for (int c = 0; c < kUscsCount; ++c) {
+    std::string marks;
+    for (int k = 0; k < 19; ++k) marks += ", ?";
+    Stmt s(db_, (std::string("INSERT INTO soil_class(terrain_id, uscs, code, ") + kSoilColumns + ") VALUES (?, ?, ?" +
+                 marks + ")")
+                    .c_str());
+    const Uscs code = Uscs(c);
+    s.Bind(1, int64_t(terrain)).Bind(2, int64_t(c)).Bind(3, c == 0 ? std::string_view("NONE") : UscsName(code));
+    BindSoil(s, 4, DefaultSoilParameters(code));
+    VTIM_RETURN_IF_ERROR(s.Run());
+  }
+  return Status::Ok();
+}
+
+StatusOr<uint32_t> Store::CreateTerrain(TerrainInfo* info) {
+  std::lock_guard<std::mutex> lock(mu_);
+  const TerrainGrid& g = info->grid;
+  if (info->name.empty() || info->name.size() > 128) {
+    return Status::InvalidArgument("terrain name must have 1 to 128 characters");
+  }
+  if (!(std::isfinite(g.spacing) && g.spacing > 0)) return Status::InvalidArgument("spacing must be > 0 m");
+  if (g.nodes_x < 2 || g.nodes_y < 2) return Status::InvalidArgument("a terrain needs at least 2 x 2 nodes");
+  if (g.tile_cells < 4 || g.tile_cells > 1024) return Status::InvalidArgument("tile_cells must be in [4, 1024]");
+  if (!(std::isfinite(g.origin_x) && std::isfinite(g.origin_y) && std::isfinite(g.z_reference))) {
+    return Status::InvalidArgument("origin and z_reference must be finite");
+  }
+  int64_t id = 0;
+  Status s = Atomically("creating terrain", [&]() -> Status {
+    {
+      Stmt e(db_, "SELECT 1 FROM terrain WHERE name = ?");
+      e.Bind(1, info->name);
+      if (e.Step()) return Status::AlreadyExists("a terrain named '" + info->name + "' exists");
+      VTIM_RETURN_IF_ERROR(e.status());
+    }
+    Stmt s(db_,
+           "INSERT INTO terrain(name, crs, description, origin_x, origin_y, z_reference, spacing, nodes_x, nodes_y, "
+           "tile_cells, min_height, max_height) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+    s.Bind(1, info->name).Bind(2, info->crs).Bind(3, info->description).Bind(4, g.origin_x).Bind(5, g.origin_y);
+    s.Bind(6, g.z_reference).Bind(7, g.spacing).Bind(8, int64_t(g.nodes_x)).Bind(9, int64_t(g.nodes_y));
+    s.Bind(10, int64_t(g.tile_cells)).Bind(11, info->min_height).Bind(12, info->max_height);
+    VTIM_RETURN_IF_ERROR(s.Run());
+    id = sqlite3_last_insert_rowid(db_);
+    // Under schema version 1 (a migration test) there are no soil tables yet.
+    return schema_version_ >= 2 ? WriteDefaultSoil(uint32_t(id)) : Status::Ok();
+  });
+  if (!s.ok()) return s;
+  info->grid.terrain = uint32_t(id);
+  info->soil_grid_spacing = kDefaultSoilGridSpacing;
+  info->layer_thickness.assign(kDefaultLayerCount, kDefaultLayerThickness);
+  return uint32_t(id);
+}
+
+Status Store::ReadTerrainLocked(uint32_t id, TerrainInfo* info) {
+  Stmt s(db_,
+         "SELECT name, crs, description, origin_x, origin_y, z_reference, spacing, nodes_x, nodes_y, tile_cells, "
+         "min_height, max_height, (SELECT count(*) FROM nurbs_patch p WHERE p.terrain_id = t.id) "
+         "FROM terrain t WHERE id = ?");
+  s.Bind(1, int64_t(id));
+  if (!s.Step()) {
+    VTIM_RETURN_IF_ERROR(s.status());
+    return Status::NotFound("no terrain with id " + std::to_string(id));
+  }
+  TerrainInfo t;
+  t.grid.terrain = id;
+  t.name = s.Text(0);
+  t.crs = s.Text(1);
+  t.description = s.Text(2);
+  t.grid.origin_x = s.Double(3);
+  t.grid.origin_y = s.Double(4);
+  t.grid.z_reference = s.Double(5);
+  t.grid.spacing = s.Double(6);
+  t.grid.nodes_x = int32_t(s.Int(7));
+  t.grid.nodes_y = int32_t(s.Int(8));
+  t.grid.tile_cells = int32_t(s.Int(9));
+  t.min_height = s.Double(10);
+  t.max_height = s.Double(11);
+  t.nurbs_patch_count = s.Int(12);
+  if (schema_version_ >= 2) {
+    Stmt g(db_, "SELECT spacing FROM soil_grid WHERE terrain_id = ?");
+    g.Bind(1, int64_t(id));
+    if (g.Step()) t.soil_grid_spacing = g.Double(0);
+    VTIM_RETURN_IF_ERROR(g.status());
+    Stmt l(db_, "SELECT thickness FROM soil_layer WHERE terrain_id = ? ORDER BY layer");
+    l.Bind(1, int64_t(id));
+    while (l.Step()) t.layer_thickness.push_back(l.Double(0));
+    VTIM_RETURN_IF_ERROR(l.status());
+  }
+  *info = std::move(t);
+  return Status::Ok();
+}
+
+StatusOr<TerrainInfo> Store::GetTerrain(uint32_t id) {
+  std::lock_guard<std::mutex> lock(mu_);
+  TerrainInfo info;
+  VTIM_RETURN_IF_ERROR(ReadTerrainLocked(id, &info));
+  return info;
+}
+
+StatusOr<TerrainInfo> Store::FindTerrain(const std::string& name) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT id FROM terrain WHERE name = ?");
+  s.Bind(1, name);
+  if (!s.Step()) {
+    VTIM_RETURN_IF_ERROR(s.status());
+    return Status::NotFound("no terrain named '" + name + "' in " + path_);
+  }
+  TerrainInfo info;
+  VTIM_RETURN_IF_ERROR(ReadTerrainLocked(uint32_t(s.Int(0)), &info));
+  return info;
+}
+
+Status Store::ListTerrains(std::vector<TerrainInfo>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  std::vector<uint32_t> ids;
+  Stmt s(db_, "SELECT id FROM terrain ORDER BY id");
+  while (s.Step()) ids.push_back(uint32_t(s.Int(0)));
+  VTIM_RETURN_IF_ERROR(s.status());
+  for (uint32_t id : ids) {
+    TerrainInfo info;
+    VTIM_RETURN_IF_ERROR(ReadTerrainLocked(id, &info));
+    out->push_back(std::move(info));
+  }
+  return Status::Ok();
+}
+
+Status Store::SetHeightRange(uint32_t terrain, double min_height, double max_height) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("setting height range", [&]() -> Status {
+    Stmt s(db_, "UPDATE terrain SET min_height = ?, max_height = ? WHERE id = ?");
+    s.Bind(1, min_height).Bind(2, max_height).Bind(3, int64_t(terrain));
+    return s.Run();
+  });
+}
+
+std::string Store::TileName(const TileKey& key) {
+  std::string name = "#" + std::to_string(key.terrain);
+  Stmt s(db_, "SELECT name FROM terrain WHERE id = ?");
+  s.Bind(1, int64_t(key.terrain));
+  if (s.Step()) name = s.Text(0);
+  return "terrain " + Quote(name) + " tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ")";
+}
+
+Status Store::PutSurfaceTile(const SurfaceTile& tile) {
+  const std::string payload = EncodeSurfaceTile(tile);
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("writing surface tile", [&]() -> Status {
+    Stmt s(db_, "INSERT OR REPLACE INTO surface_tile(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+    s.Bind(1, int64_t(tile.key.terrain)).Bind(2, int64_t(tile.key.tx)).Bind(3, int64_t(tile.key.ty));
+    s.BindBlob(4, payload);
+    return s.Run();
+  });
+}
+
+Status Store::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT payload FROM surface_tile WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+  if (!s.Step()) {
+    VTIM_RETURN_IF_ERROR(s.status().WithContext(TileName(key)));
+    return Status::NotFound(TileName(key) + " is not stored");
+  }
+  Status d = DecodeSurfaceTile(s.Blob(0), key, out);
+  if (!d.ok()) return d.WithContext(TileName(key));
+  return Status::Ok();
+}
+
+Status Store::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
+  VTIM_RETURN_IF_ERROR(ValidateNurbsPatch(*patch));
+  const std::string payload = EncodeNurbsPatch(*patch);
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("adding NURBS patch", [&]() -> Status {
+    Stmt s(db_, "INSERT INTO nurbs_patch(terrain_id, payload) VALUES (?, ?)");
+    s.Bind(1, int64_t(terrain)).BindBlob(2, payload);
+    VTIM_RETURN_IF_ERROR(s.Run());
+    patch->id = sqlite3_last_insert_rowid(db_);
+    const NurbsPatchHeader& h = patch->header;
+    Stmt r(db_, "INSERT INTO nurbs_patch_rtree(id, min_x, max_x, min_y, max_y) VALUES (?, ?, ?, ?, ?)");
+    r.Bind(1, patch->id).Bind(2, double(h.x_min)).Bind(3, double(h.x_max)).Bind(4, double(h.y_min));
+    r.Bind(5, double(h.y_max));
+    return r.Run();
+  });
+}
+
+Status Store::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  Stmt s(db_,
+         "SELECT p.id, p.payload FROM nurbs_patch_rtree r JOIN nurbs_patch p ON p.id = r.id "
+         "WHERE p.terrain_id = ? AND r.max_x >= ? AND r.min_x <= ? AND r.max_y >= ? AND r.min_y <= ? ORDER BY p.id");
+  s.Bind(1, int64_t(terrain)).Bind(2, box.min_x).Bind(3, box.max_x).Bind(4, box.min_y).Bind(5, box.max_y);
+  while (s.Step()) {
+    NurbsPatch p;
+    Status d = DecodeNurbsPatch(s.Blob(1), s.Int(0), &p);
+    if (!d.ok()) {
+      return d.WithContext("terrain #" + std::to_string(terrain) + " NURBS patch " + std::to_string(s.Int(0)));
+    }
+    out->push_back(std::move(p));
+  }
+  return s.status();
+}
+
+Status Store::SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) {
+  if (!(std::isfinite(spacing) && spacing > 0 && spacing <= 1.0)) {
+    return Status::InvalidArgument("soil grid spacing must be in (0, 1] m");
+  }
+  if (layers.empty() || layers.size() > 256) return Status::InvalidArgument("the profile needs 1 to 256 layers");
+  double depth = 0;
+  for (size_t i = 0; i < layers.size(); ++i) {
+    if (!(std::isfinite(layers[i]) && layers[i] > 0)) {
+      return Status::InvalidArgument("layer " + std::to_string(i) + " thickness must be > 0 m");
+    }
+    depth += layers[i];
+  }
+  if (depth < kMinSoilDepth - 1e-9) {
+    std::ostringstream m;
+    m << "the layers reach " << depth << " m; the profile must reach at least " << kMinSoilDepth << " m";
+    return Status::InvalidArgument(m.str());
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("setting soil grid", [&]() -> Status {
+    Stmt c(db_, "SELECT count(*) FROM soil_state_tile WHERE terrain_id = ?");
+    c.Bind(1, int64_t(terrain));
+    if (c.Step() && c.Int(0) > 0) {
+      return Status::FailedPrecondition("the terrain already has soil state; its grid cannot change");
+    }
+    VTIM_RETURN_IF_ERROR(c.status());
+    Stmt g(db_, "UPDATE soil_grid SET spacing = ? WHERE terrain_id = ?");
+    g.Bind(1, spacing).Bind(2, int64_t(terrain));
+    VTIM_RETURN_IF_ERROR(g.Run());
+    if (sqlite3_changes(db_) != 1) return Status::NotFound("no terrain with id " + std::to_string(terrain));
+    Stmt d(db_, "DELETE FROM soil_layer WHERE terrain_id = ?");
+    d.Bind(1, int64_t(terrain));
+    VTIM_RETURN_IF_ERROR(d.Run());
+    for (size_t i = 0; i < layers.size(); ++i) {
+      Stmt s(db_, "INSERT INTO soil_layer(terrain_id, layer, thickness) VALUES (?, ?, ?)");
+      s.Bind(1, int64_t(terrain)).Bind(2, int64_t(i)).Bind(3, layers[i]);
+      VTIM_RETURN_IF_ERROR(s.Run());
+    }
+    return Status::Ok();
+  });
+}
+
+Status Store::PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params) {
+  VTIM_RETURN_IF_ERROR(params.Validate().WithContext(std::string("soil class ") + std::string(UscsName(code))));
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("writing soil class", [&]() -> Status {
+    std::string marks;
+    for (int k = 0; k < 19; ++k) marks += ", ?";
+    Stmt s(db_, (std::string("INSERT OR REPLACE INTO soil_class(terrain_id, uscs, code, ") + kSoilColumns +
+                 ") VALUES (?, ?, ?" + marks + ")")
+                    .c_str());
+    s.Bind(1, int64_t(terrain)).Bind(2, int64_t(code)).Bind(3, code == Uscs::kNone ? "NONE" : UscsName(code));
+    BindSoil(s, 4, params);
+    return s.Run();
+  });
+}
+
+StatusOr<SoilParameters> Store::GetSoilClass(uint32_t terrain, Uscs code) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, (std::string("SELECT ") + kSoilColumns + " FROM soil_class WHERE terrain_id = ? AND uscs = ?").c_str());
+  s.Bind(1, int64_t(terrain)).Bind(2, int64_t(code));
+  if (!s.Step()) {
+    VTIM_RETURN_IF_ERROR(s.status());
+    return Status::NotFound("no soil class " + std::string(UscsName(code)) + " for terrain #" + std::to_string(terrain));
+  }
+  return ReadSoil(s, 0);
+}
+
+StatusOr<int64_t> Store::CountSoilStateTiles(uint32_t terrain) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT count(*) FROM soil_state_tile WHERE terrain_id = ?");
+  s.Bind(1, int64_t(terrain));
+  if (!s.Step()) return s.status();
+  return s.Int(0);
+}
+
+Status Store::CheckIntegrity() {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "PRAGMA integrity_check");
+  std::string report;
+  while (s.Step()) report += s.Text(0) + "\n";
+  VTIM_RETURN_IF_ERROR(s.status());
+  if (report != "ok\n") return Status::Corruption(path_ + ": integrity check: " + report.substr(0, 400));
+  return Status::Ok();
+}
+
+}  // namespace vtim

@@ -1,0 +1,12 @@
+# mechanics/: physics and geometry, host and device, no I/O.
+#   vtim_base       header-only: Status, the host/device macro
+#   vtim_tile       the tile layouts shared with db/ and cache/, their codec, TileSource
+#   vtim_mechanics  surface geometry (bicubic, NURBS), soil parameters
+add_library(vtim_base INTERFACE)
+target_include_directories(vtim_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
+add_library(vtim_tile STATIC src/uscs.cc src/nurbs_patch.cc src/tile_codec.cc src/terrain_rasters.cc)
+target_link_libraries(vtim_tile PUBLIC vtim_base)
+
+add_library(vtim_mechanics STATIC src/soil_parameters.cc)
+target_link_libraries(vtim_mechanics PUBLIC vtim_tile)

@@ -1,0 +1,29 @@
+// TerrainInfo: what the store knows about one terrain besides its tiles. Plain data.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "vtim/tile/terrain_grid.h"
+
+namespace vtim {
+
+struct TerrainInfo {
+  TerrainGrid grid;
+  std::string name;
+  std::string crs = "LOCAL";  // "EPSG:<code>", or "LOCAL" for a local metric frame
+  std::string description;
+  double min_height = 0;      // lowest and highest base-grid node, world z, m
+  double max_height = 0;
+  int64_t nurbs_patch_count = 0;
+  double soil_grid_spacing = 0;           // m, horizontal spacing of soil columns
+  std::vector<double> layer_thickness;    // m, top layer first
+  double soil_depth() const {
+    double d = 0;
+    for (double t : layer_thickness) d += t;
+    return d;
+  }
+};
+
+}  // namespace vtim

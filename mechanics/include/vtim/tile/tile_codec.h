@@ -1,0 +1,33 @@
+// Encoding and decoding of stored tile payloads: one flat block per tile with a magic
+// number, a format version, the tile's own key and a CRC-32 over the whole block.
+// docs/STORE.md gives the layout byte by byte. Stateless functions; thread-safe.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <string_view>
+
+#include "vtim/base/status.h"
+#include "vtim/tile/nurbs_patch.h"
+#include "vtim/tile/surface_tile.h"
+
+namespace vtim {
+
+constexpr uint32_t kSurfaceTileMagic = 0x46535456u;  // "VTSF" in file byte order
+constexpr uint32_t kNurbsPatchMagic = 0x424e5456u;   // "VTNB"
+constexpr uint16_t kSurfaceTileFormat = 1;
+constexpr uint16_t kNurbsPatchFormat = 1;
+constexpr size_t kTileHeaderBytes = 32;
+
+// CRC-32 (IEEE 802.3, reflected, polynomial 0xEDB88320), as zlib's crc32().
+uint32_t Crc32(const void* data, size_t size, uint32_t crc = 0);
+
+std::string EncodeSurfaceTile(const SurfaceTile& tile);
+// Checks magic, version, sizes, checksum and that the block's key is `expected`.
+// On failure returns Corruption with what failed (the caller names terrain and tile).
+Status DecodeSurfaceTile(std::string_view bytes, const TileKey& expected, SurfaceTile* out);
+
+std::string EncodeNurbsPatch(const NurbsPatch& patch);
+Status DecodeNurbsPatch(std::string_view bytes, int64_t id, NurbsPatch* out);
+
+}  // namespace vtim

@@ -1,0 +1,149 @@
+#include "vtim/tile/tile_codec.h"
+
+#include <array>
+#include <bit>
+#include <cstring>
+
+namespace vtim {
+namespace {
+
+static_assert(std::endian::native == std::endian::little, "tile payloads are little-endian");
+
+// The 32-byte header that starts every stored block (docs/STORE.md).
+struct BlockHeader {
+  uint32_t magic;         // 0
+  uint16_t format;        // 4
+  uint16_t header_bytes;  // 6: 32
+  uint32_t body_bytes;    // 8
+  uint32_t crc32;         // 12: over the whole block with this field zero
+  int32_t tx;             // 16
+  int32_t ty;             // 20
+  uint32_t terrain;       // 24
+  uint16_t cells;         // 28
+  uint8_t halo_low;       // 30
+  uint8_t halo_high;      // 31
+};
+static_assert(sizeof(BlockHeader) == kTileHeaderBytes, "block header is 32 bytes");
+
+constexpr std::array<uint32_t, 256> MakeCrcTable() {
+  std::array<uint32_t, 256> t{};
+  for (uint32_t i = 0; i < 256; ++i) {
+    uint32_t c = i;
+    for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    t[i] = c;
+  }
+  return t;
+}
+constexpr std::array<uint32_t, 256> kCrcTable = MakeCrcTable();
+
+void Append(std::string* out, const void* p, size_t n) { out->append(static_cast<const char*>(p), n); }
+
+void SealBlock(std::string* block) {
+  uint32_t crc = Crc32(block->data(), block->size());
+  std::memcpy(block->data() + offsetof(BlockHeader, crc32), &crc, 4);
+}
+
+// Checks magic, format, declared sizes and CRC; copies the header out.
+Status OpenBlock(std::string_view bytes, uint32_t magic, uint16_t format, BlockHeader* h) {
+  if (bytes.size() < sizeof(BlockHeader)) {
+    return Status::Corruption("block of " + std::to_string(bytes.size()) + " bytes is shorter than its header");
+  }
+  std::memcpy(h, bytes.data(), sizeof(BlockHeader));
+  if (h->magic != magic) return Status::Corruption("bad magic number");
+  if (h->format != format) {
+    return Status::Corruption("format version " + std::to_string(h->format) + ", this build reads " +
+                              std::to_string(format));
+  }
+  if (h->header_bytes != sizeof(BlockHeader) || size_t(h->header_bytes) + h->body_bytes != bytes.size()) {
+    return Status::Corruption("block size " + std::to_string(bytes.size()) + " does not match its header");
+  }
+  std::string copy(bytes);
+  std::memset(copy.data() + offsetof(BlockHeader, crc32), 0, 4);
+  if (Crc32(copy.data(), copy.size()) != h->crc32) return Status::Corruption("checksum mismatch");
+  return Status::Ok();
+}
+
+size_t Pad4(size_t n) { return (n + 3) & ~size_t(3); }
+
+}  // namespace
+
+uint32_t Crc32(const void* data, size_t size, uint32_t crc) {
+  const auto* p = static_cast<const uint8_t*>(data);
+  crc = ~crc;
+  for (size_t i = 0; i < size; ++i) crc = kCrcTable[(crc ^ p[i]) & 0xffu] ^ (crc >> 8);
+  return ~crc;
+}
+
+std::string EncodeSurfaceTile(const SurfaceTile& tile) {
+  const size_t n = size_t(tile.cells);
+  const size_t body = (tile.height.size() + tile.rci.size()) * sizeof(float) + Pad4(tile.uscs.size());
+  BlockHeader h{kSurfaceTileMagic, kSurfaceTileFormat, uint16_t(sizeof(BlockHeader)), uint32_t(body), 0,
+                tile.key.tx, tile.key.ty, tile.key.terrain, uint16_t(n), uint8_t(kHaloLow), uint8_t(kHaloHigh)};
+  std::string out;
+  out.reserve(sizeof(h) + body);
+  Append(&out, &h, sizeof(h));
+  Append(&out, tile.height.data(), tile.height.size() * sizeof(float));
+  Append(&out, tile.rci.data(), tile.rci.size() * sizeof(float));
+  Append(&out, tile.uscs.data(), tile.uscs.size());
+  out.resize(sizeof(h) + body, '\0');
+  SealBlock(&out);
+  return out;
+}
+
+Status DecodeSurfaceTile(std::string_view bytes, const TileKey& expected, SurfaceTile* out) {
+  BlockHeader h;
+  VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kSurfaceTileMagic, kSurfaceTileFormat, &h));
+  if (h.tx != expected.tx || h.ty != expected.ty || h.terrain != expected.terrain) {
+    return Status::Corruption("block belongs to terrain " + std::to_string(h.terrain) + " tile (" +
+                              std::to_string(h.tx) + ", " + std::to_string(h.ty) + ")");
+  }
+  if (h.halo_low != kHaloLow || h.halo_high != kHaloHigh || h.cells == 0) {
+    return Status::Corruption("unexpected tile shape");
+  }
+  SurfaceTile t;
+  t.key = expected;
+  t.Resize(h.cells);
+  const size_t hb = t.height.size() * sizeof(float), rb = t.rci.size() * sizeof(float);
+  if (h.body_bytes != hb + rb + Pad4(t.uscs.size())) return Status::Corruption("body size does not match cells");
+  const char* p = bytes.data() + sizeof(BlockHeader);
+  std::memcpy(t.height.data(), p, hb);
+  std::memcpy(t.rci.data(), p + hb, rb);
+  std::memcpy(t.uscs.data(), p + hb + rb, t.uscs.size());
+  *out = std::move(t);
+  return Status::Ok();
+}
+
+std::string EncodeNurbsPatch(const NurbsPatch& patch) {
+  const size_t body = sizeof(NurbsPatchHeader) + patch.data.size() * sizeof(float);
+  BlockHeader h{kNurbsPatchMagic, kNurbsPatchFormat, uint16_t(sizeof(BlockHeader)), uint32_t(body), 0, 0, 0, 0, 0, 0, 0};
+  std::string out;
+  out.reserve(sizeof(h) + body);
+  Append(&out, &h, sizeof(h));
+  Append(&out, &patch.header, sizeof(patch.header));
+  Append(&out, patch.data.data(), patch.data.size() * sizeof(float));
+  SealBlock(&out);
+  return out;
+}
+
+Status DecodeNurbsPatch(std::string_view bytes, int64_t id, NurbsPatch* out) {
+  BlockHeader h;
+  VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kNurbsPatchMagic, kNurbsPatchFormat, &h));
+  if (h.body_bytes < sizeof(NurbsPatchHeader)) return Status::Corruption("patch body shorter than its header");
+  NurbsPatch p;
+  p.id = id;
+  std::memcpy(&p.header, bytes.data() + sizeof(BlockHeader), sizeof(NurbsPatchHeader));
+  const size_t floats = (h.body_bytes - sizeof(NurbsPatchHeader)) / sizeof(float);
+  if (p.header.degree_u < 1 || p.header.degree_v < 1 || p.header.count_u < 1 || p.header.count_v < 1 ||
+      p.header.degree_u > kMaxNurbsDegree || p.header.degree_v > kMaxNurbsDegree ||
+      floats != size_t(NurbsFloats(p.header)) || (h.body_bytes - sizeof(NurbsPatchHeader)) % sizeof(float) != 0) {
+    return Status::Corruption("patch header does not match its data");
+  }
+  p.data.resize(floats);
+  std::memcpy(p.data.data(), bytes.data() + sizeof(BlockHeader) + sizeof(NurbsPatchHeader), floats * sizeof(float));
+  Status valid = ValidateNurbsPatch(p);
+  if (!valid.ok()) return Status::Corruption(valid.message());
+  *out = std::move(p);
+  return Status::Ok();
+}
+
+}  // namespace vtim

@@ -1,0 +1,91 @@
+// vtim-server: serves one terrain database over gRPC.
+//   vtim-server --db FILE [--listen 127.0.0.1:50051] [--backend auto|cpu|cuda]
+//               [--cache-tiles N]
+// Prints "listening on HOST:PORT" once it serves; SIGINT or SIGTERM shut it down
+// cleanly.
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include "vtim/server/server.h"
+
+namespace {
+
+const char* kUsage =
+    "usage: vtim-server --db FILE [--listen HOST:PORT] [--backend auto|cpu|cuda] [--cache-tiles N]\n"
+    "  --db FILE        terrain database made by vtim-import\n"
+    "  --listen ADDR    loopback address to serve (default 127.0.0.1:50051; port 0 picks one)\n"
+    "  --backend NAME   auto (default): CUDA where built and a device is present, else cpu\n"
+    "  --cache-tiles N  tile slots in the cache (default 1024)\n";
+
+int Fail(const std::string& m) {
+  std::cerr << "vtim-server: " << m << "\n" << kUsage;
+  return 2;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  vtim::ServerOptions options;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    auto value = [&](const char* name) -> const char* {
+      if (i + 1 >= argc) return nullptr;
+      (void)name;
+      return argv[++i];
+    };
+    if (a == "--help" || a == "-h") {
+      std::cout << kUsage;
+      return 0;
+    } else if (a == "--db") {
+      const char* v = value("--db");
+      if (!v) return Fail("--db needs a file");
+      options.db_path = v;
+    } else if (a == "--listen") {
+      const char* v = value("--listen");
+      if (!v) return Fail("--listen needs HOST:PORT");
+      options.listen = v;
+    } else if (a == "--backend") {
+      const char* v = value("--backend");
+      const std::string b = v ? v : "";
+      if (b == "auto") options.backend = vtim::Backend::kAuto;
+      else if (b == "cpu") options.backend = vtim::Backend::kCpu;
+      else if (b == "cuda") options.backend = vtim::Backend::kCuda;
+      else return Fail("--backend must be auto, cpu or cuda");
+    } else if (a == "--cache-tiles") {
+      const char* v = value("--cache-tiles");
+      char* end = nullptr;
+      const unsigned long n = v ? std::strtoul(v, &end, 10) : 0;
+      if (!v || *end != '\0' || n == 0) return Fail("--cache-tiles needs a positive integer");
+      options.engine.cache_tiles = uint32_t(n);
+    } else {
+      return Fail("unknown argument '" + a + "'");
+    }
+  }
+
+  // Signals go to a waiting thread, not to gRPC's threads.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  vtim::StatusOr<std::unique_ptr<vtim::Server>> server = vtim::Server::Start(options);
+  if (!server.ok()) {
+    std::cerr << "vtim-server: " << server.status().ToString() << "\n";
+    return 1;
+  }
+  std::cout << "vtim-server: serving " << options.db_path << " with the " << (*server)->backend_name()
+            << " backend" << (options.backend == vtim::Backend::kAuto ? " (auto: no CUDA backend in this version)" : "")
+            << "\nlistening on " << (*server)->address() << std::endl;
+  int received = 0;
+  sigwait(&signals, &received);
+  std::cout << "vtim-server: " << (received == SIGINT ? "SIGINT" : "SIGTERM") << ", shutting down" << std::endl;
+  (*server)->Shutdown();
+  (*server)->Wait();
+  std::cout << "vtim-server: stopped" << std::endl;
+  return 0;
+}

@@ -1,0 +1,95 @@
+#include "vtim/server/server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/grpcpp.h>
+
+#include "terrain_service.h"
+#include "vtim/db/store.h"
+
+namespace vtim {
+
+bool IsLoopbackAddress(const std::string& host_port) {
+  std::string host = host_port;
+  if (!host.empty() && host[0] == '[') {
+    const size_t end = host.find(']');
+    if (end == std::string::npos) return false;
+    return host.substr(1, end - 1) == "::1";
+  }
+  const size_t colon = host.rfind(':');
+  if (colon != std::string::npos) host = host.substr(0, colon);
+  return host == "localhost" || host.rfind("127.", 0) == 0;
+}
+
+Status ServerOptions::Validate() const {
+  if (db_path.empty()) return Status::InvalidArgument("--db: a terrain database file is required");
+  if (listen.rfind(':') == std::string::npos) {
+    return Status::InvalidArgument("--listen " + listen + ": expected HOST:PORT");
+  }
+  if (!IsLoopbackAddress(listen)) {
+    return Status::InvalidArgument("--listen " + listen +
+                                   ": only loopback addresses (127.0.0.0/8, localhost, [::1]) are served; "
+                                   "listening elsewhere needs TLS and tokens, which this version does not have");
+  }
+  return engine.Validate();
+}
+
+struct Server::Impl {
+  std::unique_ptr<Store> store;
+  std::unique_ptr<Engine> engine;
+  std::unique_ptr<TerrainService> service;
+  std::unique_ptr<grpc::Server> server;
+  int port = 0;
+  std::string host;
+};
+
+Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+Server::~Server() {
+  if (impl_ && impl_->server) {
+    impl_->server->Shutdown();
+    impl_->server->Wait();
+  }
+}
+
+StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
+  VTIM_RETURN_IF_ERROR(options.Validate());
+  auto impl = std::make_unique<Impl>();
+  StatusOr<std::unique_ptr<Store>> store = Store::Open(options.db_path);
+  if (!store.ok()) return store.status();
+  impl->store = std::move(store).value();
+  StatusOr<std::unique_ptr<Engine>> engine = MakeEngine(options.backend, impl->store.get(), options.engine);
+  if (!engine.ok()) return engine.status();
+  impl->engine = std::move(engine).value();
+  std::vector<TerrainInfo> terrains;
+  VTIM_RETURN_IF_ERROR(impl->engine->ListTerrains(&terrains));
+  impl->service = std::make_unique<TerrainService>(impl->engine.get(), options.engine.max_query_points);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &impl->port);
+  builder.SetMaxReceiveMessageSize(options.max_receive_bytes);
+  builder.SetMaxSendMessageSize(options.max_send_bytes);
+  builder.RegisterService(impl->service.get());
+  impl->server = builder.BuildAndStart();
+  if (!impl->server || impl->port == 0) {
+    return Status::IOError("--listen " + options.listen + ": cannot listen there (address in use or invalid)");
+  }
+  impl->server->GetHealthCheckService()->SetServingStatus(true);
+  impl->host = options.listen.substr(0, options.listen.rfind(':'));
+  return std::unique_ptr<Server>(new Server(std::move(impl)));
+}
+
+int Server::port() const { return impl_->port; }
+std::string Server::address() const { return impl_->host + ":" + std::to_string(impl_->port); }
+std::string Server::backend_name() const { return impl_->engine->backend_name(); }
+
+void Server::Shutdown() {
+  impl_->server->GetHealthCheckService()->SetServingStatus(false);
+  impl_->server->Shutdown();
+}
+
+void Server::Wait() { impl_->server->Wait(); }
+
+}  // namespace vtim

@@ -1,0 +1,30 @@
+# tests/: GoogleTest suites, one executable per part, on real files and a real
+# server on loopback. GPU tests skip with a message where no device is present.
+set(VTIM_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Real terrain files for tests")
+
+function(vtim_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE VTIM_SHARED_DATA_DIR="${VTIM_SHARED_DATA_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+vtim_test(mechanics_test SOURCES mechanics/bicubic_test.cc mechanics/nurbs_test.cc mechanics/tile_codec_test.cc
+          mechanics/soil_parameters_test.cc LIBS vtim_mechanics)
+vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/cpu_engine_test.cc LIBS vtim_cache)
+
+if(NOT VTIM_DEVICE_ONLY)
+  vtim_test(db_test SOURCES db/store_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)
+  vtim_test(import_test SOURCES import/import_test.cc LIBS vtim_import_lib vtim_cache)
+  target_compile_definitions(import_test PRIVATE VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
+  add_dependencies(import_test vtim-import)
+  vtim_test(server_test SOURCES server/server_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
+
+  add_test(NAME python_query_line_example
+           COMMAND ${VTIM_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/query_line_test.py
+                   --bin ${CMAKE_BINARY_DIR}/bin --stubs ${VTIM_PYTHON_OUT}
+                   --example ${PROJECT_SOURCE_DIR}/tools/python/vtim_query_line.py)
+  set_tests_properties(python_query_line_example PROPERTIES TIMEOUT 120)
+endif()

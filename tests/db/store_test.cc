@@ -1,0 +1,283 @@
+#include "vtim/db/store.h"
+
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "support/synthetic.h"
+#include "support/temp_dir.h"
+#include "vtim/cache/cpu_engine.h"
+#include "vtim/tile/tile_codec.h"
+
+namespace vtim {
+namespace {
+
+using testing::MakeInfo;
+using testing::MakeRasters;
+using testing::TempDir;
+
+double Slope(double x, double y) { return 0.1 * x - 0.05 * y; }
+
+std::unique_ptr<Store> OpenOrDie(const std::string& path, StoreOptions options = {}) {
+  StatusOr<std::unique_ptr<Store>> s = Store::Open(path, options);
+  EXPECT_TRUE(s.ok()) << s.status().ToString();
+  return s.ok() ? std::move(s).value() : nullptr;
+}
+
+std::unique_ptr<Store> Create(const std::string& path) {
+  StoreOptions o;
+  o.create_if_missing = true;
+  return OpenOrDie(path, o);
+}
+
+// Writes a terrain of 3 x 2 tiles of 8 cells; returns its info.
+TerrainInfo WriteTerrain(Store* store, const std::string& name = "slope") {
+  TerrainInfo info = MakeInfo(name, 25, 17, 1.0, 8);
+  TerrainRasters r = MakeRasters(info.grid, Slope);
+  EXPECT_TRUE(store->BeginWrite().ok());
+  StatusOr<uint32_t> id = store->CreateTerrain(&info);
+  EXPECT_TRUE(id.ok()) << id.status().ToString();
+  for (int ty = 0; ty < info.grid.tiles_y(); ++ty) {
+    for (int tx = 0; tx < info.grid.tiles_x(); ++tx) {
+      EXPECT_TRUE(store->PutSurfaceTile(CutSurfaceTile(info.grid, r, tx, ty)).ok());
+    }
+  }
+  EXPECT_TRUE(store->Commit().ok());
+  return info;
+}
+
+std::string Pragma(const std::string& path, const char* pragma) {
+  sqlite3* db = nullptr;
+  sqlite3_open(path.c_str(), &db);
+  sqlite3_stmt* st = nullptr;
+  sqlite3_prepare_v2(db, pragma, -1, &st, nullptr);
+  std::string out;
+  if (sqlite3_step(st) == SQLITE_ROW) out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return out;
+}
+
+TEST(Store, OpeningAMissingFileWithoutCreateIsNotFound) {
+  TempDir dir;
+  EXPECT_EQ(Store::Open(dir.File("none.sqlite")).status().code(), Status::Code::kNotFound);
+}
+
+TEST(Store, NewFileIsInWalModeAtTheCurrentSchemaVersion) {
+  TempDir dir;
+  const std::string path = dir.File("t.sqlite");
+  {
+    auto store = Create(path);
+    ASSERT_TRUE(store);
+    EXPECT_EQ(store->schema_version(), kSchemaVersion);
+    EXPECT_TRUE(store->CheckIntegrity().ok());
+  }
+  EXPECT_EQ(Pragma(path, "PRAGMA journal_mode"), "wal");
+  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), std::to_string(kSchemaVersion));
+}
+
+TEST(Store, TilesAndTerrainSurviveReopen) {
+  TempDir dir;
+  const std::string path = dir.File("t.sqlite");
+  TerrainInfo written;
+  {
+    auto store = Create(path);
+    written = WriteTerrain(store.get());
+  }
+  auto store = OpenOrDie(path);
+  StatusOr<TerrainInfo> info = store->FindTerrain("slope");
+  ASSERT_TRUE(info.ok()) << info.status().ToString();
+  EXPECT_EQ(info->grid.nodes_x, 25);
+  EXPECT_EQ(info->grid.tile_cells, 8);
+  EXPECT_DOUBLE_EQ(info->grid.origin_x, 1000.0);
+  EXPECT_DOUBLE_EQ(info->soil_grid_spacing, kDefaultSoilGridSpacing);
+  ASSERT_EQ(info->layer_thickness.size(), size_t(kDefaultLayerCount));
+  EXPECT_GE(info->soil_depth(), kMinSoilDepth);
+  SurfaceTile t;
+  ASSERT_TRUE(store->ReadSurfaceTile(TileKey{info->grid.terrain, 2, 1}, &t).ok());
+  EXPECT_FLOAT_EQ(t.HeightAt(0, 0), float(Slope(16, 8)));
+  EXPECT_FLOAT_EQ(t.HeightAt(8, 8), float(Slope(24, 16)));
+  EXPECT_FLOAT_EQ(t.HeightAt(9, 9), float(Slope(24, 16)));  // beyond the edge: the edge node
+  EXPECT_EQ(store->ReadSurfaceTile(TileKey{info->grid.terrain, 3, 0}, &t).code(), Status::Code::kNotFound);
+  EXPECT_EQ(*store->CountSoilStateTiles(info->grid.terrain), 0);
+}
+
+TEST(Store, ADuplicateTerrainNameIsRefusedAndNothingChanges) {
+  TempDir dir;
+  auto store = Create(dir.File("t.sqlite"));
+  WriteTerrain(store.get());
+  TerrainInfo again = MakeInfo("slope", 5, 5, 1.0);
+  EXPECT_EQ(store->CreateTerrain(&again).status().code(), Status::Code::kAlreadyExists);
+  std::vector<TerrainInfo> all;
+  ASSERT_TRUE(store->ListTerrains(&all).ok());
+  EXPECT_EQ(all.size(), 1u);
+}
+
+TEST(Store, ARolledBackImportLeavesNoTrace) {
+  TempDir dir;
+  auto store = Create(dir.File("t.sqlite"));
+  ASSERT_TRUE(store->BeginWrite().ok());
+  TerrainInfo info = MakeInfo("gone", 9, 9, 1.0, 8);
+  ASSERT_TRUE(store->CreateTerrain(&info).ok());
+  ASSERT_TRUE(store->PutSurfaceTile(CutSurfaceTile(info.grid, MakeRasters(info.grid, Slope), 0, 0)).ok());
+  store->Rollback();
+  EXPECT_EQ(store->FindTerrain("gone").status().code(), Status::Code::kNotFound);
+  SurfaceTile t;
+  EXPECT_EQ(store->ReadSurfaceTile(TileKey{info.grid.terrain, 0, 0}, &t).code(), Status::Code::kNotFound);
+}
+
+TEST(Store, ACorruptTileIsReportedWithItsTerrainAndTileAndTheRestStillServes) {
+  TempDir dir;
+  const std::string path = dir.File("t.sqlite");
+  TerrainInfo info;
+  {
+    auto store = Create(path);
+    info = WriteTerrain(store.get());
+  }
+  {  // Flip one byte of tile (1, 0)'s heights behind the store's back.
+    sqlite3* db = nullptr;
+    ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+    sqlite3_stmt* st = nullptr;
+    sqlite3_prepare_v2(db, "SELECT payload FROM surface_tile WHERE tx = 1 AND ty = 0", -1, &st, nullptr);
+    ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+    std::string blob(static_cast<const char*>(sqlite3_column_blob(st, 0)), size_t(sqlite3_column_bytes(st, 0)));
+    sqlite3_finalize(st);
+    blob[100] = char(blob[100] ^ 0x04);
+    sqlite3_prepare_v2(db, "UPDATE surface_tile SET payload = ? WHERE tx = 1 AND ty = 0", -1, &st, nullptr);
+    sqlite3_bind_blob(st, 1, blob.data(), int(blob.size()), SQLITE_TRANSIENT);
+    ASSERT_EQ(sqlite3_step(st), SQLITE_DONE);
+    sqlite3_finalize(st);
+    sqlite3_close(db);
+  }
+  auto store = OpenOrDie(path);
+  SurfaceTile t;
+  Status s = store->ReadSurfaceTile(TileKey{info.grid.terrain, 1, 0}, &t);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption);
+  EXPECT_NE(s.message().find("terrain 'slope' tile (1, 0)"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("checksum"), std::string::npos) << s.message();
+
+  // Through the engine: a query touching the tile fails as corrupt; others are served.
+  CpuEngine engine(store.get(), EngineOptions{});
+  const double bad_x = 1000 + 10.0, good_x = 1000 + 2.0, y = 2000 + 3.0;
+  QueryResult r;
+  EXPECT_EQ(engine.Query(QueryBatch{info.grid.terrain, &bad_x, &y, 1, kQueryAll}, &r).code(),
+            Status::Code::kCorruption);
+  ASSERT_TRUE(engine.Query(QueryBatch{info.grid.terrain, &good_x, &y, 1, kQueryAll}, &r).ok());
+  EXPECT_NEAR(r.height[0], 50.0 + Slope(2, 3), 1e-5);
+}
+
+TEST(Store, MigratesAVersionOneFileForward) {
+  TempDir dir;
+  const std::string path = dir.File("old.sqlite");
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 1;
+    auto store = OpenOrDie(path, o);
+    ASSERT_EQ(store->schema_version(), 1);
+    WriteTerrain(store.get(), "old");
+  }
+  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "1");
+  {  // Read-only cannot migrate.
+    StoreOptions ro;
+    ro.read_only = true;
+    EXPECT_EQ(Store::Open(path, ro).status().code(), Status::Code::kFailedPrecondition);
+  }
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(store->schema_version(), kSchemaVersion);
+  StatusOr<TerrainInfo> info = store->FindTerrain("old");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->layer_thickness.size(), size_t(kDefaultLayerCount));  // filled by the migration
+  StatusOr<SoilParameters> cl = store->GetSoilClass(info->grid.terrain, Uscs::kCL);
+  ASSERT_TRUE(cl.ok()) << cl.status().ToString();
+  EXPECT_DOUBLE_EQ(cl->vcc_stress, DefaultSoilParameters(Uscs::kCL).vcc_stress);
+  SurfaceTile t;
+  EXPECT_TRUE(store->ReadSurfaceTile(TileKey{info->grid.terrain, 0, 0}, &t).ok());
+  EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
+TEST(Store, RefusesAFileFromANewerVersion) {
+  TempDir dir;
+  const std::string path = dir.File("new.sqlite");
+  Create(path);
+  sqlite3* db = nullptr;
+  sqlite3_open(path.c_str(), &db);
+  sqlite3_exec(db, "PRAGMA user_version = 99", nullptr, nullptr, nullptr);
+  sqlite3_close(db);
+  Status s = Store::Open(path).status();
+  EXPECT_EQ(s.code(), Status::Code::kFailedPrecondition);
+  EXPECT_NE(s.message().find("99"), std::string::npos);
+}
+
+TEST(Store, RefusesAFileThatIsNotADatabase) {
+  TempDir dir;
+  const std::string path = dir.File("junk.sqlite");
+  std::ofstream(path) << "this is not an SQLite database, not even close; it is just text.";
+  Status s = Store::Open(path).status();
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
+}
+
+TEST(Store, FindsOnlyThePatchesThatOverlapABox) {
+  TempDir dir;
+  auto store = Create(dir.File("t.sqlite"));
+  TerrainInfo info = WriteTerrain(store.get());
+  for (float x0 : {1.0f, 10.0f, 20.0f}) {
+    NurbsPatch p;
+    p.header = NurbsPatchHeader{1, 1, 2, 2, x0, 1.0f, x0 + 2.0f, 3.0f};
+    p.data = {0, 0, 1, 1, 0, 0, 1, 1, 0.1f, 1, 0.1f, 1, 0.1f, 1, 0.1f, 1};
+    ASSERT_TRUE(store->AddNurbsPatch(info.grid.terrain, &p).ok());
+  }
+  std::vector<NurbsPatch> found;
+  ASSERT_TRUE(store->FindPatches(info.grid.terrain, LocalBox{9, 0, 21, 8}, &found).ok());
+  ASSERT_EQ(found.size(), 2u);
+  EXPECT_LT(found[0].id, found[1].id);
+  EXPECT_FLOAT_EQ(found[0].header.x_min, 10.0f);
+  EXPECT_FLOAT_EQ(found[1].header.x_min, 20.0f);
+  ASSERT_TRUE(store->FindPatches(info.grid.terrain, LocalBox{4, 4, 8, 8}, &found).ok());
+  EXPECT_TRUE(found.empty());
+  EXPECT_EQ(store->FindTerrain("slope")->nurbs_patch_count, 3);
+  NurbsPatch bad;
+  bad.header = NurbsPatchHeader{1, 1, 2, 2, 5.0f, 1.0f, 4.0f, 3.0f};  // x_max < x_min
+  bad.data.assign(16, 1.0f);
+  EXPECT_EQ(store->AddNurbsPatch(info.grid.terrain, &bad).code(), Status::Code::kInvalidArgument);
+}
+
+TEST(Store, SoilGridAndClassesValidateAndRoundTrip) {
+  TempDir dir;
+  auto store = Create(dir.File("t.sqlite"));
+  TerrainInfo info = WriteTerrain(store.get());
+  const uint32_t id = info.grid.terrain;
+  Status shallow = store->SetSoilGrid(id, 0.05, {0.1, 0.1});
+  EXPECT_EQ(shallow.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(shallow.message().find("0.6"), std::string::npos) << shallow.message();
+  EXPECT_EQ(store->SetSoilGrid(id, 0.0, {0.6}).code(), Status::Code::kInvalidArgument);
+  ASSERT_TRUE(store->SetSoilGrid(id, 0.00508, std::vector<double>(24, 0.0254)).ok());
+  StatusOr<TerrainInfo> back = store->GetTerrain(id);
+  EXPECT_DOUBLE_EQ(back->soil_grid_spacing, 0.00508);
+  EXPECT_EQ(back->layer_thickness.size(), 24u);
+
+  SoilParameters p = DefaultSoilParameters(Uscs::kSM);
+  p.cohesion = 2500;
+  ASSERT_TRUE(store->PutSoilClass(id, Uscs::kSM, p).ok());
+  EXPECT_DOUBLE_EQ(store->GetSoilClass(id, Uscs::kSM)->cohesion, 2500);
+  p.friction_angle = -1;
+  EXPECT_EQ(store->PutSoilClass(id, Uscs::kSM, p).code(), Status::Code::kInvalidArgument);
+  EXPECT_DOUBLE_EQ(store->GetSoilClass(id, Uscs::kSM)->friction_angle, DefaultSoilParameters(Uscs::kSM).friction_angle);
+}
+
+TEST(Store, AReadOnlyStoreRefusesWrites) {
+  TempDir dir;
+  const std::string path = dir.File("t.sqlite");
+  Create(path);
+  StoreOptions ro;
+  ro.read_only = true;
+  auto store = OpenOrDie(path, ro);
+  TerrainInfo info = MakeInfo("x", 5, 5, 1.0);
+  EXPECT_EQ(store->CreateTerrain(&info).status().code(), Status::Code::kFailedPrecondition);
+}
+
+}  // namespace
+}  // namespace vtim

@@ -1,0 +1,335 @@
+// vtim-import on files made by the test (ASCII grids, GeoTIFFs written by GDAL's own
+// gdal_translate, CSV and JSON) and on the real DEMs of ../shared/data. The binary
+// is run as a user runs it; results are read back through the store and the engine.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "demo_terrain.h"
+#include "support/temp_dir.h"
+#include "vtim/cache/cpu_engine.h"
+#include "vtim/db/store.h"
+
+namespace vtim {
+namespace {
+
+using testing::TempDir;
+
+struct CommandResult {
+  int code = -1;
+  std::string output;
+};
+
+// Runs a shell command, returning its exit code and its stdout and stderr together.
+CommandResult Shell(const std::string& command) {
+  CommandResult r;
+  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
+  char buf[4096];
+  size_t n;
+  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
+  const int status = ::pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+CommandResult Import(const std::string& args) { return Shell(std::string(VTIM_IMPORT_BIN) + " " + args); }
+
+// An ESRI ASCII grid of f at pixel centres x0 + (c + 0.5) s, rows from the north.
+void WriteAsc(const std::string& path, int cols, int rows, double x0, double y0, double s, double nodata,
+              const std::function<double(double, double)>& f) {
+  std::ofstream out(path);
+  out.precision(10);
+  out << "ncols " << cols << "\nnrows " << rows << "\nxllcorner " << x0 << "\nyllcorner " << y0 << "\ncellsize " << s
+      << "\nNODATA_value " << nodata << "\n";
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      const double x = x0 + (c + 0.5) * s, y = y0 + (rows - 0.5 - r) * s;
+      out << f(x, y) << (c + 1 < cols ? " " : "\n");
+    }
+  }
+}
+
+std::unique_ptr<Store> Open(const std::string& path) {
+  StatusOr<std::unique_ptr<Store>> s = Store::Open(path);
+  EXPECT_TRUE(s.ok()) << s.status().ToString();
+  return s.ok() ? std::move(s).value() : nullptr;
+}
+
+QueryResult QueryPoints(Store* store, const std::string& terrain, const std::vector<double>& x,
+                        const std::vector<double>& y, Status* status = nullptr) {
+  CpuEngine engine(store, EngineOptions{});
+  StatusOr<TerrainInfo> info = engine.FindTerrain(terrain);
+  EXPECT_TRUE(info.ok()) << info.status().ToString();
+  QueryResult r;
+  Status s = engine.Query(QueryBatch{info->grid.terrain, x.data(), y.data(), x.size(), kQueryAll}, &r);
+  if (status) *status = s;
+  else EXPECT_TRUE(s.ok()) << s.ToString();
+  return r;
+}
+
+double Bowl(double x, double y) { return 1500.0 + 0.002 * (x - 500100) * (x - 500100) + 0.01 * (y - 4200050); }
+
+TEST(ImportDem, AGeoTiffWrittenByGdalKeepsHeightsAndGeoreference) {
+  TempDir dir;
+  const std::string asc = dir.File("bowl.asc"), tif = dir.File("bowl.tif"), db = dir.File("t.sqlite");
+  WriteAsc(asc, 60, 40, 500000, 4200000, 2.5, -9999, Bowl);
+  CommandResult t = Shell("gdal_translate -q -of GTiff -a_srs EPSG:32613 " + asc + " " + tif);
+  ASSERT_EQ(t.code, 0) << t.output;
+  CommandResult r = Import("dem --db " + db + " --terrain bowl --file " + tif + " --rci 75 --uscs CL");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("60 x 40 nodes"), std::string::npos) << r.output;
+
+  auto store = Open(db);
+  StatusOr<TerrainInfo> info = store->FindTerrain("bowl");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->crs, "EPSG:32613");
+  EXPECT_DOUBLE_EQ(info->grid.origin_x, 500001.25);  // the south-west pixel centre
+  EXPECT_DOUBLE_EQ(info->grid.origin_y, 4200001.25);
+  EXPECT_DOUBLE_EQ(info->grid.spacing, 2.5);
+  std::vector<double> x, y;
+  for (int k = 0; k < 50; ++k) {
+    x.push_back(500001.25 + 2.5 * (k % 60));
+    y.push_back(4200001.25 + 2.5 * ((7 * k) % 40));
+  }
+  QueryResult q = QueryPoints(store.get(), "bowl", x, y);
+  for (size_t k = 0; k < x.size(); ++k) {
+    EXPECT_NEAR(q.height[k], Bowl(x[k], y[k]), 2e-4) << k;
+    EXPECT_EQ(q.rci[k], 75.0f);
+    EXPECT_EQ(q.uscs[k], uint8_t(Uscs::kCL));
+  }
+}
+
+TEST(ImportDem, AnAsciiGridWithNodataHolesIsFilled) {
+  TempDir dir;
+  const std::string asc = dir.File("holes.asc"), db = dir.File("t.sqlite");
+  WriteAsc(asc, 20, 20, 0, 0, 1.0, -9999, [](double x, double y) {
+    return (std::fabs(x - 10) < 3 && std::fabs(y - 10) < 3) ? -9999 : 10.0 + 0.1 * x;
+  });
+  CommandResult r = Import("dem --db " + db + " --terrain holes --file " + asc);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("filled 36 NODATA nodes"), std::string::npos) << r.output;
+  auto store = Open(db);
+  QueryResult q = QueryPoints(store.get(), "holes", {9.5}, {9.5});
+  EXPECT_GT(q.height[0], 10.5);  // filled from neighbours, not NODATA
+  EXPECT_LT(q.height[0], 12.5);
+}
+
+// The first number after `key` in an ESRI ASCII header.
+double Header(const std::string& path, const std::string& key) {
+  std::ifstream in(path);
+  std::string k;
+  double v;
+  while (in >> k >> v) {
+    for (char& c : k) c = char(std::tolower(c));
+    if (k == key) return v;
+  }
+  return NAN;
+}
+
+class RealDem : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(RealDem, ImportsAndAnswersWithinTheSurveyedRange) {
+  const std::string path = std::string(VTIM_SHARED_DATA_DIR) + "/dem/" + GetParam();
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no real data at " << path;
+  TempDir dir;
+  const std::string db = dir.File("real.sqlite");
+  CommandResult r = Import("dem --db " + db + " --terrain real --file " + path + " --epsg 26913");
+  ASSERT_EQ(r.code, 0) << r.output;
+  // The surveyed heights, read independently of GDAL.
+  const double nodata = Header(path, "nodata_value");
+  double lo = 1e300, hi = -1e300;
+  std::ifstream body(path);
+  std::string line;
+  while (std::getline(body, line)) {
+    if (line.empty() || std::isalpha(static_cast<unsigned char>(line[0]))) continue;
+    std::istringstream vals(line);
+    double v;
+    while (vals >> v) {
+      if (!std::isnan(nodata) && v == nodata) continue;
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+  }
+  auto store = Open(db);
+  StatusOr<TerrainInfo> info = store->FindTerrain("real");
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->crs, "EPSG:26913");
+  EXPECT_EQ(info->grid.nodes_x, int(Header(path, "ncols")));
+  EXPECT_EQ(info->grid.nodes_y, int(Header(path, "nrows")));
+  EXPECT_NEAR(info->min_height, lo, 1e-3);
+  EXPECT_NEAR(info->max_height, hi, 1e-3);
+  // A line across the terrain stays within the surveyed range and has unit normals.
+  const TerrainGrid& g = info->grid;
+  std::vector<double> x, y;
+  for (int k = 0; k <= 100; ++k) {
+    x.push_back(g.origin_x + g.width() * k / 100.0);
+    y.push_back(g.origin_y + g.height() * (100 - k) / 100.0);
+  }
+  QueryResult q = QueryPoints(store.get(), "real", x, y);
+  for (size_t k = 0; k < x.size(); ++k) {
+    EXPECT_GE(q.height[k], lo - 1.0);
+    EXPECT_LE(q.height[k], hi + 1.0);
+    EXPECT_NEAR(q.normal_x[k] * q.normal_x[k] + q.normal_y[k] * q.normal_y[k] + q.normal_z[k] * q.normal_z[k], 1.0, 1e-5);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(SharedData, RealDem,
+                         ::testing::Values("west_bijou_gully.asc", "bijou_gully_subset_5m.asc"));
+
+TEST(ImportXyz, ScatteredPointsOfAPlaneGridToThePlane) {
+  TempDir dir;
+  const std::string csv = dir.File("pts.csv"), db = dir.File("t.sqlite");
+  {
+    std::ofstream out(csv);
+    out << "x,y,z\n";
+    unsigned seed = 11;
+    for (int k = 0; k < 400; ++k) {
+      seed = seed * 1103515245u + 12345u;
+      const double x = 100 + double((seed >> 8) % 5000) / 100.0;
+      seed = seed * 1103515245u + 12345u;
+      const double y = 200 + double((seed >> 8) % 3000) / 100.0;
+      out << x << "," << y << "," << 5 + 0.1 * x + 0.2 * y << "\n";
+    }
+    // The corners, so that the hull is the box, and repeated points, which are merged.
+    for (auto [x, y] : {std::pair{100.0, 200.0}, {150.0, 200.0}, {100.0, 230.0}, {150.0, 230.0}, {150.0, 230.0},
+                        {120.5, 210.25}, {120.5, 210.25}}) {
+      out << x << "," << y << "," << 5 + 0.1 * x + 0.2 * y << "\n";
+    }
+  }
+  CommandResult r = Import("xyz --db " + db + " --terrain plane --file " + csv + " --spacing 0.5");
+  ASSERT_EQ(r.code, 0) << r.output;
+  auto store = Open(db);
+  QueryResult q = QueryPoints(store.get(), "plane", {101, 120.3, 149}, {201, 215.7, 229});
+  EXPECT_NEAR(q.height[0], 5 + 10.1 + 40.2, 1e-3);
+  EXPECT_NEAR(q.height[1], 5 + 12.03 + 43.14, 1e-3);
+  EXPECT_NEAR(q.height[2], 5 + 14.9 + 45.8, 1e-3);
+}
+
+TEST(ImportXyz, ABadLineIsNamedAndNothingIsWritten) {
+  TempDir dir;
+  const std::string csv = dir.File("bad.csv"), db = dir.File("t.sqlite");
+  std::ofstream(csv) << "x,y,z\n0,0,1\n1,0,1\n0,1,abc\n1,1,1\n";
+  CommandResult r = Import("xyz --db " + db + " --terrain bad --file " + csv + " --spacing 0.5");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find(csv + ":4:"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(db)) << "a failed first import must not leave a database behind";
+}
+
+TEST(ImportNurbs, PatchesAddDetailAndErrorsNameLineOrField) {
+  TempDir dir;
+  const std::string asc = dir.File("flat.asc"), db = dir.File("t.sqlite");
+  WriteAsc(asc, 21, 21, 0, 0, 1.0, -9999, [](double, double) { return 7.0; });
+  ASSERT_EQ(Import("dem --db " + db + " --terrain flat --file " + asc).code, 0);
+  // Pixel centres start at 0.5: world (5.5, 5.5) is local (5, 5).
+  const std::string good = dir.File("good.json");
+  std::ofstream(good) << R"({"patches": [{"degree_u": 1, "degree_v": 1,
+      "x_min": 5.5, "x_max": 9.5, "y_min": 5.5, "y_max": 9.5,
+      "knots_u": [0, 0, 1, 1], "knots_v": [0, 0, 1, 1],
+      "heights": [[0.0, 0.2], [0.2, 0.4]]}]})";
+  CommandResult r = Import("nurbs --db " + db + " --terrain flat --file " + good);
+  ASSERT_EQ(r.code, 0) << r.output;
+  {
+    auto store = Open(db);
+    QueryResult q = QueryPoints(store.get(), "flat", {7.5, 2.0}, {7.5, 2.0});
+    EXPECT_NEAR(q.height[0], 7.2, 1e-5);  // bilinear patch at its centre
+    EXPECT_NEAR(q.height[1], 7.0, 1e-5);
+  }
+  const std::string syntax = dir.File("syntax.json");
+  std::ofstream(syntax) << "{\n  \"patches\": [\n    {\"degree_u\": 1,,}\n  ]\n}\n";
+  r = Import("nurbs --db " + db + " --terrain flat --file " + syntax);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find(syntax + ":3:"), std::string::npos) << r.output;
+  const std::string knots = dir.File("knots.json");
+  std::ofstream(knots) << R"({"patches": [{"degree_u": 1, "degree_v": 1, "x_min": 1, "x_max": 2, "y_min": 1,
+      "y_max": 2, "knots_u": [0, 1, 1], "knots_v": [0, 0, 1, 1], "heights": [[0, 0], [0, 0]]}]})";
+  r = Import("nurbs --db " + db + " --terrain flat --file " + knots);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("patches[0]: knots_u has 3 values"), std::string::npos) << r.output;
+  auto store = Open(db);
+  EXPECT_EQ(store->FindTerrain("flat")->nurbs_patch_count, 1) << "failed imports added nothing";
+}
+
+TEST(ImportSoil, RciAndUscsRastersSetTheirCellsAndABadPixelChangesNothing) {
+  TempDir dir;
+  const std::string asc = dir.File("flat.asc"), db = dir.File("t.sqlite");
+  WriteAsc(asc, 11, 11, 0, 0, 1.0, -9999, [](double, double) { return 3.0; });
+  ASSERT_EQ(Import("dem --db " + db + " --terrain f --file " + asc + " --rci 50 --uscs SM").code, 0);
+  // A USCS raster covering the west half with CH (13), and an RCI raster over all.
+  const std::string uscs = dir.File("uscs.asc"), rci = dir.File("rci.asc"), bad = dir.File("bad.asc");
+  WriteAsc(uscs, 5, 10, 0.5, 0.5, 1.0, 0, [](double, double) { return 13; });
+  WriteAsc(rci, 10, 10, 0.5, 0.5, 1.0, -1, [](double x, double) { return 20 + x; });
+  WriteAsc(bad, 10, 10, 0.5, 0.5, 1.0, 0, [](double x, double y) { return (x > 7 && y > 7) ? 99 : 5; });
+  CommandResult r = Import("uscs --db " + db + " --terrain f --file " + uscs);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("50 outside the raster kept"), std::string::npos) << r.output;
+  ASSERT_EQ(Import("rci --db " + db + " --terrain f --file " + rci).code, 0);
+  r = Import("uscs --db " + db + " --terrain f --file " + bad);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("pixel (column"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("99"), std::string::npos) << r.output;
+  auto store = Open(db);
+  QueryResult q = QueryPoints(store.get(), "f", {1.2, 8.7}, {4.3, 4.3});
+  EXPECT_EQ(q.uscs[0], uint8_t(Uscs::kCH));
+  EXPECT_EQ(q.uscs[1], uint8_t(Uscs::kSM)) << "the refused raster changed nothing";
+  // Cell i of the terrain (nodes from x = 0.5) has its centre at x = i + 1, on the
+  // RCI pixel whose value is 20 + (i + 1).
+  EXPECT_NEAR(q.rci[0], 20 + 1, 1e-4);
+  EXPECT_NEAR(q.rci[1], 20 + 9, 1e-4);
+}
+
+TEST(ImportSoilGrid, SetsLayersOrNamesTheBound) {
+  TempDir dir;
+  const std::string db = dir.File("t.sqlite");
+  ASSERT_EQ(Import("demo --db " + db).code, 0);
+  CommandResult r = Import("soil-grid --db " + db + " --terrain demo --spacing 0.00508 --layers 24x0.0254");
+  ASSERT_EQ(r.code, 0) << r.output;
+  r = Import("soil-grid --db " + db + " --terrain demo --spacing 0.05 --layers 0.1,0.1");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("at least 0.6 m"), std::string::npos) << r.output;
+  auto store = Open(db);
+  StatusOr<TerrainInfo> info = store->FindTerrain("demo");
+  EXPECT_DOUBLE_EQ(info->soil_grid_spacing, 0.00508);
+  EXPECT_EQ(info->layer_thickness.size(), 24u);
+}
+
+TEST(ImportDemo, BuildsTheDemoTerrainWithItsFeatures) {
+  TempDir dir;
+  const std::string db = dir.File("demo.sqlite");
+  CommandResult r = Import("demo --db " + db);
+  ASSERT_EQ(r.code, 0) << r.output;
+  auto store = Open(db);
+  StatusOr<TerrainInfo> info = store->FindTerrain(tools::kDemoTerrainName);
+  ASSERT_TRUE(info.ok());
+  EXPECT_EQ(info->nurbs_patch_count, 9);
+  // Away from the patches, the base formula; on a bump, more; soils west and east.
+  QueryResult q = QueryPoints(store.get(), "demo", {30.2, 122.0, 10.0, 390.0}, {40.7, 150.0, 10.0, 10.0});
+  EXPECT_NEAR(q.height[0], tools::DemoBaseHeight(30.2, 40.7), 2e-4);
+  EXPECT_GT(q.height[1] - tools::DemoBaseHeight(122.0, 150.0), 0.05);  // the bump's centre
+  EXPECT_EQ(q.uscs[2], uint8_t(Uscs::kCL));
+  EXPECT_EQ(q.uscs[3], uint8_t(Uscs::kSM));
+  EXPECT_LT(q.rci[2], q.rci[3]);
+  // A second demo of the same name is refused and leaves the first intact.
+  r = Import("demo --db " + db);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("AlreadyExists"), std::string::npos) << r.output;
+  EXPECT_TRUE(store->FindTerrain("demo").ok());
+}
+
+TEST(ImportCli, UnknownOptionsAndMissingFilesAreClearErrors) {
+  TempDir dir;
+  const std::string db = dir.File("t.sqlite");
+  CommandResult r = Import("dem --db " + db + " --terrain x --file " + dir.File("missing.tif"));
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("missing.tif"), std::string::npos) << r.output;
+  r = Import("demo --db " + db + " --colour red");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("--colour"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace vtim

@@ -1,0 +1,86 @@
+#!/usr/bin/python3
+"""End-to-end test of the Python example client against a real vtim-server.
+
+Builds the demo terrain with vtim-import, starts vtim-server on a free loopback port,
+runs tools/python/vtim_query_line.py along a line clear of the NURBS patches, checks
+every printed height against the demo's formula and the RCI against its gradient,
+then stops the server with SIGTERM and expects a clean exit.
+"""
+import argparse
+import math
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+
+def demo_height(x, y):
+    # tools/import/demo_terrain.cc: DemoBaseHeight
+    return (100.0 + 3.0 * math.sin(2 * math.pi * x / 180.0) * math.cos(2 * math.pi * y / 140.0)
+            + 1.5 * math.sin(2 * math.pi * (x + y) / 90.0) + 0.01 * x)
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--bin", required=True)
+    p.add_argument("--stubs", required=True)
+    p.add_argument("--example", required=True)
+    a = p.parse_args()
+    failures = []
+    with tempfile.TemporaryDirectory() as tmp:
+        db = os.path.join(tmp, "demo.sqlite")
+        subprocess.run([os.path.join(a.bin, "vtim-import"), "demo", "--db", db], check=True)
+        server = subprocess.Popen([os.path.join(a.bin, "vtim-server"), "--db", db, "--listen", "127.0.0.1:0"],
+                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            port = None
+            deadline = time.time() + 30
+            while time.time() < deadline:
+                line = server.stdout.readline()
+                if not line:
+                    break
+                m = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)
+                if m:
+                    port = int(m.group(1))
+                    break
+            if port is None:
+                sys.exit("the server did not say where it listens")
+            out = subprocess.run([sys.executable, a.example, "--target", f"127.0.0.1:{port}", "--terrain", "demo",
+                                  "--from", "5", "60", "--to", "395", "80", "--points", "14", "--stubs", a.stubs],
+                                 capture_output=True, text=True, timeout=60)
+            if out.returncode != 0:
+                sys.exit(f"the example failed: {out.stderr}")
+            rows = [r for r in out.stdout.splitlines() if r and not r.startswith("#") and not r.startswith("x,")]
+            if len(rows) != 14:
+                failures.append(f"expected 14 rows, got {len(rows)}:\n{out.stdout}")
+            for r in rows:
+                x, y, h, dh, nz, rci, uscs = r.split(",")
+                x, y, h, rci = float(x), float(y), float(h), float(rci)
+                if abs(h - demo_height(x, y)) > 1e-3:
+                    failures.append(f"height at ({x}, {y}) is {h}, expected {demo_height(x, y):.4f}")
+                if abs(rci - (40 + 120 * x / 400)) > 0.2:
+                    failures.append(f"RCI at x = {x} is {rci}")
+                if uscs not in ("CL", "SM"):
+                    failures.append(f"USCS at ({x}, {y}) is {uscs}")
+                if float(dh) != 0.0:
+                    failures.append(f"height change at ({x}, {y}) is {dh} on untouched soil")
+            print(out.stdout)
+            server.send_signal(signal.SIGTERM)
+            code = server.wait(timeout=30)
+            if code != 0:
+                failures.append(f"the server exited with {code} after SIGTERM")
+        finally:
+            if server.poll() is None:
+                server.kill()
+    if failures:
+        print("\n".join(failures))
+        print("0 passed, 1 failed")
+        sys.exit(1)
+    print("1 passed, 0 failed")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,9 @@
+# tools/: command-line programs. vtim-import reads the database through db/ directly.
+add_library(vtim_import_lib STATIC import/raster.cc import/terrain_import.cc import/nurbs_json.cc
+                                   import/demo_terrain.cc)
+target_include_directories(vtim_import_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/import)
+target_link_libraries(vtim_import_lib PUBLIC vtim_db GDAL::GDAL nlohmann_json::nlohmann_json)
+
+add_executable(vtim-import import/main.cc)
+target_link_libraries(vtim-import PRIVATE vtim_import_lib)
+set_target_properties(vtim-import PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

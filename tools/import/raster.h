@@ -1,0 +1,39 @@
+// Reading rasters and scattered points for import, through GDAL. Every error names
+// the file and, where there is one, the line or the pixel.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "vtim/base/status.h"
+
+namespace vtim::tools {
+
+// One band of a north-up raster, in memory.
+struct Raster {
+  std::string path;
+  int width = 0, height = 0;          // pixels
+  std::array<double, 6> transform{};  // GDAL geotransform: x = t0 + col*t1, y = t3 + row*t5
+  bool has_nodata = false;
+  double nodata = 0;
+  std::vector<double> values;         // row-major, row 0 north
+  std::string crs = "LOCAL";          // "EPSG:<code>" when the file says so
+
+  double At(int col, int row) const { return values[size_t(row) * width + col]; }
+  bool IsNodata(double v) const { return !std::isfinite(v) || (has_nodata && v == nodata); }
+  // The pixel holding world (x, y), or false when it is outside.
+  bool PixelOf(double x, double y, int* col, int* row) const;
+};
+
+// Reads band `band` (1-based) of any raster GDAL opens. Refuses rotated rasters.
+StatusOr<Raster> ReadRaster(const std::string& path, int band = 1);
+
+// Scattered points x,y,z from a CSV file (comma, semicolon or blank separated; an
+// optional header line; '#' comments), gridded by linear interpolation over their
+// Delaunay triangulation (nearest point outside the hull) onto nodes spaced `spacing`
+// apart from the points' south-west corner. The result's pixels are the nodes.
+StatusOr<Raster> GridScatteredPoints(const std::string& path, double spacing);
+
+}  // namespace vtim::tools
