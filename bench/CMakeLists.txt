@@ -1,1 +1,7 @@
-
+# bench/: Google Benchmark programs; their results go into docs/PERFORMANCE.md.
+if(NOT VTIM_DEVICE_ONLY)
+  add_executable(query_bench query_bench.cc)
+  target_include_directories(query_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(query_bench PRIVATE vtim_server_lib vtim_import_lib vtim_proto benchmark::benchmark)
+  set_target_properties(query_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endif()

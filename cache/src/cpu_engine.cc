@@ -72,7 +72,10 @@ StatusOr<TerrainInfo> CpuEngine::TerrainById(uint32_t id) {
 }
 
 Status CpuEngine::LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* out) {
-  VTIM_RETURN_IF_ERROR(source_->ReadSurfaceTile(key, &out->tile));
+  Status read = source_->ReadSurfaceTile(key, &out->tile);
+  // Every tile of a terrain's extent is written at import: a missing one is lost data.
+  if (read.code() == Status::Code::kNotFound) return Status::Corruption(read.message());
+  VTIM_RETURN_IF_ERROR(read);
   if (out->tile.cells != grid.tile_cells) {
     return Status::Corruption("tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ") has " +
                               std::to_string(out->tile.cells) + " cells, its terrain " +
@@ -242,7 +245,10 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
       std::unique_lock<std::mutex> lock(mu_);
       released_.wait_for(lock, std::chrono::milliseconds(5));
     }
-    VTIM_RETURN_IF_ERROR(acquired);
+    if (!acquired.ok()) {
+      *result = QueryResult();
+      return acquired;
+    }
     for (size_t i = 0; i < n; ++i) {
       const uint32_t u = unique_of[i];
       if (u < first || u >= last) continue;

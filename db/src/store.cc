@@ -81,16 +81,24 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     }
     store->schema_version_ = int(v.Int(0));
   }
+  if (store->schema_version_ > kSchemaVersion) {
+    return Status::FailedPrecondition(path + ": schema version " + std::to_string(store->schema_version_) +
+                                      " is newer than this build's " + std::to_string(kSchemaVersion));
+  }
+  if (store->schema_version_ == 0) {
+    // Version 0 is a new, empty file; an SQLite file of some other program is refused.
+    Stmt t(db, "SELECT count(*) FROM sqlite_master");
+    if (t.Step() && t.Int(0) > 0) {
+      return Status::FailedPrecondition(path + ": an SQLite database, but not a vtim terrain database");
+    }
+    VTIM_RETURN_IF_ERROR(t.status().WithContext(path));
+  }
   VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA foreign_keys = ON").WithContext(path));
   if (!options.read_only) {
     VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA journal_mode = WAL").WithContext(path));
     VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA synchronous = FULL").WithContext(path));
   }
   const int target = options.target_schema_version > 0 ? options.target_schema_version : kSchemaVersion;
-  if (store->schema_version_ > kSchemaVersion) {
-    return Status::FailedPrecondition(path + ": schema version " + std::to_string(store->schema_version_) +
-                                      " is newer than this build's " + std::to_string(kSchemaVersion));
-  }
   if (store->schema_version_ < target) {
     if (options.read_only) {
       return Status::FailedPrecondition(path + ": schema version " + std::to_string(store->schema_version_) +

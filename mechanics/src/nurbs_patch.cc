@@ -65,7 +65,7 @@ Status ValidateNurbsPatch(const NurbsPatch& p) {
     for (int i = 0; i < h.count_u; ++i) {
       const float z = cp[2 * (j * h.count_u + i)], w = cp[2 * (j * h.count_u + i) + 1];
       if (!std::isfinite(z)) {
-        return Status::InvalidArgument("control[" + std::to_string(j) + "][" + std::to_string(i) + "] is not finite");
+        return Status::InvalidArgument("heights[" + std::to_string(j) + "][" + std::to_string(i) + "] is not finite");
       }
       if (!(std::isfinite(w) && w > 0)) {
         return Status::InvalidArgument("weights[" + std::to_string(j) + "][" + std::to_string(i) +

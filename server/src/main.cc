@@ -59,7 +59,7 @@ int main(int argc, char** argv) {
       const char* v = value("--cache-tiles");
       char* end = nullptr;
       const unsigned long n = v ? std::strtoul(v, &end, 10) : 0;
-      if (!v || *end != '\0' || n == 0) return Fail("--cache-tiles needs a positive integer");
+      if (!v || *end != '\0' || n == 0 || n > (1ul << 22)) return Fail("--cache-tiles must be in [4, 4194304]");
       options.engine.cache_tiles = uint32_t(n);
     } else {
       return Fail("unknown argument '" + a + "'");

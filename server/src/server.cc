@@ -18,7 +18,22 @@ bool IsLoopbackAddress(const std::string& host_port) {
   }
   const size_t colon = host.rfind(':');
   if (colon != std::string::npos) host = host.substr(0, colon);
-  return host == "localhost" || host.rfind("127.", 0) == 0;
+  if (host == "localhost") return true;
+  // A numeric IPv4 address in 127.0.0.0/8; a name such as "127.example.com" is not.
+  int parts = 0, value = -1;
+  for (char c : host) {
+    if (c == '.') {
+      if (value < 0 || value > 255) return false;
+      ++parts;
+      value = -1;
+    } else if (c >= '0' && c <= '9') {
+      value = (value < 0 ? 0 : value * 10) + (c - '0');
+      if (value > 255) return false;
+    } else {
+      return false;
+    }
+  }
+  return parts == 3 && value >= 0 && host.rfind("127.", 0) == 0;
 }
 
 Status ServerOptions::Validate() const {

@@ -220,6 +220,20 @@ TEST(Store, RefusesAFileThatIsNotADatabase) {
   EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
 }
 
+TEST(Store, RefusesAnotherProgramsSqliteFile) {
+  TempDir dir;
+  const std::string path = dir.File("other.sqlite");
+  sqlite3* db = nullptr;
+  sqlite3_open(path.c_str(), &db);
+  sqlite3_exec(db, "CREATE TABLE accounts(id INTEGER)", nullptr, nullptr, nullptr);
+  sqlite3_close(db);
+  Status s = Store::Open(path).status();
+  EXPECT_EQ(s.code(), Status::Code::kFailedPrecondition);
+  EXPECT_NE(s.message().find("not a vtim terrain database"), std::string::npos) << s.message();
+  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "0");
+  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM sqlite_master"), "1") << "nothing was added";
+}
+
 TEST(Store, FindsOnlyThePatchesThatOverlapABox) {
   TempDir dir;
   auto store = Create(dir.File("t.sqlite"));

@@ -243,6 +243,8 @@ TEST(ServerOptions, OnlyLoopbackAddressesAreServed) {
   EXPECT_FALSE(IsLoopbackAddress("0.0.0.0:50051"));
   EXPECT_FALSE(IsLoopbackAddress("[::]:50051"));
   EXPECT_FALSE(IsLoopbackAddress("10.0.0.1:50051"));
+  EXPECT_FALSE(IsLoopbackAddress("127.example.com:50051"));
+  EXPECT_FALSE(IsLoopbackAddress("127.0.0.256:50051"));
   ServerOptions o;
   o.db_path = "x.sqlite";
   o.listen = "0.0.0.0:50051";
