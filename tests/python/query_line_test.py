@@ -23,6 +23,23 @@ def demo_height(x, y):
             + 1.5 * math.sin(2 * math.pi * (x + y) / 90.0) + 0.01 * x)
 
 
+def check_reflection(stubs, port):
+    """Server reflection (grpc.reflection.v1alpha, the one gRPC 1.51 serves) lists the
+    vtim service. The request is ServerReflectionRequest{list_services: ""}, field 7."""
+    sys.path.insert(0, stubs)
+    import grpc
+    channel = grpc.insecure_channel(f"127.0.0.1:{port}")
+    call = channel.stream_stream("/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
+                                 request_serializer=lambda b: b, response_deserializer=lambda b: b)
+    replies = list(call(iter([b"\x3a\x00"]), timeout=10))
+    channel.close()
+    if not replies or b"vtim.v1.Terrain" not in replies[0]:
+        return [f"reflection did not list vtim.v1.Terrain: {replies!r}"]
+    if b"grpc.health.v1.Health" not in replies[0]:
+        return [f"reflection did not list the health service: {replies!r}"]
+    return []
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--bin", required=True)
@@ -68,6 +85,7 @@ def main():
                 if float(dh) != 0.0:
                     failures.append(f"height change at ({x}, {y}) is {dh} on untouched soil")
             print(out.stdout)
+            failures += check_reflection(a.stubs, port)
             server.send_signal(signal.SIGTERM)
             code = server.wait(timeout=30)
             if code != 0:
