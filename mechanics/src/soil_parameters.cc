@@ -78,8 +78,8 @@ Status SoilParameters::Validate() const {
   if (concentration_mode != ConcentrationMode::kFixed && concentration_mode != ConcentrationMode::kFromDensity) {
     return Status::InvalidArgument("concentration_mode must be 0 (fixed) or 1 (from density)");
   }
-  if (!(concentration_factor >= 1 && concentration_factor <= 10)) {
-    return Status::InvalidArgument("concentration_factor must be in [1, 10]");
+  if (!(concentration_factor >= 3 && concentration_factor <= 10)) {
+    return Status::InvalidArgument("concentration_factor must be in [3, 10] (3: Boussinesq)");
   }
   if (!nonneg(cohesion)) return Status::InvalidArgument("cohesion must be >= 0 Pa");
   if (!(friction_angle >= 0 && friction_angle < 1.5707963)) {

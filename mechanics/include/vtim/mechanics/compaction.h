@@ -1,0 +1,89 @@
+// Visco-elasto-plastic compaction of one soil node (Eqs. 6-11 with the reading of
+// docs/MODEL.md): the equilibrium density under the present stress (virgin
+// compression curve with saturation shift above the preconsolidation stress, a
+// recompression line of slight slope below it), first-order relaxation toward it
+// integrated exactly over each step (so a constant load gives the same end state for
+// any dt), the paper's rebound rule, and the energy of compression (Eqs. 9-10).
+// Host and device; no allocation.
+#pragma once
+
+#include <cmath>
+
+#include "vtim/base/hostdev.h"
+#include "vtim/mechanics/soil_state.h"
+
+namespace vtim {
+
+// Eq. 7: rho = rho_k + S_T (S_I - S_k) + C log10(sigma / sigma_k). REQUIRES sigma > 0.
+VTIM_HOSTDEV VTIM_INLINE float VirginDensity(const SoilConstants& s, float sigma) {
+  return s.vcc_offset + s.compression_index * (log10f(sigma) - s.log10_vcc_stress);
+}
+
+// log10 of the preconsolidation stress of a node whose largest density was `peak`:
+// the stress at which the virgin curve reaches that density.
+VTIM_HOSTDEV VTIM_INLINE float Log10Preconsolidation(const SoilConstants& s, float peak) {
+  return s.log10_vcc_stress + (peak - s.vcc_offset) / s.compression_index;
+}
+
+// The density the node tends to under `sigma`: on the virgin curve above the
+// preconsolidation stress, on the recompression line through (sigma_p, peak) below
+// it; -infinity without load.
+VTIM_HOSTDEV VTIM_INLINE float EquilibriumDensity(const SoilConstants& s, float peak, float sigma) {
+  if (!(sigma > 0.0f)) return -INFINITY;
+  const float lsig = log10f(sigma), lsig_p = Log10Preconsolidation(s, peak);
+  const float rho = lsig >= lsig_p ? VirginDensity(s, sigma) : peak - s.recompression_index * (lsig_p - lsig);
+  return fminf(rho, s.max_density);
+}
+
+// What one step did to a node.
+struct NodeStep {
+  float compression = 0;  // m the layer got thinner (negative in rebound)
+  float energy = 0;       // J added (Eq. 9; only in compression)
+};
+
+// Advances one node by dt under vertical stress sigma (Pa; tension is clamped to 0).
+// h0: the layer's initial thickness (m); area: the column's cross-section (m^2).
+VTIM_HOSTDEV VTIM_INLINE NodeStep UpdateSoilNode(const SoilConstants& s, float h0, float area, float sigma, float dt,
+                                                SoilNode* n) {
+  sigma = fmaxf(sigma, 0.0f);
+  const float rho = n->density;
+  const float rho_eq = EquilibriumDensity(s, n->peak_density, sigma);
+  float next = rho;
+  if (rho_eq > rho) {
+    // Compression, Eq. 11 as relaxation: rho -> rho_eq + (rho - rho_eq) e^(-dt / tau_c).
+    if (n->phase != kPhaseCompression) {
+      n->phase = kPhaseCompression;
+      n->phase_density = rho;
+      n->phase_time = 0.0f;
+    }
+    next = rho_eq + (rho - rho_eq) * expf(-dt * s.inv_compression_time);
+  } else {
+    if (n->phase == kPhaseCompression) {
+      // Compression ended: rebound by R_c, or by half the gain if it was under 2 R_c.
+      const float gain = rho - n->phase_density;
+      const float rebound = gain >= 2.0f * s.rebound_constant ? s.rebound_constant : 0.5f * gain;
+      n->phase = kPhaseRebound;
+      n->phase_density = rho - rebound;
+      n->phase_time = 0.0f;
+    }
+    if (n->phase == kPhaseRebound) {
+      // Toward the target with the factor (1 - e^(-t / tau_r)), t from the end of
+      // compression; no lower than the density the present stress holds.
+      const float target = fmaxf(n->phase_density, rho_eq);
+      next = target + (rho - target) * expf(-dt * s.inv_rebound_time);
+    }
+  }
+  next = fminf(fmaxf(next, s.min_density), s.max_density);
+  n->phase_time += dt;
+  NodeStep out;
+  // Eq. 8: thickness h0 rho0 / rho, so the layer thins by h0 rho0 (1/rho - 1/next).
+  out.compression = h0 * n->initial_density * (1.0f / rho - 1.0f / next);
+  if (out.compression > 0.0f) out.energy = sigma * area * out.compression;  // Eq. 9
+  n->density = next;
+  n->peak_density = fmaxf(n->peak_density, next);
+  n->energy += out.energy;
+  n->power = dt > 0.0f ? out.energy / dt : 0.0f;  // Eq. 10
+  return out;
+}
+
+}  // namespace vtim

@@ -1,0 +1,83 @@
+// The layered soil state: a column is a stack of layers (the terrain's profile); each
+// layer is one SoilNode. Plain fixed-size structs, host and device, that move to the
+// GPU in one copy. Millions of nodes live on the device, so a node is 32 bytes and a
+// column 16.
+//
+// Derived, not stored: a layer's present thickness H = H0 rho0 / rho (Eq. 8, mass
+// conservation), the column's compaction sinkage sum(H0 - H), and the depth of a node
+// (the thicknesses above it plus half its own).
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+
+#include "vtim/base/hostdev.h"
+#include "vtim/mechanics/soil_parameters.h"
+
+namespace vtim {
+
+enum SoilPhase : uint32_t {
+  kPhaseRest = 0,         // never compressed, or settled
+  kPhaseCompression = 1,  // density rising toward the equilibrium density
+  kPhaseRebound = 2,      // compression ended; density falling toward the rebound target
+};
+
+struct SoilNode {
+  float density = 0;          // 0: dry bulk density rho, kg/m^3
+  float initial_density = 0;  // 4: rho0 when the column was created (Eq. 8)
+  float peak_density = 0;     // 8: the largest density reached: sets the preconsolidation stress
+  float phase_density = 0;    // 12: compression: density when it began; rebound: the target
+  float phase_time = 0;       // 16: s since the present phase began
+  float energy = 0;           // 20: J spent compressing this node, accumulated (Eq. 9)
+  float power = 0;            // 24: W in the last step (Eq. 10)
+  uint32_t phase = kPhaseRest;  // 28: SoilPhase
+};
+static_assert(sizeof(SoilNode) == 32, "SoilNode is 32 bytes");
+
+struct SoilColumn {
+  float removed = 0;             // 0: m of soil pushed out of this column by bulldozing
+  float berm = 0;                // 4: m of soil deposited on this column by bulldozing
+  float shear_displacement = 0;  // 8: m, the largest Janosi shear displacement a contact here reached
+  float horizontal_energy = 0;   // 12: J spent shearing and bulldozing here, accumulated
+};
+static_assert(sizeof(SoilColumn) == 16, "SoilColumn is 16 bytes");
+
+// The per-class constants in the form the per-node code uses (float, precomputed).
+struct SoilConstants {
+  float min_density, max_density;
+  float vcc_offset;           // rho_k + S_T (S_I - S_k), kg/m^3 (Eq. 7)
+  float log10_vcc_stress;     // log10(sigma_k / Pa)
+  float compression_index;    // C, kg/m^3 per decade
+  float recompression_index;  // kg/m^3 per decade
+  float rebound_constant;     // R_c, kg/m^3
+  float inv_compression_time, inv_rebound_time;  // 1/s
+  int32_t concentration_mode; // ConcentrationMode
+  float concentration_factor;
+  float cohesion;             // Pa
+  float tan_friction;         // tan(phi)
+  float shear_modulus;        // K, m
+  float bulldozing_modulus;   // k, m
+  float unit_weight;          // N/m^3
+  float n_phi;                // tan^2(45 deg + phi / 2), Eq. 15
+};
+
+SoilConstants MakeSoilConstants(const SoilParameters& p);
+
+// The first density of a column at a place of this class and Rating Cone Index, the
+// same in every layer (docs/MODEL.md, "Initial state"): RCI 0 (unknown) gives the
+// class's loose state; otherwise rho_min + (rho_max - rho_min) RCI / (RCI + 150).
+float InitialDensity(const SoilParameters& p, float rci);
+
+// A node at rest at density rho0.
+VTIM_HOSTDEV VTIM_INLINE SoilNode RestingNode(float rho0) {
+  SoilNode n;
+  n.density = n.initial_density = n.peak_density = n.phase_density = rho0;
+  return n;
+}
+
+// Present thickness of a layer of initial thickness h0 (Eq. 8).
+VTIM_HOSTDEV VTIM_INLINE float LayerThickness(const SoilNode& n, float h0) {
+  return h0 * n.initial_density / n.density;
+}
+
+}  // namespace vtim

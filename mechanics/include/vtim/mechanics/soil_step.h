@@ -1,0 +1,91 @@
+// One soil step over a region: the superposed subsoil stress of every load on every
+// node (direct summation, the exact reference), compaction of every node, Janosi
+// shear and bulldozing at every contact, the energy and power of it all, per load
+// and in total. Loads may come from several vehicles. The CPU reference of the
+// device code: the per-node and per-pair functions are the host/device ones of
+// subsoil_stress.h, compaction.h and shear.h.
+//
+// Thread safety: a step writes the region's nodes and columns; one step per region
+// at a time. It runs its node loops on `threads` threads of its own.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "vtim/base/status.h"
+#include "vtim/mechanics/soil_state.h"
+#include "vtim/mechanics/subsoil_stress.h"
+#include "vtim/tile/uscs.h"
+
+namespace vtim {
+
+// A rectangular block of soil columns. Column (i, j) has its centre at local
+// (origin_x + i spacing, origin_y + j spacing); its nodes are
+// nodes[((j * nx) + i) * layers + k], layer k = 0 at the top.
+struct SoilRegionView {
+  int32_t nx = 0, ny = 0, layers = 0;
+  float spacing = 0;                     // m between column centres; column area spacing^2
+  float origin_x = 0, origin_y = 0;      // local coordinates of column (0, 0), m
+  const float* layer_thickness = nullptr;  // [layers] initial thickness H0, m
+  SoilNode* nodes = nullptr;             // [nx * ny * layers]
+  SoilColumn* columns = nullptr;         // [nx * ny]
+  const uint8_t* soil_class = nullptr;   // [nx * ny] Uscs codes
+  const SoilConstants* constants = nullptr;  // [kUscsCount], indexed by the code
+
+  size_t column_count() const { return size_t(nx) * size_t(ny); }
+  size_t node_count() const { return column_count() * size_t(layers); }
+};
+
+// What the soil did under one load during the step.
+struct LoadResponse {
+  float sinkage = 0;            // m, rut depth under the contact after the step (>= 0)
+  float vertical_energy = 0;    // J of compaction attributed to this load
+  float horizontal_energy = 0;  // J of shear and bulldozing at this contact
+  float power = 0;              // W, (vertical + horizontal energy) / dt
+  float shear_force = 0;        // N, Janosi shear resistance, tau A (Eq. 13)
+  float bulldozing_force = 0;   // N, Eq. 14 with its displacement factor
+};
+
+struct StepTotals {
+  double vertical_energy = 0;    // J
+  double horizontal_energy = 0;  // J
+  double power = 0;              // W
+  double compacted_volume = 0;   // m^3 the layers lost by compaction this step (< 0 in rebound)
+  double bulldozed_volume = 0;   // m^3 moved from ruts into berms this step
+  float max_sinkage = 0;         // m, deepest column of the region after the step
+  float max_stress = 0;          // Pa, largest node stress of the step
+  int64_t stress_pairs = 0;      // load-node pairs summed (near-field splits count once)
+};
+
+struct SoilStepOptions {
+  // Threads for the node loops; 0 = all hardware threads.
+  int threads = 0;
+  // Keep the per-node stress of the step in SoilStepScratch::stress (tests, lab).
+  bool keep_stress = false;
+};
+
+// Buffers a step needs, kept by the caller so that a loop of steps allocates nothing.
+struct SoilStepScratch {
+  std::vector<float> stress;       // per node, Pa
+  std::vector<float> compression;  // per node, m
+  std::vector<float> energy;       // per node, J
+};
+
+// Checks the region and the loads (finite, positive area, non-negative normal
+// force, dt in (0, 10] s) and advances the region by dt. InvalidArgument, naming the
+// load and field, and nothing changed, when an input is bad.
+Status StepSoilRegion(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
+                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                      StepTotals* totals);
+
+// The depth of each node of column c (m, from the column's present surface down to
+// the node's mid-depth), into depth[0..layers).
+void NodeDepths(const SoilRegionView& region, size_t column, float* depth);
+
+// Compaction sinkage of a column, sum over layers of H0 - H (Eq. 8), m.
+float CompactionSinkage(const SoilRegionView& region, size_t column);
+
+// Change in height of the column's surface: berm - removed - compaction sinkage, m.
+float HeightChange(const SoilRegionView& region, size_t column);
+
+}  // namespace vtim

@@ -1,0 +1,141 @@
+// Subsoil vertical stress from surface loads: Frohlich's concentrated normal load
+// (Eq. 5, with the concentration factor of Eq. 4; v = 3 is Boussinesq, Eq. 3) and
+// Cerruti's tangential load (Eq. 12, generalised to v with the prefactor
+// v (v - 2) / (2 pi) that keeps moment equilibrium: the integral of sigma_z x over a
+// plane at depth z equals H z for every v). Host and device.
+//
+// A load is the resultant of a contact patch of area A; near the patch (closer than
+// twice its side) it is integrated as a uniformly loaded square (the normal part
+// exactly in depth by rays, the tangential part by m x m point loads), so that no
+// node sees a singular stress and a uniform pressure q over a wide area gives q at
+// every depth.
+#pragma once
+
+#include <cmath>
+
+#include "vtim/base/hostdev.h"
+#include "vtim/mechanics/soil_state.h"
+
+namespace vtim {
+
+constexpr float kPi = 3.14159265358979f;
+constexpr int kMaxNearFieldSplit = 8;
+
+// Eq. 4: v = 6 + (6 - 4)(rho - rho_min) / (rho_min - rho_max), rho clamped to the
+// bounds; or the class's fixed factor.
+VTIM_HOSTDEV VTIM_INLINE float ConcentrationFactor(const SoilConstants& s, float rho) {
+  if (s.concentration_mode == int32_t(ConcentrationMode::kFixed)) return s.concentration_factor;
+  rho = fminf(fmaxf(rho, s.min_density), s.max_density);
+  return 6.0f + 2.0f * (rho - s.min_density) / (s.min_density - s.max_density);
+}
+
+// (z / R)^v / R^2 and its pieces for R^2 = r2 + z^2.
+VTIM_HOSTDEV VTIM_INLINE float PowerRatio(float v, float r2, float z, float* inv_R2) {
+  const float R2 = r2 + z * z;
+  *inv_R2 = 1.0f / R2;
+  // (z / R)^v = (z^2 / R^2)^(v / 2)
+  return expf(0.5f * v * logf(z * z * *inv_R2));
+}
+
+// Eq. 5: sigma_z = v W z^v / (2 pi R^(v + 2)), Pa. W > 0 presses down. REQUIRES z > 0.
+VTIM_HOSTDEV VTIM_INLINE float FrohlichStress(float v, float W, float r2, float z) {
+  float inv_R2;
+  const float p = PowerRatio(v, r2, z, &inv_R2);
+  return v * W * (1.0f / (2.0f * kPi)) * p * inv_R2;
+}
+
+// Eq. 12 generalised: sigma_z = v (v - 2) H x z^(v - 1) / (2 pi R^(v + 2)), where x is
+// the horizontal distance along the force (positive ahead of it). For v = 3 this is
+// 3 H x z^2 / (2 pi R^5). Here hx, hy is the force and dx, dy the offset of the point.
+VTIM_HOSTDEV VTIM_INLINE float CerrutiStress(float v, float hx, float hy, float dx, float dy, float z) {
+  float inv_R2;
+  const float p = PowerRatio(v, dx * dx + dy * dy, z, &inv_R2);
+  // H x z^(v-1) / R^(v+2) = (H . d) (z/R)^v / (z R^2)
+  return v * (v - 2.0f) * (1.0f / (2.0f * kPi)) * (hx * dx + hy * dy) * p * inv_R2 / z;
+}
+
+// The matching horizontal shear stress tau_zx = v (v - 2) H x^2 z^(v - 2) / (2 pi R^(v + 2))
+// for a force along x; over a plane it integrates to H. For tests of the family.
+VTIM_HOSTDEV VTIM_INLINE float CerrutiShearStress(float v, float h, float x, float y, float z) {
+  float inv_R2;
+  const float p = PowerRatio(v, x * x + y * y, z, &inv_R2);
+  return v * (v - 2.0f) * (1.0f / (2.0f * kPi)) * h * x * x * p * inv_R2 / (z * z);
+}
+
+// One surface load, as the soil sees it.
+struct SurfaceLoad {
+  float x = 0, y = 0;          // local position of the contact point, m
+  float fz = 0;                // normal force, N, > 0 presses down
+  float fx = 0, fy = 0;        // tangential force the contact applies to the soil, N
+  float area = 0;              // contact area, m^2 (> 0)
+  float shear_x = 0, shear_y = 0;      // Janosi shear displacement j of the contact since it began, m
+  float slip_x = 0, slip_y = 0;        // slip of the contact over the soil during this step, m
+  float bulldoze_x = 0, bulldoze_y = 0;  // sideways motion of the contact in its rut this step, m
+};
+
+// Frohlich stress under a uniformly loaded square of side `side` and pressure q, at a
+// point offset (dx, dy) from its centre, depth z. In polar coordinates about the
+// point, the radial integral is closed-form: from t1 to t2 along a ray it is
+// (z^2 / (t1^2 + z^2))^(v/2) - (z^2 / (t2^2 + z^2))^(v/2); the rays are summed over
+// kNearFieldRays angles. Exact in depth (q at z -> 0 under the square), so it holds
+// however shallow the node is.
+constexpr int kNearFieldRays = 48;
+VTIM_HOSTDEV VTIM_INLINE float FrohlichSquareStress(float v, float q, float side, float dx, float dy, float z) {
+  // The square in coordinates centred on the point.
+  const float ax = -0.5f * side - dx, bx = 0.5f * side - dx, ay = -0.5f * side - dy, by = 0.5f * side - dy;
+  const float z2 = z * z, half_v = 0.5f * v;
+  float sum = 0;
+  for (int k = 0; k < kNearFieldRays; ++k) {
+    const float th = (k + 0.5f) * (2.0f * kPi / kNearFieldRays);
+    const float c = cosf(th), s = sinf(th);
+    // Slab intersection of the ray t (c, s), t >= 0, with the square.
+    float t1 = 0.0f, t2 = INFINITY;
+    if (fabsf(c) > 1e-12f) {
+      float u = ax / c, w = bx / c;
+      if (u > w) { const float x = u; u = w; w = x; }
+      t1 = fmaxf(t1, u);
+      t2 = fminf(t2, w);
+    } else if (ax > 0.0f || bx < 0.0f) {
+      continue;
+    }
+    if (fabsf(s) > 1e-12f) {
+      float u = ay / s, w = by / s;
+      if (u > w) { const float x = u; u = w; w = x; }
+      t1 = fmaxf(t1, u);
+      t2 = fminf(t2, w);
+    } else if (ay > 0.0f || by < 0.0f) {
+      continue;
+    }
+    if (t2 <= t1) continue;
+    sum += expf(half_v * logf(z2 / (t1 * t1 + z2))) - expf(half_v * logf(z2 / (t2 * t2 + z2)));
+  }
+  return q * sum * (1.0f / kNearFieldRays);
+}
+
+// Vertical stress at a point (dx, dy) from the load (horizontal offset of the point
+// from the load) at depth z with concentration factor v: normal plus tangential part,
+// the near field integrated over the contact square.
+VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float dx, float dy, float z) {
+  const float side = sqrtf(L.area);
+  const float d2 = dx * dx + dy * dy;
+  if (d2 + z * z >= 4.0f * side * side) {
+    return FrohlichStress(v, L.fz, d2, z) + CerrutiStress(v, L.fx, L.fy, dx, dy, z);
+  }
+  float sum = FrohlichSquareStress(v, L.fz / L.area, side, dx, dy, z);
+  if (L.fx == 0.0f && L.fy == 0.0f) return sum;
+  // The tangential part: m x m point loads over the square (its kernel has no
+  // closed-form radial integral for general v).
+  int m = int(ceilf(2.0f * side / z));
+  m = m < 2 ? 2 : (m > kMaxNearFieldSplit ? kMaxNearFieldSplit : m);
+  const float h = side / float(m), w = 1.0f / float(m * m);
+  for (int b = 0; b < m; ++b) {
+    const float sy = dy - (-0.5f * side + (b + 0.5f) * h);
+    for (int a = 0; a < m; ++a) {
+      const float sx = dx - (-0.5f * side + (a + 0.5f) * h);
+      sum += CerrutiStress(v, L.fx * w, L.fy * w, sx, sy, z);
+    }
+  }
+  return sum;
+}
+
+}  // namespace vtim

@@ -1,0 +1,241 @@
+#include "vtim/mechanics/soil_step.h"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <thread>
+
+#include "vtim/mechanics/compaction.h"
+#include "vtim/mechanics/shear.h"
+
+namespace vtim {
+namespace {
+
+// Runs body(first, last, thread) over [0, n) split into contiguous parts.
+void ParallelFor(size_t n, int threads, const std::function<void(size_t, size_t, int)>& body) {
+  if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+  threads = int(std::min<size_t>(size_t(threads), std::max<size_t>(1, n / 16)));
+  if (threads <= 1) {
+    body(0, n, 0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  const size_t chunk = (n + size_t(threads) - 1) / size_t(threads);
+  for (int t = 0; t < threads; ++t) {
+    const size_t first = std::min(n, size_t(t) * chunk), last = std::min(n, first + chunk);
+    pool.emplace_back(body, first, last, t);
+  }
+  for (std::thread& th : pool) th.join();
+}
+
+bool Finite(float v) { return std::isfinite(v); }
+
+Status CheckLoad(const SurfaceLoad& L, size_t i) {
+  const std::string at = "loads[" + std::to_string(i) + "].";
+  const float fields[] = {L.x, L.y, L.fz, L.fx, L.fy, L.area, L.shear_x, L.shear_y, L.slip_x, L.slip_y,
+                          L.bulldoze_x, L.bulldoze_y};
+  const char* names[] = {"x", "y", "fz", "fx", "fy", "area", "shear_x", "shear_y", "slip_x", "slip_y",
+                         "bulldoze_x", "bulldoze_y"};
+  for (size_t k = 0; k < std::size(fields); ++k) {
+    if (!Finite(fields[k])) return Status::InvalidArgument(at + names[k] + " is not finite");
+  }
+  if (!(L.area > 0 && L.area <= 1.0f)) return Status::InvalidArgument(at + "area must be in (0, 1] m^2");
+  if (L.fz < 0) return Status::InvalidArgument(at + "fz must be >= 0 N (a load presses down)");
+  if (L.fz > 1e7f || std::fabs(L.fx) > 1e7f || std::fabs(L.fy) > 1e7f) {
+    return Status::InvalidArgument(at + "forces must be below 1e7 N");
+  }
+  return Status::Ok();
+}
+
+// The column whose cell holds local (x, y), or -1 outside the region.
+long ColumnAt(const SoilRegionView& r, float x, float y) {
+  const long i = std::lround((x - r.origin_x) / r.spacing), j = std::lround((y - r.origin_y) / r.spacing);
+  if (i < 0 || j < 0 || i >= r.nx || j >= r.ny) return -1;
+  return j * r.nx + i;
+}
+
+// Columns whose centres lie in the rectangle centred at (cx, cy), `length` along the
+// unit direction (ux, uy) and `width` across it; the nearest column when none does.
+std::vector<size_t> ColumnsInRect(const SoilRegionView& r, float cx, float cy, float ux, float uy, float length,
+                                  float width) {
+  std::vector<size_t> out;
+  const float reach = 0.5f * std::sqrt(length * length + width * width) + r.spacing;
+  const long i0 = std::max(0L, long(std::floor((cx - reach - r.origin_x) / r.spacing)));
+  const long i1 = std::min(long(r.nx) - 1, long(std::ceil((cx + reach - r.origin_x) / r.spacing)));
+  const long j0 = std::max(0L, long(std::floor((cy - reach - r.origin_y) / r.spacing)));
+  const long j1 = std::min(long(r.ny) - 1, long(std::ceil((cy + reach - r.origin_y) / r.spacing)));
+  for (long j = j0; j <= j1; ++j) {
+    for (long i = i0; i <= i1; ++i) {
+      const float dx = r.origin_x + i * r.spacing - cx, dy = r.origin_y + j * r.spacing - cy;
+      const float along = dx * ux + dy * uy, across = -dx * uy + dy * ux;
+      if (std::fabs(along) <= 0.5f * length && std::fabs(across) <= 0.5f * width) out.push_back(size_t(j * r.nx + i));
+    }
+  }
+  if (out.empty()) {
+    const long c = ColumnAt(r, cx, cy);
+    if (c >= 0) out.push_back(size_t(c));
+  }
+  return out;
+}
+
+}  // namespace
+
+void NodeDepths(const SoilRegionView& r, size_t column, float* depth) {
+  const SoilNode* n = r.nodes + column * size_t(r.layers);
+  float top = 0;
+  for (int k = 0; k < r.layers; ++k) {
+    const float h = LayerThickness(n[k], r.layer_thickness[k]);
+    depth[k] = top + 0.5f * h;
+    top += h;
+  }
+}
+
+float CompactionSinkage(const SoilRegionView& r, size_t column) {
+  const SoilNode* n = r.nodes + column * size_t(r.layers);
+  float s = 0;
+  for (int k = 0; k < r.layers; ++k) s += r.layer_thickness[k] - LayerThickness(n[k], r.layer_thickness[k]);
+  return s;
+}
+
+float HeightChange(const SoilRegionView& r, size_t column) {
+  const SoilColumn& c = r.columns[column];
+  return c.berm - c.removed - CompactionSinkage(r, column);
+}
+
+Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
+                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                      StepTotals* totals) {
+  if (!(dt > 0 && dt <= 10.0f)) return Status::InvalidArgument("dt must be in (0, 10] s");
+  if (r.nx <= 0 || r.ny <= 0 || r.layers <= 0 || !(r.spacing > 0) || !r.nodes || !r.columns || !r.soil_class ||
+      !r.constants || !r.layer_thickness) {
+    return Status::InvalidArgument("the soil region is empty or incomplete");
+  }
+  for (size_t i = 0; i < loads.size(); ++i) VTIM_RETURN_IF_ERROR(CheckLoad(loads[i], i));
+
+  const size_t columns = r.column_count(), nodes = r.node_count();
+  const int L = r.layers;
+  const float area = r.spacing * r.spacing;
+  scratch->stress.assign(nodes, 0.0f);
+  scratch->compression.assign(nodes, 0.0f);
+  scratch->energy.assign(nodes, 0.0f);
+  per_load->assign(loads.size(), LoadResponse());
+  *totals = StepTotals();
+
+  // 1. Stress: every load on every node, at the depths of the step's start.
+  ParallelFor(columns, options.threads, [&](size_t first, size_t last, int) {
+    std::vector<float> depth(static_cast<size_t>(L));
+    for (size_t c = first; c < last; ++c) {
+      NodeDepths(r, c, depth.data());
+      const float cx = r.origin_x + float(c % size_t(r.nx)) * r.spacing;
+      const float cy = r.origin_y + float(c / size_t(r.nx)) * r.spacing;
+      const SoilConstants& s = r.constants[r.soil_class[c]];
+      for (int k = 0; k < L; ++k) {
+        const size_t n = c * size_t(L) + size_t(k);
+        const float v = ConcentrationFactor(s, r.nodes[n].density);
+        float sigma = 0;
+        for (const SurfaceLoad& load : loads) sigma += LoadStress(load, v, cx - load.x, cy - load.y, depth[size_t(k)]);
+        scratch->stress[n] = sigma;
+      }
+    }
+  });
+  totals->stress_pairs = int64_t(nodes) * int64_t(loads.size());
+
+  // 2. Compaction of every node; the energy of each compressed node is shared among
+  //    the loads by their share of its (point-load) normal stress.
+  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::vector<double>> share(size_t(threads), std::vector<double>(loads.size(), 0.0));
+  ParallelFor(columns, options.threads, [&](size_t first, size_t last, int t) {
+    std::vector<float> depth(static_cast<size_t>(L)), weight(loads.size());
+    for (size_t c = first; c < last; ++c) {
+      NodeDepths(r, c, depth.data());
+      const float cx = r.origin_x + float(c % size_t(r.nx)) * r.spacing;
+      const float cy = r.origin_y + float(c / size_t(r.nx)) * r.spacing;
+      const SoilConstants& s = r.constants[r.soil_class[c]];
+      for (int k = 0; k < L; ++k) {
+        const size_t n = c * size_t(L) + size_t(k);
+        const float v = ConcentrationFactor(s, r.nodes[n].density);
+        const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, scratch->stress[n], dt, &r.nodes[n]);
+        scratch->compression[n] = step.compression;
+        scratch->energy[n] = step.energy;
+        if (step.energy <= 0 || loads.empty()) continue;
+        double sum = 0;
+        for (size_t i = 0; i < loads.size(); ++i) {
+          const float dx = cx - loads[i].x, dy = cy - loads[i].y;
+          weight[i] = FrohlichStress(v, loads[i].fz, dx * dx + dy * dy, depth[size_t(k)]);
+          sum += weight[i];
+        }
+        if (sum <= 0) continue;
+        for (size_t i = 0; i < loads.size(); ++i) share[size_t(t)][i] += double(step.energy) * weight[i] / sum;
+      }
+    }
+  });
+  for (const auto& s : share) {
+    for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy += float(s[i]);
+  }
+
+  // 3. Shear and bulldozing at each contact.
+  for (size_t i = 0; i < loads.size(); ++i) {
+    const SurfaceLoad& load = loads[i];
+    LoadResponse& out = (*per_load)[i];
+    const long c = ColumnAt(r, load.x, load.y);
+    const SoilConstants& s = r.constants[c >= 0 ? r.soil_class[size_t(c)] : 0];
+    const float j = std::hypot(load.shear_x, load.shear_y);
+    const float tau = JanosiShearStress(s.cohesion, s.tan_friction, load.fz / load.area, j, s.shear_modulus);
+    out.shear_force = tau * load.area;
+    const float slip = std::hypot(load.slip_x, load.slip_y);
+    out.horizontal_energy += out.shear_force * slip;
+    if (c >= 0) {
+      SoilColumn& col = r.columns[size_t(c)];
+      col.shear_displacement = std::max(col.shear_displacement, j);
+      col.horizontal_energy += out.shear_force * slip;
+    }
+    const float push = std::hypot(load.bulldoze_x, load.bulldoze_y);
+    if (push <= 0 || c < 0) continue;
+    // The rut wall the contact pushes: how much higher the soil one contact width
+    // ahead stands than the soil under it. Inside a uniformly sunk track there is
+    // none; at the track's edge it is the rut depth.
+    const float side = std::sqrt(load.area);
+    const float ux = load.bulldoze_x / push, uy = load.bulldoze_y / push;
+    const long ahead = ColumnAt(r, load.x + std::max(side, r.spacing) * ux, load.y + std::max(side, r.spacing) * uy);
+    if (ahead < 0) continue;
+    const float rut = std::max(0.0f, HeightChange(r, size_t(ahead)) - HeightChange(r, size_t(c)));
+    const float phi = std::atan(s.tan_friction);
+    out.bulldozing_force = BulldozingForce(side, rut, s.unit_weight, s.cohesion, s.n_phi, j, s.bulldozing_modulus);
+    out.horizontal_energy += out.bulldozing_force * push;
+    if (rut <= 0) continue;
+    // The contact sweeps side x rut x push of the rut wall ahead of it and heaps it
+    // on the failure wedge beyond: volume is conserved.
+    const float volume = side * rut * push;
+    const float wedge = BermWidth(rut, phi);
+    const float a0 = 0.5f * side + 0.5f * push, a1 = 0.5f * side + push + 0.5f * wedge;
+    std::vector<size_t> from = ColumnsInRect(r, load.x + a0 * ux, load.y + a0 * uy, ux, uy, push, side);
+    std::vector<size_t> to = ColumnsInRect(r, load.x + a1 * ux, load.y + a1 * uy, ux, uy, wedge, side);
+    if (from.empty() || to.empty()) continue;  // at the region's edge: nothing moves
+    for (size_t k : from) r.columns[k].removed += volume / (area * float(from.size()));
+    for (size_t k : to) r.columns[k].berm += volume / (area * float(to.size()));
+    for (size_t k : from) r.columns[k].horizontal_energy += out.bulldozing_force * push / float(from.size());
+    totals->bulldozed_volume += volume;
+  }
+
+  // 4. Totals and the sinkage under each load after the step.
+  for (size_t n = 0; n < nodes; ++n) {
+    totals->compacted_volume += double(scratch->compression[n]) * area;
+    totals->vertical_energy += scratch->energy[n];
+    totals->max_stress = std::max(totals->max_stress, scratch->stress[n]);
+  }
+  for (size_t c = 0; c < columns; ++c) totals->max_sinkage = std::max(totals->max_sinkage, -HeightChange(r, c));
+  for (size_t i = 0; i < loads.size(); ++i) {
+    LoadResponse& out = (*per_load)[i];
+    const long c = ColumnAt(r, loads[i].x, loads[i].y);
+    out.sinkage = c >= 0 ? std::max(0.0f, -HeightChange(r, size_t(c))) : 0.0f;
+    out.power = (out.vertical_energy + out.horizontal_energy) / dt;
+    totals->horizontal_energy += out.horizontal_energy;
+  }
+  totals->power = (totals->vertical_energy + totals->horizontal_energy) / dt;
+  if (!options.keep_stress) {
+    scratch->stress.clear();
+  }
+  return Status::Ok();
+}
+
+}  // namespace vtim

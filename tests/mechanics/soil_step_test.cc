@@ -1,0 +1,225 @@
+#include "vtim/mechanics/soil_step.h"
+
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cmath>
+#include <numeric>
+
+namespace vtim {
+namespace {
+
+// A block of columns of one class with its own storage.
+struct Block {
+  int nx, ny, layers;
+  float spacing;
+  std::vector<float> thickness;
+  std::vector<SoilNode> nodes;
+  std::vector<SoilColumn> columns;
+  std::vector<uint8_t> classes;
+  std::array<SoilConstants, kUscsCount> constants{};
+  SoilRegionView view;
+
+  Block(int nx_, int ny_, float spacing_, Uscs soil = Uscs::kCL, float rho0 = 1250)
+      : nx(nx_), ny(ny_), layers(12), spacing(spacing_) {
+    thickness.assign(size_t(layers), 0.05f);
+    nodes.assign(size_t(nx) * ny * layers, RestingNode(rho0));
+    columns.assign(size_t(nx) * ny, SoilColumn());
+    classes.assign(size_t(nx) * ny, uint8_t(soil));
+    for (int c = 0; c < kUscsCount; ++c) constants[size_t(c)] = MakeSoilConstants(DefaultSoilParameters(Uscs(c)));
+    view = SoilRegionView{nx, ny, layers, spacing, 0.0f, 0.0f, thickness.data(), nodes.data(),
+                          columns.data(), classes.data(), constants.data()};
+  }
+  double LayerMass() const {  // per unit density of water: sum rho H A
+    double m = 0;
+    for (size_t c = 0; c < columns.size(); ++c) {
+      for (int k = 0; k < layers; ++k) {
+        const SoilNode& n = nodes[c * size_t(layers) + size_t(k)];
+        m += double(n.density) * LayerThickness(n, thickness[size_t(k)]) * spacing * spacing;
+      }
+    }
+    return m;
+  }
+  double SurfaceVolumeChange() const {
+    double v = 0;
+    for (size_t c = 0; c < columns.size(); ++c) v += double(HeightChange(view, c)) * spacing * spacing;
+    return v;
+  }
+};
+
+// A 0.2 m x 0.3 m patch of 4 x 6 loads at 150 kPa centred at (x, y).
+std::vector<SurfaceLoad> Patch(float x, float y, float pressure = 150e3f) {
+  std::vector<SurfaceLoad> loads;
+  for (int j = 0; j < 6; ++j) {
+    for (int i = 0; i < 4; ++i) {
+      SurfaceLoad L;
+      L.x = x - 0.075f + 0.05f * i;
+      L.y = y - 0.125f + 0.05f * j;
+      L.area = 0.0025f;
+      L.fz = pressure * L.area;
+      loads.push_back(L);
+    }
+  }
+  return loads;
+}
+
+TEST(SoilStep, CompactionConservesMassAndSinkageIsTheLayersVolumeChange) {
+  Block b(30, 30, 0.04f);
+  const double mass0 = b.LayerMass();
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  double compacted = 0;
+  for (int step = 0; step < 20; ++step) {
+    ASSERT_TRUE(StepSoilRegion(b.view, Patch(0.6f, 0.6f), 0.01f, {}, &scratch, &per_load, &totals).ok());
+    compacted += totals.compacted_volume;
+  }
+  EXPECT_GT(compacted, 0.0);
+  EXPECT_NEAR(b.LayerMass(), mass0, 1e-6 * mass0);
+  EXPECT_NEAR(b.SurfaceVolumeChange(), -compacted, 1e-3 * compacted);
+  EXPECT_GT(totals.max_sinkage, 0.0f);
+  // The first load of the patch is at (0.525, 0.475): column (13, 12).
+  EXPECT_NEAR(per_load[0].sinkage, -HeightChange(b.view, size_t(12 * 30 + 13)), 1e-6);
+}
+
+TEST(SoilStep, TheRutIsWiderThanTheContactPatchAndDeepestUnderIt) {
+  Block b(40, 40, 0.025f);
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  for (int step = 0; step < 10; ++step) {
+    ASSERT_TRUE(StepSoilRegion(b.view, Patch(0.5f, 0.5f, 300e3f), 0.02f, {}, &scratch, &per_load, &totals).ok());
+  }
+  const auto depth = [&](float x, float y) {
+    return -HeightChange(b.view, size_t(std::lround(y / 0.025f)) * 40 + size_t(std::lround(x / 0.025f)));
+  };
+  EXPECT_GT(depth(0.5f, 0.5f), depth(0.5f, 0.4f));
+  EXPECT_GT(depth(0.5f, 0.5f), depth(0.5f, 0.7f));
+  EXPECT_GT(depth(0.625f, 0.5f), 0.0f);  // beyond the patch's edge (0.1 m from the centre in x)
+  EXPECT_GT(depth(0.5f, 0.7f), 0.0f);    // beyond its edge in y
+}
+
+TEST(SoilStep, EnergyNeverDecreasesAndPerLoadSharesAddUpToTheTotal) {
+  Block b(24, 24, 0.05f);
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  double last = 0;
+  for (int step = 0; step < 30; ++step) {
+    const float pressure = step < 15 ? 200e3f : 0.0f;  // load, then release
+    std::vector<SurfaceLoad> loads = Patch(0.6f, 0.6f, pressure);
+    ASSERT_TRUE(StepSoilRegion(b.view, loads, 0.01f, {}, &scratch, &per_load, &totals).ok());
+    double node_energy = 0;
+    for (const SoilNode& n : b.nodes) node_energy += n.energy;
+    EXPECT_GE(node_energy, last);
+    if (step >= 16) EXPECT_NEAR(node_energy, last, 1e-12) << "no energy in rebound";
+    double shares = 0;
+    for (const LoadResponse& r : per_load) shares += r.vertical_energy;
+    EXPECT_NEAR(shares, totals.vertical_energy, 1e-4 * totals.vertical_energy + 1e-12);
+    EXPECT_NEAR(totals.power, (totals.vertical_energy + totals.horizontal_energy) / 0.01, 1e-6 + 1e-5 * totals.power);
+    last = node_energy;
+  }
+  EXPECT_GT(last, 0.0);
+}
+
+TEST(SoilStep, BulldozingMovesRutSoilIntoBermsConservingVolume) {
+  Block b(40, 40, 0.025f, Uscs::kSM);
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  for (int step = 0; step < 10; ++step) {  // make a rut
+    ASSERT_TRUE(StepSoilRegion(b.view, Patch(0.5f, 0.5f, 400e3f), 0.02f, {}, &scratch, &per_load, &totals).ok());
+  }
+  double compacted_before = -b.SurfaceVolumeChange();
+  std::vector<SurfaceLoad> loads = Patch(0.5f, 0.5f, 400e3f);
+  for (SurfaceLoad& L : loads) {
+    L.bulldoze_x = 0.005f;  // the contact slides 5 mm sideways (east)
+    L.shear_x = 0.05f;
+  }
+  ASSERT_TRUE(StepSoilRegion(b.view, loads, 0.02f, {}, &scratch, &per_load, &totals).ok());
+  EXPECT_GT(totals.bulldozed_volume, 0.0);
+  double berm = 0, removed = 0;
+  for (const SoilColumn& c : b.columns) {
+    berm += c.berm * 0.025 * 0.025;
+    removed += c.removed * 0.025 * 0.025;
+  }
+  EXPECT_NEAR(berm, removed, 1e-9);
+  EXPECT_NEAR(berm, totals.bulldozed_volume, 1e-6 * berm);
+  // Sinkage plus berms equals the volume change of the layers (bulldozing moves, compaction removes).
+  EXPECT_NEAR(b.SurfaceVolumeChange(), -(compacted_before + totals.compacted_volume), 1e-6 + 1e-3 * compacted_before);
+  // Berms lie east of the patch (x > 0.6 m), none west of it (x < 0.4 m).
+  double east = 0, west = 0;
+  for (int j = 0; j < 40; ++j) {
+    for (int i = 0; i < 40; ++i) {
+      if (i > 24) east += b.columns[size_t(j * 40 + i)].berm;
+      if (i < 16) west += b.columns[size_t(j * 40 + i)].berm;
+    }
+  }
+  EXPECT_GT(east, 0.0);
+  EXPECT_EQ(west, 0.0);
+  double force = 0, horizontal = 0;
+  for (const LoadResponse& r : per_load) {
+    force += r.bulldozing_force;
+    horizontal += r.horizontal_energy;
+  }
+  EXPECT_GT(force, 0.0);
+  EXPECT_NEAR(horizontal, totals.horizontal_energy, 1e-6);
+}
+
+TEST(SoilStep, JanosiShearEnergyIsForceTimesSlip) {
+  Block b(10, 10, 0.05f, Uscs::kSM);
+  SurfaceLoad L;
+  L.x = L.y = 0.25f;
+  L.area = 0.0025f;
+  L.fz = 250.0f;
+  L.shear_x = 0.02f;
+  L.slip_x = 0.001f;
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  ASSERT_TRUE(StepSoilRegion(b.view, {L}, 0.001f, {}, &scratch, &per_load, &totals).ok());
+  const SoilConstants& s = b.constants[size_t(Uscs::kSM)];
+  const float tau = (s.cohesion + 1e5f * s.tan_friction) * (1 - std::exp(-0.02f / s.shear_modulus));
+  EXPECT_NEAR(per_load[0].shear_force, tau * 0.0025f, 1e-3);
+  EXPECT_NEAR(per_load[0].horizontal_energy, tau * 0.0025f * 0.001f, 1e-6);
+  EXPECT_FLOAT_EQ(b.columns[size_t(5 * 10 + 5)].shear_displacement, 0.02f);
+}
+
+TEST(SoilStep, ThreadsDoNotChangeTheResult) {
+  Block one(20, 20, 0.05f), two(20, 20, 0.05f);
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> r1, r2;
+  StepTotals t1, t2;
+  SoilStepOptions single, dual;
+  single.threads = 1;
+  dual.threads = 2;
+  for (int step = 0; step < 5; ++step) {
+    ASSERT_TRUE(StepSoilRegion(one.view, Patch(0.5f, 0.5f), 0.01f, single, &scratch, &r1, &t1).ok());
+    ASSERT_TRUE(StepSoilRegion(two.view, Patch(0.5f, 0.5f), 0.01f, dual, &scratch, &r2, &t2).ok());
+  }
+  for (size_t n = 0; n < one.nodes.size(); ++n) ASSERT_EQ(one.nodes[n].density, two.nodes[n].density);
+  EXPECT_NEAR(t1.vertical_energy, t2.vertical_energy, 1e-9);
+}
+
+TEST(SoilStep, BadLoadsAreRefusedNamingTheFieldAndNothingChanges) {
+  Block b(10, 10, 0.05f);
+  const std::vector<SoilNode> before = b.nodes;
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  std::vector<SurfaceLoad> loads = Patch(0.25f, 0.25f);
+  loads[3].fz = NAN;
+  Status s = StepSoilRegion(b.view, loads, 0.01f, {}, &scratch, &per_load, &totals);
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("loads[3].fz"), std::string::npos) << s.message();
+  loads = Patch(0.25f, 0.25f);
+  loads[0].area = 0;
+  EXPECT_NE(StepSoilRegion(b.view, loads, 0.01f, {}, &scratch, &per_load, &totals).message().find("loads[0].area"),
+            std::string::npos);
+  EXPECT_NE(StepSoilRegion(b.view, Patch(0.25f, 0.25f), -1.0f, {}, &scratch, &per_load, &totals).message().find("dt"),
+            std::string::npos);
+  for (size_t n = 0; n < before.size(); ++n) ASSERT_EQ(b.nodes[n].density, before[n].density);
+}
+
+}  // namespace
+}  // namespace vtim
