@@ -7,3 +7,11 @@ target_link_libraries(vtim_import_lib PUBLIC vtim_db GDAL::GDAL nlohmann_json::n
 add_executable(vtim-import import/main.cc)
 target_link_libraries(vtim-import PRIVATE vtim_import_lib)
 set_target_properties(vtim-import PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# vtim-lab: the mechanics without a server (CSV in and out, the paper's experiments).
+add_library(vtim_lab_lib STATIC lab/csv_table.cc lab/experiments.cc lab/png_image.cc)
+target_include_directories(vtim_lab_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/lab)
+target_link_libraries(vtim_lab_lib PUBLIC vtim_mechanics PNG::PNG)
+add_executable(vtim-lab lab/main.cc)
+target_link_libraries(vtim-lab PRIVATE vtim_lab_lib)
+set_target_properties(vtim-lab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

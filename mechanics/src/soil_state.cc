@@ -1,5 +1,6 @@
 #include "vtim/mechanics/soil_state.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "vtim/mechanics/shear.h"
@@ -29,10 +30,18 @@ SoilConstants MakeSoilConstants(const SoilParameters& p) {
 }
 
 float InitialDensity(const SoilParameters& p, float rci) {
-  constexpr double kHalfRci = 150.0;  // RCI at which the soil is half way between its bounds
-  constexpr double kLooseFraction = 0.3;  // where an unknown RCI puts it
-  const double f = rci > 0 ? double(rci) / (double(rci) + kHalfRci) : kLooseFraction;
-  return float(p.min_dry_density + (p.max_dry_density - p.min_dry_density) * f);
+  const double sigma_p = InitialPreconsolidation(rci);
+  const double rho = p.vcc_density + p.saturation_slope * (p.saturation - p.reference_saturation) +
+                     p.compression_index * std::log10(sigma_p / p.vcc_stress);
+  return float(std::clamp(rho, p.min_dry_density, p.max_dry_density));
+}
+
+double InitialPreconsolidation(float rci) {
+  constexpr double kPsi = 6894.757;
+  constexpr double kConeToPreconsolidation = 5.0;  // cone resistance / preconsolidation stress
+  constexpr double kUnknown = 20e3;                // Pa: a loose soil, where RCI is not known
+  if (!(rci > 0)) return kUnknown;
+  return std::clamp(double(rci) * kPsi / kConeToPreconsolidation, 5e3, 1e6);
 }
 
 }  // namespace vtim

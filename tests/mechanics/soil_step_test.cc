@@ -147,12 +147,13 @@ TEST(SoilStep, BulldozingMovesRutSoilIntoBermsConservingVolume) {
   EXPECT_NEAR(berm, totals.bulldozed_volume, 1e-6 * berm);
   // Sinkage plus berms equals the volume change of the layers (bulldozing moves, compaction removes).
   EXPECT_NEAR(b.SurfaceVolumeChange(), -(compacted_before + totals.compacted_volume), 1e-6 + 1e-3 * compacted_before);
-  // Berms lie east of the patch (x > 0.6 m), none west of it (x < 0.4 m).
+  // The loads cover columns 17 to 23 (x = 0.425 to 0.575 m): berms lie east of them,
+  // none west.
   double east = 0, west = 0;
   for (int j = 0; j < 40; ++j) {
     for (int i = 0; i < 40; ++i) {
-      if (i > 24) east += b.columns[size_t(j * 40 + i)].berm;
-      if (i < 16) west += b.columns[size_t(j * 40 + i)].berm;
+      if (i >= 24) east += b.columns[size_t(j * 40 + i)].berm;
+      if (i <= 16) west += b.columns[size_t(j * 40 + i)].berm;
     }
   }
   EXPECT_GT(east, 0.0);

@@ -31,8 +31,8 @@ struct SoilParameters {
   // Below the preconsolidation stress: a line of slight slope through the peak.
   double recompression_index = 25;    // kg/m^3 per decade of stress
   double rebound_constant = 10;       // R_c, kg/m^3
-  double compression_time = 0.05;     // tau_c, s
-  double rebound_time = 0.05;         // tau_r, s
+  double compression_time = 1.0;      // tau_c, s
+  double rebound_time = 0.2;          // tau_r, s
   ConcentrationMode concentration_mode = ConcentrationMode::kFromDensity;
   double concentration_factor = 5;    // v when concentration_mode is kFixed
   // Shear (Eq. 13) and bulldozing (Eq. 14).

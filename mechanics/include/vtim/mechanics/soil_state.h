@@ -63,9 +63,12 @@ struct SoilConstants {
 
 SoilConstants MakeSoilConstants(const SoilParameters& p);
 
-// The first density of a column at a place of this class and Rating Cone Index, the
-// same in every layer (docs/MODEL.md, "Initial state"): RCI 0 (unknown) gives the
-// class's loose state; otherwise rho_min + (rho_max - rho_min) RCI / (RCI + 150).
+// The first state of a column at a place of this class and Rating Cone Index, the
+// same in every layer (docs/MODEL.md, "Initial state"). Assumption: the cone
+// resistance (RCI, psi) is about five times the soil's preconsolidation stress, and
+// the soil lies on its virgin curve there: rho0 = VCC(sigma_p), within the bounds.
+// RCI 0 (unknown) is taken as a loose soil, sigma_p = 20 kPa.
+double InitialPreconsolidation(float rci);  // Pa
 float InitialDensity(const SoilParameters& p, float rci);
 
 // A node at rest at density rho0.
