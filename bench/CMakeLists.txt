@@ -5,3 +5,7 @@ if(NOT VTIM_DEVICE_ONLY)
   target_link_libraries(query_bench PRIVATE vtim_server_lib vtim_import_lib vtim_proto benchmark::benchmark)
   set_target_properties(query_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()
+
+add_executable(soil_bench soil_bench.cc)
+target_link_libraries(soil_bench PRIVATE vtim_mechanics benchmark::benchmark Threads::Threads)
+set_target_properties(soil_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
