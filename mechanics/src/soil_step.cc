@@ -47,6 +47,10 @@ Status CheckLoad(const SurfaceLoad& L, size_t i) {
   return Status::Ok();
 }
 
+// Local coordinates of column c's centre.
+float ColumnX(const SoilRegionView& r, size_t c) { return r.origin_x + float(c % size_t(r.nx)) * r.spacing; }
+float ColumnY(const SoilRegionView& r, size_t c) { return r.origin_y + float(c / size_t(r.nx)) * r.spacing; }
+
 // The column whose cell holds local (x, y), or -1 outside the region.
 long ColumnAt(const SoilRegionView& r, float x, float y) {
   const long i = std::lround((x - r.origin_x) / r.spacing), j = std::lround((y - r.origin_y) / r.spacing);
@@ -126,8 +130,7 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
     std::vector<float> depth(static_cast<size_t>(L));
     for (size_t c = first; c < last; ++c) {
       NodeDepths(r, c, depth.data());
-      const float cx = r.origin_x + float(c % size_t(r.nx)) * r.spacing;
-      const float cy = r.origin_y + float(c / size_t(r.nx)) * r.spacing;
+      const float cx = ColumnX(r, c), cy = ColumnY(r, c);
       const SoilConstants& s = r.constants[r.soil_class[c]];
       for (int k = 0; k < L; ++k) {
         const size_t n = c * size_t(L) + size_t(k);
@@ -148,8 +151,7 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
     std::vector<float> depth(static_cast<size_t>(L)), weight(loads.size());
     for (size_t c = first; c < last; ++c) {
       NodeDepths(r, c, depth.data());
-      const float cx = r.origin_x + float(c % size_t(r.nx)) * r.spacing;
-      const float cy = r.origin_y + float(c / size_t(r.nx)) * r.spacing;
+      const float cx = ColumnX(r, c), cy = ColumnY(r, c);
       const SoilConstants& s = r.constants[r.soil_class[c]];
       for (int k = 0; k < L; ++k) {
         const size_t n = c * size_t(L) + size_t(k);

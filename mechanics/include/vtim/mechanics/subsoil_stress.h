@@ -80,6 +80,16 @@ struct SurfaceLoad {
 // kNearFieldRays angles. Exact in depth (q at z -> 0 under the square), so it holds
 // however shallow the node is.
 constexpr int kNearFieldRays = 48;
+
+// Narrows [t1, t2] to where the ray coordinate t * dir lies in [lo, hi]; false when
+// the ray runs parallel to the slab outside it.
+VTIM_HOSTDEV VTIM_INLINE bool ClipToSlab(float lo, float hi, float dir, float* t1, float* t2) {
+  if (fabsf(dir) <= 1e-12f) return lo <= 0.0f && hi >= 0.0f;
+  const float u = lo / dir, w = hi / dir;
+  *t1 = fmaxf(*t1, fminf(u, w));
+  *t2 = fminf(*t2, fmaxf(u, w));
+  return true;
+}
 VTIM_HOSTDEV VTIM_INLINE float FrohlichSquareStress(float v, float q, float side, float dx, float dy, float z) {
   // The square in coordinates centred on the point.
   const float ax = -0.5f * side - dx, bx = 0.5f * side - dx, ay = -0.5f * side - dy, by = 0.5f * side - dy;
@@ -90,23 +100,7 @@ VTIM_HOSTDEV VTIM_INLINE float FrohlichSquareStress(float v, float q, float side
     const float c = cosf(th), s = sinf(th);
     // Slab intersection of the ray t (c, s), t >= 0, with the square.
     float t1 = 0.0f, t2 = INFINITY;
-    if (fabsf(c) > 1e-12f) {
-      float u = ax / c, w = bx / c;
-      if (u > w) { const float x = u; u = w; w = x; }
-      t1 = fmaxf(t1, u);
-      t2 = fminf(t2, w);
-    } else if (ax > 0.0f || bx < 0.0f) {
-      continue;
-    }
-    if (fabsf(s) > 1e-12f) {
-      float u = ay / s, w = by / s;
-      if (u > w) { const float x = u; u = w; w = x; }
-      t1 = fmaxf(t1, u);
-      t2 = fminf(t2, w);
-    } else if (ay > 0.0f || by < 0.0f) {
-      continue;
-    }
-    if (t2 <= t1) continue;
+    if (!ClipToSlab(ax, bx, c, &t1, &t2) || !ClipToSlab(ay, by, s, &t1, &t2) || t2 <= t1) continue;
     sum += expf(half_v * logf(z2 / (t1 * t1 + z2))) - expf(half_v * logf(z2 / (t2 * t2 + z2)));
   }
   return q * sum * (1.0f / kNearFieldRays);
