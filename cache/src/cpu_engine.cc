@@ -190,14 +190,8 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
   StatusOr<TerrainInfo> terrain = TerrainById(batch.terrain);
   if (!terrain.ok()) return terrain.status();
   const TerrainGrid& grid = terrain->grid;
-  const uint32_t fields = batch.fields == 0 ? kQueryAll : batch.fields;
-
-  // Map: each point to its tile key; reduce: the unique keys (spatial hash).
   const size_t n = batch.count;
   std::vector<double> lx(n), ly(n);
-  std::vector<uint32_t> unique_of(n);
-  std::vector<TileKey> unique;
-  TileHashTable dedupe(uint32_t(std::min<size_t>(n, size_t(grid.tiles_x()) * grid.tiles_y()) + 1));
   for (size_t i = 0; i < n; ++i) {
     const double x = batch.x[i], y = batch.y[i];
     if (!std::isfinite(x) || !std::isfinite(y)) {
@@ -213,19 +207,33 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
         << grid.origin_y + grid.height() << "]";
       return Status::OutOfRange(m.str());
     }
+  }
+  Status s = QueryLocal(*terrain, lx.data(), ly.data(), n, batch.fields == 0 ? kQueryAll : batch.fields, true, result);
+  if (!s.ok()) {
+    *result = QueryResult();
+    return s;
+  }
+  std::lock_guard<std::mutex> lock(mu_);
+  ++stats_.queries;
+  stats_.points += n;
+  return Status::Ok();
+}
+
+Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, uint32_t fields,
+                             bool with_soil, QueryResult* result) {
+  const TerrainGrid& grid = terrain.grid;
+  // Map: each point to its tile key; reduce: the unique keys (spatial hash).
+  std::vector<uint32_t> unique_of(n);
+  std::vector<TileKey> unique;
+  TileHashTable dedupe(uint32_t(std::min<size_t>(n, size_t(grid.tiles_x()) * grid.tiles_y()) + 1));
+  for (size_t i = 0; i < n; ++i) {
     const TileKey key = grid.TileOfLocal(lx[i], ly[i]);
     unique_of[i] = dedupe.Insert(key, uint32_t(unique.size()));
     if (unique_of[i] == unique.size()) unique.push_back(key);
   }
-
-  if (fields & kQueryHeight) result->height.resize(n);
-  if (fields & kQueryUndisturbedHeight) result->undisturbed_height.resize(n);
-  if (fields & kQueryHeightChange) result->height_change.resize(n);
-  if (fields & kQueryNormal) {
-    result->normal_x.resize(n);
-    result->normal_y.resize(n);
-    result->normal_z.resize(n);
-  }
+  const bool heights = fields & (kQueryHeight | kQueryUndisturbedHeight | kQueryHeightChange | kQueryNormal);
+  std::vector<double> base(heights ? n : 0);
+  std::vector<float> slope_x(heights ? n : 0), slope_y(heights ? n : 0);
   if (fields & kQueryRci) result->rci.resize(n);
   if (fields & kQueryUscs) result->uscs.resize(n);
 
@@ -245,10 +253,7 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
       std::unique_lock<std::mutex> lock(mu_);
       released_.wait_for(lock, std::chrono::milliseconds(5));
     }
-    if (!acquired.ok()) {
-      *result = QueryResult();
-      return acquired;
-    }
+    VTIM_RETURN_IF_ERROR(acquired);
     for (size_t i = 0; i < n; ++i) {
       const uint32_t u = unique_of[i];
       if (u < first || u >= last) continue;
@@ -260,18 +265,11 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
       view.patch_count = int(slot.patch_headers.size());
       view.patch_headers = slot.patch_headers.data();
       view.patch_data = slot.patch_data.data();
-      const SurfaceSample s = EvaluateUndisturbed(view, float(lx[i]), float(ly[i]));
-      // The soil state (issue 3) will supply the change in height; none exists yet.
-      const float change = 0.0f;
-      const double undisturbed = grid.z_reference + double(s.height);
-      if (fields & kQueryHeight) result->height[i] = undisturbed + change;
-      if (fields & kQueryUndisturbedHeight) result->undisturbed_height[i] = undisturbed;
-      if (fields & kQueryHeightChange) result->height_change[i] = change;
-      if (fields & kQueryNormal) {
-        const Normal nrm = SurfaceNormal(s);
-        result->normal_x[i] = nrm.x;
-        result->normal_y[i] = nrm.y;
-        result->normal_z[i] = nrm.z;
+      if (heights) {
+        const SurfaceSample s = EvaluateUndisturbed(view, float(lx[i]), float(ly[i]));
+        base[i] = grid.z_reference + double(s.height);
+        slope_x[i] = s.dhdx;
+        slope_y[i] = s.dhdy;
       }
       if (fields & (kQueryRci | kQueryUscs)) {
         const int ci = std::clamp(int(std::floor((lx[i] - view.origin_x) / grid.spacing)), 0, cells - 1);
@@ -283,15 +281,53 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
     }
     Release(slot_of, first, last);
   }
-  std::lock_guard<std::mutex> lock(mu_);
-  ++stats_.queries;
-  stats_.points += n;
+  if (!heights) return Status::Ok();
+  // The soil state's change in height and its slopes, where loads have been.
+  std::vector<float> change(n, 0.0f);
+  if (with_soil) {
+    std::lock_guard<std::mutex> lock(soil_mu_);
+    for (size_t i = 0; i < n; ++i) {
+      float dx = 0, dy = 0;
+      VTIM_RETURN_IF_ERROR(SampleHeightChange(terrain, lx[i], ly[i], &change[i], &dx, &dy));
+      slope_x[i] += dx;
+      slope_y[i] += dy;
+    }
+  }
+  if (fields & kQueryHeight) {
+    result->height.resize(n);
+    for (size_t i = 0; i < n; ++i) result->height[i] = base[i] + double(change[i]);
+  }
+  if (fields & kQueryUndisturbedHeight) result->undisturbed_height = base;
+  if (fields & kQueryHeightChange) result->height_change = change;
+  if (fields & kQueryNormal) {
+    result->normal_x.resize(n);
+    result->normal_y.resize(n);
+    result->normal_z.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      const Normal nrm = SurfaceNormal(SurfaceSample{0.0f, slope_x[i], slope_y[i]});
+      result->normal_x[i] = nrm.x;
+      result->normal_y[i] = nrm.y;
+      result->normal_z[i] = nrm.z;
+    }
+  }
   return Status::Ok();
 }
 
 CacheStats CpuEngine::stats() const {
-  std::lock_guard<std::mutex> lock(mu_);
-  return stats_;
+  CacheStats s;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    s = stats_;
+  }
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  s.steps = soil_stats_.steps;
+  s.soil_tiles_created = soil_stats_.soil_tiles_created;
+  s.soil_tiles_written = soil_stats_.soil_tiles_written;
+  s.evictions_soil = soil_stats_.evictions_soil;
+  s.soil_tiles = uint32_t(soil_.size());
+  s.dirty_soil_tiles = 0;
+  for (const auto& [key, entry] : soil_) s.dirty_soil_tiles += entry.dirty ? 1 : 0;
+  return s;
 }
 
 }  // namespace vtim

@@ -69,4 +69,29 @@ Status MemoryTileSource::FindPatches(uint32_t terrain, const LocalBox& box, std:
   return Status::Ok();
 }
 
+Status MemoryTileSource::ReadSoilTile(const TileKey& key, SoilTile* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = soil_.find(key);
+  if (it == soil_.end()) return Status::NotFound("no soil state at this tile");
+  *out = it->second;
+  return Status::Ok();
+}
+
+Status MemoryTileSource::WriteSoilTiles(const std::vector<const SoilTile*>& tiles) {
+  std::lock_guard<std::mutex> lock(mu_);
+  for (const SoilTile* t : tiles) soil_[t->key] = *t;
+  return Status::Ok();
+}
+
+Status MemoryTileSource::ReadSoilClasses(uint32_t, std::vector<SoilParameters>* out) {
+  out->clear();
+  for (int c = 0; c < kUscsCount; ++c) out->push_back(DefaultSoilParameters(Uscs(c)));
+  return Status::Ok();
+}
+
+size_t MemoryTileSource::soil_tile_count() const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return soil_.size();
+}
+
 }  // namespace vtim

@@ -271,9 +271,12 @@ Status Store::ReadTerrainLocked(uint32_t id, TerrainInfo* info) {
   t.max_height = s.Double(11);
   t.nurbs_patch_count = s.Int(12);
   if (schema_version_ >= 2) {
-    Stmt g(db_, "SELECT spacing FROM soil_grid WHERE terrain_id = ?");
+    Stmt g(db_, "SELECT spacing, columns_per_tile FROM soil_grid WHERE terrain_id = ?");
     g.Bind(1, int64_t(id));
-    if (g.Step()) t.soil_grid_spacing = g.Double(0);
+    if (g.Step()) {
+      t.soil_grid_spacing = g.Double(0);
+      t.soil_columns_per_tile = int32_t(g.Int(1));
+    }
     VTIM_RETURN_IF_ERROR(g.status());
     Stmt l(db_, "SELECT thickness FROM soil_layer WHERE terrain_id = ? ORDER BY layer");
     l.Bind(1, int64_t(id));
@@ -395,11 +398,54 @@ Status Store::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<Nur
   return s.status();
 }
 
+Status Store::ReadSoilTile(const TileKey& key, SoilTile* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT payload FROM soil_state_tile WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+  if (!s.Step()) {
+    VTIM_RETURN_IF_ERROR(s.status());
+    return Status::NotFound("no soil state at " + TileName(key));
+  }
+  Status d = DecodeSoilTile(s.Blob(0), key, out);
+  if (!d.ok()) return d.WithContext("soil state of " + TileName(key));
+  return Status::Ok();
+}
+
+Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles) {
+  std::vector<std::string> payloads;
+  payloads.reserve(tiles.size());
+  for (const SoilTile* t : tiles) payloads.push_back(EncodeSoilTile(*t));
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("writing soil tiles", [&]() -> Status {
+    for (size_t i = 0; i < tiles.size(); ++i) {
+      Stmt s(db_, "INSERT OR REPLACE INTO soil_state_tile(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+      s.Bind(1, int64_t(tiles[i]->key.terrain)).Bind(2, int64_t(tiles[i]->key.tx)).Bind(3, int64_t(tiles[i]->key.ty));
+      s.BindBlob(4, payloads[i]);
+      VTIM_RETURN_IF_ERROR(s.Run());
+    }
+    return Status::Ok();
+  });
+}
+
+Status Store::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) {
+  out->clear();
+  for (int c = 0; c < kUscsCount; ++c) out->push_back(DefaultSoilParameters(Uscs(c)));
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < 2) return Status::Ok();
+  Stmt s(db_, (std::string("SELECT uscs, ") + kSoilColumns + " FROM soil_class WHERE terrain_id = ?").c_str());
+  s.Bind(1, int64_t(terrain));
+  while (s.Step()) {
+    const int64_t code = s.Int(0);
+    if (code >= 0 && code < kUscsCount) (*out)[size_t(code)] = ReadSoil(s, 1);
+  }
+  return s.status();
+}
+
 Status Store::SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) {
   if (!(std::isfinite(spacing) && spacing > 0 && spacing <= 1.0)) {
     return Status::InvalidArgument("soil grid spacing must be in (0, 1] m");
   }
-  if (layers.empty() || layers.size() > 256) return Status::InvalidArgument("the profile needs 1 to 256 layers");
+  if (layers.empty() || layers.size() > 255) return Status::InvalidArgument("the profile needs 1 to 255 layers");
   double depth = 0;
   for (size_t i = 0; i < layers.size(); ++i) {
     if (!(std::isfinite(layers[i]) && layers[i] > 0)) {

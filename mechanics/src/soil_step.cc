@@ -106,16 +106,20 @@ float HeightChange(const SoilRegionView& r, size_t column) {
   return c.berm - c.removed - CompactionSinkage(r, column);
 }
 
+Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt) {
+  if (!(dt > 0 && dt <= 10.0f)) return Status::InvalidArgument("dt must be in (0, 10] s");
+  for (size_t i = 0; i < loads.size(); ++i) VTIM_RETURN_IF_ERROR(CheckLoad(loads[i], i));
+  return Status::Ok();
+}
+
 Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
                       StepTotals* totals) {
-  if (!(dt > 0 && dt <= 10.0f)) return Status::InvalidArgument("dt must be in (0, 10] s");
+  VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   if (r.nx <= 0 || r.ny <= 0 || r.layers <= 0 || !(r.spacing > 0) || !r.nodes || !r.columns || !r.soil_class ||
       !r.constants || !r.layer_thickness) {
     return Status::InvalidArgument("the soil region is empty or incomplete");
   }
-  for (size_t i = 0; i < loads.size(); ++i) VTIM_RETURN_IF_ERROR(CheckLoad(loads[i], i));
-
   const size_t columns = r.column_count(), nodes = r.node_count();
   const int L = r.layers;
   const float area = r.spacing * r.spacing;

@@ -113,6 +113,45 @@ Status DecodeSurfaceTile(std::string_view bytes, const TileKey& expected, Surfac
   return Status::Ok();
 }
 
+std::string EncodeSoilTile(const SoilTile& tile) {
+  const size_t classes = Pad4(tile.soil_class.size());
+  const size_t body = classes + tile.column.size() * sizeof(SoilColumn) + tile.nodes.size() * sizeof(SoilNode);
+  BlockHeader h{kSoilTileMagic, kSoilTileFormat, uint16_t(sizeof(BlockHeader)), uint32_t(body), 0, tile.key.tx,
+                tile.key.ty, tile.key.terrain, uint16_t(tile.columns), uint8_t(tile.layers), 0};
+  std::string out;
+  out.reserve(sizeof(h) + body);
+  Append(&out, &h, sizeof(h));
+  Append(&out, tile.soil_class.data(), tile.soil_class.size());
+  out.resize(sizeof(h) + classes, '\0');
+  Append(&out, tile.column.data(), tile.column.size() * sizeof(SoilColumn));
+  Append(&out, tile.nodes.data(), tile.nodes.size() * sizeof(SoilNode));
+  SealBlock(&out);
+  return out;
+}
+
+Status DecodeSoilTile(std::string_view bytes, const TileKey& expected, SoilTile* out) {
+  BlockHeader h;
+  VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kSoilTileMagic, kSoilTileFormat, &h));
+  if (h.tx != expected.tx || h.ty != expected.ty || h.terrain != expected.terrain) {
+    return Status::Corruption("soil block belongs to terrain " + std::to_string(h.terrain) + " tile (" +
+                              std::to_string(h.tx) + ", " + std::to_string(h.ty) + ")");
+  }
+  if (h.cells == 0 || h.halo_low == 0) return Status::Corruption("unexpected soil tile shape");
+  SoilTile t;
+  t.key = expected;
+  t.Resize(h.cells, h.halo_low);
+  const size_t classes = Pad4(t.soil_class.size()), cols = t.column.size() * sizeof(SoilColumn);
+  if (h.body_bytes != classes + cols + t.nodes.size() * sizeof(SoilNode)) {
+    return Status::Corruption("soil body size does not match columns and layers");
+  }
+  const char* p = bytes.data() + sizeof(BlockHeader);
+  std::memcpy(t.soil_class.data(), p, t.soil_class.size());
+  std::memcpy(t.column.data(), p + classes, cols);
+  std::memcpy(t.nodes.data(), p + classes + cols, t.nodes.size() * sizeof(SoilNode));
+  *out = std::move(t);
+  return Status::Ok();
+}
+
 std::string EncodeNurbsPatch(const NurbsPatch& patch) {
   const size_t body = sizeof(NurbsPatchHeader) + patch.data.size() * sizeof(float);
   BlockHeader h{kNurbsPatchMagic, kNurbsPatchFormat, uint16_t(sizeof(BlockHeader)), uint32_t(body), 0, 0, 0, 0, 0, 0, 0};

@@ -8,8 +8,11 @@
 // tile data is never changed, so points are evaluated without the lock.
 #pragma once
 
+#include <array>
 #include <condition_variable>
+#include <map>
 #include <mutex>
+#include <unordered_map>
 #include <vector>
 
 #include "vtim/cache/engine.h"
@@ -27,6 +30,10 @@ class CpuEngine : public Engine {
   StatusOr<TerrainInfo> FindTerrain(const std::string& name) override;
   Status Query(const QueryBatch& batch, QueryResult* result) override;
   CacheStats stats() const override;
+  Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) override;
+  Status StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt, std::vector<WheelResult>* out,
+                    ApplyResult* soil) override;
+  Status Checkpoint() override;
 
  private:
   struct Slot {
@@ -45,7 +52,30 @@ class CpuEngine : public Engine {
     std::vector<NurbsPatch> patches;
   };
 
+  struct SoilEntry {
+    SoilTile tile;
+    bool exists = false;  // false: no soil state there (not in the source either)
+    bool dirty = false;   // changed since it was last written to the source
+    uint64_t last_use = 0;
+  };
+  struct SoilModel {      // per terrain
+    std::array<SoilConstants, kUscsCount> constants;
+    std::vector<SoilParameters> params;
+  };
+
   StatusOr<TerrainInfo> TerrainById(uint32_t id);
+  // Evaluates points given in local coordinates (REQUIRES: inside the extent); with
+  // with_soil, adds the soil state's change in height (takes soil_mu_).
+  Status QueryLocal(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, uint32_t fields,
+                    bool with_soil, QueryResult* result);
+  // --- soil state (cpu_soil.cc); REQUIRES: soil_mu_ held ---
+  StatusOr<SoilEntry*> SoilEntryFor(const TerrainInfo& terrain, const TileKey& key, bool create);
+  Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, float* change, float* dx, float* dy);
+  StatusOr<const SoilModel*> ModelFor(uint32_t terrain);
+  Status WriteBack(std::vector<SoilEntry*>& entries);
+  Status EvictSoil();
+  // REQUIRES: step_mu_ held.
+  Status ApplyLoadsLocked(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out);
   // Pins the slots of keys[first, last) into slot_of[first, last), paging in what is
   // missing. On failure nothing stays pinned.
   Status Acquire(const TerrainGrid& grid, const std::vector<TileKey>& keys, size_t first, size_t last,
@@ -64,6 +94,13 @@ class CpuEngine : public Engine {
   std::vector<Slot> slots_;            // metadata GUARDED_BY(mu_)
   uint64_t clock_ = 0;                 // GUARDED_BY(mu_)
   CacheStats stats_;                   // GUARDED_BY(mu_)
+
+  std::mutex step_mu_;                 // one soil step at a time, each whole
+  mutable std::mutex soil_mu_;         // guards the soil state below
+  std::unordered_map<uint64_t, SoilEntry> soil_;   // by PackTileKey
+  std::map<uint32_t, SoilModel> models_;
+  uint64_t soil_clock_ = 0;
+  CacheStats soil_stats_;              // steps, soil tiles created and written
 };
 
 }  // namespace vtim

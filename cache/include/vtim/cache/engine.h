@@ -14,6 +14,8 @@
 #include <vector>
 
 #include "vtim/base/status.h"
+#include "vtim/mechanics/soil_step.h"
+#include "vtim/mechanics/tire.h"
 #include "vtim/tile/terrain_info.h"
 #include "vtim/tile/tile_source.h"
 
@@ -56,10 +58,16 @@ struct EngineOptions {
   uint32_t cache_tiles = 1024;
   // Largest number of points in one query (the server's documented limit).
   uint32_t max_query_points = 131072;
+  // Soil state tiles kept in memory; beyond it the least recently used are written
+  // back (if changed) and dropped. A tile of 64 x 64 columns and 24 layers is 3.2 MB.
+  uint32_t soil_cache_tiles = 256;
+  // Threads for the soil step's node loops (0: all hardware threads).
+  int step_threads = 0;
 
   Status Validate() const {
     if (cache_tiles < 4 || cache_tiles > (1u << 22)) return Status::InvalidArgument("cache_tiles must be in [4, 4194304]");
     if (max_query_points < 1) return Status::InvalidArgument("max_query_points must be >= 1");
+    if (soil_cache_tiles < 4) return Status::InvalidArgument("soil_cache_tiles must be >= 4");
     return Status::Ok();
   }
 };
@@ -74,6 +82,35 @@ struct CacheStats {
   uint64_t bytes_paged_in = 0;
   uint32_t resident_tiles = 0;
   uint32_t capacity_tiles = 0;
+  uint64_t steps = 0;            // soil steps applied (ApplyLoads and StepWheels)
+  uint32_t soil_tiles = 0;       // soil tiles in memory
+  uint32_t dirty_soil_tiles = 0; // of them, changed since the last checkpoint
+  uint64_t soil_tiles_created = 0;
+  uint64_t soil_tiles_written = 0;
+  uint64_t evictions_soil = 0;
+};
+
+// The soil's answer to one step of loads.
+struct ApplyResult {
+  uint64_t step = 0;                 // the engine's step number (1, 2, ...): the order steps were applied
+  std::vector<LoadResponse> loads;   // per load, in request order
+  StepTotals totals;
+};
+
+// One wheel for StepWheels: its tire, its state this step (local frame), and the
+// per-element memory the caller keeps between steps (tire.element_count() entries).
+struct WheelInput {
+  const TireParameters* tire = nullptr;
+  WheelState state;
+  std::vector<TireElementState>* elements = nullptr;
+};
+
+struct WheelResult {
+  WheelForces forces;         // spindle force and moment (bulldozing resistance included)
+  double sinkage = 0;         // m, deepest rut under the wheel's contacts after the step
+  double energy = 0;          // J spent on the soil by this wheel this step
+  double power = 0;           // W
+  int32_t queried = 0;        // tire elements queried (the activity array)
 };
 
 enum class Backend { kAuto, kCpu, kCuda };
@@ -93,6 +130,20 @@ class Engine {
   virtual Status Query(const QueryBatch& batch, QueryResult* result) = 0;
 
   virtual CacheStats stats() const = 0;
+
+  // One soil step: loads (local frame of the terrain, any number of vehicles) act for
+  // dt. Soil tiles are created on the first load from the class and RCI of the place.
+  // Steps are applied one after the other, each whole. Nothing changes on an error.
+  virtual Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) = 0;
+
+  // One step of wheels: tire contact against the deformed surface, the soil's
+  // response to all wheels' loads in one soil step, and the spindle forces.
+  virtual Status StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt,
+                            std::vector<WheelResult>* out, ApplyResult* soil) = 0;
+
+  // Writes every changed soil tile to the source in one transaction; when it
+  // returns OK, every step applied before the call is durable.
+  virtual Status Checkpoint() = 0;
 };
 
 // The engine for `backend` over `source` (not owned; it must outlive the engine).

@@ -25,12 +25,17 @@ class MemoryTileSource : public TileSource {
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
+  Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
+  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles) override;
+  Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;
+  size_t soil_tile_count() const;
 
  private:
   mutable std::mutex mu_;
   std::vector<TerrainInfo> terrains_;
   std::map<TileKey, SurfaceTile> tiles_;
   std::vector<std::pair<uint32_t, NurbsPatch>> patches_;
+  std::map<TileKey, SoilTile> soil_;
   uint64_t tile_reads_ = 0;
 };
 

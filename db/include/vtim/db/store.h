@@ -83,6 +83,9 @@ class Store : public TileSource {
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
+  Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
+  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles) override;
+  Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;
 
   // Runs PRAGMA integrity_check; Corruption with its first lines when not "ok".
   Status CheckIntegrity();

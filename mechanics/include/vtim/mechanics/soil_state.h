@@ -13,34 +13,9 @@
 
 #include "vtim/base/hostdev.h"
 #include "vtim/mechanics/soil_parameters.h"
+#include "vtim/tile/soil_layout.h"
 
 namespace vtim {
-
-enum SoilPhase : uint32_t {
-  kPhaseRest = 0,         // never compressed, or settled
-  kPhaseCompression = 1,  // density rising toward the equilibrium density
-  kPhaseRebound = 2,      // compression ended; density falling toward the rebound target
-};
-
-struct SoilNode {
-  float density = 0;          // 0: dry bulk density rho, kg/m^3
-  float initial_density = 0;  // 4: rho0 when the column was created (Eq. 8)
-  float peak_density = 0;     // 8: the largest density reached: sets the preconsolidation stress
-  float phase_density = 0;    // 12: compression: density when it began; rebound: the target
-  float phase_time = 0;       // 16: s since the present phase began
-  float energy = 0;           // 20: J spent compressing this node, accumulated (Eq. 9)
-  float power = 0;            // 24: W in the last step (Eq. 10)
-  uint32_t phase = kPhaseRest;  // 28: SoilPhase
-};
-static_assert(sizeof(SoilNode) == 32, "SoilNode is 32 bytes");
-
-struct SoilColumn {
-  float removed = 0;             // 0: m of soil pushed out of this column by bulldozing
-  float berm = 0;                // 4: m of soil deposited on this column by bulldozing
-  float shear_displacement = 0;  // 8: m, the largest Janosi shear displacement a contact here reached
-  float horizontal_energy = 0;   // 12: J spent shearing and bulldozing here, accumulated
-};
-static_assert(sizeof(SoilColumn) == 16, "SoilColumn is 16 bytes");
 
 // The per-class constants in the form the per-node code uses (float, precomputed).
 struct SoilConstants {

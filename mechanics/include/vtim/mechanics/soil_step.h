@@ -71,6 +71,10 @@ struct SoilStepScratch {
   std::vector<float> energy;       // per node, J
 };
 
+// Checks the loads (finite, area in (0, 1] m^2, fz >= 0, forces below 1e7 N) and
+// dt in (0, 10] s; InvalidArgument naming the load and field.
+Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt);
+
 // Checks the region and the loads (finite, positive area, non-negative normal
 // force, dt in (0, 10] s) and advances the region by dt. InvalidArgument, naming the
 // load and field, and nothing changed, when an input is bad.

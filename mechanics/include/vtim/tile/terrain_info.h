@@ -17,7 +17,8 @@ struct TerrainInfo {
   double min_height = 0;      // lowest and highest base-grid node, world z, m
   double max_height = 0;
   int64_t nurbs_patch_count = 0;
-  double soil_grid_spacing = 0;           // m, horizontal spacing of soil columns
+  double soil_grid_spacing = 0.05;        // m, horizontal spacing of soil columns
+  int32_t soil_columns_per_tile = 64;     // soil columns per soil-tile side
   std::vector<double> layer_thickness;    // m, top layer first
   double soil_depth() const {
     double d = 0;

@@ -9,12 +9,15 @@
 
 #include "vtim/base/status.h"
 #include "vtim/tile/nurbs_patch.h"
+#include "vtim/tile/soil_tile.h"
 #include "vtim/tile/surface_tile.h"
 
 namespace vtim {
 
 constexpr uint32_t kSurfaceTileMagic = 0x46535456u;  // "VTSF" in file byte order
 constexpr uint32_t kNurbsPatchMagic = 0x424e5456u;   // "VTNB"
+constexpr uint32_t kSoilTileMagic = 0x53535456u;     // "VTSS"
+constexpr uint16_t kSoilTileFormat = 1;
 constexpr uint16_t kSurfaceTileFormat = 1;
 constexpr uint16_t kNurbsPatchFormat = 1;
 constexpr size_t kTileHeaderBytes = 32;
@@ -26,6 +29,11 @@ std::string EncodeSurfaceTile(const SurfaceTile& tile);
 // Checks magic, version, sizes, checksum and that the block's key is `expected`.
 // On failure returns Corruption with what failed (the caller names terrain and tile).
 Status DecodeSurfaceTile(std::string_view bytes, const TileKey& expected, SurfaceTile* out);
+
+// Soil tiles: header (cells = columns per side, halo_low = layers), then the class
+// bytes (padded to 4), the 16-byte columns and the 32-byte nodes.
+std::string EncodeSoilTile(const SoilTile& tile);
+Status DecodeSoilTile(std::string_view bytes, const TileKey& expected, SoilTile* out);
 
 std::string EncodeNurbsPatch(const NurbsPatch& patch);
 Status DecodeNurbsPatch(std::string_view bytes, int64_t id, NurbsPatch* out);

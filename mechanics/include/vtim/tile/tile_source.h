@@ -9,7 +9,9 @@
 #include <vector>
 
 #include "vtim/base/status.h"
+#include "vtim/mechanics/soil_parameters.h"
 #include "vtim/tile/nurbs_patch.h"
+#include "vtim/tile/soil_tile.h"
 #include "vtim/tile/surface_tile.h"
 #include "vtim/tile/terrain_info.h"
 
@@ -33,6 +35,17 @@ class TileSource {
 
   // The detail patches of `terrain` whose rectangle overlaps `box`, ordered by id.
   virtual Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) = 0;
+
+  // The soil state tile at `key` (soil-tile coordinates). NotFound where no load
+  // has been yet; Corruption when it fails its checks.
+  virtual Status ReadSoilTile(const TileKey& key, SoilTile* out) = 0;
+
+  // Writes the tiles in one transaction: all of them are durable when it returns OK,
+  // none of them when it fails (the sink side of the cache's write-back).
+  virtual Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles) = 0;
+
+  // The soil parameters of a terrain, indexed by Uscs code (kUscsCount entries).
+  virtual Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) = 0;
 };
 
 }  // namespace vtim

@@ -1,0 +1,253 @@
+// The soil state of the CPU engine: soil tiles created on the first load, kept in
+// memory, written back on checkpoint and eviction; the soil steps of ApplyLoads and
+// StepWheels.
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "vtim/cache/cpu_engine.h"
+#include "vtim/mechanics/compaction.h"
+
+namespace vtim {
+namespace {
+
+// Soil columns across the terrain's extent.
+int32_t SoilColumnsX(const TerrainInfo& t) { return int32_t(std::ceil(t.grid.width() / t.soil_grid_spacing)); }
+int32_t SoilColumnsY(const TerrainInfo& t) { return int32_t(std::ceil(t.grid.height() / t.soil_grid_spacing)); }
+
+float ColumnChange(const TerrainInfo& t, const SoilTile& tile, size_t column) {
+  const SoilNode* n = tile.nodes.data() + column * size_t(tile.layers);
+  float sinkage = 0;
+  for (int k = 0; k < tile.layers; ++k) {
+    const float h0 = float(t.layer_thickness[size_t(k)]);
+    sinkage += h0 - LayerThickness(n[k], h0);
+  }
+  return tile.column[column].berm - tile.column[column].removed - sinkage;
+}
+
+std::string Where(size_t i, const SurfaceLoad& L) {
+  std::ostringstream m;
+  m << "loads[" << i << "] at local (" << L.x << ", " << L.y << ")";
+  return m.str();
+}
+
+}  // namespace
+
+StatusOr<const CpuEngine::SoilModel*> CpuEngine::ModelFor(uint32_t terrain) {
+  auto it = models_.find(terrain);
+  if (it != models_.end()) return &it->second;
+  SoilModel m;
+  VTIM_RETURN_IF_ERROR(source_->ReadSoilClasses(terrain, &m.params));
+  if (m.params.size() != size_t(kUscsCount)) return Status::Internal("the source gave no soil class table");
+  for (int c = 0; c < kUscsCount; ++c) m.constants[size_t(c)] = MakeSoilConstants(m.params[size_t(c)]);
+  return &models_.emplace(terrain, std::move(m)).first->second;
+}
+
+StatusOr<CpuEngine::SoilEntry*> CpuEngine::SoilEntryFor(const TerrainInfo& terrain, const TileKey& key, bool create) {
+  const uint64_t packed = PackTileKey(key);
+  auto it = soil_.find(packed);
+  if (it == soil_.end()) {
+    SoilEntry e;
+    Status read = source_->ReadSoilTile(key, &e.tile);
+    if (read.ok()) {
+      e.exists = true;
+      if (e.tile.layers != int32_t(terrain.layer_thickness.size()) || e.tile.columns != terrain.soil_columns_per_tile) {
+        return Status::Corruption("soil tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) +
+                                  ") of terrain '" + terrain.name + "' does not match its soil grid");
+      }
+    } else if (read.code() != Status::Code::kNotFound) {
+      return read;
+    }
+    it = soil_.emplace(packed, std::move(e)).first;
+  }
+  SoilEntry& e = it->second;
+  e.last_use = ++soil_clock_;
+  if (e.exists || !create) return &e;
+  // First load here: the columns start at rest, from the class and RCI of each place.
+  StatusOr<const SoilModel*> model = ModelFor(terrain.grid.terrain);
+  if (!model.ok()) return model.status();
+  const int32_t C = terrain.soil_columns_per_tile, L = int32_t(terrain.layer_thickness.size());
+  const double s = terrain.soil_grid_spacing;
+  std::vector<double> x(size_t(C) * C), y(size_t(C) * C);
+  for (int32_t j = 0; j < C; ++j) {
+    for (int32_t i = 0; i < C; ++i) {
+      x[size_t(j) * C + i] = std::clamp((key.tx * C + i + 0.5) * s, 0.0, terrain.grid.width());
+      y[size_t(j) * C + i] = std::clamp((key.ty * C + j + 0.5) * s, 0.0, terrain.grid.height());
+    }
+  }
+  QueryResult place;
+  VTIM_RETURN_IF_ERROR(QueryLocal(terrain, x.data(), y.data(), x.size(), kQueryRci | kQueryUscs, false, &place));
+  SoilTile tile;
+  tile.key = key;
+  tile.Resize(C, L);
+  for (size_t c = 0; c < size_t(C) * C; ++c) {
+    tile.soil_class[c] = place.uscs[c] < kUscsCount ? place.uscs[c] : uint8_t(Uscs::kNone);
+    const float rho0 = InitialDensity((*model)->params[tile.soil_class[c]], place.rci[c]);
+    for (int32_t k = 0; k < L; ++k) tile.nodes[c * size_t(L) + size_t(k)] = RestingNode(rho0);
+  }
+  e.tile = std::move(tile);
+  e.exists = true;
+  e.dirty = true;
+  ++soil_stats_.soil_tiles_created;
+  return &e;
+}
+
+Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, float* change, float* dx,
+                                     float* dy) {
+  *change = *dx = *dy = 0;
+  const double s = terrain.soil_grid_spacing;
+  const int32_t C = terrain.soil_columns_per_tile, nx = SoilColumnsX(terrain), ny = SoilColumnsY(terrain);
+  // Bilinear between the four column centres around the point (edge columns held).
+  const double u = lx / s - 0.5, v = ly / s - 0.5;
+  const int32_t i0 = int32_t(std::floor(u)), j0 = int32_t(std::floor(v));
+  const float fu = float(u - i0), fv = float(v - j0);
+  float h[2][2];
+  for (int b = 0; b < 2; ++b) {
+    for (int a = 0; a < 2; ++a) {
+      const int32_t I = std::clamp(i0 + a, 0, nx - 1), J = std::clamp(j0 + b, 0, ny - 1);
+      const TileKey key{terrain.grid.terrain, I / C, J / C};
+      StatusOr<SoilEntry*> e = SoilEntryFor(terrain, key, false);
+      if (!e.ok()) return e.status();
+      h[b][a] = (*e)->exists ? ColumnChange(terrain, (*e)->tile, size_t(J % C) * C + size_t(I % C)) : 0.0f;
+    }
+  }
+  *change = (1 - fv) * ((1 - fu) * h[0][0] + fu * h[0][1]) + fv * ((1 - fu) * h[1][0] + fu * h[1][1]);
+  *dx = float(((1 - fv) * (h[0][1] - h[0][0]) + fv * (h[1][1] - h[1][0])) / s);
+  *dy = float(((1 - fu) * (h[1][0] - h[0][0]) + fu * (h[1][1] - h[0][1])) / s);
+  return Status::Ok();
+}
+
+Status CpuEngine::WriteBack(std::vector<SoilEntry*>& entries) {
+  std::vector<const SoilTile*> tiles;
+  for (SoilEntry* e : entries) tiles.push_back(&e->tile);
+  if (tiles.empty()) return Status::Ok();
+  VTIM_RETURN_IF_ERROR(source_->WriteSoilTiles(tiles));
+  for (SoilEntry* e : entries) e->dirty = false;
+  soil_stats_.soil_tiles_written += tiles.size();
+  return Status::Ok();
+}
+
+Status CpuEngine::EvictSoil() {
+  size_t existing = 0;
+  for (const auto& [key, e] : soil_) existing += e.exists ? 1 : 0;
+  if (soil_.size() - existing > 65536) {  // forget where there is no soil state; it is cheap to ask again
+    for (auto it = soil_.begin(); it != soil_.end();) it = it->second.exists ? std::next(it) : soil_.erase(it);
+  }
+  if (existing <= options_.soil_cache_tiles) return Status::Ok();
+  std::vector<std::pair<uint64_t, uint64_t>> by_age;  // (last use, key) of the tiles with state
+  for (const auto& [key, e] : soil_) {
+    if (e.exists) by_age.emplace_back(e.last_use, key);
+  }
+  std::sort(by_age.begin(), by_age.end());
+  const size_t drop = existing - options_.soil_cache_tiles / 2;  // down to half, in one write
+  std::vector<SoilEntry*> dirty;
+  for (size_t k = 0; k < drop; ++k) {
+    SoilEntry& e = soil_.at(by_age[k].second);
+    if (e.dirty) dirty.push_back(&e);
+  }
+  VTIM_RETURN_IF_ERROR(WriteBack(dirty));
+  for (size_t k = 0; k < drop; ++k) soil_.erase(by_age[k].second);
+  soil_stats_.evictions_soil += drop;
+  return Status::Ok();
+}
+
+Status CpuEngine::Checkpoint() {
+  std::lock_guard<std::mutex> step(step_mu_);  // no step half-applied
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  std::vector<SoilEntry*> dirty;
+  for (auto& [key, e] : soil_) {
+    if (e.dirty) dirty.push_back(&e);
+  }
+  return WriteBack(dirty);
+}
+
+Status CpuEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) {
+  StatusOr<TerrainInfo> info = TerrainById(terrain);
+  if (!info.ok()) return info.status();
+  std::lock_guard<std::mutex> step(step_mu_);
+  return ApplyLoadsLocked(*info, loads, dt, out);
+}
+
+Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads, float dt,
+                                   ApplyResult* out) {
+  *out = ApplyResult();
+  VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
+  for (size_t i = 0; i < loads.size(); ++i) {
+    if (!t.grid.ContainsLocal(loads[i].x, loads[i].y)) {
+      return Status::OutOfRange(Where(i, loads[i]) + " is outside terrain '" + t.name + "'");
+    }
+  }
+  if (t.layer_thickness.empty() || !(t.soil_grid_spacing > 0)) {
+    return Status::FailedPrecondition("terrain '" + t.name + "' has no soil grid");
+  }
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  ++soil_stats_.steps;
+  out->step = soil_stats_.steps;
+  if (loads.empty()) return Status::Ok();
+  // The region: the loads' box and a margin of the soil's depth (capped at 1 m),
+  // in whole soil columns within the terrain.
+  const double s = t.soil_grid_spacing, margin = std::min(1.0, t.soil_depth());
+  double x0 = loads[0].x, x1 = x0, y0 = loads[0].y, y1 = y0;
+  for (const SurfaceLoad& L : loads) {
+    x0 = std::min(x0, double(L.x));
+    x1 = std::max(x1, double(L.x));
+    y0 = std::min(y0, double(L.y));
+    y1 = std::max(y1, double(L.y));
+  }
+  const int32_t nxa = SoilColumnsX(t), nya = SoilColumnsY(t);
+  const int32_t I0 = std::clamp(int32_t(std::floor((x0 - margin) / s)), 0, nxa - 1);
+  const int32_t I1 = std::clamp(int32_t(std::floor((x1 + margin) / s)), 0, nxa - 1);
+  const int32_t J0 = std::clamp(int32_t(std::floor((y0 - margin) / s)), 0, nya - 1);
+  const int32_t J1 = std::clamp(int32_t(std::floor((y1 + margin) / s)), 0, nya - 1);
+  const int32_t nx = I1 - I0 + 1, ny = J1 - J0 + 1, L = int32_t(t.layer_thickness.size());
+  if (double(nx) * ny * L > 5e7) {
+    return Status::ResourceExhausted("the loads span " + std::to_string(nx) + " x " + std::to_string(ny) +
+                                     " soil columns; one step may touch at most 5e7 soil nodes");
+  }
+  // Gather the region's columns from their tiles (creating tiles on the first load).
+  const int32_t C = t.soil_columns_per_tile;
+  std::vector<SoilEntry*> tiles;
+  for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
+    for (int32_t tx = I0 / C; tx <= I1 / C; ++tx) {
+      StatusOr<SoilEntry*> e = SoilEntryFor(t, TileKey{t.grid.terrain, tx, ty}, true);
+      if (!e.ok()) return e.status();
+      tiles.push_back(*e);
+    }
+  }
+  const int32_t tiles_x = I1 / C - I0 / C + 1;
+  auto entry_of = [&](int32_t I, int32_t J) { return tiles[size_t(J / C - J0 / C) * tiles_x + size_t(I / C - I0 / C)]; };
+  std::vector<float> thickness(t.layer_thickness.begin(), t.layer_thickness.end());
+  std::vector<SoilNode> nodes(size_t(nx) * ny * L);
+  std::vector<SoilColumn> columns(size_t(nx) * ny);
+  std::vector<uint8_t> classes(size_t(nx) * ny);
+  auto each = [&](auto&& f) {
+    for (int32_t j = 0; j < ny; ++j) {
+      for (int32_t i = 0; i < nx; ++i) {
+        const int32_t I = I0 + i, J = J0 + j;
+        SoilTile& tile = entry_of(I, J)->tile;
+        f(size_t(j) * nx + i, tile, size_t(J % C) * C + size_t(I % C));
+      }
+    }
+  };
+  each([&](size_t r, SoilTile& tile, size_t c) {
+    columns[r] = tile.column[c];
+    classes[r] = tile.soil_class[c];
+    std::copy_n(tile.nodes.begin() + std::ptrdiff_t(c * L), L, nodes.begin() + std::ptrdiff_t(r * L));
+  });
+  StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
+  if (!model.ok()) return model.status();
+  SoilRegionView region{nx, ny, L, float(s), float((I0 + 0.5) * s), float((J0 + 0.5) * s), thickness.data(),
+                        nodes.data(), columns.data(), classes.data(), (*model)->constants.data()};
+  SoilStepOptions options;
+  options.threads = options_.step_threads;
+  SoilStepScratch scratch;
+  VTIM_RETURN_IF_ERROR(StepSoilRegion(region, loads, dt, options, &scratch, &out->loads, &out->totals));
+  each([&](size_t r, SoilTile& tile, size_t c) {
+    tile.column[c] = columns[r];
+    std::copy_n(nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));
+  });
+  for (SoilEntry* e : tiles) e->dirty = true;
+  return EvictSoil();
+}
+
+}  // namespace vtim

@@ -1,0 +1,107 @@
+// StepWheels on the CPU: the activity array of each tire, the deformed terrain under
+// its candidate elements (one batched query for all wheels), the tire forces, one
+// soil step for all wheels' loads, and the spindle forces with the soil's
+// bulldozing resistance.
+#include <algorithm>
+#include <cmath>
+
+#include "vtim/cache/cpu_engine.h"
+
+namespace vtim {
+
+Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt,
+                             std::vector<WheelResult>* out, ApplyResult* soil) {
+  StatusOr<TerrainInfo> found = TerrainById(terrain);
+  if (!found.ok()) return found.status();
+  const TerrainInfo& t = *found;
+  if (!(dt > 0 && dt <= 10.0f)) return Status::InvalidArgument("dt must be in (0, 10] s");
+  for (size_t w = 0; w < wheels.size(); ++w) {
+    const WheelInput& in = wheels[w];
+    const std::string at = "wheels[" + std::to_string(w) + "]";
+    if (!in.tire || !in.elements || in.elements->size() != size_t(in.tire->element_count())) {
+      return Status::InvalidArgument(at + ": no tire or element state");
+    }
+    const double* c = in.state.center;
+    const double R = in.tire->radius;
+    if (!(c[0] >= -R && c[1] >= -R && c[0] <= t.grid.width() + R && c[1] <= t.grid.height() + R)) {
+      return Status::OutOfRange(at + ": the wheel centre is outside terrain '" + t.name + "'");
+    }
+  }
+  std::lock_guard<std::mutex> step(step_mu_);
+  out->assign(wheels.size(), WheelResult());
+  // 1. The activity array: a height bound under each wheel from one query at its
+  //    centre (deformed surface, plus a third of the radius for relief under the tire).
+  std::vector<double> cx, cy;
+  for (const WheelInput& in : wheels) {
+    cx.push_back(std::clamp(in.state.center[0], 0.0, t.grid.width()));
+    cy.push_back(std::clamp(in.state.center[1], 0.0, t.grid.height()));
+  }
+  QueryResult centre;
+  VTIM_RETURN_IF_ERROR(QueryLocal(t, cx.data(), cy.data(), cx.size(), kQueryHeight | kQueryUscs, true, &centre));
+  std::vector<std::vector<int32_t>> candidates(wheels.size());
+  std::vector<double> qx, qy;
+  std::vector<size_t> first(wheels.size());
+  for (size_t w = 0; w < wheels.size(); ++w) {
+    const double highest = centre.height[w] - t.grid.z_reference + wheels[w].tire->radius / 3.0;
+    std::vector<double> x, y;
+    TireCandidates(*wheels[w].tire, wheels[w].state, highest, &candidates[w], &x, &y);
+    first[w] = qx.size();
+    for (size_t k = 0; k < x.size(); ++k) {
+      qx.push_back(std::clamp(x[k], 0.0, t.grid.width()));
+      qy.push_back(std::clamp(y[k], 0.0, t.grid.height()));
+    }
+    (*out)[w].queried = int32_t(x.size());
+  }
+  // 2. The deformed surface under every candidate of every wheel, in one query.
+  QueryResult under;
+  if (!qx.empty()) VTIM_RETURN_IF_ERROR(QueryLocal(t, qx.data(), qy.data(), qx.size(), kQueryHeight | kQueryNormal, true, &under));
+  // 3. Tire forces and the soil loads of all wheels.
+  const SoilModel* model = nullptr;
+  {
+    std::lock_guard<std::mutex> lock(soil_mu_);
+    StatusOr<const SoilModel*> m = ModelFor(terrain);
+    if (!m.ok()) return m.status();
+    model = *m;
+  }
+  std::vector<SurfaceLoad> loads;
+  std::vector<size_t> owner;
+  for (size_t w = 0; w < wheels.size(); ++w) {
+    std::vector<TerrainSample> samples(candidates[w].size());
+    for (size_t k = 0; k < samples.size(); ++k) {
+      const size_t q = first[w] + k;
+      samples[k].height = float(under.height[q] - t.grid.z_reference);
+      samples[k].normal[0] = under.normal_x[q];
+      samples[k].normal[1] = under.normal_y[q];
+      samples[k].normal[2] = under.normal_z[q];
+    }
+    const SoilConstants& soil_here = model->constants[centre.uscs[w] < kUscsCount ? centre.uscs[w] : 0];
+    std::vector<SurfaceLoad> wheel_loads;
+    std::vector<int32_t> element;
+    TireForces(*wheels[w].tire, wheels[w].state, soil_here, dt, candidates[w], samples, wheels[w].elements->data(),
+               &wheel_loads, &element, &(*out)[w].forces);
+    for (SurfaceLoad& L : wheel_loads) {
+      L.x = std::clamp(L.x, 0.0f, float(t.grid.width()));
+      L.y = std::clamp(L.y, 0.0f, float(t.grid.height()));
+      loads.push_back(L);
+      owner.push_back(w);
+    }
+  }
+  // 4. One soil step for all of them.
+  VTIM_RETURN_IF_ERROR(ApplyLoadsLocked(t, loads, dt, soil));
+  // 5. Per wheel: sinkage, energy, and the bulldozing resistance against its sideways motion.
+  for (size_t k = 0; k < loads.size(); ++k) {
+    WheelResult& r = (*out)[owner[k]];
+    const LoadResponse& resp = soil->loads[k];
+    r.sinkage = std::max(r.sinkage, double(resp.sinkage));
+    r.energy += resp.vertical_energy + resp.horizontal_energy;
+    const float push = std::hypot(loads[k].bulldoze_x, loads[k].bulldoze_y);
+    if (resp.bulldozing_force > 0 && push > 0) {
+      r.forces.force[0] -= resp.bulldozing_force * loads[k].bulldoze_x / push;
+      r.forces.force[1] -= resp.bulldozing_force * loads[k].bulldoze_y / push;
+    }
+  }
+  for (WheelResult& r : *out) r.power = r.energy / dt;
+  return Status::Ok();
+}
+
+}  // namespace vtim

@@ -1,0 +1,170 @@
+// The CPU engine's soil state: tiles created on the first load, the deformed surface
+// in queries, write-back on checkpoint and eviction, and wheels stepped on it.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "support/synthetic.h"
+#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/memory_tile_source.h"
+
+namespace vtim {
+namespace {
+
+class SoilEngineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    info_ = testing::MakeInfo("flat", 81, 81, 0.5, 16);  // 40 m x 40 m
+    info_.soil_grid_spacing = 0.05;
+    info_.soil_columns_per_tile = 32;
+    info_.layer_thickness.assign(12, 0.05);
+    TerrainRasters r = testing::MakeRasters(info_.grid, [](double, double) { return 0.0; });
+    for (auto& c : r.uscs) c = uint8_t(Uscs::kCL);
+    for (auto& v : r.rci) v = 40.0f;
+    terrain_ = source_.AddTerrain(info_, r);
+  }
+  std::unique_ptr<CpuEngine> MakeCpu(uint32_t soil_tiles = 256) {
+    EngineOptions o;
+    o.soil_cache_tiles = soil_tiles;
+    return std::make_unique<CpuEngine>(&source_, o);
+  }
+  // A 20 cm x 20 cm patch of 16 loads at `pressure`, centred at local (x, y).
+  static std::vector<SurfaceLoad> Patch(float x, float y, float pressure = 300e3f) {
+    std::vector<SurfaceLoad> loads;
+    for (int j = 0; j < 4; ++j) {
+      for (int i = 0; i < 4; ++i) {
+        SurfaceLoad L;
+        L.x = x - 0.075f + 0.05f * i;
+        L.y = y - 0.075f + 0.05f * j;
+        L.area = 0.0025f;
+        L.fz = pressure * L.area;
+        loads.push_back(L);
+      }
+    }
+    return loads;
+  }
+  QueryResult At(vtim::Engine* e, std::vector<double> lx, std::vector<double> ly) {
+    for (double& x : lx) x += info_.grid.origin_x;
+    for (double& y : ly) y += info_.grid.origin_y;
+    QueryResult r;
+    EXPECT_TRUE(e->Query(QueryBatch{terrain_, lx.data(), ly.data(), lx.size(), kQueryAll}, &r).ok());
+    return r;
+  }
+
+  MemoryTileSource source_;
+  TerrainInfo info_;
+  uint32_t terrain_ = 0;
+};
+
+TEST_F(SoilEngineTest, LoadsMakeARutThatQueriesSee) {
+  auto engine = MakeCpu();
+  QueryResult before = At(engine.get(), {10.0}, {10.0});
+  EXPECT_EQ(before.height_change[0], 0.0f);
+  ApplyResult r;
+  for (int k = 0; k < 20; ++k) ASSERT_TRUE(engine->ApplyLoads(terrain_, Patch(10, 10), 0.05f, &r).ok());
+  EXPECT_EQ(r.step, 20u);
+  EXPECT_GT(r.totals.vertical_energy, 0.0);
+  QueryResult q = At(engine.get(), {10.0, 10.1, 20.0}, {10.0, 10.0, 20.0});
+  EXPECT_LT(q.height_change[0], -1e-4f);
+  EXPECT_NEAR(q.height[0], q.undisturbed_height[0] + q.height_change[0], 1e-6);
+  EXPECT_GT(q.height_change[1], q.height_change[0]);  // shallower toward the edge
+  EXPECT_EQ(q.height_change[2], 0.0f);                // untouched ground
+  EXPECT_LT(q.normal_x[1], 0.0f);  // the rut's east wall faces west
+  EXPECT_NEAR(r.loads[0].sinkage, -At(engine.get(), {10.0 - 0.075}, {10.0 - 0.075}).height_change[0], 2e-3);
+  const CacheStats s = engine->stats();
+  EXPECT_GT(s.soil_tiles_created, 0u);
+  EXPECT_GT(s.dirty_soil_tiles, 0u);
+  EXPECT_EQ(source_.soil_tile_count(), 0u) << "nothing written before a checkpoint";
+}
+
+TEST_F(SoilEngineTest, ACheckpointMakesTheRutDurableForTheNextEngine) {
+  float change = 0;
+  {
+    auto engine = MakeCpu();
+    ApplyResult r;
+    for (int k = 0; k < 10; ++k) ASSERT_TRUE(engine->ApplyLoads(terrain_, Patch(5, 5), 0.05f, &r).ok());
+    ASSERT_TRUE(engine->Checkpoint().ok());
+    EXPECT_EQ(engine->stats().dirty_soil_tiles, 0u);
+    change = At(engine.get(), {5.0}, {5.0}).height_change[0];
+    ASSERT_LT(change, 0.0f);
+  }
+  EXPECT_GT(source_.soil_tile_count(), 0u);
+  auto again = MakeCpu();
+  EXPECT_FLOAT_EQ(At(again.get(), {5.0}, {5.0}).height_change[0], change);
+}
+
+TEST_F(SoilEngineTest, EvictedTilesAreWrittenBackAndComeBackTheSame) {
+  auto engine = MakeCpu(4);
+  ApplyResult r;
+  std::vector<float> change;
+  for (int k = 0; k < 8; ++k) {  // eight places 3.2 m apart: more tiles than the cache holds
+    ASSERT_TRUE(engine->ApplyLoads(terrain_, Patch(2.0f + 3.2f * k, 2.0f), 0.1f, &r).ok());
+  }
+  for (int k = 0; k < 8; ++k) change.push_back(At(engine.get(), {2.0 + 3.2 * k}, {2.0}).height_change[0]);
+  EXPECT_GT(source_.soil_tile_count(), 0u) << "eviction wrote tiles back";
+  EXPECT_GT(engine->stats().evictions_soil, 0u);
+  ASSERT_TRUE(engine->Checkpoint().ok());
+  auto fresh = MakeCpu();
+  for (int k = 0; k < 8; ++k) {
+    EXPECT_LT(change[size_t(k)], 0.0f);
+    EXPECT_FLOAT_EQ(At(fresh.get(), {2.0 + 3.2 * k}, {2.0}).height_change[0], change[size_t(k)]) << k;
+  }
+}
+
+TEST_F(SoilEngineTest, BadLoadsChangeNothing) {
+  auto engine = MakeCpu();
+  std::vector<SurfaceLoad> loads = Patch(10, 10);
+  loads[5].fz = -1;
+  ApplyResult r;
+  Status s = engine->ApplyLoads(terrain_, loads, 0.05f, &r);
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("loads[5].fz"), std::string::npos) << s.message();
+  loads = Patch(10, 10);
+  loads[2].x = 55;
+  s = engine->ApplyLoads(terrain_, loads, 0.05f, &r);
+  EXPECT_EQ(s.code(), Status::Code::kOutOfRange);
+  EXPECT_NE(s.message().find("loads[2]"), std::string::npos) << s.message();
+  EXPECT_EQ(engine->ApplyLoads(terrain_, Patch(10, 10), 0.0f, &r).code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(engine->stats().soil_tiles_created, 0u);
+  EXPECT_EQ(engine->stats().steps, 0u);
+}
+
+TEST_F(SoilEngineTest, AWheelStandsOnTheSoilAndSinksIntoIt) {
+  auto engine = MakeCpu();
+  TireParameters tire = PaperTire();
+  tire.rings = 12;       // a coarse tire keeps the CPU test quick
+  tire.elements = 72;
+  tire.radial_stiffness *= (60.0 / 12.0) * (180.0 / 72.0);
+  std::vector<TireElementState> elements(size_t(tire.element_count()));
+  WheelInput w;
+  w.tire = &tire;
+  w.elements = &elements;
+  w.state.center[0] = 20;
+  w.state.center[1] = 20;
+  w.state.center[2] = tire.radius - 0.03;  // 3 cm into the undisturbed ground
+  std::vector<WheelInput> wheels = {w};
+  std::vector<WheelResult> out;
+  ApplyResult soil;
+  double first_force = 0;
+  for (int k = 0; k < 10; ++k) {
+    ASSERT_TRUE(engine->StepWheels(terrain_, wheels, 0.05f, &out, &soil).ok());
+    if (k == 0) first_force = out[0].forces.force[2];
+  }
+  EXPECT_GT(first_force, 1000.0);
+  EXPECT_LT(out[0].forces.force[2], first_force) << "the soil gives way under a held wheel";
+  EXPECT_GT(out[0].sinkage, 1e-4);
+  EXPECT_GT(out[0].energy, 0.0);
+  EXPECT_GT(out[0].queried, 0);
+  EXPECT_LT(out[0].queried, tire.element_count() / 3);
+  EXPECT_LT(At(engine.get(), {20.0}, {20.0}).height_change[0], -1e-4f);
+  // Out in the air: nothing.
+  wheels[0].state.center[2] = tire.radius + 0.1;
+  ASSERT_TRUE(engine->StepWheels(terrain_, wheels, 0.05f, &out, &soil).ok());
+  EXPECT_EQ(out[0].forces.force[2], 0.0);
+  EXPECT_EQ(out[0].forces.contacts, 0);
+  wheels[0].state.center[0] = 500;
+  EXPECT_EQ(engine->StepWheels(terrain_, wheels, 0.05f, &out, &soil).code(), Status::Code::kOutOfRange);
+}
+
+}  // namespace
+}  // namespace vtim
