@@ -1,5 +1,5 @@
 # server/: the gRPC service over the engine and the store.
-add_library(vtim_server_lib STATIC src/server.cc src/terrain_service.cc src/status_map.cc)
+add_library(vtim_server_lib STATIC src/server.cc src/terrain_service.cc src/status_map.cc src/sessions.cc)
 target_include_directories(vtim_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(vtim_server_lib PUBLIC vtim_cache vtim_proto

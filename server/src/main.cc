@@ -16,10 +16,14 @@ namespace {
 
 const char* kUsage =
     "usage: vtim-server --db FILE [--listen HOST:PORT] [--backend auto|cpu|cuda] [--cache-tiles N]\n"
+    "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--step-threads N]\n"
     "  --db FILE        terrain database made by vtim-import\n"
     "  --listen ADDR    loopback address to serve (default 127.0.0.1:50051; port 0 picks one)\n"
     "  --backend NAME   auto (default): CUDA where built and a device is present, else cpu\n"
-    "  --cache-tiles N  tile slots in the cache (default 1024)\n";
+    "  --cache-tiles N  tile slots in the cache (default 1024)\n"
+    "  --checkpoint-interval S  seconds between automatic checkpoints (default 1; 0: none)\n"
+    "  --soil-cache-tiles N     soil state tiles kept in memory (default 256)\n"
+    "  --step-threads N         threads of a soil step (default 0: all cores)\n";
 
 int Fail(const std::string& m) {
   std::cerr << "vtim-server: " << m << "\n" << kUsage;
@@ -61,6 +65,19 @@ int main(int argc, char** argv) {
       const unsigned long n = v ? std::strtoul(v, &end, 10) : 0;
       if (!v || *end != '\0' || n == 0 || n > (1ul << 22)) return Fail("--cache-tiles must be in [4, 4194304]");
       options.engine.cache_tiles = uint32_t(n);
+    } else if (a == "--checkpoint-interval") {
+      const char* v = value("--checkpoint-interval");
+      char* end = nullptr;
+      const double s = v ? std::strtod(v, &end) : -1;
+      if (!v || *end != '\0' || !(s >= 0 && s <= 3600)) return Fail("--checkpoint-interval must be in [0, 3600] s");
+      options.checkpoint_interval_s = s;
+    } else if (a == "--soil-cache-tiles" || a == "--step-threads") {
+      const char* v = value(a.c_str());
+      char* end = nullptr;
+      const long n = v ? std::strtol(v, &end, 10) : -1;
+      if (!v || *end != '\0' || n < 0 || n > 1000000) return Fail(a + " needs a non-negative integer");
+      if (a == "--soil-cache-tiles") options.engine.soil_cache_tiles = uint32_t(n);
+      else options.engine.step_threads = int(n);
     } else {
       return Fail("unknown argument '" + a + "'");
     }

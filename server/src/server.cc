@@ -4,6 +4,12 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/grpcpp.h>
 
+#include <cmath>
+#include <condition_variable>
+#include <iostream>
+#include <thread>
+
+#include "sessions.h"
 #include "terrain_service.h"
 #include "vtim/db/store.h"
 
@@ -46,12 +52,21 @@ Status ServerOptions::Validate() const {
                                    ": only loopback addresses (127.0.0.0/8, localhost, [::1]) are served; "
                                    "listening elsewhere needs TLS and tokens, which this version does not have");
   }
+  if (!(std::isfinite(checkpoint_interval_s) && checkpoint_interval_s >= 0 && checkpoint_interval_s <= 3600)) {
+    return Status::InvalidArgument("--checkpoint-interval must be in [0, 3600] s");
+  }
   return engine.Validate();
 }
 
 struct Server::Impl {
   std::unique_ptr<Store> store;
   std::unique_ptr<Engine> engine;
+  std::unique_ptr<SessionTable> sessions;
+  // Writes the changed soil tiles every checkpoint_interval_s.
+  std::thread checkpointer;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool stopping = false;
   std::unique_ptr<TerrainService> service;
   std::unique_ptr<grpc::Server> server;
   int port = 0;
@@ -61,9 +76,21 @@ struct Server::Impl {
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 
 Server::~Server() {
-  if (impl_ && impl_->server) {
+  if (!impl_) return;
+  if (impl_->server) {
     impl_->server->Shutdown();
     impl_->server->Wait();
+  }
+  {
+    std::lock_guard<std::mutex> lock(impl_->mu);
+    impl_->stopping = true;
+  }
+  impl_->cv.notify_all();
+  if (impl_->checkpointer.joinable()) impl_->checkpointer.join();
+  // A clean shutdown keeps everything acknowledged.
+  if (impl_->engine) {
+    Status s = impl_->engine->Checkpoint();
+    if (!s.ok()) std::cerr << "vtim-server: final checkpoint failed: " << s.ToString() << std::endl;
   }
 }
 
@@ -78,7 +105,9 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   impl->engine = std::move(engine).value();
   std::vector<TerrainInfo> terrains;
   VTIM_RETURN_IF_ERROR(impl->engine->ListTerrains(&terrains));
-  impl->service = std::make_unique<TerrainService>(impl->engine.get(), options.engine.max_query_points);
+  impl->sessions = std::make_unique<SessionTable>();
+  impl->service =
+      std::make_unique<TerrainService>(impl->engine.get(), impl->sessions.get(), options.engine.max_query_points);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -92,6 +121,19 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
     return Status::IOError("--listen " + options.listen + ": cannot listen there (address in use or invalid)");
   }
   impl->server->GetHealthCheckService()->SetServingStatus(true);
+  if (options.checkpoint_interval_s > 0) {
+    Impl* p = impl.get();
+    const auto interval = std::chrono::duration<double>(options.checkpoint_interval_s);
+    impl->checkpointer = std::thread([p, interval] {
+      std::unique_lock<std::mutex> lock(p->mu);
+      while (!p->cv.wait_for(lock, interval, [p] { return p->stopping; })) {
+        lock.unlock();
+        Status s = p->engine->Checkpoint();
+        if (!s.ok()) std::cerr << "vtim-server: checkpoint failed: " << s.ToString() << std::endl;
+        lock.lock();
+      }
+    });
+  }
   impl->host = options.listen.substr(0, options.listen.rfind(':'));
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }

@@ -2,6 +2,9 @@
 
 #include "status_map.h"
 
+#include <algorithm>
+#include <cmath>
+
 namespace vtim {
 namespace {
 
@@ -85,6 +88,234 @@ grpc::Status TerrainService::Query(grpc::ServerContext*, const v1::QueryRequest*
   return grpc::Status::OK;
 }
 
+namespace {
+
+Status TireFromSpec(const v1::TireSpec& spec, TireParameters* out) {
+  if (spec.preset() == "paper" || spec.preset().empty()) {
+    *out = PaperTire();
+  } else if (spec.preset() == "passenger-car") {
+    *out = PassengerCarTire();
+  } else {
+    return Status::InvalidArgument("preset '" + spec.preset() + "' is not \"paper\" or \"passenger-car\"");
+  }
+  if (spec.radius() != 0) out->radius = spec.radius();
+  if (spec.width() != 0) out->width = spec.width();
+  if (spec.rings() != 0) out->rings = int32_t(std::min<uint32_t>(spec.rings(), 1u << 20));
+  if (spec.elements() != 0) out->elements = int32_t(std::min<uint32_t>(spec.elements(), 1u << 20));
+  if (spec.radial_stiffness() != 0) out->radial_stiffness = spec.radial_stiffness();
+  if (spec.interradial_stiffness() != 0) out->interradial_stiffness = spec.interradial_stiffness();
+  if (spec.radial_damping() != 0) out->radial_damping = spec.radial_damping();
+  out->tread_tangential_stiffness = spec.tread_tangential_stiffness();
+  out->tread_lateral_stiffness = spec.tread_lateral_stiffness();
+  return out->Validate();
+}
+
+bool Finite(std::initializer_list<double> values) {
+  for (double v : values) {
+    if (!std::isfinite(v)) return false;
+  }
+  return true;
+}
+
+grpc::Status CheckDt(double dt) {
+  if (!(std::isfinite(dt) && dt > 0 && dt <= TerrainService::kMaxDt)) {
+    return Invalid("dt = " + std::to_string(dt) + " s is outside (0, 1] s");
+  }
+  return grpc::Status::OK;
+}
+
+}  // namespace
+
+grpc::Status TerrainService::OpenSession(grpc::ServerContext*, const v1::OpenSessionRequest* request,
+                                         v1::OpenSessionResponse* response) {
+  if (request->name().size() > 128) return Invalid("name: at most 128 characters");
+  if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
+  if (size_t(request->wheels_size()) > SessionTable::kMaxWheels) {
+    return Invalid("wheels: " + std::to_string(request->wheels_size()) + " wheels exceed the limit of " +
+                   std::to_string(SessionTable::kMaxWheels));
+  }
+  const double timeout = request->idle_timeout_s() == 0 ? 30.0 : request->idle_timeout_s();
+  if (!(std::isfinite(timeout) && timeout > 0 && timeout <= 3600)) {
+    return Invalid("idle_timeout_s must be in (0, 3600] s");
+  }
+  StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
+  if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
+  std::vector<TireParameters> tires;
+  for (int i = 0; i < request->wheels_size(); ++i) {
+    TireParameters p;
+    Status s = TireFromSpec(request->wheels(i).tire(), &p);
+    if (!s.ok()) return Invalid("wheels[" + std::to_string(i) + "].tire: " + s.message());
+    tires.push_back(p);
+  }
+  StatusOr<std::shared_ptr<Session>> s = sessions_->Open(request->name(), t->grid.terrain, tires, timeout);
+  if (!s.ok()) return ToGrpcStatus(s.status());
+  (*s)->origin_x = t->grid.origin_x;
+  (*s)->origin_y = t->grid.origin_y;
+  (*s)->z_reference = t->grid.z_reference;
+  response->set_session((*s)->id);
+  for (const TireParameters& p : tires) response->add_elements(uint32_t(p.element_count()));
+  return grpc::Status::OK;
+}
+
+grpc::Status TerrainService::CloseSession(grpc::ServerContext*, const v1::CloseSessionRequest* request,
+                                          v1::CloseSessionResponse*) {
+  return ToGrpcStatus(sessions_->Close(request->session()));
+}
+
+grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response) {
+  grpc::Status dt = CheckDt(request.dt());
+  if (!dt.ok()) return dt;
+  StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request.session());
+  if (!found.ok()) return ToGrpcStatus(found.status());
+  Session& s = **found;
+  std::lock_guard<std::mutex> lock(s.step_mu);
+  if (size_t(request.wheels_size()) != s.tires.size()) {
+    return Invalid("wheels: " + std::to_string(request.wheels_size()) + " given, the session has " +
+                   std::to_string(s.tires.size()));
+  }
+  std::vector<WheelInput> wheels(s.tires.size());
+  for (size_t i = 0; i < wheels.size(); ++i) {
+    const v1::WheelState& w = request.wheels(int(i));
+    const std::string at = "wheels[" + std::to_string(i) + "]";
+    if (!Finite({w.x(), w.y(), w.z(), w.qw(), w.qx(), w.qy(), w.qz(), w.vx(), w.vy(), w.vz(), w.wx(), w.wy(), w.wz()})) {
+      return Invalid(at + ": every field must be finite");
+    }
+    const double qn = std::sqrt(w.qw() * w.qw() + w.qx() * w.qx() + w.qy() * w.qy() + w.qz() * w.qz());
+    if (!(qn > 0.5 && qn < 2.0)) return Invalid(at + ": the orientation quaternion must have norm 1");
+    if (std::fabs(w.vx()) + std::fabs(w.vy()) + std::fabs(w.vz()) > 300 ||
+        std::fabs(w.wx()) + std::fabs(w.wy()) + std::fabs(w.wz()) > 1000) {
+      return Invalid(at + ": velocities above 300 m/s or 1000 rad/s");
+    }
+    WheelInput& in = wheels[i];
+    in.tire = &s.tires[i];
+    in.elements = &s.elements[i];
+    in.state.center[0] = w.x() - s.origin_x;
+    in.state.center[1] = w.y() - s.origin_y;
+    in.state.center[2] = w.z() - s.z_reference;
+    const float q[4] = {float(w.qw() / qn), float(w.qx() / qn), float(w.qy() / qn), float(w.qz() / qn)};
+    std::copy(q, q + 4, in.state.orientation);
+    in.state.velocity[0] = float(w.vx());
+    in.state.velocity[1] = float(w.vy());
+    in.state.velocity[2] = float(w.vz());
+    in.state.angular_velocity[0] = float(w.wx());
+    in.state.angular_velocity[1] = float(w.wy());
+    in.state.angular_velocity[2] = float(w.wz());
+  }
+  // A refused step leaves the tires' memory as it was.
+  const std::vector<std::vector<TireElementState>> saved = s.elements;
+  std::vector<WheelResult> out;
+  ApplyResult soil;
+  Status st = engine_->StepWheels(s.terrain, wheels, float(request.dt()), &out, &soil);
+  if (!st.ok()) {
+    s.elements = saved;
+    return ToGrpcStatus(st);
+  }
+  response->set_step(soil.step);
+  response->set_sequence(request.sequence());
+  double energy = 0;
+  for (const WheelResult& r : out) {
+    v1::WheelOutput* o = response->add_wheels();
+    o->set_fx(r.forces.force[0]);
+    o->set_fy(r.forces.force[1]);
+    o->set_fz(r.forces.force[2]);
+    o->set_mx(r.forces.moment[0]);
+    o->set_my(r.forces.moment[1]);
+    o->set_mz(r.forces.moment[2]);
+    o->set_sinkage(r.sinkage);
+    o->set_contact_area(r.forces.contact_area);
+    o->set_slip_velocity(r.forces.slip_velocity);
+    o->set_energy(r.energy);
+    o->set_power(r.power);
+    o->set_contacts(uint32_t(r.forces.contacts));
+    o->set_queried(uint32_t(r.queried));
+    energy += r.energy;
+  }
+  response->set_energy(energy);
+  response->set_power(energy / request.dt());
+  return grpc::Status::OK;
+}
+
+grpc::Status TerrainService::StepWheels(grpc::ServerContext*, const v1::StepWheelsRequest* request,
+                                        v1::StepWheelsResponse* response) {
+  return Step(*request, response);
+}
+
+grpc::Status TerrainService::StreamWheels(
+    grpc::ServerContext*, grpc::ServerReaderWriter<v1::StepWheelsResponse, v1::StepWheelsRequest>* stream) {
+  v1::StepWheelsRequest request;
+  while (stream->Read(&request)) {
+    v1::StepWheelsResponse response;
+    grpc::Status s = Step(request, &response);
+    if (!s.ok()) return s;
+    if (!stream->Write(response)) break;  // the client went away
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status TerrainService::ApplyLoads(grpc::ServerContext*, const v1::ApplyLoadsRequest* request,
+                                        v1::ApplyLoadsResponse* response) {
+  grpc::Status dt = CheckDt(request->dt());
+  if (!dt.ok()) return dt;
+  if (request->loads_size() > kMaxLoads) {
+    return Invalid("loads: " + std::to_string(request->loads_size()) + " loads exceed the limit of " +
+                   std::to_string(kMaxLoads));
+  }
+  StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request->session());
+  if (!found.ok()) return ToGrpcStatus(found.status());
+  const Session& s = **found;
+  std::vector<SurfaceLoad> loads;
+  for (int i = 0; i < request->loads_size(); ++i) {
+    const v1::SurfaceLoad& l = request->loads(i);
+    if (!Finite({l.x(), l.y()})) return Invalid("loads[" + std::to_string(i) + "]: x and y must be finite");
+    SurfaceLoad L;
+    L.x = float(l.x() - s.origin_x);
+    L.y = float(l.y() - s.origin_y);
+    L.fz = float(l.fz());
+    L.fx = float(l.fx());
+    L.fy = float(l.fy());
+    L.area = float(l.area());
+    L.shear_x = float(l.shear_x());
+    L.shear_y = float(l.shear_y());
+    L.slip_x = float(l.slip_x());
+    L.slip_y = float(l.slip_y());
+    L.bulldoze_x = float(l.bulldoze_x());
+    L.bulldoze_y = float(l.bulldoze_y());
+    loads.push_back(L);
+  }
+  ApplyResult r;
+  Status st = engine_->ApplyLoads(s.terrain, loads, float(request->dt()), &r);
+  if (!st.ok()) return ToGrpcStatus(st);
+  response->set_step(r.step);
+  for (const LoadResponse& l : r.loads) {
+    v1::LoadOutput* o = response->add_loads();
+    o->set_sinkage(l.sinkage);
+    o->set_vertical_energy(l.vertical_energy);
+    o->set_horizontal_energy(l.horizontal_energy);
+    o->set_power(l.power);
+    o->set_shear_force(l.shear_force);
+    o->set_bulldozing_force(l.bulldozing_force);
+  }
+  response->set_vertical_energy(r.totals.vertical_energy);
+  response->set_horizontal_energy(r.totals.horizontal_energy);
+  response->set_power(r.totals.power);
+  response->set_compacted_volume(r.totals.compacted_volume);
+  response->set_bulldozed_volume(r.totals.bulldozed_volume);
+  response->set_max_sinkage(r.totals.max_sinkage);
+  response->set_max_stress(r.totals.max_stress);
+  return grpc::Status::OK;
+}
+
+grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::CheckpointRequest*,
+                                        v1::CheckpointResponse* response) {
+  const CacheStats before = engine_->stats();
+  Status s = engine_->Checkpoint();
+  if (!s.ok()) return ToGrpcStatus(s);
+  const CacheStats after = engine_->stats();
+  response->set_step(after.steps);
+  response->set_tiles_written(uint32_t(after.soil_tiles_written - before.soil_tiles_written));
+  return grpc::Status::OK;
+}
+
 grpc::Status TerrainService::GetStats(grpc::ServerContext*, const v1::GetStatsRequest*, v1::Stats* response) {
   const CacheStats s = engine_->stats();
   response->set_backend(engine_->backend_name());
@@ -96,6 +327,12 @@ grpc::Status TerrainService::GetStats(grpc::ServerContext*, const v1::GetStatsRe
   response->set_bytes_paged_in(s.bytes_paged_in);
   response->set_resident_tiles(s.resident_tiles);
   response->set_capacity_tiles(s.capacity_tiles);
+  response->set_steps(s.steps);
+  response->set_soil_tiles(s.soil_tiles);
+  response->set_dirty_soil_tiles(s.dirty_soil_tiles);
+  response->set_soil_tiles_created(s.soil_tiles_created);
+  response->set_soil_tiles_written(s.soil_tiles_written);
+  response->set_sessions(uint32_t(sessions_->size()));
   return grpc::Status::OK;
 }
 

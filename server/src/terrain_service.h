@@ -3,6 +3,7 @@
 // Thread-safe (the engine is); gRPC calls it from its own threads.
 #pragma once
 
+#include "sessions.h"
 #include "vtim/cache/engine.h"
 #include "vtim/v1/terrain.grpc.pb.h"
 
@@ -10,16 +11,30 @@ namespace vtim {
 
 class TerrainService final : public v1::Terrain::Service {
  public:
-  explicit TerrainService(Engine* engine, uint32_t max_query_points)
-      : engine_(engine), max_query_points_(max_query_points) {}
+  TerrainService(Engine* engine, SessionTable* sessions, uint32_t max_query_points)
+      : engine_(engine), sessions_(sessions), max_query_points_(max_query_points) {}
 
   grpc::Status ListTerrains(grpc::ServerContext*, const v1::ListTerrainsRequest*, v1::ListTerrainsResponse*) override;
   grpc::Status GetTerrainInfo(grpc::ServerContext*, const v1::GetTerrainInfoRequest*, v1::TerrainInfo*) override;
   grpc::Status Query(grpc::ServerContext*, const v1::QueryRequest*, v1::QueryResponse*) override;
   grpc::Status GetStats(grpc::ServerContext*, const v1::GetStatsRequest*, v1::Stats*) override;
+  grpc::Status OpenSession(grpc::ServerContext*, const v1::OpenSessionRequest*, v1::OpenSessionResponse*) override;
+  grpc::Status CloseSession(grpc::ServerContext*, const v1::CloseSessionRequest*, v1::CloseSessionResponse*) override;
+  grpc::Status StepWheels(grpc::ServerContext*, const v1::StepWheelsRequest*, v1::StepWheelsResponse*) override;
+  grpc::Status StreamWheels(grpc::ServerContext*,
+                            grpc::ServerReaderWriter<v1::StepWheelsResponse, v1::StepWheelsRequest>*) override;
+  grpc::Status ApplyLoads(grpc::ServerContext*, const v1::ApplyLoadsRequest*, v1::ApplyLoadsResponse*) override;
+  grpc::Status Checkpoint(grpc::ServerContext*, const v1::CheckpointRequest*, v1::CheckpointResponse*) override;
+
+  static constexpr int kMaxLoads = 100000;
+  static constexpr double kMaxDt = 1.0;  // s
 
  private:
+  // StepWheels and each message of StreamWheels.
+  grpc::Status Step(const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response);
+
   Engine* engine_;
+  SessionTable* sessions_;
   uint32_t max_query_points_;
 };
 

@@ -20,6 +20,9 @@ struct ServerOptions {
   Backend backend = Backend::kAuto;      // auto: CUDA where built and present, else CPU
   EngineOptions engine;                  // cache size, query limits
   // Largest request and response the server accepts and sends, bytes.
+  // Seconds between automatic checkpoints (changed soil tiles written to the
+  // database); 0 = only on Checkpoint calls, eviction and shutdown.
+  double checkpoint_interval_s = 1.0;
   int max_receive_bytes = 8 << 20;
   int max_send_bytes = 32 << 20;
 

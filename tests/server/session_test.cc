@@ -1,0 +1,297 @@
+// Sessions and steps on a real server over a real database: ruts made by one client
+// are there for another and after a restart; bad steps are refused and change nothing.
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "demo_terrain.h"
+#include "support/temp_dir.h"
+#include "vtim/db/store.h"
+#include "vtim/server/server.h"
+#include "vtim/v1/terrain.grpc.pb.h"
+
+namespace vtim {
+namespace {
+
+using testing::TempDir;
+
+class SessionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    db_ = dir_.File("demo.sqlite");
+    StoreOptions o;
+    o.create_if_missing = true;
+    auto store = Store::Open(db_, o);
+    ASSERT_TRUE(store.ok());
+    std::string report;
+    ASSERT_TRUE(tools::BuildDemoTerrain(store->get(), "demo", &report).ok());
+    Start();
+  }
+  void TearDown() override { Stop(); }
+  void Start() {
+    ServerOptions o;
+    o.db_path = db_;
+    o.listen = "127.0.0.1:0";
+    o.checkpoint_interval_s = 0;  // the tests call Checkpoint
+    auto s = Server::Start(o);
+    ASSERT_TRUE(s.ok()) << s.status().ToString();
+    server_ = std::move(s).value();
+    stub_ = v1::Terrain::NewStub(grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials()));
+  }
+  void Stop() {
+    if (!server_) return;
+    server_->Shutdown();
+    server_->Wait();
+    server_.reset();
+  }
+  // A coarse tire (12 rings x 72 elements) keeps each CPU step short.
+  static v1::TireSpec CoarseTire() {
+    v1::TireSpec t;
+    t.set_preset("paper");
+    t.set_rings(12);
+    t.set_elements(72);
+    t.set_radial_stiffness(400.0 * 5 * 2.5);
+    return t;
+  }
+  std::string Open(int wheels = 1, double timeout = 30) {
+    v1::OpenSessionRequest req;
+    req.set_name("test vehicle");
+    req.set_terrain("demo");
+    req.set_idle_timeout_s(timeout);
+    for (int i = 0; i < wheels; ++i) *req.add_wheels()->mutable_tire() = CoarseTire();
+    v1::OpenSessionResponse resp;
+    grpc::ClientContext ctx;
+    grpc::Status s = stub_->OpenSession(&ctx, req, &resp);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return resp.session();
+  }
+  // A wheel resting 3 cm into the ground at (x, y) of the demo terrain.
+  v1::StepWheelsRequest Resting(const std::string& session, double x, double y, double dt = 0.05) {
+    v1::StepWheelsRequest req;
+    req.set_session(session);
+    req.set_dt(dt);
+    v1::WheelState* w = req.add_wheels();
+    w->set_x(x);
+    w->set_y(y);
+    w->set_z(Height(x, y) + 0.4572 - 0.03);
+    w->set_qw(1);
+    return req;
+  }
+  double Height(double x, double y, double* change = nullptr) {
+    v1::QueryRequest q;
+    q.set_terrain("demo");
+    q.add_x(x);
+    q.add_y(y);
+    v1::QueryResponse r;
+    grpc::ClientContext ctx;
+    EXPECT_TRUE(stub_->Query(&ctx, q, &r).ok());
+    if (change) *change = r.height_change(0);
+    return r.height(0);
+  }
+  uint64_t Steps() {
+    grpc::ClientContext ctx;
+    v1::Stats s;
+    EXPECT_TRUE(stub_->GetStats(&ctx, v1::GetStatsRequest(), &s).ok());
+    return s.steps();
+  }
+  grpc::Status Step(const v1::StepWheelsRequest& req, v1::StepWheelsResponse* resp) {
+    grpc::ClientContext ctx;
+    return stub_->StepWheels(&ctx, req, resp);
+  }
+
+  TempDir dir_;
+  std::string db_;
+  std::unique_ptr<Server> server_;
+  std::unique_ptr<v1::Terrain::Stub> stub_;
+};
+
+TEST_F(SessionTest, RutsStayForAnotherClientAndAfterARestart) {
+  const std::string session = Open();
+  const v1::StepWheelsRequest req = Resting(session, 60, 40);
+  v1::StepWheelsResponse resp;
+  for (int k = 0; k < 10; ++k) {
+    ASSERT_TRUE(Step(req, &resp).ok());
+    EXPECT_EQ(resp.step(), uint64_t(k + 1));
+  }
+  ASSERT_EQ(resp.wheels_size(), 1);
+  EXPECT_GT(resp.wheels(0).fz(), 500.0);
+  EXPECT_GT(resp.wheels(0).sinkage(), 0.0);
+  EXPECT_GT(resp.wheels(0).contacts(), 0u);
+  EXPECT_GT(resp.energy(), 0.0);
+  // A second client sees the rut.
+  auto other = v1::Terrain::NewStub(grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials()));
+  v1::QueryRequest q;
+  q.set_terrain("demo");
+  q.add_x(60);
+  q.add_y(40);
+  v1::QueryResponse r;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(other->Query(&ctx, q, &r).ok());
+  const float rut = r.height_change(0);
+  EXPECT_LT(rut, -1e-4f);
+  EXPECT_NEAR(r.height(0), r.undisturbed_height(0) + rut, 1e-6);
+  // Checkpoint, restart: the rut is in the database.
+  grpc::ClientContext cctx;
+  v1::CheckpointResponse cp;
+  ASSERT_TRUE(stub_->Checkpoint(&cctx, v1::CheckpointRequest(), &cp).ok());
+  EXPECT_EQ(cp.step(), 10u);
+  EXPECT_GT(cp.tiles_written(), 0u);
+  Stop();
+  Start();
+  double change = 0;
+  Height(60, 40, &change);
+  EXPECT_FLOAT_EQ(float(change), rut);
+}
+
+TEST_F(SessionTest, ACleanShutdownKeepsStepsWithoutACheckpoint) {
+  const std::string session = Open();
+  v1::StepWheelsResponse resp;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(Step(Resting(session, 80, 80), &resp).ok());
+  double change = 0;
+  Height(80, 80, &change);
+  ASSERT_LT(change, 0.0);
+  Stop();  // no Checkpoint call: the shutdown writes the dirty tiles
+  Start();
+  double after = 0;
+  Height(80, 80, &after);
+  EXPECT_FLOAT_EQ(float(after), float(change));
+}
+
+TEST_F(SessionTest, StreamingStepsAnswerEachMessageInOrder) {
+  const std::string session = Open();
+  grpc::ClientContext ctx;
+  auto stream = stub_->StreamWheels(&ctx);
+  for (uint64_t k = 1; k <= 20; ++k) {
+    v1::StepWheelsRequest req = Resting(session, 100, 100, 0.01);
+    req.set_sequence(k);
+    ASSERT_TRUE(stream->Write(req));
+    v1::StepWheelsResponse resp;
+    ASSERT_TRUE(stream->Read(&resp));
+    EXPECT_EQ(resp.sequence(), k);
+    EXPECT_EQ(resp.step(), k);
+    EXPECT_GT(resp.wheels(0).fz(), 0.0);
+  }
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
+TEST_F(SessionTest, ApplyLoadsCompactsTheSoilUnderThem) {
+  const std::string session = Open(0);
+  v1::ApplyLoadsRequest req;
+  req.set_session(session);
+  req.set_dt(0.1);
+  for (int j = 0; j < 4; ++j) {
+    for (int i = 0; i < 4; ++i) {
+      v1::SurfaceLoad* l = req.add_loads();
+      l->set_x(150 + 0.05 * i);
+      l->set_y(50 + 0.05 * j);
+      l->set_area(0.0025);
+      l->set_fz(0.0025 * 400e3);
+    }
+  }
+  v1::ApplyLoadsResponse resp;
+  for (int k = 0; k < 10; ++k) {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->ApplyLoads(&ctx, req, &resp).ok());
+  }
+  ASSERT_EQ(resp.loads_size(), 16);
+  EXPECT_GT(resp.loads(5).sinkage(), 0.0);
+  EXPECT_GT(resp.compacted_volume(), 0.0);
+  double change = 0;
+  Height(150.075, 50.075, &change);
+  EXPECT_LT(change, -1e-4);
+}
+
+TEST_F(SessionTest, BadStepsAreRefusedNamingTheFieldAndChangeNothing) {
+  const std::string session = Open();
+  v1::StepWheelsResponse resp;
+  auto refused = [&](v1::StepWheelsRequest req, grpc::StatusCode code, const std::string& words) {
+    grpc::Status s = Step(req, &resp);
+    EXPECT_EQ(s.error_code(), code) << s.error_message();
+    EXPECT_NE(s.error_message().find(words), std::string::npos) << s.error_message();
+  };
+  v1::StepWheelsRequest req = Resting(session, 60, 60);
+  req.set_dt(std::nan(""));
+  refused(req, grpc::StatusCode::INVALID_ARGUMENT, "dt");
+  req.set_dt(0);
+  refused(req, grpc::StatusCode::INVALID_ARGUMENT, "dt");
+  req.set_dt(-0.01);
+  refused(req, grpc::StatusCode::INVALID_ARGUMENT, "dt");
+  req.set_dt(50);
+  refused(req, grpc::StatusCode::INVALID_ARGUMENT, "(0, 1]");
+  req = Resting(session, 60, 60);
+  req.set_session("nobody");
+  refused(req, grpc::StatusCode::NOT_FOUND, "session");
+  req = Resting(session, 60, 60);
+  req.add_wheels()->set_qw(1);
+  refused(req, grpc::StatusCode::INVALID_ARGUMENT, "2 given, the session has 1");
+  req = Resting(session, 60, 60);
+  req.mutable_wheels(0)->set_x(INFINITY);
+  refused(req, grpc::StatusCode::INVALID_ARGUMENT, "wheels[0]");
+  req = Resting(session, 60, 60);
+  req.mutable_wheels(0)->set_qw(0);
+  refused(req, grpc::StatusCode::INVALID_ARGUMENT, "quaternion");
+  req = Resting(session, 60, 60);
+  req.mutable_wheels(0)->set_x(5000);
+  refused(req, grpc::StatusCode::OUT_OF_RANGE, "outside terrain 'demo'");
+  EXPECT_EQ(Steps(), 0u) << "no refused step was applied";
+  double change = 0;
+  Height(60, 60, &change);
+  EXPECT_EQ(change, 0.0);
+
+  // Opening: too many wheels, a bad tire, an unknown terrain.
+  v1::OpenSessionRequest open;
+  open.set_terrain("demo");
+  for (int i = 0; i < 65; ++i) open.add_wheels();
+  v1::OpenSessionResponse o;
+  grpc::ClientContext c1;
+  EXPECT_EQ(stub_->OpenSession(&c1, open, &o).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  open.clear_wheels();
+  open.add_wheels()->mutable_tire()->set_radius(-1);
+  grpc::ClientContext c2;
+  grpc::Status s = stub_->OpenSession(&c2, open, &o);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("wheels[0].tire: radius"), std::string::npos) << s.error_message();
+  open.clear_wheels();
+  open.set_terrain("mars");
+  grpc::ClientContext c3;
+  EXPECT_EQ(stub_->OpenSession(&c3, open, &o).error_code(), grpc::StatusCode::NOT_FOUND);
+
+  // Loads: too many, outside, and a bad field.
+  v1::ApplyLoadsRequest loads;
+  loads.set_session(session);
+  loads.set_dt(0.01);
+  v1::SurfaceLoad* l = loads.add_loads();
+  l->set_x(60);
+  l->set_y(60);
+  l->set_area(0.01);
+  l->set_fz(-5);
+  v1::ApplyLoadsResponse lr;
+  grpc::ClientContext c4;
+  s = stub_->ApplyLoads(&c4, loads, &lr);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("loads[0].fz"), std::string::npos) << s.error_message();
+  l->set_fz(100);
+  l->set_x(-40);
+  grpc::ClientContext c5;
+  EXPECT_EQ(stub_->ApplyLoads(&c5, loads, &lr).error_code(), grpc::StatusCode::OUT_OF_RANGE);
+  EXPECT_EQ(Steps(), 0u);
+}
+
+TEST_F(SessionTest, AnIdleSessionExpiresAndClosedOnesAreGone) {
+  const std::string idle = Open(1, 0.3);
+  std::this_thread::sleep_for(std::chrono::milliseconds(900));
+  v1::StepWheelsResponse resp;
+  EXPECT_EQ(Step(Resting(idle, 60, 60), &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+  const std::string closed = Open();
+  v1::CloseSessionRequest c;
+  c.set_session(closed);
+  v1::CloseSessionResponse cr;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(stub_->CloseSession(&ctx, c, &cr).ok());
+  EXPECT_EQ(Step(Resting(closed, 60, 60), &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+}  // namespace
+}  // namespace vtim
