@@ -161,6 +161,40 @@ Status CpuEngine::Checkpoint() {
   return WriteBack(dirty);
 }
 
+Status CpuEngine::CreateSnapshot(uint32_t terrain, const std::string& name) {
+  VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  std::lock_guard<std::mutex> step(step_mu_);
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  std::vector<SoilEntry*> dirty;
+  for (auto& [key, e] : soil_) {
+    if (e.dirty) dirty.push_back(&e);
+  }
+  VTIM_RETURN_IF_ERROR(WriteBack(dirty));
+  return source_->CreateSnapshot(terrain, name);
+}
+
+Status CpuEngine::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) {
+  VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  return source_->ListSnapshots(terrain, out);
+}
+
+Status CpuEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
+  VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  std::lock_guard<std::mutex> step(step_mu_);
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  // Write the other terrains' changes first: the reset must not lose them.
+  std::vector<SoilEntry*> others;
+  for (auto& [key, e] : soil_) {
+    if (e.dirty && e.tile.key.terrain != terrain) others.push_back(&e);
+  }
+  VTIM_RETURN_IF_ERROR(WriteBack(others));
+  VTIM_RETURN_IF_ERROR(source_->ResetToSnapshot(terrain, name));
+  for (auto it = soil_.begin(); it != soil_.end();) {
+    it = (it->second.tile.key.terrain == terrain || !it->second.exists) ? soil_.erase(it) : std::next(it);
+  }
+  return Status::Ok();
+}
+
 Status CpuEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) {
   StatusOr<TerrainInfo> info = TerrainById(terrain);
   if (!info.ok()) return info.status();

@@ -89,6 +89,40 @@ Status MemoryTileSource::ReadSoilClasses(uint32_t, std::vector<SoilParameters>* 
   return Status::Ok();
 }
 
+Status MemoryTileSource::CreateSnapshot(uint32_t terrain, const std::string& name) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (name == kPristineSnapshot || snapshots_.count({terrain, name})) {
+    return Status::AlreadyExists("a snapshot named '" + name + "' exists");
+  }
+  auto& copy = snapshots_[{terrain, name}];
+  for (const auto& [key, tile] : soil_) {
+    if (key.terrain == terrain) copy[key] = tile;
+  }
+  return Status::Ok();
+}
+
+Status MemoryTileSource::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->assign(1, SnapshotInfo{kPristineSnapshot, 0, ""});
+  int64_t n = 0;
+  for (const auto& [key, tiles] : snapshots_) {
+    if (key.first == terrain) out->push_back(SnapshotInfo{key.second, ++n, ""});
+  }
+  return Status::Ok();
+}
+
+Status MemoryTileSource::ResetToSnapshot(uint32_t terrain, const std::string& name) {
+  std::lock_guard<std::mutex> lock(mu_);
+  const bool pristine = name == kPristineSnapshot;
+  auto it = snapshots_.find({terrain, name});
+  if (!pristine && it == snapshots_.end()) return Status::NotFound("no snapshot named '" + name + "'");
+  for (auto k = soil_.begin(); k != soil_.end();) k = k->first.terrain == terrain ? soil_.erase(k) : std::next(k);
+  if (!pristine) {
+    for (const auto& [key, tile] : it->second) soil_[key] = tile;
+  }
+  return Status::Ok();
+}
+
 size_t MemoryTileSource::soil_tile_count() const {
   std::lock_guard<std::mutex> lock(mu_);
   return soil_.size();

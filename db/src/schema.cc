@@ -92,7 +92,33 @@ CREATE TABLE soil_state_tile (
 ) WITHOUT ROWID;
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2};
+// Version 3: versioned soil tiles and snapshots. A terrain's soil state is, per tile,
+// the row of largest version <= the terrain's soil_version (NULL payload: no state).
+// A snapshot names a version; creating one moves soil_version on, so later writes
+// make new rows and untouched tiles are shared, not copied.
+constexpr const char* kV3 = R"sql(
+CREATE TABLE soil_tile (
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx         INTEGER NOT NULL,
+  ty         INTEGER NOT NULL,
+  version    INTEGER NOT NULL CHECK (version >= 1),
+  payload    BLOB,
+  PRIMARY KEY (terrain_id, tx, ty, version)
+) WITHOUT ROWID;
+INSERT INTO soil_tile(terrain_id, tx, ty, version, payload) SELECT terrain_id, tx, ty, 1, payload FROM soil_state_tile;
+DROP TABLE soil_state_tile;
+ALTER TABLE terrain ADD COLUMN soil_version INTEGER NOT NULL DEFAULT 1;
+CREATE TABLE snapshot (
+  terrain_id  INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  name        TEXT NOT NULL CHECK (length(name) BETWEEN 1 AND 128),
+  version     INTEGER NOT NULL,
+  created_utc TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%SZ', 'now')),
+  PRIMARY KEY (terrain_id, name)
+) WITHOUT ROWID;
+INSERT INTO snapshot(terrain_id, name, version) SELECT id, 'pristine', 0 FROM terrain;
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3};
 
 }  // namespace
 

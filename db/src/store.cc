@@ -235,7 +235,12 @@ StatusOr<uint32_t> Store::CreateTerrain(TerrainInfo* info) {
     s.Bind(10, int64_t(g.tile_cells)).Bind(11, info->min_height).Bind(12, info->max_height);
     VTIM_RETURN_IF_ERROR(s.Run());
     id = sqlite3_last_insert_rowid(db_);
-    // Under schema version 1 (a migration test) there are no soil tables yet.
+    // Under older schema versions (migration tests) the later tables do not exist yet.
+    if (schema_version_ >= 3) {
+      Stmt p(db_, "INSERT INTO snapshot(terrain_id, name, version) VALUES (?, ?, 0)");
+      p.Bind(1, id).Bind(2, std::string_view(kPristineSnapshot));
+      VTIM_RETURN_IF_ERROR(p.Run());
+    }
     return schema_version_ >= 2 ? WriteDefaultSoil(uint32_t(id)) : Status::Ok();
   });
   if (!s.ok()) return s;
@@ -400,9 +405,11 @@ Status Store::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<Nur
 
 Status Store::ReadSoilTile(const TileKey& key, SoilTile* out) {
   std::lock_guard<std::mutex> lock(mu_);
-  Stmt s(db_, "SELECT payload FROM soil_state_tile WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  Stmt s(db_,
+         "SELECT payload FROM soil_tile WHERE terrain_id = ?1 AND tx = ?2 AND ty = ?3 AND version <= "
+         "(SELECT soil_version FROM terrain WHERE id = ?1) ORDER BY version DESC LIMIT 1");
   s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
-  if (!s.Step()) {
+  if (!s.Step() || s.Blob(0).empty()) {
     VTIM_RETURN_IF_ERROR(s.status());
     return Status::NotFound("no soil state at " + TileName(key));
   }
@@ -418,12 +425,68 @@ Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles) {
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("writing soil tiles", [&]() -> Status {
     for (size_t i = 0; i < tiles.size(); ++i) {
-      Stmt s(db_, "INSERT OR REPLACE INTO soil_state_tile(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+      Stmt s(db_,
+             "INSERT OR REPLACE INTO soil_tile(terrain_id, tx, ty, version, payload) "
+             "SELECT ?1, ?2, ?3, soil_version, ?4 FROM terrain WHERE id = ?1");
       s.Bind(1, int64_t(tiles[i]->key.terrain)).Bind(2, int64_t(tiles[i]->key.tx)).Bind(3, int64_t(tiles[i]->key.ty));
       s.BindBlob(4, payloads[i]);
       VTIM_RETURN_IF_ERROR(s.Run());
+      if (sqlite3_changes(db_) != 1) return Status::NotFound("no terrain with id " + std::to_string(tiles[i]->key.terrain));
     }
     return Status::Ok();
+  });
+}
+
+Status Store::CreateSnapshot(uint32_t terrain, const std::string& name) {
+  if (name.empty() || name.size() > 128) return Status::InvalidArgument("name: 1 to 128 characters");
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("creating snapshot", [&]() -> Status {
+    Stmt e(db_, "SELECT 1 FROM snapshot WHERE terrain_id = ? AND name = ?");
+    e.Bind(1, int64_t(terrain)).Bind(2, name);
+    if (e.Step()) return Status::AlreadyExists("a snapshot named '" + name + "' exists");
+    VTIM_RETURN_IF_ERROR(e.status());
+    Stmt s(db_, "INSERT INTO snapshot(terrain_id, name, version) SELECT id, ?2, soil_version FROM terrain WHERE id = ?1");
+    s.Bind(1, int64_t(terrain)).Bind(2, name);
+    VTIM_RETURN_IF_ERROR(s.Run());
+    if (sqlite3_changes(db_) != 1) return Status::NotFound("no terrain with id " + std::to_string(terrain));
+    Stmt v(db_, "UPDATE terrain SET soil_version = soil_version + 1 WHERE id = ?");
+    v.Bind(1, int64_t(terrain));
+    return v.Run();
+  });
+}
+
+Status Store::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  Stmt s(db_, "SELECT name, version, created_utc FROM snapshot WHERE terrain_id = ? ORDER BY version, name");
+  s.Bind(1, int64_t(terrain));
+  while (s.Step()) out->push_back(SnapshotInfo{s.Text(0), s.Int(1), s.Text(2)});
+  return s.status();
+}
+
+Status Store::ResetToSnapshot(uint32_t terrain, const std::string& name) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("resetting to snapshot", [&]() -> Status {
+    Stmt f(db_, "SELECT version FROM snapshot WHERE terrain_id = ? AND name = ?");
+    f.Bind(1, int64_t(terrain)).Bind(2, name);
+    if (!f.Step()) {
+      VTIM_RETURN_IF_ERROR(f.status());
+      return Status::NotFound("no snapshot named '" + name + "'");
+    }
+    const int64_t at = f.Int(0);
+    // A new version: every tile changed since the snapshot gets the snapshot's payload
+    // (NULL where it had no state then); the other tiles are already the snapshot's.
+    Stmt v(db_, "UPDATE terrain SET soil_version = soil_version + 1 WHERE id = ?");
+    v.Bind(1, int64_t(terrain));
+    VTIM_RETURN_IF_ERROR(v.Run());
+    Stmt c(db_,
+           "INSERT OR REPLACE INTO soil_tile(terrain_id, tx, ty, version, payload) "
+           "SELECT ?1, t.tx, t.ty, (SELECT soil_version FROM terrain WHERE id = ?1), "
+           "  (SELECT o.payload FROM soil_tile o WHERE o.terrain_id = ?1 AND o.tx = t.tx AND o.ty = t.ty "
+           "   AND o.version <= ?2 ORDER BY o.version DESC LIMIT 1) "
+           "FROM (SELECT DISTINCT tx, ty FROM soil_tile WHERE terrain_id = ?1 AND version > ?2) t");
+    c.Bind(1, int64_t(terrain)).Bind(2, at);
+    return c.Run();
   });
 }
 
@@ -460,7 +523,7 @@ Status Store::SetSoilGrid(uint32_t terrain, double spacing, const std::vector<do
   }
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("setting soil grid", [&]() -> Status {
-    Stmt c(db_, "SELECT count(*) FROM soil_state_tile WHERE terrain_id = ?");
+    Stmt c(db_, "SELECT count(*) FROM soil_tile WHERE terrain_id = ?");
     c.Bind(1, int64_t(terrain));
     if (c.Step() && c.Int(0) > 0) {
       return Status::FailedPrecondition("the terrain already has soil state; its grid cannot change");
@@ -510,7 +573,10 @@ StatusOr<SoilParameters> Store::GetSoilClass(uint32_t terrain, Uscs code) {
 
 StatusOr<int64_t> Store::CountSoilStateTiles(uint32_t terrain) {
   std::lock_guard<std::mutex> lock(mu_);
-  Stmt s(db_, "SELECT count(*) FROM soil_state_tile WHERE terrain_id = ?");
+  Stmt s(db_,
+         "SELECT count(*) FROM soil_tile o WHERE terrain_id = ?1 AND payload IS NOT NULL AND version = "
+         "(SELECT max(version) FROM soil_tile i WHERE i.terrain_id = ?1 AND i.tx = o.tx AND i.ty = o.ty AND "
+         " i.version <= (SELECT soil_version FROM terrain WHERE id = ?1))");
   s.Bind(1, int64_t(terrain));
   if (!s.Step()) return s.status();
   return s.Int(0);

@@ -316,6 +316,37 @@ grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::Checkpoi
   return grpc::Status::OK;
 }
 
+grpc::Status TerrainService::CreateSnapshot(grpc::ServerContext*, const v1::CreateSnapshotRequest* request,
+                                            v1::CreateSnapshotResponse*) {
+  if (request->name().empty() || request->name().size() > 128) return Invalid("name: 1 to 128 characters");
+  StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
+  if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
+  return ToGrpcStatus(engine_->CreateSnapshot(t->grid.terrain, request->name()));
+}
+
+grpc::Status TerrainService::ListSnapshots(grpc::ServerContext*, const v1::ListSnapshotsRequest* request,
+                                           v1::ListSnapshotsResponse* response) {
+  StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
+  if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
+  std::vector<SnapshotInfo> list;
+  Status s = engine_->ListSnapshots(t->grid.terrain, &list);
+  if (!s.ok()) return ToGrpcStatus(s);
+  for (const SnapshotInfo& i : list) {
+    v1::Snapshot* o = response->add_snapshots();
+    o->set_name(i.name);
+    o->set_version(i.version);
+    o->set_created_utc(i.created_utc);
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status TerrainService::ResetToSnapshot(grpc::ServerContext*, const v1::ResetToSnapshotRequest* request,
+                                             v1::ResetToSnapshotResponse*) {
+  StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
+  if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
+  return ToGrpcStatus(engine_->ResetToSnapshot(t->grid.terrain, request->name()));
+}
+
 grpc::Status TerrainService::GetStats(grpc::ServerContext*, const v1::GetStatsRequest*, v1::Stats* response) {
   const CacheStats s = engine_->stats();
   response->set_backend(engine_->backend_name());

@@ -25,6 +25,11 @@ class TerrainService final : public v1::Terrain::Service {
                             grpc::ServerReaderWriter<v1::StepWheelsResponse, v1::StepWheelsRequest>*) override;
   grpc::Status ApplyLoads(grpc::ServerContext*, const v1::ApplyLoadsRequest*, v1::ApplyLoadsResponse*) override;
   grpc::Status Checkpoint(grpc::ServerContext*, const v1::CheckpointRequest*, v1::CheckpointResponse*) override;
+  grpc::Status CreateSnapshot(grpc::ServerContext*, const v1::CreateSnapshotRequest*,
+                              v1::CreateSnapshotResponse*) override;
+  grpc::Status ListSnapshots(grpc::ServerContext*, const v1::ListSnapshotsRequest*, v1::ListSnapshotsResponse*) override;
+  grpc::Status ResetToSnapshot(grpc::ServerContext*, const v1::ResetToSnapshotRequest*,
+                               v1::ResetToSnapshotResponse*) override;
 
   static constexpr int kMaxLoads = 100000;
   static constexpr double kMaxDt = 1.0;  // s

@@ -282,6 +282,55 @@ TEST(Store, SoilGridAndClassesValidateAndRoundTrip) {
   EXPECT_DOUBLE_EQ(store->GetSoilClass(id, Uscs::kSM)->friction_angle, DefaultSoilParameters(Uscs::kSM).friction_angle);
 }
 
+SoilTile Soil(uint32_t terrain, int tx, float density) {
+  SoilTile t;
+  t.key = TileKey{terrain, tx, 0};
+  t.Resize(4, 3);
+  for (SoilNode& n : t.nodes) n = RestingNode(density);
+  return t;
+}
+
+int64_t Rows(const std::string& path) {
+  return std::stoll(Pragma(path, "SELECT count(*) FROM soil_tile"));
+}
+
+TEST(Store, SnapshotsShareUntouchedTilesAndResetBringsTheirStateBack) {
+  TempDir dir;
+  const std::string path = dir.File("t.sqlite");
+  auto store = Create(path);
+  const uint32_t id = WriteTerrain(store.get()).grid.terrain;
+  const SoilTile a1 = Soil(id, 0, 1300), b1 = Soil(id, 1, 1310);
+  ASSERT_TRUE(store->WriteSoilTiles({&a1, &b1}).ok());
+  ASSERT_TRUE(store->CreateSnapshot(id, "first").ok());
+  EXPECT_EQ(store->CreateSnapshot(id, "first").code(), Status::Code::kAlreadyExists);
+  const SoilTile a2 = Soil(id, 0, 1400);  // only tile 0 changes after the snapshot
+  ASSERT_TRUE(store->WriteSoilTiles({&a2}).ok());
+  EXPECT_EQ(Rows(path), 3) << "the untouched tile is shared, not copied";
+  SoilTile got;
+  ASSERT_TRUE(store->ReadSoilTile(a1.key, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1400);
+  ASSERT_TRUE(store->ResetToSnapshot(id, "first").ok());
+  ASSERT_TRUE(store->ReadSoilTile(a1.key, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1300);
+  ASSERT_TRUE(store->ReadSoilTile(b1.key, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1310);
+  EXPECT_EQ(*store->CountSoilStateTiles(id), 2);
+  ASSERT_TRUE(store->ResetToSnapshot(id, kPristineSnapshot).ok());
+  EXPECT_EQ(store->ReadSoilTile(a1.key, &got).code(), Status::Code::kNotFound);
+  EXPECT_EQ(*store->CountSoilStateTiles(id), 0);
+  // "first" still holds its state after a reset to an older snapshot.
+  ASSERT_TRUE(store->ResetToSnapshot(id, "first").ok());
+  ASSERT_TRUE(store->ReadSoilTile(a1.key, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1300);
+  std::vector<SnapshotInfo> list;
+  ASSERT_TRUE(store->ListSnapshots(id, &list).ok());
+  ASSERT_EQ(list.size(), 2u);
+  EXPECT_EQ(list[0].name, kPristineSnapshot);
+  EXPECT_EQ(list[1].name, "first");
+  EXPECT_EQ(store->ResetToSnapshot(id, "never").code(), Status::Code::kNotFound);
+  EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
 TEST(Store, AReadOnlyStoreRefusesWrites) {
   TempDir dir;
   const std::string path = dir.File("t.sqlite");

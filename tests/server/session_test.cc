@@ -279,6 +279,65 @@ TEST_F(SessionTest, BadStepsAreRefusedNamingTheFieldAndChangeNothing) {
   EXPECT_EQ(Steps(), 0u);
 }
 
+TEST_F(SessionTest, ResetToASnapshotBringsItsRutBackForEveryone) {
+  const std::string session = Open();
+  v1::StepWheelsResponse resp;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(Step(Resting(session, 60, 40), &resp).ok());
+  double at_snapshot = 0;
+  Height(60, 40, &at_snapshot);
+  ASSERT_LT(at_snapshot, 0.0);
+  v1::CreateSnapshotRequest create;
+  create.set_terrain("demo");
+  create.set_name("after five steps");
+  v1::CreateSnapshotResponse cr;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->CreateSnapshot(&ctx, create, &cr).ok());
+  }
+  {
+    grpc::ClientContext ctx;
+    EXPECT_EQ(stub_->CreateSnapshot(&ctx, create, &cr).error_code(), grpc::StatusCode::ALREADY_EXISTS);
+  }
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(Step(Resting(session, 60, 40), &resp).ok());
+  double deeper = 0;
+  Height(60, 40, &deeper);
+  ASSERT_LT(deeper, at_snapshot);
+  v1::ResetToSnapshotRequest reset;
+  reset.set_terrain("demo");
+  reset.set_name("after five steps");
+  v1::ResetToSnapshotResponse rr;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->ResetToSnapshot(&ctx, reset, &rr).ok());
+  }
+  double back = 0;
+  Height(60, 40, &back);
+  EXPECT_FLOAT_EQ(float(back), float(at_snapshot));
+  reset.set_name("pristine");
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->ResetToSnapshot(&ctx, reset, &rr).ok());
+  }
+  Height(60, 40, &back);
+  EXPECT_EQ(back, 0.0);
+  // The reset is in the database: a restarted server agrees.
+  Stop();
+  Start();
+  Height(60, 40, &back);
+  EXPECT_EQ(back, 0.0);
+  v1::ListSnapshotsRequest list;
+  list.set_terrain("demo");
+  v1::ListSnapshotsResponse lr;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(stub_->ListSnapshots(&ctx, list, &lr).ok());
+  ASSERT_EQ(lr.snapshots_size(), 2);
+  EXPECT_EQ(lr.snapshots(0).name(), "pristine");
+  EXPECT_EQ(lr.snapshots(1).name(), "after five steps");
+  reset.set_name("no such snapshot");
+  grpc::ClientContext c2;
+  EXPECT_EQ(stub_->ResetToSnapshot(&c2, reset, &rr).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
 TEST_F(SessionTest, AnIdleSessionExpiresAndClosedOnesAreGone) {
   const std::string idle = Open(1, 0.3);
   std::this_thread::sleep_for(std::chrono::milliseconds(900));

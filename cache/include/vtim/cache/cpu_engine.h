@@ -34,6 +34,9 @@ class CpuEngine : public Engine {
   Status StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt, std::vector<WheelResult>* out,
                     ApplyResult* soil) override;
   Status Checkpoint() override;
+  Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
+  Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
+  Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;
 
  private:
   struct Slot {

@@ -144,6 +144,14 @@ class Engine {
   // Writes every changed soil tile to the source in one transaction; when it
   // returns OK, every step applied before the call is durable.
   virtual Status Checkpoint() = 0;
+
+  // Snapshots of the soil state. CreateSnapshot checkpoints first, so it names every
+  // step applied before it; ResetToSnapshot drops the engine's soil state of the
+  // terrain (changes not checkpointed are discarded) and makes the snapshot's the
+  // present one. The snapshot "pristine" is every terrain as imported.
+  virtual Status CreateSnapshot(uint32_t terrain, const std::string& name) = 0;
+  virtual Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) = 0;
+  virtual Status ResetToSnapshot(uint32_t terrain, const std::string& name) = 0;
 };
 
 // The engine for `backend` over `source` (not owned; it must outlive the engine).

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <map>
+#include <string>
 #include <mutex>
 #include <vector>
 
@@ -28,6 +29,9 @@ class MemoryTileSource : public TileSource {
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
   Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles) override;
   Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;
+  Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
+  Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
+  Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;
   size_t soil_tile_count() const;
 
  private:
@@ -36,6 +40,7 @@ class MemoryTileSource : public TileSource {
   std::map<TileKey, SurfaceTile> tiles_;
   std::vector<std::pair<uint32_t, NurbsPatch>> patches_;
   std::map<TileKey, SoilTile> soil_;
+  std::map<std::pair<uint32_t, std::string>, std::map<TileKey, SoilTile>> snapshots_;  // full copies
   uint64_t tile_reads_ = 0;
 };
 

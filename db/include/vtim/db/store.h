@@ -24,7 +24,8 @@ struct sqlite3;
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 2;
+constexpr int kSchemaVersion = 3;
+
 
 struct StoreOptions {
   // Create the file (and its schema) when it does not exist.
@@ -77,7 +78,17 @@ class Store : public TileSource {
   Status SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers);
   Status PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params);
   StatusOr<SoilParameters> GetSoilClass(uint32_t terrain, Uscs code);
-  StatusOr<int64_t> CountSoilStateTiles(uint32_t terrain);
+  StatusOr<int64_t> CountSoilStateTiles(uint32_t terrain);  // tiles with soil state now
+
+  // --- Snapshots ----------------------------------------------------------------
+  // Names the terrain's present soil state (as stored: checkpoint first). Later
+  // writes make new tile versions; untouched tiles are shared. AlreadyExists for a
+  // taken name.
+  Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
+  Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
+  // Makes the snapshot's soil state the present one (copying only the tiles changed
+  // since it). NotFound for an unknown name.
+  Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;
 
   // --- TileSource ----------------------------------------------------------------
   Status ListTerrains(std::vector<TerrainInfo>* out) override;

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "vtim/base/status.h"
@@ -16,6 +17,14 @@
 #include "vtim/tile/terrain_info.h"
 
 namespace vtim {
+
+constexpr const char* kPristineSnapshot = "pristine";  // every terrain's first snapshot
+
+struct SnapshotInfo {
+  std::string name;
+  int64_t version = 0;      // the store's soil version the snapshot names
+  std::string created_utc;
+};
 
 // An axis-aligned rectangle in a terrain's local coordinates, m.
 struct LocalBox {
@@ -46,6 +55,12 @@ class TileSource {
 
   // The soil parameters of a terrain, indexed by Uscs code (kUscsCount entries).
   virtual Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) = 0;
+
+  // Snapshots of the soil state as stored: create one of the present state, list
+  // them, or make one the present state again (the caller drops what it cached).
+  virtual Status CreateSnapshot(uint32_t terrain, const std::string& name) = 0;
+  virtual Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) = 0;
+  virtual Status ResetToSnapshot(uint32_t terrain, const std::string& name) = 0;
 };
 
 }  // namespace vtim
