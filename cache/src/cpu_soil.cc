@@ -195,6 +195,58 @@ Status CpuEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   return Status::Ok();
 }
 
+Status CpuEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) {
+  out->clear();
+  StatusOr<TerrainInfo> found = TerrainById(terrain);
+  if (!found.ok()) return found.status();
+  const TerrainInfo& t = *found;
+  const double s = t.soil_grid_spacing;
+  const int32_t C = t.soil_columns_per_tile, L = int32_t(t.layer_thickness.size());
+  const int32_t nxa = SoilColumnsX(t), nya = SoilColumnsY(t);
+  const int32_t I0 = std::clamp(int32_t(std::ceil(box.min_x / s - 0.5)), 0, nxa - 1);
+  const int32_t I1 = std::clamp(int32_t(std::floor(box.max_x / s - 0.5)), 0, nxa - 1);
+  const int32_t J0 = std::clamp(int32_t(std::ceil(box.min_y / s - 0.5)), 0, nya - 1);
+  const int32_t J1 = std::clamp(int32_t(std::floor(box.max_y / s - 0.5)), 0, nya - 1);
+  if (I1 < I0 || J1 < J0) return Status::Ok();
+  if (double(I1 / C - I0 / C + 1) * double(J1 / C - J0 / C + 1) > 4096) {
+    return Status::ResourceExhausted("the box covers more than 4096 soil tiles; read it in parts");
+  }
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
+    for (int32_t tx = I0 / C; tx <= I1 / C; ++tx) {
+      StatusOr<SoilEntry*> e = SoilEntryFor(t, TileKey{t.grid.terrain, tx, ty}, false);
+      if (!e.ok()) return e.status();
+      if (!(*e)->exists) continue;
+      const SoilTile& tile = (*e)->tile;
+      const int32_t i0 = std::max(I0, tx * C), i1 = std::min(I1, tx * C + C - 1);
+      const int32_t j0 = std::max(J0, ty * C), j1 = std::min(J1, ty * C + C - 1);
+      RegionTile r;
+      r.tx = tx;
+      r.ty = ty;
+      r.x0 = (i0 + 0.5) * s;
+      r.y0 = (j0 + 0.5) * s;
+      r.columns_x = i1 - i0 + 1;
+      r.columns_y = j1 - j0 + 1;
+      r.layers = L;
+      for (int32_t J = j0; J <= j1; ++J) {
+        for (int32_t I = i0; I <= i1; ++I) {
+          const size_t c = size_t(J - ty * C) * C + size_t(I - tx * C);
+          r.height_change.push_back(ColumnChange(t, tile, c));
+          r.berm.push_back(tile.column[c].berm);
+          float energy = tile.column[c].horizontal_energy;
+          for (int32_t k = 0; k < L; ++k) {
+            energy += tile.nodes[c * size_t(L) + size_t(k)].energy;
+            r.density.push_back(tile.nodes[c * size_t(L) + size_t(k)].density);
+          }
+          r.energy.push_back(energy);
+        }
+      }
+      out->push_back(std::move(r));
+    }
+  }
+  return Status::Ok();
+}
+
 Status CpuEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) {
   StatusOr<TerrainInfo> info = TerrainById(terrain);
   if (!info.ok()) return info.status();

@@ -347,6 +347,40 @@ grpc::Status TerrainService::ResetToSnapshot(grpc::ServerContext*, const v1::Res
   return ToGrpcStatus(engine_->ResetToSnapshot(t->grid.terrain, request->name()));
 }
 
+grpc::Status TerrainService::ReadRegion(grpc::ServerContext*, const v1::ReadRegionRequest* request,
+                                        grpc::ServerWriter<v1::RegionTile>* writer) {
+  StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
+  if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
+  const v1::Extent& b = request->box();
+  if (!Finite({b.min_x(), b.min_y(), b.max_x(), b.max_y()}) || b.max_x() < b.min_x() || b.max_y() < b.min_y()) {
+    return Invalid("box: min and max must be finite, with min <= max");
+  }
+  if (request->fields() & ~uint32_t(15)) return Invalid("fields: bits above 8 (RegionField) are not defined");
+  const uint32_t fields = request->fields() == 0 ? 15u : request->fields();
+  const LocalBox box{b.min_x() - t->grid.origin_x, b.min_y() - t->grid.origin_y, b.max_x() - t->grid.origin_x,
+                     b.max_y() - t->grid.origin_y};
+  std::vector<RegionTile> tiles;
+  Status s = engine_->ReadRegion(t->grid.terrain, box, &tiles);
+  if (!s.ok()) return ToGrpcStatus(s);
+  for (const RegionTile& r : tiles) {
+    v1::RegionTile m;
+    m.set_tx(r.tx);
+    m.set_ty(r.ty);
+    m.set_x0(r.x0 + t->grid.origin_x);
+    m.set_y0(r.y0 + t->grid.origin_y);
+    m.set_spacing(t->soil_grid_spacing);
+    m.set_columns_x(uint32_t(r.columns_x));
+    m.set_columns_y(uint32_t(r.columns_y));
+    m.set_layers(uint32_t(r.layers));
+    if (fields & 1) m.mutable_height_change()->Assign(r.height_change.begin(), r.height_change.end());
+    if (fields & 2) m.mutable_berm()->Assign(r.berm.begin(), r.berm.end());
+    if (fields & 4) m.mutable_energy()->Assign(r.energy.begin(), r.energy.end());
+    if (fields & 8) m.mutable_density()->Assign(r.density.begin(), r.density.end());
+    if (!writer->Write(m)) break;
+  }
+  return grpc::Status::OK;
+}
+
 grpc::Status TerrainService::GetStats(grpc::ServerContext*, const v1::GetStatsRequest*, v1::Stats* response) {
   const CacheStats s = engine_->stats();
   response->set_backend(engine_->backend_name());

@@ -30,6 +30,8 @@ class TerrainService final : public v1::Terrain::Service {
   grpc::Status ListSnapshots(grpc::ServerContext*, const v1::ListSnapshotsRequest*, v1::ListSnapshotsResponse*) override;
   grpc::Status ResetToSnapshot(grpc::ServerContext*, const v1::ResetToSnapshotRequest*,
                                v1::ResetToSnapshotResponse*) override;
+  grpc::Status ReadRegion(grpc::ServerContext*, const v1::ReadRegionRequest*,
+                          grpc::ServerWriter<v1::RegionTile>*) override;
 
   static constexpr int kMaxLoads = 100000;
   static constexpr double kMaxDt = 1.0;  // s

@@ -338,6 +338,57 @@ TEST_F(SessionTest, ResetToASnapshotBringsItsRutBackForEveryone) {
   EXPECT_EQ(stub_->ResetToSnapshot(&c2, reset, &rr).error_code(), grpc::StatusCode::NOT_FOUND);
 }
 
+TEST_F(SessionTest, ReadRegionStreamsTheSoilStateWhereLoadsHaveBeen) {
+  const std::string session = Open();
+  v1::StepWheelsResponse resp;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(Step(Resting(session, 60, 40), &resp).ok());
+  v1::ReadRegionRequest req;
+  req.set_terrain("demo");
+  req.mutable_box()->set_min_x(59);
+  req.mutable_box()->set_min_y(39);
+  req.mutable_box()->set_max_x(61);
+  req.mutable_box()->set_max_y(41);
+  grpc::ClientContext ctx;
+  auto reader = stub_->ReadRegion(&ctx, req);
+  v1::RegionTile tile;
+  int tiles = 0;
+  size_t columns = 0;
+  float deepest = 0, densest = 0;
+  double energy = 0;
+  while (reader->Read(&tile)) {
+    ++tiles;
+    const size_t n = size_t(tile.columns_x()) * tile.columns_y();
+    ASSERT_EQ(size_t(tile.height_change_size()), n);
+    ASSERT_EQ(size_t(tile.density_size()), n * tile.layers());
+    EXPECT_EQ(tile.layers(), 24u);
+    columns += n;
+    for (float h : tile.height_change()) deepest = std::min(deepest, h);
+    for (float d : tile.density()) densest = std::max(densest, d);
+    for (float e : tile.energy()) energy += e;
+  }
+  ASSERT_TRUE(reader->Finish().ok());
+  EXPECT_GE(tiles, 1);
+  EXPECT_EQ(columns, 40u * 40u);  // 2 m x 2 m at 5 cm
+  double change = 0;
+  Height(60, 40, &change);
+  EXPECT_NEAR(deepest, change, 0.3 * std::fabs(change));
+  EXPECT_LT(deepest, 0.0f);
+  EXPECT_GT(densest, 1000.0f);
+  EXPECT_GT(energy, 0.0);
+  // Far from the wheel: nothing to send.
+  req.mutable_box()->set_min_x(300);
+  req.mutable_box()->set_max_x(301);
+  grpc::ClientContext c2;
+  auto empty = stub_->ReadRegion(&c2, req);
+  EXPECT_FALSE(empty->Read(&tile));
+  EXPECT_TRUE(empty->Finish().ok());
+  req.mutable_box()->set_max_x(NAN);
+  grpc::ClientContext c3;
+  auto bad = stub_->ReadRegion(&c3, req);
+  EXPECT_FALSE(bad->Read(&tile));
+  EXPECT_EQ(bad->Finish().error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
 TEST_F(SessionTest, AnIdleSessionExpiresAndClosedOnesAreGone) {
   const std::string idle = Open(1, 0.3);
   std::this_thread::sleep_for(std::chrono::milliseconds(900));

@@ -37,6 +37,7 @@ class CpuEngine : public Engine {
   Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
   Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
   Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;
+  Status ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) override;
 
  private:
   struct Slot {

@@ -113,6 +113,14 @@ struct WheelResult {
   int32_t queried = 0;        // tire elements queried (the activity array)
 };
 
+// The soil state of the part of one soil tile inside a box (ReadRegion).
+struct RegionTile {
+  int32_t tx = 0, ty = 0;
+  double x0 = 0, y0 = 0;      // local centre of the part's column (0, 0)
+  int32_t columns_x = 0, columns_y = 0, layers = 0;
+  std::vector<float> height_change, berm, energy, density;
+};
+
 enum class Backend { kAuto, kCpu, kCuda };
 
 class Engine {
@@ -152,6 +160,10 @@ class Engine {
   virtual Status CreateSnapshot(uint32_t terrain, const std::string& name) = 0;
   virtual Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) = 0;
   virtual Status ResetToSnapshot(uint32_t terrain, const std::string& name) = 0;
+
+  // The soil tiles with state that overlap the local box, cut to it. ResourceExhausted
+  // for a box of more than 4096 soil tiles.
+  virtual Status ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) = 0;
 };
 
 // The engine for `backend` over `source` (not owned; it must outlive the engine).
