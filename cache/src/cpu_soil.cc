@@ -3,6 +3,8 @@
 // StepWheels.
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <map>
 #include <sstream>
 
 #include "vtim/cache/cpu_engine.h"
@@ -266,30 +268,101 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   if (t.layer_thickness.empty() || !(t.soil_grid_spacing > 0)) {
     return Status::FailedPrecondition("terrain '" + t.name + "' has no soil grid");
   }
+  // Loads farther apart than twice the margin (a soil depth, at most 1 m) are stepped
+  // in separate regions: the stress one group puts on the other's region is
+  // neglected (docs/MODEL.md, "Regions").
+  const double margin = std::min(1.0, t.soil_depth());
+  std::vector<std::vector<size_t>> groups = GroupLoads(loads, margin);
+  std::vector<StepPlan> plans;
+  for (const std::vector<size_t>& g : groups) {
+    StatusOr<StepPlan> p = PlanRegion(t, loads, g, margin);
+    if (!p.ok()) return p.status();
+    plans.push_back(*p);
+  }
   std::lock_guard<std::mutex> lock(soil_mu_);
   ++soil_stats_.steps;
   out->step = soil_stats_.steps;
-  if (loads.empty()) return Status::Ok();
-  // The region: the loads' box and a margin of the soil's depth (capped at 1 m),
-  // in whole soil columns within the terrain.
-  const double s = t.soil_grid_spacing, margin = std::min(1.0, t.soil_depth());
-  double x0 = loads[0].x, x1 = x0, y0 = loads[0].y, y1 = y0;
-  for (const SurfaceLoad& L : loads) {
-    x0 = std::min(x0, double(L.x));
-    x1 = std::max(x1, double(L.x));
-    y0 = std::min(y0, double(L.y));
-    y1 = std::max(y1, double(L.y));
+  out->loads.assign(loads.size(), LoadResponse());
+  for (const StepPlan& plan : plans) {
+    std::vector<SurfaceLoad> part;
+    for (size_t i : plan.loads) part.push_back(loads[i]);
+    std::vector<LoadResponse> responses;
+    StepTotals totals;
+    VTIM_RETURN_IF_ERROR(StepRegion(t, plan, part, dt, &responses, &totals));
+    for (size_t k = 0; k < plan.loads.size(); ++k) out->loads[plan.loads[k]] = responses[k];
+    StepTotals& sum = out->totals;
+    sum.vertical_energy += totals.vertical_energy;
+    sum.horizontal_energy += totals.horizontal_energy;
+    sum.power += totals.power;
+    sum.compacted_volume += totals.compacted_volume;
+    sum.bulldozed_volume += totals.bulldozed_volume;
+    sum.max_sinkage = std::max(sum.max_sinkage, totals.max_sinkage);
+    sum.max_stress = std::max(sum.max_stress, totals.max_stress);
+    sum.stress_pairs += totals.stress_pairs;
+  }
+  return EvictSoil();
+}
+
+std::vector<std::vector<size_t>> CpuEngine::GroupLoads(const std::vector<SurfaceLoad>& loads, double margin) {
+  // Union-find over loads; loads in cells (of side `margin`) up to two cells apart join.
+  std::vector<size_t> parent(loads.size());
+  for (size_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  std::function<size_t(size_t)> find = [&](size_t i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
+  std::unordered_map<uint64_t, size_t> cell_of;  // cell -> a load in it
+  auto cell = [&](int64_t cx, int64_t cy) { return (uint64_t(cx + (1 << 30)) << 32) | uint64_t(cy + (1 << 30)); };
+  for (size_t i = 0; i < loads.size(); ++i) {
+    const int64_t cx = int64_t(std::floor(loads[i].x / margin)), cy = int64_t(std::floor(loads[i].y / margin));
+    auto [it, fresh] = cell_of.emplace(cell(cx, cy), i);
+    if (!fresh) parent[find(i)] = find(it->second);
+  }
+  for (const auto& [key, i] : cell_of) {
+    const int64_t cx = int64_t(key >> 32) - (1 << 30), cy = int64_t(key & 0xffffffffu) - (1 << 30);
+    for (int64_t dy = -2; dy <= 2; ++dy) {
+      for (int64_t dx = -2; dx <= 2; ++dx) {
+        auto it = cell_of.find(cell(cx + dx, cy + dy));
+        if (it != cell_of.end()) parent[find(i)] = find(it->second);
+      }
+    }
+  }
+  std::map<size_t, std::vector<size_t>> by_root;
+  for (size_t i = 0; i < loads.size(); ++i) by_root[find(i)].push_back(i);
+  std::vector<std::vector<size_t>> groups;
+  for (auto& [root, g] : by_root) groups.push_back(std::move(g));
+  return groups;
+}
+
+StatusOr<CpuEngine::StepPlan> CpuEngine::PlanRegion(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads,
+                                                    const std::vector<size_t>& group, double margin) {
+  // The region: the group's box and the margin, in whole soil columns within the terrain.
+  const double s = t.soil_grid_spacing;
+  double x0 = loads[group[0]].x, x1 = x0, y0 = loads[group[0]].y, y1 = y0;
+  for (size_t i : group) {
+    x0 = std::min(x0, double(loads[i].x));
+    x1 = std::max(x1, double(loads[i].x));
+    y0 = std::min(y0, double(loads[i].y));
+    y1 = std::max(y1, double(loads[i].y));
   }
   const int32_t nxa = SoilColumnsX(t), nya = SoilColumnsY(t);
-  const int32_t I0 = std::clamp(int32_t(std::floor((x0 - margin) / s)), 0, nxa - 1);
-  const int32_t I1 = std::clamp(int32_t(std::floor((x1 + margin) / s)), 0, nxa - 1);
-  const int32_t J0 = std::clamp(int32_t(std::floor((y0 - margin) / s)), 0, nya - 1);
-  const int32_t J1 = std::clamp(int32_t(std::floor((y1 + margin) / s)), 0, nya - 1);
-  const int32_t nx = I1 - I0 + 1, ny = J1 - J0 + 1, L = int32_t(t.layer_thickness.size());
-  if (double(nx) * ny * L > 5e7) {
-    return Status::ResourceExhausted("the loads span " + std::to_string(nx) + " x " + std::to_string(ny) +
-                                     " soil columns; one step may touch at most 5e7 soil nodes");
+  StepPlan p;
+  p.loads = group;
+  p.I0 = std::clamp(int32_t(std::floor((x0 - margin) / s)), 0, nxa - 1);
+  p.I1 = std::clamp(int32_t(std::floor((x1 + margin) / s)), 0, nxa - 1);
+  p.J0 = std::clamp(int32_t(std::floor((y0 - margin) / s)), 0, nya - 1);
+  p.J1 = std::clamp(int32_t(std::floor((y1 + margin) / s)), 0, nya - 1);
+  const double nodes = double(p.I1 - p.I0 + 1) * (p.J1 - p.J0 + 1) * double(t.layer_thickness.size());
+  if (nodes > 5e7) {
+    return Status::ResourceExhausted("the loads span " + std::to_string(p.I1 - p.I0 + 1) + " x " +
+                                     std::to_string(p.J1 - p.J0 + 1) +
+                                     " soil columns; one region may hold at most 5e7 soil nodes");
   }
+  return p;
+}
+
+Status CpuEngine::StepRegion(const TerrainInfo& t, const StepPlan& p, const std::vector<SurfaceLoad>& loads, float dt,
+                             std::vector<LoadResponse>* responses, StepTotals* totals) {
+  const double s = t.soil_grid_spacing;
+  const int32_t I0 = p.I0, I1 = p.I1, J0 = p.J0, J1 = p.J1;
+  const int32_t nx = I1 - I0 + 1, ny = J1 - J0 + 1, L = int32_t(t.layer_thickness.size());
   // Gather the region's columns from their tiles (creating tiles on the first load).
   const int32_t C = t.soil_columns_per_tile;
   std::vector<SoilEntry*> tiles;
@@ -327,13 +400,13 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   SoilStepOptions options;
   options.threads = options_.step_threads;
   SoilStepScratch scratch;
-  VTIM_RETURN_IF_ERROR(StepSoilRegion(region, loads, dt, options, &scratch, &out->loads, &out->totals));
+  VTIM_RETURN_IF_ERROR(StepSoilRegion(region, loads, dt, options, &scratch, responses, totals));
   each([&](size_t r, SoilTile& tile, size_t c) {
     tile.column[c] = columns[r];
     std::copy_n(nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));
   });
   for (SoilEntry* e : tiles) e->dirty = true;
-  return EvictSoil();
+  return Status::Ok();
 }
 
 }  // namespace vtim

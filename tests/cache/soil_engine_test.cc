@@ -111,6 +111,23 @@ TEST_F(SoilEngineTest, EvictedTilesAreWrittenBackAndComeBackTheSame) {
   }
 }
 
+TEST_F(SoilEngineTest, FarApartLoadsAreSteppedInTheirOwnRegions) {
+  // Two patches 20 m apart in one step give what each gives alone.
+  auto together = MakeCpu(), apart = MakeCpu();
+  std::vector<SurfaceLoad> both = Patch(8, 8);
+  const std::vector<SurfaceLoad> b = Patch(28, 8);
+  both.insert(both.end(), b.begin(), b.end());
+  ApplyResult r;
+  ASSERT_TRUE(together->ApplyLoads(terrain_, both, 0.1f, &r).ok());
+  ASSERT_EQ(r.loads.size(), 32u);
+  ASSERT_TRUE(apart->ApplyLoads(terrain_, Patch(8, 8), 0.1f, &r).ok());
+  ASSERT_TRUE(apart->ApplyLoads(terrain_, b, 0.1f, &r).ok());
+  const QueryResult x = At(together.get(), {8.0, 28.0}, {8.0, 8.0}), y = At(apart.get(), {8.0, 28.0}, {8.0, 8.0});
+  EXPECT_LT(x.height_change[0], 0.0f);
+  EXPECT_EQ(x.height_change[0], y.height_change[0]);
+  EXPECT_EQ(x.height_change[1], y.height_change[1]);
+}
+
 TEST_F(SoilEngineTest, BadLoadsChangeNothing) {
   auto engine = MakeCpu();
   std::vector<SurfaceLoad> loads = Patch(10, 10);

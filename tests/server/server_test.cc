@@ -103,7 +103,8 @@ TEST_F(ServerTest, ListsAndDescribesTheTerrain) {
   EXPECT_DOUBLE_EQ(info.extent().max_y(), 300.0);
   EXPECT_EQ(info.nodes_x(), 801u);
   EXPECT_EQ(info.nurbs_patch_count(), 9u);
-  EXPECT_EQ(info.layer_thickness_size(), kDefaultLayerCount);
+  EXPECT_EQ(info.layer_thickness_size(), tools::kDemoLayers);
+  EXPECT_DOUBLE_EQ(info.soil_grid_spacing(), tools::kDemoSoilSpacing);
   grpc::ClientContext ctx3;
   req.set_terrain("nowhere");
   grpc::Status s = stub_->GetTerrainInfo(&ctx3, req, &info);

@@ -360,7 +360,7 @@ TEST_F(SessionTest, ReadRegionStreamsTheSoilStateWhereLoadsHaveBeen) {
     const size_t n = size_t(tile.columns_x()) * tile.columns_y();
     ASSERT_EQ(size_t(tile.height_change_size()), n);
     ASSERT_EQ(size_t(tile.density_size()), n * tile.layers());
-    EXPECT_EQ(tile.layers(), 24u);
+    EXPECT_EQ(tile.layers(), uint32_t(tools::kDemoLayers));
     columns += n;
     for (float h : tile.height_change()) deepest = std::min(deepest, h);
     for (float d : tile.density()) densest = std::max(densest, d);
@@ -368,10 +368,10 @@ TEST_F(SessionTest, ReadRegionStreamsTheSoilStateWhereLoadsHaveBeen) {
   }
   ASSERT_TRUE(reader->Finish().ok());
   EXPECT_GE(tiles, 1);
-  EXPECT_EQ(columns, 40u * 40u);  // 2 m x 2 m at 5 cm
+  EXPECT_EQ(columns, 20u * 20u);  // 2 m x 2 m at 10 cm
   double change = 0;
   Height(60, 40, &change);
-  EXPECT_NEAR(deepest, change, 0.3 * std::fabs(change));
+  EXPECT_LE(deepest, change + 1e-7);  // the query interpolates between columns
   EXPECT_LT(deepest, 0.0f);
   EXPECT_GT(densest, 1000.0f);
   EXPECT_GT(energy, 0.0);

@@ -87,6 +87,9 @@ Status BuildDemoTerrain(Store* store, const std::string& name, std::string* repo
       hi = std::max(hi, h);
     }
     VTIM_RETURN_IF_ERROR(store->SetHeightRange(*id, kDatum + lo, kDatum + hi));
+    // A soil grid the CPU backend steps at simulator rates: 10 cm columns, 12 layers of
+    // 5 cm to 0.6 m (the paper's 0.2 in x 24 in grid is for the GPU).
+    VTIM_RETURN_IF_ERROR(store->SetSoilGrid(*id, kDemoSoilSpacing, std::vector<double>(kDemoLayers, kDemoLayer)));
     VTIM_RETURN_IF_ERROR(RewriteTiles(store, info, r));
     int patches = 0;
     // A bump course: eight 4 m bumps, 12 cm high, across the track at y = 150 m.

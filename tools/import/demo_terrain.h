@@ -10,6 +10,9 @@
 namespace vtim::tools {
 
 constexpr const char* kDemoTerrainName = "demo";
+constexpr double kDemoSoilSpacing = 0.1;  // m between soil columns
+constexpr int kDemoLayers = 12;
+constexpr double kDemoLayer = 0.05;       // m
 
 // The demo's base height (world z, m) at local (x, y); tests compare against it.
 double DemoBaseHeight(double x, double y);

@@ -78,6 +78,17 @@ class CpuEngine : public Engine {
   StatusOr<const SoilModel*> ModelFor(uint32_t terrain);
   Status WriteBack(std::vector<SoilEntry*>& entries);
   Status EvictSoil();
+  // A soil region of one step: whole soil columns [I0, I1] x [J0, J1] and the loads in it.
+  struct StepPlan {
+    std::vector<size_t> loads;
+    int32_t I0 = 0, I1 = 0, J0 = 0, J1 = 0;
+  };
+  static std::vector<std::vector<size_t>> GroupLoads(const std::vector<SurfaceLoad>& loads, double margin);
+  static StatusOr<StepPlan> PlanRegion(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads,
+                                       const std::vector<size_t>& group, double margin);
+  // REQUIRES: soil_mu_ held.
+  Status StepRegion(const TerrainInfo& t, const StepPlan& plan, const std::vector<SurfaceLoad>& loads, float dt,
+                    std::vector<LoadResponse>* responses, StepTotals* totals);
   // REQUIRES: step_mu_ held.
   Status ApplyLoadsLocked(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out);
   // Pins the slots of keys[first, last) into slot_of[first, last), paging in what is
