@@ -268,10 +268,9 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   if (t.layer_thickness.empty() || !(t.soil_grid_spacing > 0)) {
     return Status::FailedPrecondition("terrain '" + t.name + "' has no soil grid");
   }
-  // Loads farther apart than twice the margin (a soil depth, at most 1 m) are stepped
-  // in separate regions: the stress one group puts on the other's region is
-  // neglected (docs/MODEL.md, "Regions").
-  const double margin = std::min(1.0, t.soil_depth());
+  // Loads farther apart than twice the margin are stepped in separate regions: the
+  // stress one group puts on the other's region is neglected (docs/MODEL.md).
+  const double margin = std::min(options_.region_margin, t.soil_depth());
   std::vector<std::vector<size_t>> groups = GroupLoads(loads, margin);
   std::vector<StepPlan> plans;
   for (const std::vector<size_t>& g : groups) {
@@ -304,23 +303,40 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
 }
 
 std::vector<std::vector<size_t>> CpuEngine::GroupLoads(const std::vector<SurfaceLoad>& loads, double margin) {
-  // Union-find over loads; loads in cells (of side `margin`) up to two cells apart join.
+  // Union-find over cells of side `margin`: each cell's loads form one box; two cells
+  // join when their boxes, each widened by the margin, would overlap (their regions
+  // must not share a column in one step). Such cells are at most two cells apart.
   std::vector<size_t> parent(loads.size());
   for (size_t i = 0; i < parent.size(); ++i) parent[i] = i;
   std::function<size_t(size_t)> find = [&](size_t i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
-  std::unordered_map<uint64_t, size_t> cell_of;  // cell -> a load in it
-  auto cell = [&](int64_t cx, int64_t cy) { return (uint64_t(cx + (1 << 30)) << 32) | uint64_t(cy + (1 << 30)); };
+  struct Cell {
+    size_t load;  // one load of the cell
+    float x0, y0, x1, y1;
+  };
+  std::unordered_map<uint64_t, Cell> cells;
+  auto key = [](int64_t cx, int64_t cy) { return (uint64_t(cx + (1 << 30)) << 32) | uint64_t(cy + (1 << 30)); };
   for (size_t i = 0; i < loads.size(); ++i) {
-    const int64_t cx = int64_t(std::floor(loads[i].x / margin)), cy = int64_t(std::floor(loads[i].y / margin));
-    auto [it, fresh] = cell_of.emplace(cell(cx, cy), i);
-    if (!fresh) parent[find(i)] = find(it->second);
+    const float x = loads[i].x, y = loads[i].y;
+    const uint64_t k = key(int64_t(std::floor(x / margin)), int64_t(std::floor(y / margin)));
+    auto [it, fresh] = cells.emplace(k, Cell{i, x, y, x, y});
+    if (fresh) continue;
+    Cell& c = it->second;
+    parent[find(i)] = find(c.load);
+    c.x0 = std::min(c.x0, x);
+    c.x1 = std::max(c.x1, x);
+    c.y0 = std::min(c.y0, y);
+    c.y1 = std::max(c.y1, y);
   }
-  for (const auto& [key, i] : cell_of) {
-    const int64_t cx = int64_t(key >> 32) - (1 << 30), cy = int64_t(key & 0xffffffffu) - (1 << 30);
+  for (const auto& [k, a] : cells) {
+    const int64_t cx = int64_t(k >> 32) - (1 << 30), cy = int64_t(k & 0xffffffffu) - (1 << 30);
     for (int64_t dy = -2; dy <= 2; ++dy) {
       for (int64_t dx = -2; dx <= 2; ++dx) {
-        auto it = cell_of.find(cell(cx + dx, cy + dy));
-        if (it != cell_of.end()) parent[find(i)] = find(it->second);
+        auto it = cells.find(key(cx + dx, cy + dy));
+        if (it == cells.end()) continue;
+        const Cell& b = it->second;
+        const double gap = std::max({0.0, double(std::max(a.x0, b.x0) - std::min(a.x1, b.x1)),
+                                     double(std::max(a.y0, b.y0) - std::min(a.y1, b.y1))});
+        if (gap < 2 * margin) parent[find(a.load)] = find(b.load);
       }
     }
   }

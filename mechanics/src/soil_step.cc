@@ -129,9 +129,14 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   per_load->assign(loads.size(), LoadResponse());
   *totals = StepTotals();
 
-  // 1. Stress: every load on every node, at the depths of the step's start.
-  ParallelFor(columns, options.threads, [&](size_t first, size_t last, int) {
-    std::vector<float> depth(static_cast<size_t>(L));
+  // 1-2. Per node: the stress of every load (at the depths of the step's start), the
+  //      node's compaction, and its energy shared among the loads by their share of
+  //      its stress (so per-load energies add up to the total). One pass over the loads
+  //      per node; the depths of a column are taken before any of its nodes moves.
+  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  std::vector<std::vector<double>> share(size_t(threads), std::vector<double>(loads.size(), 0.0));
+  ParallelFor(columns, options.threads, [&](size_t first, size_t last, int t) {
+    std::vector<float> depth(static_cast<size_t>(L)), part(loads.size());
     for (size_t c = first; c < last; ++c) {
       NodeDepths(r, c, depth.data());
       const float cx = ColumnX(r, c), cy = ColumnY(r, c);
@@ -140,43 +145,27 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
         const size_t n = c * size_t(L) + size_t(k);
         const float v = ConcentrationFactor(s, r.nodes[n].density);
         float sigma = 0;
-        for (const SurfaceLoad& load : loads) sigma += LoadStress(load, v, cx - load.x, cy - load.y, depth[size_t(k)]);
+        for (size_t i = 0; i < loads.size(); ++i) {
+          part[i] = LoadStress(loads[i], v, cx - loads[i].x, cy - loads[i].y, depth[size_t(k)]);
+          sigma += part[i];
+        }
         scratch->stress[n] = sigma;
+        const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[n]);
+        scratch->compression[n] = step.compression;
+        scratch->energy[n] = step.energy;
+        if (step.energy <= 0) continue;
+        double sum = 0;
+        for (size_t i = 0; i < loads.size(); ++i) sum += std::max(0.0f, part[i]);
+        if (sum <= 0) continue;
+        for (size_t i = 0; i < loads.size(); ++i) {
+          share[size_t(t)][i] += double(step.energy) * double(std::max(0.0f, part[i])) / sum;
+        }
       }
     }
   });
   totals->stress_pairs = int64_t(nodes) * int64_t(loads.size());
-
-  // 2. Compaction of every node; the energy of each compressed node is shared among
-  //    the loads by their share of its (point-load) normal stress.
-  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<std::vector<double>> share(size_t(threads), std::vector<double>(loads.size(), 0.0));
-  ParallelFor(columns, options.threads, [&](size_t first, size_t last, int t) {
-    std::vector<float> depth(static_cast<size_t>(L)), weight(loads.size());
-    for (size_t c = first; c < last; ++c) {
-      NodeDepths(r, c, depth.data());
-      const float cx = ColumnX(r, c), cy = ColumnY(r, c);
-      const SoilConstants& s = r.constants[r.soil_class[c]];
-      for (int k = 0; k < L; ++k) {
-        const size_t n = c * size_t(L) + size_t(k);
-        const float v = ConcentrationFactor(s, r.nodes[n].density);
-        const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, scratch->stress[n], dt, &r.nodes[n]);
-        scratch->compression[n] = step.compression;
-        scratch->energy[n] = step.energy;
-        if (step.energy <= 0 || loads.empty()) continue;
-        double sum = 0;
-        for (size_t i = 0; i < loads.size(); ++i) {
-          const float dx = cx - loads[i].x, dy = cy - loads[i].y;
-          weight[i] = FrohlichStress(v, loads[i].fz, dx * dx + dy * dy, depth[size_t(k)]);
-          sum += weight[i];
-        }
-        if (sum <= 0) continue;
-        for (size_t i = 0; i < loads.size(); ++i) share[size_t(t)][i] += double(step.energy) * weight[i] / sum;
-      }
-    }
-  });
-  for (const auto& s : share) {
-    for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy += float(s[i]);
+  for (const auto& sh : share) {
+    for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy += float(sh[i]);
   }
 
   // 3. Shear and bulldozing at each contact.

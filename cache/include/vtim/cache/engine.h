@@ -63,11 +63,18 @@ struct EngineOptions {
   uint32_t soil_cache_tiles = 256;
   // Threads for the soil step's node loops (0: all hardware threads).
   int step_threads = 0;
+  // Soil columns a step updates around its loads: the loads' box widened by this
+  // much (m; at most the soil's depth). Load groups farther apart than twice it are
+  // stepped in separate regions and the stress of one on the other is neglected:
+  // beyond 0.5 m a load's stress is under 5 % of its value below it at 0.3 m depth
+  // for v >= 3, and less in shallower layers.
+  double region_margin = 0.5;
 
   Status Validate() const {
     if (cache_tiles < 4 || cache_tiles > (1u << 22)) return Status::InvalidArgument("cache_tiles must be in [4, 4194304]");
     if (max_query_points < 1) return Status::InvalidArgument("max_query_points must be >= 1");
     if (soil_cache_tiles < 4) return Status::InvalidArgument("soil_cache_tiles must be >= 4");
+    if (!(region_margin >= 0.05 && region_margin <= 2.0)) return Status::InvalidArgument("region_margin must be in [0.05, 2] m");
     return Status::Ok();
   }
 };
