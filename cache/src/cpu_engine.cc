@@ -286,9 +286,10 @@ Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const
   std::vector<float> change(n, 0.0f);
   if (with_soil) {
     std::lock_guard<std::mutex> lock(soil_mu_);
+    SoilMemo memo;
     for (size_t i = 0; i < n; ++i) {
       float dx = 0, dy = 0;
-      VTIM_RETURN_IF_ERROR(SampleHeightChange(terrain, lx[i], ly[i], &change[i], &dx, &dy));
+      VTIM_RETURN_IF_ERROR(SampleHeightChange(terrain, lx[i], ly[i], &memo, &change[i], &dx, &dy));
       slope_x[i] += dx;
       slope_y[i] += dy;
     }

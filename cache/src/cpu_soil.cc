@@ -94,8 +94,8 @@ StatusOr<CpuEngine::SoilEntry*> CpuEngine::SoilEntryFor(const TerrainInfo& terra
   return &e;
 }
 
-Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, float* change, float* dx,
-                                     float* dy) {
+Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change,
+                                     float* dx, float* dy) {
   *change = *dx = *dy = 0;
   const double s = terrain.soil_grid_spacing;
   const int32_t C = terrain.soil_columns_per_tile, nx = SoilColumnsX(terrain), ny = SoilColumnsY(terrain);
@@ -108,9 +108,16 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
     for (int a = 0; a < 2; ++a) {
       const int32_t I = std::clamp(i0 + a, 0, nx - 1), J = std::clamp(j0 + b, 0, ny - 1);
       const TileKey key{terrain.grid.terrain, I / C, J / C};
-      StatusOr<SoilEntry*> e = SoilEntryFor(terrain, key, false);
-      if (!e.ok()) return e.status();
-      h[b][a] = (*e)->exists ? ColumnChange(terrain, (*e)->tile, size_t(J % C) * C + size_t(I % C)) : 0.0f;
+      const uint64_t packed = PackTileKey(key);
+      const size_t slot = size_t((I / C) & 3) * 2 + size_t((J / C) & 1);
+      SoilEntry* e = memo->entry[slot];
+      if (!e || memo->key[slot] != packed) {
+        StatusOr<SoilEntry*> found = SoilEntryFor(terrain, key, false);
+        if (!found.ok()) return found.status();
+        e = memo->entry[slot] = *found;
+        memo->key[slot] = packed;
+      }
+      h[b][a] = e->exists ? ColumnChange(terrain, e->tile, size_t(J % C) * C + size_t(I % C)) : 0.0f;
     }
   }
   *change = (1 - fv) * ((1 - fu) * h[0][0] + fu * h[0][1]) + fv * ((1 - fu) * h[1][0] + fu * h[1][1]);

@@ -74,7 +74,13 @@ class CpuEngine : public Engine {
                     bool with_soil, QueryResult* result);
   // --- soil state (cpu_soil.cc); REQUIRES: soil_mu_ held ---
   StatusOr<SoilEntry*> SoilEntryFor(const TerrainInfo& terrain, const TileKey& key, bool create);
-  Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, float* change, float* dx, float* dy);
+  // Entries looked up during one locked pass (points come in runs on one tile).
+  struct SoilMemo {
+    uint64_t key[8];
+    SoilEntry* entry[8] = {};
+  };
+  Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change, float* dx,
+                            float* dy);
   StatusOr<const SoilModel*> ModelFor(uint32_t terrain);
   Status WriteBack(std::vector<SoilEntry*>& entries);
   Status EvictSoil();
