@@ -106,42 +106,76 @@ class SessionTest : public ::testing::Test {
   std::unique_ptr<v1::Terrain::Stub> stub_;
 };
 
-TEST_F(SessionTest, RutsStayForAnotherClientAndAfterARestart) {
-  const std::string session = Open();
-  const v1::StepWheelsRequest req = Resting(session, 60, 40);
+TEST_F(SessionTest, ARutDrivenAcrossTheTerrainStaysForAnotherClientAndAfterARestart) {
+  // A two-wheel axle rolls 0.8 m east at 2 m/s, 2 cm per 10 ms step.
+  v1::OpenSessionRequest open;
+  open.set_name("axle");
+  open.set_terrain("demo");
+  *open.add_wheels()->mutable_tire() = CoarseTire();
+  *open.add_wheels()->mutable_tire() = CoarseTire();
+  v1::OpenSessionResponse opened;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->OpenSession(&ctx, open, &opened).ok());
+  }
   v1::StepWheelsResponse resp;
-  for (int k = 0; k < 10; ++k) {
+  for (int k = 0; k < 40; ++k) {
+    v1::StepWheelsRequest req;
+    req.set_session(opened.session());
+    req.set_dt(0.01);
+    for (double y : {40.0, 41.8}) {
+      const double x = 60 + 0.02 * k;
+      v1::WheelState* w = req.add_wheels();
+      w->set_x(x);
+      w->set_y(y);
+      w->set_z(tools::DemoBaseHeight(x, y) + 0.4572 - 0.03);
+      w->set_qw(1);
+      w->set_vx(2.0);
+      w->set_wy(2.0 / 0.43);
+    }
     ASSERT_TRUE(Step(req, &resp).ok());
     EXPECT_EQ(resp.step(), uint64_t(k + 1));
   }
-  ASSERT_EQ(resp.wheels_size(), 1);
+  ASSERT_EQ(resp.wheels_size(), 2);
   EXPECT_GT(resp.wheels(0).fz(), 500.0);
-  EXPECT_GT(resp.wheels(0).sinkage(), 0.0);
+  EXPECT_GT(resp.wheels(1).sinkage(), 0.0);
   EXPECT_GT(resp.wheels(0).contacts(), 0u);
   EXPECT_GT(resp.energy(), 0.0);
-  // A second client sees the rut.
+  // A second client sees both ruts along the whole track.
   auto other = v1::Terrain::NewStub(grpc::CreateChannel(server_->address(), grpc::InsecureChannelCredentials()));
   v1::QueryRequest q;
   q.set_terrain("demo");
-  q.add_x(60);
-  q.add_y(40);
+  for (double x : {60.1, 60.4, 60.7}) {
+    for (double y : {40.0, 41.8, 45.0}) {
+      q.add_x(x);
+      q.add_y(y);
+    }
+  }
   v1::QueryResponse r;
-  grpc::ClientContext ctx;
-  ASSERT_TRUE(other->Query(&ctx, q, &r).ok());
-  const float rut = r.height_change(0);
-  EXPECT_LT(rut, -1e-4f);
-  EXPECT_NEAR(r.height(0), r.undisturbed_height(0) + rut, 1e-6);
-  // Checkpoint, restart: the rut is in the database.
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(other->Query(&ctx, q, &r).ok());
+  }
+  for (int i = 0; i < q.x_size(); ++i) {
+    if (q.y(i) == 45.0) {
+      EXPECT_EQ(r.height_change(i), 0.0f) << "beside the track";
+    } else {
+      EXPECT_LT(r.height_change(i), -1e-4f) << "in the rut at " << q.x(i) << ", " << q.y(i);
+    }
+    EXPECT_NEAR(r.height(i), r.undisturbed_height(i) + r.height_change(i), 1e-6);
+  }
+  // Checkpoint, restart: the ruts are in the database.
   grpc::ClientContext cctx;
   v1::CheckpointResponse cp;
   ASSERT_TRUE(stub_->Checkpoint(&cctx, v1::CheckpointRequest(), &cp).ok());
-  EXPECT_EQ(cp.step(), 10u);
+  EXPECT_EQ(cp.step(), 40u);
   EXPECT_GT(cp.tiles_written(), 0u);
   Stop();
   Start();
-  double change = 0;
-  Height(60, 40, &change);
-  EXPECT_FLOAT_EQ(float(change), rut);
+  v1::QueryResponse again;
+  grpc::ClientContext ctx;
+  ASSERT_TRUE(stub_->Query(&ctx, q, &again).ok());
+  for (int i = 0; i < q.x_size(); ++i) EXPECT_FLOAT_EQ(again.height_change(i), r.height_change(i));
 }
 
 TEST_F(SessionTest, ACleanShutdownKeepsStepsWithoutACheckpoint) {
