@@ -62,13 +62,16 @@ struct ServerProcess {
       }
     }
   }
-  void Kill() {
-    if (pid > 0) {
-      kill(pid, SIGKILL);
-      waitpid(pid, nullptr, 0);
-      pid = -1;
-    }
+  // Sends the signal and returns the exit status (-1 unless it exited).
+  int Stop(int signal) {
+    if (pid <= 0) return -1;
+    kill(pid, signal);
+    int status = 0;
+    waitpid(pid, &status, 0);
+    pid = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
+  void Kill() { Stop(SIGKILL); }
   ~ServerProcess() { Kill(); }
 };
 
@@ -183,6 +186,42 @@ TEST(Crash, KillNineMidStepKeepsExactlyTheLastCheckpoint) {
   grpc::ClientContext ctx;
   v1::StepWheelsResponse resp;
   EXPECT_TRUE(stub->StepWheels(&ctx, Rolling(session, 100.2), &resp).ok());
+  (*server)->Shutdown();
+  (*server)->Wait();
+}
+
+TEST(Shutdown, SigtermWritesTheStepsNotYetCheckpointed) {
+  TempDir dir;
+  const std::string db = dir.File("demo.sqlite");
+  MakeDemo(db);
+  std::vector<float> before;
+  {
+    ServerProcess server(db);
+    ASSERT_FALSE(server.address.empty());
+    auto stub = v1::Terrain::NewStub(grpc::CreateChannel(server.address, grpc::InsecureChannelCredentials()));
+    const std::string session = OpenSession(stub.get(), "sigterm");
+    for (int k = 0; k < 10; ++k) {
+      grpc::ClientContext ctx;
+      v1::StepWheelsResponse resp;
+      ASSERT_TRUE(stub->StepWheels(&ctx, Rolling(session, 200 + 0.01 * k), &resp).ok());
+    }
+    before = Changes(stub.get(), 199.6, 200.6);
+    EXPECT_EQ(server.Stop(SIGTERM), 0) << "a clean exit";
+  }
+  ServerOptions o;
+  o.db_path = db;
+  o.listen = "127.0.0.1:0";
+  auto server = Server::Start(o);
+  ASSERT_TRUE(server.ok());
+  auto stub = v1::Terrain::NewStub(grpc::CreateChannel((*server)->address(), grpc::InsecureChannelCredentials()));
+  const std::vector<float> after = Changes(stub.get(), 199.6, 200.6);
+  ASSERT_EQ(after.size(), before.size());
+  float deepest = 0;
+  for (size_t i = 0; i < after.size(); ++i) {
+    EXPECT_EQ(after[i], before[i]);
+    deepest = std::min(deepest, after[i]);
+  }
+  EXPECT_LT(deepest, -1e-4f);
   (*server)->Shutdown();
   (*server)->Wait();
 }
