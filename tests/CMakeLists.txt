@@ -41,3 +41,8 @@ if(NOT VTIM_DEVICE_ONLY)
   target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
   add_dependencies(crash_test vtim-server)
 endif()
+
+# GPU tests: built wherever nvcc is found, they skip with a message without a device.
+if(VTIM_HAVE_CUDA)
+  vtim_test(gpu_test SOURCES gpu/soil_step_gpu_test.cc LIBS vtim_cuda)
+endif()

@@ -1,0 +1,36 @@
+// The vertical part of a soil step on the GPU: the superposed stress of every load on
+// every node (exact direct summation, as the CPU reference) and each node's
+// compaction, energy and power, with the energy shared among the loads, from the same
+// host/device functions as StepSoilRegion. Host API without CUDA types, so that the
+// engine and the tests include it from plain C++.
+//
+// This first device path copies the region in and out around the kernel; the
+// resident device cache of issue 5 keeps it on the device between steps.
+// Thread safety: one call at a time per thread; calls on different threads are
+// independent (each uses its own stream and buffers).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "vtim/base/status.h"
+#include "vtim/mechanics/soil_step.h"
+
+namespace vtim {
+
+// True where a CUDA device can be used; its name into *name.
+bool CudaDeviceAvailable(std::string* name);
+
+struct CudaStepTiming {
+  double kernel_ms = 0;    // the stress-and-compaction kernel alone (CUDA events)
+  double total_ms = 0;     // with the copies in and out
+};
+
+// Advances the region's nodes by dt under the loads (compaction only: shear and
+// bulldozing are per contact and stay on the host). Writes the per-node stress
+// (Pa) and per-load vertical energy (J). REQUIRES ValidateLoads(loads, dt).ok().
+Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
+                                  std::vector<float>* stress, std::vector<double>* per_load_energy,
+                                  CudaStepTiming* timing);
+
+}  // namespace vtim

@@ -1,0 +1,139 @@
+// The GPU's vertical soil step against the CPU reference (StepSoilRegion) on random
+// regions, loads and soil states: stress, densities and per-load energy agree within
+// float tolerance after one step and stay close over many. Skips without a device.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <random>
+
+#include "soil_step_cuda.h"
+
+namespace vtim {
+namespace {
+
+struct RandomRegion {
+  int nx, ny, layers;
+  std::vector<float> thickness;
+  std::vector<SoilNode> nodes;
+  std::vector<SoilColumn> columns;
+  std::vector<uint8_t> classes;
+  std::array<SoilConstants, kUscsCount> constants{};
+  SoilRegionView view;
+  RandomRegion(int nx_, int ny_, int layers_, unsigned seed) : nx(nx_), ny(ny_), layers(layers_) {
+    std::mt19937 rng(seed);
+    for (int c = 0; c < kUscsCount; ++c) constants[size_t(c)] = MakeSoilConstants(DefaultSoilParameters(Uscs(c)));
+    thickness.resize(size_t(layers));
+    for (float& t : thickness) t = 0.02f + 0.04f * float(rng() % 100) / 100.0f;
+    classes.resize(size_t(nx) * ny);
+    columns.resize(classes.size());
+    nodes.resize(classes.size() * size_t(layers));
+    const Uscs pick[] = {Uscs::kCL, Uscs::kSM, Uscs::kCH, Uscs::kSP};
+    for (size_t c = 0; c < classes.size(); ++c) {
+      classes[c] = uint8_t(pick[rng() % 4]);
+      const SoilConstants& s = constants[classes[c]];
+      for (int k = 0; k < layers; ++k) {
+        const float rho = s.min_density + (s.max_density - s.min_density) * (0.1f + 0.5f * float(rng() % 1000) / 1000.0f);
+        nodes[c * size_t(layers) + size_t(k)] = RestingNode(rho);
+      }
+    }
+    view = SoilRegionView{nx, ny, layers, 0.05f, 0.0f, 0.0f, thickness.data(), nodes.data(), columns.data(),
+                          classes.data(), constants.data()};
+  }
+};
+
+std::vector<SurfaceLoad> RandomLoads(int n, float extent, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.2f * extent, 0.8f * extent), f(100, 2000), t(-200, 200);
+  std::vector<SurfaceLoad> loads(static_cast<size_t>(n));
+  for (SurfaceLoad& L : loads) {
+    L.x = u(rng);
+    L.y = u(rng);
+    L.fz = f(rng);
+    L.fx = t(rng);
+    L.fy = t(rng);
+    L.area = 0.0025f;
+  }
+  return loads;
+}
+
+class GpuSoilStep : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string name;
+    if (!CudaDeviceAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
+    std::printf("device: %s\n", name.c_str());
+  }
+};
+
+TEST_F(GpuSoilStep, OneStepMatchesTheCpuReference) {
+  RandomRegion cpu(40, 36, 12, 1), gpu(40, 36, 12, 1);
+  const std::vector<SurfaceLoad> loads = RandomLoads(300, 2.0f, 2);
+  SoilStepOptions options;
+  options.keep_stress = true;
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  ASSERT_TRUE(StepSoilRegion(cpu.view, loads, 0.02f, options, &scratch, &per_load, &totals).ok());
+  std::vector<float> stress;
+  std::vector<double> energy;
+  CudaStepTiming timing;
+  ASSERT_TRUE(StepSoilRegionVerticalCuda(gpu.view, loads, 0.02f, &stress, &energy, &timing).ok());
+  const float peak = *std::max_element(scratch.stress.begin(), scratch.stress.end());
+  ASSERT_GT(peak, 1e4f);
+  float worst_stress = 0, worst_density = 0;
+  for (size_t n = 0; n < stress.size(); ++n) {
+    worst_stress = std::max(worst_stress, std::fabs(stress[n] - scratch.stress[n]));
+    worst_density = std::max(worst_density, std::fabs(gpu.nodes[n].density - cpu.nodes[n].density));
+    ASSERT_EQ(gpu.nodes[n].phase, cpu.nodes[n].phase) << "node " << n;
+  }
+  EXPECT_LT(worst_stress, 1e-4f * peak) << "stress differs by " << worst_stress << " Pa of a peak " << peak;
+  EXPECT_LT(worst_density, 1e-3f);
+  double cpu_total = 0, gpu_total = 0;
+  for (size_t i = 0; i < loads.size(); ++i) {
+    cpu_total += per_load[i].vertical_energy;
+    gpu_total += energy[i];
+    EXPECT_NEAR(energy[i], per_load[i].vertical_energy, 1e-3 * std::max(1e-9, double(per_load[i].vertical_energy)) + 1e-9)
+        << "load " << i;
+  }
+  EXPECT_GT(cpu_total, 0.0);
+  EXPECT_NEAR(gpu_total, cpu_total, 1e-4 * cpu_total);
+  std::printf("one step: %zu nodes x %zu loads, kernel %.3f ms, with copies %.3f ms; max stress error %.3g Pa of %.3g\n",
+              stress.size(), loads.size(), timing.kernel_ms, timing.total_ms, worst_stress, peak);
+}
+
+TEST_F(GpuSoilStep, ManyStepsStayCloseToTheCpu) {
+  RandomRegion cpu(24, 24, 10, 3), gpu(24, 24, 10, 3);
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  std::vector<float> stress;
+  std::vector<double> energy;
+  float worst = 0;
+  for (int step = 0; step < 60; ++step) {
+    // Load for 20 steps, release for 10, twice: compression and rebound branches.
+    std::vector<SurfaceLoad> loads = RandomLoads(64, 1.2f, 10 + unsigned(step % 3));
+    if ((step / 10) % 3 == 2) loads.clear();
+    ASSERT_TRUE(StepSoilRegion(cpu.view, loads, 0.01f, {}, &scratch, &per_load, &totals).ok());
+    ASSERT_TRUE(StepSoilRegionVerticalCuda(gpu.view, loads, 0.01f, &stress, &energy, nullptr).ok());
+    float step_worst = 0;
+    for (size_t n = 0; n < cpu.nodes.size(); ++n) {
+      step_worst = std::max(step_worst, std::fabs(gpu.nodes[n].density - cpu.nodes[n].density));
+    }
+    worst = std::max(worst, step_worst);
+  }
+  EXPECT_LT(worst, 5e-3f) << "densities drifted apart by " << worst << " kg/m^3";
+  double e_cpu = 0, e_gpu = 0;
+  for (size_t n = 0; n < cpu.nodes.size(); ++n) {
+    e_cpu += cpu.nodes[n].energy;
+    e_gpu += gpu.nodes[n].energy;
+  }
+  EXPECT_GT(e_cpu, 0.0);
+  EXPECT_NEAR(e_gpu, e_cpu, 1e-3 * e_cpu);
+  std::printf("60 steps: worst density difference %.3g kg/m^3, energy %.6g J (cpu) vs %.6g J (gpu)\n", worst, e_cpu,
+              e_gpu);
+}
+
+}  // namespace
+}  // namespace vtim
