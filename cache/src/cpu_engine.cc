@@ -325,9 +325,14 @@ CacheStats CpuEngine::stats() const {
   s.soil_tiles_created = soil_stats_.soil_tiles_created;
   s.soil_tiles_written = soil_stats_.soil_tiles_written;
   s.evictions_soil = soil_stats_.evictions_soil;
-  s.soil_tiles = uint32_t(soil_.size());
+  s.checkpoints = soil_stats_.checkpoints;
+  s.durable_step = soil_stats_.durable_step;
+  s.soil_tiles = 0;
   s.dirty_soil_tiles = 0;
-  for (const auto& [key, entry] : soil_) s.dirty_soil_tiles += entry.dirty ? 1 : 0;
+  for (const auto& [key, entry] : soil_) {
+    s.soil_tiles += entry.exists ? 1 : 0;
+    s.dirty_soil_tiles += entry.dirty ? 1 : 0;
+  }
   return s;
 }
 

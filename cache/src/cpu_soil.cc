@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <iostream>
 #include <map>
 #include <sstream>
 
@@ -148,26 +149,41 @@ Status CpuEngine::EvictSoil() {
     if (e.exists) by_age.emplace_back(e.last_use, key);
   }
   std::sort(by_age.begin(), by_age.end());
-  const size_t drop = existing - options_.soil_cache_tiles / 2;  // down to half, in one write
+  const size_t drop = existing - options_.soil_cache_tiles / 2;  // down to half
+  // Eviction is a checkpoint: every changed tile is written in one transaction, so the
+  // file always holds the state after one whole step, never a mix of steps.
   std::vector<SoilEntry*> dirty;
-  for (size_t k = 0; k < drop; ++k) {
-    SoilEntry& e = soil_.at(by_age[k].second);
+  for (auto& [key, e] : soil_) {
     if (e.dirty) dirty.push_back(&e);
   }
-  VTIM_RETURN_IF_ERROR(WriteBack(dirty));
+  Status written = WriteBack(dirty);
+  if (!written.ok()) {
+    // Keep everything in memory and try again at the next step or checkpoint.
+    std::cerr << "vtim: soil write-back failed, nothing evicted: " << written.ToString() << std::endl;
+    return Status::Ok();
+  }
   for (size_t k = 0; k < drop; ++k) soil_.erase(by_age[k].second);
   soil_stats_.evictions_soil += drop;
+  ++soil_stats_.checkpoints;
+  soil_stats_.durable_step = soil_stats_.steps;
   return Status::Ok();
 }
 
-Status CpuEngine::Checkpoint() {
+Status CpuEngine::Checkpoint(CheckpointResult* result) {
   std::lock_guard<std::mutex> step(step_mu_);  // no step half-applied
   std::lock_guard<std::mutex> lock(soil_mu_);
   std::vector<SoilEntry*> dirty;
   for (auto& [key, e] : soil_) {
     if (e.dirty) dirty.push_back(&e);
   }
-  return WriteBack(dirty);
+  VTIM_RETURN_IF_ERROR(WriteBack(dirty));
+  ++soil_stats_.checkpoints;
+  soil_stats_.durable_step = soil_stats_.steps;
+  if (result) {
+    result->durable_step = soil_stats_.steps;
+    result->tiles_written = dirty.size();
+  }
+  return Status::Ok();
 }
 
 Status CpuEngine::CreateSnapshot(uint32_t terrain, const std::string& name) {
@@ -212,6 +228,9 @@ Status CpuEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<
   const double s = t.soil_grid_spacing;
   const int32_t C = t.soil_columns_per_tile, L = int32_t(t.layer_thickness.size());
   const int32_t nxa = SoilColumnsX(t), nya = SoilColumnsY(t);
+  if (box.max_x < 0 || box.max_y < 0 || box.min_x > t.grid.width() || box.min_y > t.grid.height()) {
+    return Status::Ok();  // wholly outside the terrain
+  }
   const int32_t I0 = std::clamp(int32_t(std::ceil(box.min_x / s - 0.5)), 0, nxa - 1);
   const int32_t I1 = std::clamp(int32_t(std::floor(box.max_x / s - 0.5)), 0, nxa - 1);
   const int32_t J0 = std::clamp(int32_t(std::ceil(box.min_y / s - 0.5)), 0, nya - 1);
@@ -286,8 +305,6 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
     plans.push_back(*p);
   }
   std::lock_guard<std::mutex> lock(soil_mu_);
-  ++soil_stats_.steps;
-  out->step = soil_stats_.steps;
   out->loads.assign(loads.size(), LoadResponse());
   for (const StepPlan& plan : plans) {
     std::vector<SurfaceLoad> part;
@@ -306,6 +323,9 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
     sum.max_stress = std::max(sum.max_stress, totals.max_stress);
     sum.stress_pairs += totals.stress_pairs;
   }
+  // The step is applied: it gets its number now (a failed step takes none).
+  ++soil_stats_.steps;
+  out->step = soil_stats_.steps;
   return EvictSoil();
 }
 

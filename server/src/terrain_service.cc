@@ -105,8 +105,8 @@ Status TireFromSpec(const v1::TireSpec& spec, TireParameters* out) {
   if (spec.radial_stiffness() != 0) out->radial_stiffness = spec.radial_stiffness();
   if (spec.interradial_stiffness() != 0) out->interradial_stiffness = spec.interradial_stiffness();
   if (spec.radial_damping() != 0) out->radial_damping = spec.radial_damping();
-  out->tread_tangential_stiffness = spec.tread_tangential_stiffness();
-  out->tread_lateral_stiffness = spec.tread_lateral_stiffness();
+  if (spec.tread_tangential_stiffness() != 0) out->tread_tangential_stiffness = spec.tread_tangential_stiffness();
+  if (spec.tread_lateral_stiffness() != 0) out->tread_lateral_stiffness = spec.tread_lateral_stiffness();
   return out->Validate();
 }
 
@@ -181,9 +181,12 @@ grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::Step
       return Invalid(at + ": every field must be finite");
     }
     const double qn = std::sqrt(w.qw() * w.qw() + w.qx() * w.qx() + w.qy() * w.qy() + w.qz() * w.qz());
-    if (!(qn > 0.5 && qn < 2.0)) return Invalid(at + ": the orientation quaternion must have norm 1");
-    if (std::fabs(w.vx()) + std::fabs(w.vy()) + std::fabs(w.vz()) > 300 ||
-        std::fabs(w.wx()) + std::fabs(w.wy()) + std::fabs(w.wz()) > 1000) {
+    if (!(qn > 0.5 && qn < 2.0)) {
+      return Invalid(at + ": the orientation quaternion's norm is " + std::to_string(qn) +
+                     "; it is normalised, but must lie in (0.5, 2)");
+    }
+    if (std::sqrt(w.vx() * w.vx() + w.vy() * w.vy() + w.vz() * w.vz()) > 300 ||
+        std::sqrt(w.wx() * w.wx() + w.wy() * w.wy() + w.wz() * w.wz()) > 1000) {
       return Invalid(at + ": velocities above 300 m/s or 1000 rad/s");
     }
     WheelInput& in = wheels[i];
@@ -307,17 +310,17 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext*, const v1::ApplyLoa
 
 grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::CheckpointRequest*,
                                         v1::CheckpointResponse* response) {
-  const CacheStats before = engine_->stats();
-  Status s = engine_->Checkpoint();
+  CheckpointResult r;
+  Status s = engine_->Checkpoint(&r);
   if (!s.ok()) return ToGrpcStatus(s);
-  const CacheStats after = engine_->stats();
-  response->set_step(after.steps);
-  response->set_tiles_written(uint32_t(after.soil_tiles_written - before.soil_tiles_written));
+  response->set_step(r.durable_step);
+  response->set_tiles_written(uint32_t(r.tiles_written));
   return grpc::Status::OK;
 }
 
 grpc::Status TerrainService::CreateSnapshot(grpc::ServerContext*, const v1::CreateSnapshotRequest* request,
                                             v1::CreateSnapshotResponse*) {
+  if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   if (request->name().empty() || request->name().size() > 128) return Invalid("name: 1 to 128 characters");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
@@ -326,6 +329,7 @@ grpc::Status TerrainService::CreateSnapshot(grpc::ServerContext*, const v1::Crea
 
 grpc::Status TerrainService::ListSnapshots(grpc::ServerContext*, const v1::ListSnapshotsRequest* request,
                                            v1::ListSnapshotsResponse* response) {
+  if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
   std::vector<SnapshotInfo> list;
@@ -342,6 +346,7 @@ grpc::Status TerrainService::ListSnapshots(grpc::ServerContext*, const v1::ListS
 
 grpc::Status TerrainService::ResetToSnapshot(grpc::ServerContext*, const v1::ResetToSnapshotRequest* request,
                                              v1::ResetToSnapshotResponse*) {
+  if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
   return ToGrpcStatus(engine_->ResetToSnapshot(t->grid.terrain, request->name()));
@@ -349,6 +354,7 @@ grpc::Status TerrainService::ResetToSnapshot(grpc::ServerContext*, const v1::Res
 
 grpc::Status TerrainService::ReadRegion(grpc::ServerContext*, const v1::ReadRegionRequest* request,
                                         grpc::ServerWriter<v1::RegionTile>* writer) {
+  if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
   const v1::Extent& b = request->box();

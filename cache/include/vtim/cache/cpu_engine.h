@@ -33,7 +33,7 @@ class CpuEngine : public Engine {
   Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) override;
   Status StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt, std::vector<WheelResult>* out,
                     ApplyResult* soil) override;
-  Status Checkpoint() override;
+  Status Checkpoint(CheckpointResult* result = nullptr) override;
   Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
   Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
   Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;

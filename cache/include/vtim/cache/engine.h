@@ -95,6 +95,8 @@ struct CacheStats {
   uint64_t soil_tiles_created = 0;
   uint64_t soil_tiles_written = 0;
   uint64_t evictions_soil = 0;
+  uint64_t checkpoints = 0;      // completed checkpoints (explicit, periodic, by eviction)
+  uint64_t durable_step = 0;     // the last step a checkpoint made durable
 };
 
 // The soil's answer to one step of loads.
@@ -102,6 +104,11 @@ struct ApplyResult {
   uint64_t step = 0;                 // the engine's step number (1, 2, ...): the order steps were applied
   std::vector<LoadResponse> loads;   // per load, in request order
   StepTotals totals;
+};
+
+struct CheckpointResult {
+  uint64_t durable_step = 0;   // every step up to this one is in the source
+  uint64_t tiles_written = 0;
 };
 
 // One wheel for StepWheels: its tire, its state this step (local frame), and the
@@ -148,7 +155,10 @@ class Engine {
 
   // One soil step: loads (local frame of the terrain, any number of vehicles) act for
   // dt. Soil tiles are created on the first load from the class and RCI of the place.
-  // Steps are applied one after the other, each whole. Nothing changes on an error.
+  // Steps are applied one after the other, each whole, and numbered in that order.
+  // A refused step (bad input, a region too large) changes nothing and takes no
+  // number; a store failure while creating a tile can leave the load groups stepped
+  // before it applied (docs/API.md, "Consistency model").
   virtual Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) = 0;
 
   // One step of wheels: tire contact against the deformed surface, the soil's
@@ -157,8 +167,10 @@ class Engine {
                             std::vector<WheelResult>* out, ApplyResult* soil) = 0;
 
   // Writes every changed soil tile to the source in one transaction; when it
-  // returns OK, every step applied before the call is durable.
-  virtual Status Checkpoint() = 0;
+  // returns OK, every step applied before the call is durable (result: the last such
+  // step and the tiles written). Evicting soil tiles is a checkpoint too, so after a
+  // crash the source holds the state after the last checkpoint's step, whole.
+  virtual Status Checkpoint(CheckpointResult* result = nullptr) = 0;
 
   // Snapshots of the soil state. CreateSnapshot checkpoints first, so it names every
   // step applied before it; ResetToSnapshot drops the engine's soil state of the

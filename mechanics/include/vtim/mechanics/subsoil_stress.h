@@ -113,7 +113,10 @@ VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float d
   const float side = sqrtf(L.area);
   const float d2 = dx * dx + dy * dy;
   if (d2 + z * z >= 4.0f * side * side) {
-    return FrohlichStress(v, L.fz, d2, z) + CerrutiStress(v, L.fx, L.fy, dx, dy, z);
+    // Eqs. 5 and 12 share (z/R)^v / R^2: one logarithm and one exponential per pair.
+    float inv_R2;
+    const float p = PowerRatio(v, d2, z, &inv_R2) * inv_R2 * (1.0f / (2.0f * kPi));
+    return v * p * (L.fz + (v - 2.0f) * (L.fx * dx + L.fy * dy) / z);
   }
   float sum = FrohlichSquareStress(v, L.fz / L.area, side, dx, dy, z);
   if (L.fx == 0.0f && L.fy == 0.0f) return sum;

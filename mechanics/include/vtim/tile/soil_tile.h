@@ -1,5 +1,5 @@
 // SoilTile: the layered soil state of columns x columns soil columns, created on the
-// first load at a place and kept in the store's soil_state_tile table. Its key uses
+// first load at a place and kept in the store's soil_tile table (versioned). Its key uses
 // soil-tile coordinates: tile (tx, ty) holds columns I in [tx C, (tx + 1) C) (C =
 // columns), and column I, J has its centre at local ((I + 0.5) s, (J + 0.5) s) with s
 // the terrain's soil grid spacing. Nodes are stored column by column, top layer first.
