@@ -16,6 +16,7 @@
 #include <thread>
 
 #include "demo_terrain.h"
+#include "support/demo_database.h"
 #include "support/temp_dir.h"
 #include "vtim/db/store.h"
 #include "vtim/server/server.h"
@@ -51,13 +52,7 @@ v1::StepWheelsRequest Vehicle(const std::string& session, int wheels, double x, 
 Run Measure(int wheels, int simulators, double seconds) {
   testing::TempDir dir;
   const std::string db = dir.File("demo.sqlite");
-  {
-    StoreOptions o;
-    o.create_if_missing = true;
-    auto store = Store::Open(db, o);
-    std::string report;
-    if (!store.ok() || !tools::BuildDemoTerrain(store->get(), "demo", &report).ok()) std::abort();
-  }
+  if (!testing::MakeDemoDatabase(db).ok()) std::abort();
   ServerOptions o;
   o.db_path = db;
   o.listen = "127.0.0.1:0";

@@ -4,6 +4,10 @@ target_include_directories(vtim_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/in
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(vtim_server_lib PUBLIC vtim_cache vtim_proto
                                       PRIVATE vtim_db gRPC::grpc++_reflection)
+if(VTIM_HAVE_CUDA)
+  target_link_libraries(vtim_server_lib PRIVATE vtim_cuda)
+  target_compile_definitions(vtim_server_lib PRIVATE VTIM_WITH_CUDA=1)
+endif()
 
 add_executable(vtim-server src/main.cc)
 target_link_libraries(vtim-server PRIVATE vtim_server_lib)

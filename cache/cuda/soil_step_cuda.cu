@@ -38,7 +38,7 @@ __global__ void NodeDepths(DeviceRegion r, float* depth) {
 // memory), its compaction, and its energy shared among the loads (reduced over the
 // warp before the atomics).
 __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, int n_loads,
-                                    float dt, float* stress, double* share) {
+                                    float dt, float* stress, float* compression, float* energy_out, double* share) {
   __shared__ SurfaceLoad tile[kThreads];
   const size_t node = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
   const size_t nodes = size_t(r.nx) * r.ny * r.layers;
@@ -68,7 +68,10 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   if (live) {
     stress[node] = sigma;
     const float area = r.spacing * r.spacing;
-    energy = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[node]).energy;
+    const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[node]);
+    energy = step.energy;
+    compression[node] = step.compression;
+    energy_out[node] = step.energy;
   }
   // The energy's shares: a second pass over the loads, only in warps with energy.
   const unsigned lanes = __ballot_sync(0xffffffffu, energy > 0.0f);
@@ -95,7 +98,7 @@ Status CudaError(cudaError_t e, const char* what) {
 
 // Device buffers freed on every path out.
 struct DeviceBuffers {
-  void* p[12] = {};
+  void* p[16] = {};
   int n = 0;
   template <typename T>
   Status Alloc(T** out, size_t count) {
@@ -124,7 +127,7 @@ bool CudaDeviceAvailable(std::string* name) {
 
 Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
-                                  CudaStepTiming* timing) {
+                                  CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   const size_t nodes = r.node_count(), columns = r.column_count();
   cudaStream_t stream;
@@ -143,6 +146,8 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     SurfaceLoad* d_loads;
     float* d_stress;
     float* d_depth;
+    float* d_compression;
+    float* d_energy;
     double* d_share;
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_nodes, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_thickness, size_t(r.layers)));
@@ -151,6 +156,8 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_loads, loads.size()));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_stress, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_depth, nodes));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_compression, nodes));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_energy, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_share, loads.size()));
     cudaEventRecord(e0, stream);
     VTIM_CUDA_OK(cudaMemcpyAsync(d_nodes, r.nodes, nodes * sizeof(SoilNode), cudaMemcpyHostToDevice, stream), "copy nodes");
@@ -168,14 +175,25 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
     const unsigned blocks = unsigned((nodes + kThreads - 1) / kThreads);
     NodeDepths<<<blocks, kThreads, 0, stream>>>(dr, d_depth);
-    StressAndCompaction<<<blocks, kThreads, 0, stream>>>(dr, d_depth, d_loads, int(loads.size()), dt, d_stress, d_share);
+    StressAndCompaction<<<blocks, kThreads, 0, stream>>>(dr, d_depth, d_loads, int(loads.size()), dt, d_stress,
+                                                         d_compression, d_energy, d_share);
     VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
     cudaEventRecord(e2, stream);
     stress->resize(nodes);
     per_load_energy->assign(loads.size(), 0.0);
+    if (compression) compression->resize(nodes);
+    if (energy) energy->resize(nodes);
     VTIM_CUDA_OK(cudaMemcpyAsync(r.nodes, d_nodes, nodes * sizeof(SoilNode), cudaMemcpyDeviceToHost, stream), "copy back");
     VTIM_CUDA_OK(cudaMemcpyAsync(stress->data(), d_stress, nodes * sizeof(float), cudaMemcpyDeviceToHost, stream),
                  "copy stress");
+    if (compression) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(compression->data(), d_compression, nodes * sizeof(float), cudaMemcpyDeviceToHost,
+                                   stream), "copy compression");
+    }
+    if (energy) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(energy->data(), d_energy, nodes * sizeof(float), cudaMemcpyDeviceToHost, stream),
+                   "copy energy");
+    }
     if (!loads.empty()) {
       VTIM_CUDA_OK(cudaMemcpyAsync(per_load_energy->data(), d_share, loads.size() * sizeof(double),
                                    cudaMemcpyDeviceToHost, stream), "copy shares");

@@ -28,9 +28,11 @@ struct CudaStepTiming {
 
 // Advances the region's nodes by dt under the loads (compaction only: shear and
 // bulldozing are per contact and stay on the host). Writes the per-node stress
-// (Pa) and per-load vertical energy (J). REQUIRES ValidateLoads(loads, dt).ok().
+// (Pa), per-load vertical energy (J), and where given the per-node compression (m)
+// and energy (J). REQUIRES ValidateLoads(loads, dt).ok().
 Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
-                                  CudaStepTiming* timing);
+                                  CudaStepTiming* timing, std::vector<float>* compression = nullptr,
+                                  std::vector<float>* energy = nullptr);
 
 }  // namespace vtim

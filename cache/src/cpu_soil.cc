@@ -275,6 +275,13 @@ Status CpuEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<
   return Status::Ok();
 }
 
+Status CpuEngine::StepVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
+                               const SoilStepOptions& options, SoilStepScratch* scratch,
+                               std::vector<LoadResponse>* per_load) {
+  StepSoilVertical(region, loads, dt, options, scratch, per_load);
+  return Status::Ok();
+}
+
 Status CpuEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) {
   StatusOr<TerrainInfo> info = TerrainById(terrain);
   if (!info.ok()) return info.status();
@@ -443,7 +450,10 @@ Status CpuEngine::StepRegion(const TerrainInfo& t, const StepPlan& p, const std:
   SoilStepOptions options;
   options.threads = options_.step_threads;
   SoilStepScratch scratch;
-  VTIM_RETURN_IF_ERROR(StepSoilRegion(region, loads, dt, options, &scratch, responses, totals));
+  VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
+  VTIM_RETURN_IF_ERROR(CheckRegion(region));
+  VTIM_RETURN_IF_ERROR(StepVertical(region, loads, dt, options, &scratch, responses));
+  FinishSoilStep(region, loads, dt, options, &scratch, responses, totals);
   each([&](size_t r, SoilTile& tile, size_t c) {
     tile.column[c] = columns[r];
     std::copy_n(nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));

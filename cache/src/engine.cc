@@ -7,9 +7,10 @@ namespace vtim {
 StatusOr<std::unique_ptr<Engine>> MakeEngine(Backend backend, TileSource* source, const EngineOptions& options) {
   VTIM_RETURN_IF_ERROR(options.Validate());
   if (backend == Backend::kCuda) {
-    return Status::Unimplemented("the CUDA backend is not part of this version; use --backend cpu or auto");
+    // The CUDA engine lives in vtim_cuda (cache/cuda/), above this library; the
+    // server makes it where the build has it.
+    return Status::Unimplemented("the CUDA backend is not in this library; use MakeCudaEngine (cache/cuda)");
   }
-  // kAuto: the CUDA backend does not exist yet, so the CPU serves.
   return std::unique_ptr<Engine>(new CpuEngine(source, options));
 }
 

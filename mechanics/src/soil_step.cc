@@ -112,14 +112,26 @@ Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt) {
   return Status::Ok();
 }
 
-Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
-                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
-                      StepTotals* totals) {
-  VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
+Status CheckRegion(const SoilRegionView& r) {
   if (r.nx <= 0 || r.ny <= 0 || r.layers <= 0 || !(r.spacing > 0) || !r.nodes || !r.columns || !r.soil_class ||
       !r.constants || !r.layer_thickness) {
     return Status::InvalidArgument("the soil region is empty or incomplete");
   }
+  return Status::Ok();
+}
+
+Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
+                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                      StepTotals* totals) {
+  VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
+  VTIM_RETURN_IF_ERROR(CheckRegion(r));
+  StepSoilVertical(r, loads, dt, options, scratch, per_load);
+  FinishSoilStep(r, loads, dt, options, scratch, per_load, totals);
+  return Status::Ok();
+}
+
+void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
+                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load) {
   const size_t columns = r.column_count(), nodes = r.node_count();
   const int L = r.layers;
   const float area = r.spacing * r.spacing;
@@ -127,7 +139,6 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   scratch->compression.assign(nodes, 0.0f);
   scratch->energy.assign(nodes, 0.0f);
   per_load->assign(loads.size(), LoadResponse());
-  *totals = StepTotals();
 
   // 1-2. Per node: the stress of every load (at the depths of the step's start), the
   //      node's compaction, and its energy shared among the loads by their share of
@@ -163,10 +174,18 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
       }
     }
   });
-  totals->stress_pairs = int64_t(nodes) * int64_t(loads.size());
   for (const auto& sh : share) {
     for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy += float(sh[i]);
   }
+}
+
+void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
+                    const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                    StepTotals* totals) {
+  const size_t columns = r.column_count(), nodes = r.node_count();
+  const float area = r.spacing * r.spacing;
+  *totals = StepTotals();
+  totals->stress_pairs = int64_t(nodes) * int64_t(loads.size());
 
   // 3. Shear and bulldozing at each contact.
   for (size_t i = 0; i < loads.size(); ++i) {
@@ -230,7 +249,6 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   if (!options.keep_stress) {
     scratch->stress.clear();
   }
-  return Status::Ok();
 }
 
 }  // namespace vtim

@@ -65,6 +65,13 @@ Status OpenBlock(std::string_view bytes, uint32_t magic, uint16_t format, BlockH
 
 size_t Pad4(size_t n) { return (n + 3) & ~size_t(3); }
 
+// A block must carry the key it is stored under.
+Status CheckKey(const BlockHeader& h, const TileKey& expected, const char* what) {
+  if (h.tx == expected.tx && h.ty == expected.ty && h.terrain == expected.terrain) return Status::Ok();
+  return Status::Corruption(std::string(what) + " belongs to terrain " + std::to_string(h.terrain) + " tile (" +
+                            std::to_string(h.tx) + ", " + std::to_string(h.ty) + ")");
+}
+
 }  // namespace
 
 uint32_t Crc32(const void* data, size_t size, uint32_t crc) {
@@ -93,10 +100,7 @@ std::string EncodeSurfaceTile(const SurfaceTile& tile) {
 Status DecodeSurfaceTile(std::string_view bytes, const TileKey& expected, SurfaceTile* out) {
   BlockHeader h;
   VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kSurfaceTileMagic, kSurfaceTileFormat, &h));
-  if (h.tx != expected.tx || h.ty != expected.ty || h.terrain != expected.terrain) {
-    return Status::Corruption("block belongs to terrain " + std::to_string(h.terrain) + " tile (" +
-                              std::to_string(h.tx) + ", " + std::to_string(h.ty) + ")");
-  }
+  VTIM_RETURN_IF_ERROR(CheckKey(h, expected, "block"));
   if (h.halo_low != kHaloLow || h.halo_high != kHaloHigh || h.cells == 0) {
     return Status::Corruption("unexpected tile shape");
   }
@@ -132,10 +136,7 @@ std::string EncodeSoilTile(const SoilTile& tile) {
 Status DecodeSoilTile(std::string_view bytes, const TileKey& expected, SoilTile* out) {
   BlockHeader h;
   VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kSoilTileMagic, kSoilTileFormat, &h));
-  if (h.tx != expected.tx || h.ty != expected.ty || h.terrain != expected.terrain) {
-    return Status::Corruption("soil block belongs to terrain " + std::to_string(h.terrain) + " tile (" +
-                              std::to_string(h.tx) + ", " + std::to_string(h.ty) + ")");
-  }
+  VTIM_RETURN_IF_ERROR(CheckKey(h, expected, "soil block"));
   if (h.cells == 0 || h.halo_low == 0) return Status::Corruption("unexpected soil tile shape");
   SoilTile t;
   t.key = expected;

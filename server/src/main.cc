@@ -95,9 +95,9 @@ int main(int argc, char** argv) {
     std::cerr << "vtim-server: " << server.status().ToString() << "\n";
     return 1;
   }
-  std::cout << "vtim-server: serving " << options.db_path << " with the " << (*server)->backend_name()
-            << " backend" << (options.backend == vtim::Backend::kAuto ? " (auto: no CUDA backend in this version)" : "")
-            << "\nlistening on " << (*server)->address() << std::endl;
+  const std::string note = (*server)->backend_note();
+  std::cout << "vtim-server: serving " << options.db_path << " with the " << (*server)->backend_name() << " backend"
+            << (note.empty() ? "" : " (" + note + ")") << "\nlistening on " << (*server)->address() << std::endl;
   int received = 0;
   sigwait(&signals, &received);
   std::cout << "vtim-server: " << (received == SIGINT ? "SIGINT" : "SIGTERM") << ", shutting down" << std::endl;

@@ -12,6 +12,9 @@
 #include "sessions.h"
 #include "terrain_service.h"
 #include "vtim/db/store.h"
+#ifdef VTIM_WITH_CUDA
+#include "cuda_engine.h"
+#endif
 
 namespace vtim {
 
@@ -71,6 +74,7 @@ struct Server::Impl {
   std::unique_ptr<grpc::Server> server;
   int port = 0;
   std::string host;
+  std::string backend_note;  // why auto chose the CPU, if it did
 };
 
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -100,7 +104,20 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   StatusOr<std::unique_ptr<Store>> store = Store::Open(options.db_path);
   if (!store.ok()) return store.status();
   impl->store = std::move(store).value();
-  StatusOr<std::unique_ptr<Engine>> engine = MakeEngine(options.backend, impl->store.get(), options.engine);
+  StatusOr<std::unique_ptr<Engine>> engine = Status::Unimplemented("");
+#ifdef VTIM_WITH_CUDA
+  if (options.backend != Backend::kCpu) {
+    engine = MakeCudaEngine(impl->store.get(), options.engine);
+    if (!engine.ok() && options.backend == Backend::kCuda) return engine.status().WithContext("--backend cuda");
+    if (!engine.ok()) impl->backend_note = "auto: " + engine.status().message() + ", so the CPU serves";
+  }
+#else
+  if (options.backend == Backend::kCuda) {
+    return Status::Unimplemented("--backend cuda: this build has no CUDA backend (nvcc was not found)");
+  }
+  if (options.backend == Backend::kAuto) impl->backend_note = "auto: this build has no CUDA backend";
+#endif
+  if (!engine.ok()) engine = MakeEngine(Backend::kCpu, impl->store.get(), options.engine);
   if (!engine.ok()) return engine.status();
   impl->engine = std::move(engine).value();
   std::vector<TerrainInfo> terrains;
@@ -141,6 +158,7 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
 int Server::port() const { return impl_->port; }
 std::string Server::address() const { return impl_->host + ":" + std::to_string(impl_->port); }
 std::string Server::backend_name() const { return impl_->engine->backend_name(); }
+std::string Server::backend_note() const { return impl_->backend_note; }
 
 void Server::Shutdown() {
   impl_->server->GetHealthCheckService()->SetServingStatus(false);

@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "demo_terrain.h"
+#include "support/demo_database.h"
 #include "support/temp_dir.h"
 #include "vtim/db/store.h"
 #include "vtim/server/server.h"
@@ -25,14 +26,7 @@ namespace {
 
 using testing::TempDir;
 
-void MakeDemo(const std::string& db) {
-  StoreOptions o;
-  o.create_if_missing = true;
-  auto store = Store::Open(db, o);
-  ASSERT_TRUE(store.ok());
-  std::string report;
-  ASSERT_TRUE(tools::BuildDemoTerrain(store->get(), "demo", &report).ok());
-}
+void MakeDemo(const std::string& db) { ASSERT_TRUE(testing::MakeDemoDatabase(db).ok()); }
 
 // vtim-server as its own process; its port from the line it prints.
 struct ServerProcess {

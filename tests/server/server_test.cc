@@ -9,6 +9,7 @@
 #include <cmath>
 
 #include "demo_terrain.h"
+#include "support/demo_database.h"
 #include "support/temp_dir.h"
 #include "vtim/db/store.h"
 #include "vtim/v1/terrain.grpc.pb.h"
@@ -23,12 +24,7 @@ class ServerTest : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new TempDir();
     db_ = dir_->File("demo.sqlite");
-    StoreOptions o;
-    o.create_if_missing = true;
-    auto store = Store::Open(db_, o);
-    ASSERT_TRUE(store.ok());
-    std::string report;
-    ASSERT_TRUE(tools::BuildDemoTerrain(store->get(), "demo", &report).ok());
+    ASSERT_TRUE(testing::MakeDemoDatabase(db_).ok());
   }
   static void TearDownTestSuite() {
     delete dir_;

@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "demo_terrain.h"
+#include "support/demo_database.h"
 #include "support/temp_dir.h"
 #include "vtim/db/store.h"
 #include "vtim/server/server.h"
@@ -20,12 +21,7 @@ class SessionTest : public ::testing::Test {
  protected:
   void SetUp() override {
     db_ = dir_.File("demo.sqlite");
-    StoreOptions o;
-    o.create_if_missing = true;
-    auto store = Store::Open(db_, o);
-    ASSERT_TRUE(store.ok());
-    std::string report;
-    ASSERT_TRUE(tools::BuildDemoTerrain(store->get(), "demo", &report).ok());
+    ASSERT_TRUE(testing::MakeDemoDatabase(db_).ok());
     Start();
   }
   void TearDown() override { Stop(); }

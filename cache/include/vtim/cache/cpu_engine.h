@@ -26,6 +26,7 @@ class CpuEngine : public Engine {
   CpuEngine(TileSource* source, const EngineOptions& options);
 
   std::string backend_name() const override { return "cpu"; }
+  ~CpuEngine() override = default;
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   StatusOr<TerrainInfo> FindTerrain(const std::string& name) override;
   Status Query(const QueryBatch& batch, QueryResult* result) override;
@@ -38,6 +39,14 @@ class CpuEngine : public Engine {
   Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
   Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;
   Status ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) override;
+
+ protected:
+  // The vertical half of a soil step (stress, compaction, energy of every node): the
+  // CPU's StepSoilVertical here; the CUDA engine runs it on the device.
+  // REQUIRES: soil_mu_ held; the region and loads are valid.
+  virtual Status StepVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
+                              const SoilStepOptions& options, SoilStepScratch* scratch,
+                              std::vector<LoadResponse>* per_load);
 
  private:
   struct Slot {

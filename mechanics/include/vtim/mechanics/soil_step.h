@@ -82,6 +82,19 @@ Status StepSoilRegion(const SoilRegionView& region, const std::vector<SurfaceLoa
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
                       StepTotals* totals);
 
+// The two halves of StepSoilRegion, for backends that do the first elsewhere (the
+// GPU). REQUIRES: the loads and the region passed ValidateLoads and CheckRegion.
+// StepSoilVertical: stress, compaction and energy of every node into `scratch`
+// (stress, compression, energy per node) and each load's vertical_energy.
+// FinishSoilStep: shear and bulldozing per contact, per-load sinkage and power, and
+// the totals, from `scratch` and `per_load` as StepSoilVertical leaves them.
+Status CheckRegion(const SoilRegionView& region);
+void StepSoilVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
+                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load);
+void FinishSoilStep(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
+                    const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                    StepTotals* totals);
+
 // The depth of each node of column c (m, from the column's present surface down to
 // the node's mid-depth), into depth[0..layers).
 void NodeDepths(const SoilRegionView& region, size_t column, float* depth);

@@ -41,6 +41,7 @@ class Server {
   int port() const;                  // the bound port
   std::string address() const;       // "127.0.0.1:<port>"
   std::string backend_name() const;  // "cpu" or "cuda"
+  std::string backend_note() const;  // why --backend auto chose the CPU, or empty
   void Shutdown();
   void Wait();
 

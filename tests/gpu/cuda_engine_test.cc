@@ -1,0 +1,97 @@
+// The CUDA engine against the CPU engine: the same loads and wheels on the same
+// terrain give the same ruts and spindle forces within float tolerance, after one
+// step and after many. Skips without a device.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "cuda_engine.h"
+#include "support/synthetic.h"
+#include "vtim/cache/memory_tile_source.h"
+
+namespace vtim {
+namespace {
+
+class CudaEngineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::string name;
+    if (!CudaEngineAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
+    TerrainInfo info = testing::MakeInfo("hills", 81, 81, 0.5, 16);
+    info.soil_grid_spacing = 0.05;
+    info.soil_columns_per_tile = 32;
+    info.layer_thickness.assign(12, 0.05);
+    TerrainRasters r = testing::MakeRasters(info.grid, [](double x, double y) { return 0.3 * std::sin(0.2 * x) * std::cos(0.15 * y); });
+    for (size_t c = 0; c < r.uscs.size(); ++c) r.uscs[c] = uint8_t(c % 3 == 0 ? Uscs::kSM : Uscs::kCL);
+    for (auto& v : r.rci) v = 45.0f;
+    cpu_source_terrain_ = cpu_source_.AddTerrain(info, r);
+    gpu_source_terrain_ = gpu_source_.AddTerrain(info, r);
+    origin_x_ = info.grid.origin_x;
+    origin_y_ = info.grid.origin_y;
+    cpu_ = std::make_unique<CpuEngine>(&cpu_source_, EngineOptions{});
+    auto gpu = MakeCudaEngine(&gpu_source_, EngineOptions{});
+    ASSERT_TRUE(gpu.ok()) << gpu.status().ToString();
+    gpu_ = std::move(gpu).value();
+    EXPECT_EQ(gpu_->backend_name(), "cuda");
+  }
+  std::vector<float> Changes(Engine* e, uint32_t terrain) {
+    std::vector<double> x, y;
+    for (double px = 18; px <= 22; px += 0.07) {
+      for (double py = 18; py <= 22; py += 0.23) {
+        x.push_back(origin_x_ + px);
+        y.push_back(origin_y_ + py);
+      }
+    }
+    QueryResult q;
+    EXPECT_TRUE(e->Query(QueryBatch{terrain, x.data(), y.data(), x.size(), kQueryHeightChange}, &q).ok());
+    return q.height_change;
+  }
+
+  MemoryTileSource cpu_source_, gpu_source_;
+  uint32_t cpu_source_terrain_ = 0, gpu_source_terrain_ = 0;
+  double origin_x_ = 0, origin_y_ = 0;
+  std::unique_ptr<Engine> cpu_, gpu_;
+};
+
+TEST_F(CudaEngineTest, WheelsMakeTheSameRutsAndForcesAsOnTheCpu) {
+  TireParameters tire = PaperTire();
+  tire.rings = 12;
+  tire.elements = 72;
+  tire.radial_stiffness = 5000;
+  std::vector<TireElementState> cpu_elements(size_t(tire.element_count())), gpu_elements = cpu_elements;
+  double worst_force = 0, force_scale = 0;
+  for (int k = 0; k < 30; ++k) {
+    WheelInput w;
+    w.tire = &tire;
+    w.state.center[0] = 19 + 0.02 * k;
+    w.state.center[1] = 20;
+    w.state.center[2] = 0.3 * std::sin(0.2 * w.state.center[0]) * std::cos(0.15 * 20) + tire.radius - 0.03;
+    w.state.velocity[0] = 2.0f;
+    w.state.angular_velocity[1] = 2.0f / 0.43f;
+    std::vector<WheelInput> a = {w}, b = {w};
+    a[0].elements = &cpu_elements;
+    b[0].elements = &gpu_elements;
+    std::vector<WheelResult> ra, rb;
+    ApplyResult sa, sb;
+    ASSERT_TRUE(cpu_->StepWheels(cpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
+    ASSERT_TRUE(gpu_->StepWheels(gpu_source_terrain_, b, 0.01f, &rb, &sb).ok());
+    for (int c = 0; c < 3; ++c) worst_force = std::max(worst_force, std::fabs(ra[0].forces.force[c] - rb[0].forces.force[c]));
+    force_scale = std::max(force_scale, std::fabs(ra[0].forces.force[2]));
+    EXPECT_NEAR(rb[0].energy, ra[0].energy, 1e-3 * ra[0].energy + 1e-9) << "step " << k;
+  }
+  EXPECT_GT(force_scale, 500.0);
+  EXPECT_LT(worst_force, 1e-3 * force_scale) << "spindle forces differ by " << worst_force << " N";
+  const std::vector<float> hc = Changes(cpu_.get(), cpu_source_terrain_), hg = Changes(gpu_.get(), gpu_source_terrain_);
+  float worst = 0, deepest = 0;
+  for (size_t i = 0; i < hc.size(); ++i) {
+    worst = std::max(worst, std::fabs(hc[i] - hg[i]));
+    deepest = std::min(deepest, hc[i]);
+  }
+  EXPECT_LT(deepest, -1e-4f);
+  EXPECT_LT(worst, 1e-3f * std::fabs(deepest)) << "ruts differ by " << worst << " m of " << deepest;
+  std::printf("30 wheel steps: largest force difference %.3g N of %.3g N, rut difference %.3g m of %.3g m\n",
+              worst_force, force_scale, worst, deepest);
+}
+
+}  // namespace
+}  // namespace vtim
