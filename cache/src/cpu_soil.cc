@@ -46,6 +46,15 @@ StatusOr<const CpuEngine::SoilModel*> CpuEngine::ModelFor(uint32_t terrain) {
   return &models_.emplace(terrain, std::move(m)).first->second;
 }
 
+uint8_t* CpuEngine::Presence(const TerrainInfo& terrain, const TileKey& key) {
+  const int32_t C = terrain.soil_columns_per_tile;
+  const int32_t tx = (SoilColumnsX(terrain) + C - 1) / C, ty = (SoilColumnsY(terrain) + C - 1) / C;
+  if (key.tx < 0 || key.ty < 0 || key.tx >= tx || key.ty >= ty) return nullptr;
+  std::vector<uint8_t>& map = presence_[terrain.grid.terrain];
+  if (map.size() != size_t(tx) * size_t(ty)) map.assign(size_t(tx) * size_t(ty), 0);
+  return &map[size_t(key.ty) * size_t(tx) + size_t(key.tx)];
+}
+
 StatusOr<CpuEngine::SoilEntry*> CpuEngine::SoilEntryFor(const TerrainInfo& terrain, const TileKey& key, bool create) {
   const uint64_t packed = PackTileKey(key);
   auto it = soil_.find(packed);
@@ -65,6 +74,7 @@ StatusOr<CpuEngine::SoilEntry*> CpuEngine::SoilEntryFor(const TerrainInfo& terra
   }
   SoilEntry& e = it->second;
   e.last_use = ++soil_clock_;
+  if (uint8_t* p = Presence(terrain, key)) *p = e.exists ? 2 : 1;
   if (e.exists || !create) return &e;
   // First load here: the columns start at rest, from the class and RCI of each place.
   StatusOr<const SoilModel*> model = ModelFor(terrain.grid.terrain);
@@ -91,6 +101,7 @@ StatusOr<CpuEngine::SoilEntry*> CpuEngine::SoilEntryFor(const TerrainInfo& terra
   e.tile = std::move(tile);
   e.exists = true;
   e.dirty = true;
+  if (uint8_t* p = Presence(terrain, key)) *p = 2;
   ++soil_stats_.soil_tiles_created;
   return &e;
 }
@@ -109,6 +120,16 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
     for (int a = 0; a < 2; ++a) {
       const int32_t I = std::clamp(i0 + a, 0, nx - 1), J = std::clamp(j0 + b, 0, ny - 1);
       const TileKey key{terrain.grid.terrain, I / C, J / C};
+      if (!memo->presence) {
+        Presence(terrain, key);  // sizes the map
+        memo->presence = &presence_[terrain.grid.terrain];
+        memo->tiles_x = (nx + C - 1) / C;
+        memo->tiles_y = (ny + C - 1) / C;
+      }
+      if ((*memo->presence)[size_t(key.ty) * size_t(memo->tiles_x) + size_t(key.tx)] == 1) {
+        h[b][a] = 0.0f;  // no load has been on this tile
+        continue;
+      }
       const uint64_t packed = PackTileKey(key);
       const size_t slot = size_t((I / C) & 3) * 2 + size_t((J / C) & 1);
       SoilEntry* e = memo->entry[slot];
@@ -214,6 +235,7 @@ Status CpuEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   }
   VTIM_RETURN_IF_ERROR(WriteBack(others));
   VTIM_RETURN_IF_ERROR(source_->ResetToSnapshot(terrain, name));
+  presence_.erase(terrain);
   for (auto it = soil_.begin(); it != soil_.end();) {
     it = (it->second.tile.key.terrain == terrain || !it->second.exists) ? soil_.erase(it) : std::next(it);
   }

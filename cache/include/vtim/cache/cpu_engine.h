@@ -87,6 +87,8 @@ class CpuEngine : public Engine {
   struct SoilMemo {
     uint64_t key[8];
     SoilEntry* entry[8] = {};
+    std::vector<uint8_t>* presence = nullptr;  // the terrain's presence map, found once
+    int32_t tiles_x = 0, tiles_y = 0;
   };
   Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change, float* dx,
                             float* dy);
@@ -129,6 +131,10 @@ class CpuEngine : public Engine {
   mutable std::mutex soil_mu_;         // guards the soil state below
   std::unordered_map<uint64_t, SoilEntry> soil_;   // by PackTileKey
   std::map<uint32_t, SoilModel> models_;
+  // Per terrain and soil tile: 0 not known yet, 1 no soil state, 2 soil state exists.
+  // Lets a query skip the tile table where no load has been.
+  std::map<uint32_t, std::vector<uint8_t>> presence_;
+  uint8_t* Presence(const TerrainInfo& terrain, const TileKey& key);  // REQUIRES: soil_mu_ held
   uint64_t soil_clock_ = 0;
   CacheStats soil_stats_;              // steps, soil tiles created and written
 };
