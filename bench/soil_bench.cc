@@ -80,6 +80,30 @@ void BM_SoilStepDirectSum(benchmark::State& state) {
 }
 BENCHMARK(BM_SoilStepDirectSum)->Arg(8)->Arg(4)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The same region under the whole tire (3,600 loads at 0.2 in) with loads clustered by
+// depth (SoilStepOptions::cluster_ratio = state.range(0) / 100), against the direct sum.
+void BM_SoilStepClustered(benchmark::State& state) {
+  const std::vector<SurfaceLoad> loads = TireLoads(1);
+  SoilStepOptions options;
+  options.cluster_ratio = float(state.range(0)) / 100.0f;
+  options.keep_stress = true;
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  int64_t pairs = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    WheelRegion region(0.6f, 0.6f);
+    state.ResumeTiming();
+    StepSoilRegion(region.view, loads, 1e-3f, options, &scratch, &per_load, &totals);
+    pairs += totals.stress_pairs;
+  }
+  state.counters["loads"] = double(loads.size());
+  state.counters["pairs_per_step"] = double(totals.stress_pairs);
+  state.counters["pairs_per_s"] = benchmark::Counter(double(pairs), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_SoilStepClustered)->Arg(25)->Arg(50)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(2);
+
 // The per-node compaction alone, on all hardware threads (state.range(0) nodes).
 void BM_NodeUpdates(benchmark::State& state) {
   const size_t n = size_t(state.range(0));

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <map>
 #include <thread>
 
 #include "vtim/mechanics/compaction.h"
@@ -130,6 +131,55 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   return Status::Ok();
 }
 
+std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, int max_levels) {
+  std::vector<LoadLevel> levels(1);
+  levels[0].loads = loads;
+  for (uint32_t i = 0; i < loads.size(); ++i) levels[0].members.push_back({i});
+  float side = 0;
+  for (const SurfaceLoad& L : loads) side = std::max(side, std::sqrt(L.area));
+  levels[0].cell = side;
+  for (int l = 1; l < max_levels && levels.back().loads.size() > 1; ++l) {
+    LoadLevel next;
+    next.cell = side * float(1 << l);
+    std::map<std::pair<long, long>, uint32_t> cell_of;
+    struct Sum { double fz = 0, fx = 0, fy = 0, area = 0, wx = 0, wy = 0, x = 0, y = 0; };
+    std::vector<Sum> sums;
+    for (uint32_t i = 0; i < loads.size(); ++i) {
+      const SurfaceLoad& L = loads[i];
+      const std::pair<long, long> key{long(std::floor(L.x / next.cell)), long(std::floor(L.y / next.cell))};
+      auto [it, fresh] = cell_of.emplace(key, uint32_t(sums.size()));
+      if (fresh) {
+        sums.emplace_back();
+        next.members.emplace_back();
+      }
+      Sum& s = sums[it->second];
+      s.fz += L.fz;
+      s.fx += L.fx;
+      s.fy += L.fy;
+      s.area += L.area;
+      s.wx += double(L.fz) * L.x;
+      s.wy += double(L.fz) * L.y;
+      s.x += L.x;
+      s.y += L.y;
+      next.members[it->second].push_back(i);
+    }
+    for (size_t c = 0; c < sums.size(); ++c) {
+      const Sum& s = sums[c];
+      SurfaceLoad L;
+      const double n = double(next.members[c].size());
+      L.x = float(s.fz > 0 ? s.wx / s.fz : s.x / n);  // the force-weighted centroid
+      L.y = float(s.fz > 0 ? s.wy / s.fz : s.y / n);
+      L.fz = float(s.fz);
+      L.fx = float(s.fx);
+      L.fy = float(s.fy);
+      L.area = float(std::min(s.area, double(next.cell) * next.cell));
+      next.loads.push_back(L);
+    }
+    levels.push_back(std::move(next));
+  }
+  return levels;
+}
+
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load) {
   const size_t columns = r.column_count(), nodes = r.node_count();
@@ -139,13 +189,25 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   scratch->compression.assign(nodes, 0.0f);
   scratch->energy.assign(nodes, 0.0f);
   per_load->assign(loads.size(), LoadResponse());
+  // The superposition's load sets: the loads alone (direct sum), or clusters by depth.
+  const std::vector<LoadLevel> levels =
+      options.cluster_ratio > 0 ? BuildLoadLevels(loads) : std::vector<LoadLevel>{LoadLevel{0, loads, {}}};
+  auto level_for = [&](float z) {
+    size_t l = 0;
+    while (l + 1 < levels.size() && levels[l + 1].cell <= options.cluster_ratio * z) ++l;
+    return l;
+  };
 
   // 1-2. Per node: the stress of every load (at the depths of the step's start), the
   //      node's compaction, and its energy shared among the loads by their share of
   //      its stress (so per-load energies add up to the total). One pass over the loads
   //      per node; the depths of a column are taken before any of its nodes moves.
   const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<std::vector<double>> share(size_t(threads), std::vector<double>(loads.size(), 0.0));
+  std::vector<std::vector<std::vector<double>>> share(static_cast<size_t>(threads));
+  for (auto& t : share) {
+    for (const LoadLevel& lv : levels) t.emplace_back(lv.loads.size(), 0.0);
+  }
+  std::vector<int64_t> pairs(static_cast<size_t>(threads), 0);
   ParallelFor(columns, options.threads, [&](size_t first, size_t last, int t) {
     std::vector<float> depth(static_cast<size_t>(L)), part(loads.size());
     for (size_t c = first; c < last; ++c) {
@@ -155,28 +217,47 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
       for (int k = 0; k < L; ++k) {
         const size_t n = c * size_t(L) + size_t(k);
         const float v = ConcentrationFactor(s, r.nodes[n].density);
+        const size_t level = level_for(depth[size_t(k)]);
+        const std::vector<SurfaceLoad>& set = levels[level].loads;
         float sigma = 0;
-        for (size_t i = 0; i < loads.size(); ++i) {
-          part[i] = LoadStress(loads[i], v, cx - loads[i].x, cy - loads[i].y, depth[size_t(k)]);
+        for (size_t i = 0; i < set.size(); ++i) {
+          part[i] = LoadStress(set[i], v, cx - set[i].x, cy - set[i].y, depth[size_t(k)]);
           sigma += part[i];
         }
+        pairs[size_t(t)] += int64_t(set.size());
         scratch->stress[n] = sigma;
         const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[n]);
         scratch->compression[n] = step.compression;
         scratch->energy[n] = step.energy;
         if (step.energy <= 0) continue;
         double sum = 0;
-        for (size_t i = 0; i < loads.size(); ++i) sum += std::max(0.0f, part[i]);
+        for (size_t i = 0; i < set.size(); ++i) sum += std::max(0.0f, part[i]);
         if (sum <= 0) continue;
-        for (size_t i = 0; i < loads.size(); ++i) {
-          share[size_t(t)][i] += double(step.energy) * double(std::max(0.0f, part[i])) / sum;
-        }
+        std::vector<double>& to = share[size_t(t)][level];
+        for (size_t i = 0; i < set.size(); ++i) to[i] += double(step.energy) * double(std::max(0.0f, part[i])) / sum;
       }
     }
   });
-  for (const auto& sh : share) {
-    for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy += float(sh[i]);
+  // Shares of clusters go to their members by normal force (equally where there is none).
+  for (const auto& per_thread : share) {
+    for (size_t l = 0; l < levels.size(); ++l) {
+      for (size_t j = 0; j < per_thread[l].size(); ++j) {
+        const double e = per_thread[l][j];
+        if (e == 0) continue;
+        if (levels[l].members.empty()) {
+          (*per_load)[j].vertical_energy += float(e);
+          continue;
+        }
+        const std::vector<uint32_t>& m = levels[l].members[j];
+        double fz = 0;
+        for (uint32_t i : m) fz += loads[i].fz;
+        for (uint32_t i : m) (*per_load)[i].vertical_energy += float(fz > 0 ? e * loads[i].fz / fz : e / double(m.size()));
+      }
+    }
   }
+  int64_t total_pairs = 0;
+  for (int64_t p : pairs) total_pairs += p;
+  scratch->pairs = total_pairs;
 }
 
 void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
@@ -185,7 +266,7 @@ void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loa
   const size_t columns = r.column_count(), nodes = r.node_count();
   const float area = r.spacing * r.spacing;
   *totals = StepTotals();
-  totals->stress_pairs = int64_t(nodes) * int64_t(loads.size());
+  totals->stress_pairs = scratch->pairs >= 0 ? scratch->pairs : int64_t(nodes) * int64_t(loads.size());
 
   // 3. Shear and bulldozing at each contact.
   for (size_t i = 0; i < loads.size(); ++i) {

@@ -202,6 +202,61 @@ TEST(SoilStep, ThreadsDoNotChangeTheResult) {
   EXPECT_NEAR(t1.vertical_energy, t2.vertical_energy, 1e-9);
 }
 
+// The contact of the paper's tire at 0.2 in: a paraboloid of 150 kPa peak with a
+// tractive part, on a 0.3 m square.
+std::vector<SurfaceLoad> TireContact(float x0, float y0) {
+  std::vector<SurfaceLoad> loads;
+  const float a = 0.1524f, grid = 0.00508f;
+  for (float y = -a + 0.5f * grid; y < a; y += grid) {
+    for (float x = -a + 0.5f * grid; x < a; x += grid) {
+      SurfaceLoad L;
+      L.x = x0 + x;
+      L.y = y0 + y;
+      L.area = grid * grid;
+      L.fz = 150e3f * std::max(0.0f, 1.0f - x * x / (a * a)) * L.area;
+      L.fx = 0.1f * L.fz;
+      loads.push_back(L);
+    }
+  }
+  return loads;
+}
+
+TEST(SoilStep, ClusteredSuperpositionStaysWithinOnePercentOfThePeakStress) {
+  const std::vector<SurfaceLoad> loads = TireContact(0.4f, 0.4f);
+  ASSERT_EQ(loads.size(), 3600u);
+  SoilStepOptions exact;
+  exact.keep_stress = true;
+  Block reference(40, 40, 0.02f);
+  reference.thickness.assign(12, 0.05f);
+  SoilStepScratch direct;
+  std::vector<LoadResponse> r0;
+  StepTotals t0;
+  ASSERT_TRUE(StepSoilRegion(reference.view, loads, 0.01f, exact, &direct, &r0, &t0).ok());
+  const float peak = *std::max_element(direct.stress.begin(), direct.stress.end());
+  for (float ratio : {0.25f, 0.5f}) {
+    Block b(40, 40, 0.02f);
+    b.thickness.assign(12, 0.05f);
+    SoilStepOptions o = exact;
+    o.cluster_ratio = ratio;
+    SoilStepScratch scratch;
+    std::vector<LoadResponse> r;
+    StepTotals t;
+    ASSERT_TRUE(StepSoilRegion(b.view, loads, 0.01f, o, &scratch, &r, &t).ok());
+    float worst = 0;
+    for (size_t n = 0; n < scratch.stress.size(); ++n) worst = std::max(worst, std::fabs(scratch.stress[n] - direct.stress[n]));
+    if (ratio <= 0.25f) {  // the setting that meets the 1 % bound; coarser ones are reported only
+      EXPECT_LT(worst, 0.01f * peak) << "ratio " << ratio << ": " << worst << " Pa of a " << peak << " Pa peak";
+      EXPECT_LT(t.stress_pairs * 5, t0.stress_pairs) << "ratio " << ratio;
+      EXPECT_NEAR(t.vertical_energy, t0.vertical_energy, 0.02 * t0.vertical_energy) << "ratio " << ratio;
+    }
+    double shares = 0;
+    for (const LoadResponse& l : r) shares += l.vertical_energy;
+    EXPECT_NEAR(shares, t.vertical_energy, 1e-4 * t.vertical_energy);
+    std::printf("cluster ratio %.2f: %lld pairs of %lld direct, largest stress error %.3g%% of the peak\n", ratio,
+                static_cast<long long>(t.stress_pairs), static_cast<long long>(t0.stress_pairs), 100.0 * worst / peak);
+  }
+}
+
 TEST(SoilStep, BadLoadsAreRefusedNamingTheFieldAndNothingChanges) {
   Block b(10, 10, 0.05f);
   const std::vector<SoilNode> before = b.nodes;

@@ -62,13 +62,29 @@ struct SoilStepOptions {
   int threads = 0;
   // Keep the per-node stress of the step in SoilStepScratch::stress (tests, lab).
   bool keep_stress = false;
+  // Superposition. 0: exact direct summation of every load on every node (the
+  // reference). r > 0: loads clustered by depth: a node at depth z sums the loads
+  // merged on the coarsest grid whose cell is at most r z (cells of 2^l times the
+  // loads' own side; each cluster is its members' total force at their force-weighted
+  // centroid, its area their total area). The stress kernel varies on the scale of z,
+  // so the error falls with r; docs/PERFORMANCE.md gives it against the direct sum.
+  float cluster_ratio = 0.0f;
 };
+
+// Loads merged on grids of growing cell, level 0 being the loads themselves.
+struct LoadLevel {
+  float cell = 0;                        // m
+  std::vector<SurfaceLoad> loads;        // the clusters of this level
+  std::vector<std::vector<uint32_t>> members;  // indices of the original loads in each
+};
+std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, int max_levels = 8);
 
 // Buffers a step needs, kept by the caller so that a loop of steps allocates nothing.
 struct SoilStepScratch {
   std::vector<float> stress;       // per node, Pa
   std::vector<float> compression;  // per node, m
   std::vector<float> energy;       // per node, J
+  int64_t pairs = -1;              // load-node pairs the superposition summed (-1: not counted)
 };
 
 // Checks the loads (finite, area in (0, 1] m^2, fz >= 0, forces below 1e7 N) and
