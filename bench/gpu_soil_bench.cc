@@ -3,6 +3,7 @@
 // 12 in tire at 0.2 in (about 3,600 loads). Prints pairs per second and the time of
 // the paper's full step (8 such wheels) by direct summation, against the 1 ms target.
 //   gpu_soil_bench [--repeat N]
+#include <algorithm>
 #include <array>
 #include <chrono>
 #include <cmath>
@@ -45,20 +46,28 @@ int main(int argc, char** argv) {
       loads.push_back(L);
     }
   }
-  std::vector<float> stress;
-  std::vector<double> energy;
-  CudaStepTiming t;
-  double best_kernel = 1e30, best_total = 1e30;
-  for (int r = 0; r < repeat; ++r) {
-    if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t).ok()) return 1;
-    best_kernel = std::min(best_kernel, t.kernel_ms);
-    best_total = std::min(best_total, t.total_ms);
-  }
-  const double pairs = double(nodes.size()) * double(loads.size());
   std::printf("device: %s\n", name.c_str());
-  std::printf("one wheel: %zu nodes x %zu loads = %.3g pairs\n", nodes.size(), loads.size(), pairs);
-  std::printf("kernel (best of %d): %.3f ms, %.3g pairs/s; with copies in and out %.3f ms\n", repeat, best_kernel,
-              pairs / (best_kernel * 1e-3), best_total);
-  std::printf("paper's full step, 8 wheels by direct summation: %.1f ms (target 1.0 ms)\n", 8 * best_kernel);
+  std::printf("one wheel: %zu nodes x %zu loads = %.3g direct pairs\n", nodes.size(), loads.size(),
+              double(nodes.size()) * double(loads.size()));
+  for (float ratio : {0.0f, 0.25f, 0.5f}) {
+    std::vector<float> stress;
+    std::vector<double> energy;
+    CudaStepTiming t;
+    double best_kernel = 1e30, best_total = 1e30;
+    for (int r = 0; r < repeat; ++r) {
+      std::fill(nodes.begin(), nodes.end(), RestingNode(1250));
+      if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t, nullptr, nullptr, ratio).ok()) return 1;
+      best_kernel = std::min(best_kernel, t.kernel_ms);
+      best_total = std::min(best_total, t.total_ms);
+    }
+    // The pairs summed: every layer's level size times the columns.
+    std::vector<LoadLevel> levels = ratio > 0 ? BuildLoadLevels(loads) : std::vector<LoadLevel>{LoadLevel{0, loads, {}}};
+    const std::vector<int32_t> per_layer = LayerLevels(region, levels, ratio);
+    double pairs = 0;
+    for (int32_t l : per_layer) pairs += double(levels[size_t(l)].loads.size()) * double(n) * n;
+    std::printf("cluster ratio %.2f: %.3g pairs, kernel (best of %d) %.3f ms = %.3g pairs/s, with copies %.3f ms; "
+                "8 wheels %.2f ms (target 1.0 ms)\n",
+                ratio, pairs, repeat, best_kernel, pairs / (best_kernel * 1e-3), best_total, 8 * best_kernel);
+  }
   return 0;
 }

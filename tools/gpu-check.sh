@@ -17,7 +17,7 @@ echo "== CPU tests"
 "$build/tests/mechanics_test" >"$out/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -3 "$out/mechanics_test.log"
 "$build/tests/cache_test" >"$out/cache_test.log" 2>&1; echo "cache_test rc=$?"; tail -3 "$out/cache_test.log"
 echo "== GPU tests"
-"$build/tests/gpu_test" 2>&1 | tee "$out/gpu_test.log" | grep -E "device:|one step|60 steps|30 wheel steps|OK|FAILED|PASSED|Failure"
+"$build/tests/gpu_test" 2>&1 | tee "$out/gpu_test.log" | grep -E "device:|one step|60 steps|30 wheel steps|clustered r|OK|FAILED|PASSED|Failure"
 echo "== compute-sanitizer"
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter='*OneStep*' >"$out/memcheck.log" 2>&1
 echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$out/memcheck.log" | tail -3

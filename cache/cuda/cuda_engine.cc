@@ -13,10 +13,11 @@ class CudaEngine : public CpuEngine {
 
  protected:
   Status StepVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
-                      const SoilStepOptions&, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load) override {
+                      const SoilStepOptions& options, SoilStepScratch* scratch,
+                      std::vector<LoadResponse>* per_load) override {
     std::vector<double> shares;
     VTIM_RETURN_IF_ERROR(StepSoilRegionVerticalCuda(region, loads, dt, &scratch->stress, &shares, nullptr,
-                                                    &scratch->compression, &scratch->energy));
+                                                    &scratch->compression, &scratch->energy, options.cluster_ratio));
     per_load->assign(loads.size(), LoadResponse());
     for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(shares[i]);
     return Status::Ok();

@@ -34,17 +34,21 @@ __global__ void NodeDepths(DeviceRegion r, float* depth) {
   depth[node] = d + 0.5f * LayerThickness(col[k], r.layer_thickness[k]);
 }
 
-// One thread per node: the stress of every load (loads staged through shared
-// memory), its compaction, and its energy shared among the loads (reduced over the
-// warp before the atomics).
-__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, int n_loads,
-                                    float dt, float* stress, float* compression, float* energy_out, double* share) {
+// One thread per node, a block's nodes in one layer (blockIdx.y) so that they sum one
+// load set (the layer's cluster level; all loads for the direct sum), staged through
+// shared memory: stress, compaction, and the energy shared among the set's loads
+// (reduced over the warp before the atomics).
+__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* all_loads,
+                                    const int* layer_offset, const int* layer_count, float dt, float* stress,
+                                    float* compression, float* energy_out, double* share) {
   __shared__ SurfaceLoad tile[kThreads];
-  const size_t node = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
-  const size_t nodes = size_t(r.nx) * r.ny * r.layers;
-  const bool live = node < nodes;
-  const size_t column = live ? node / size_t(r.layers) : 0;
-  const int k = live ? int(node % size_t(r.layers)) : 0;
+  const int k = int(blockIdx.y);
+  const size_t column = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
+  const bool live = column < size_t(r.nx) * r.ny;
+  const size_t node = column * size_t(r.layers) + size_t(k);
+  const SurfaceLoad* loads = all_loads + layer_offset[k];
+  const int n_loads = layer_count[k];
+  double* shares = share + layer_offset[k];
   const float depth = live ? depths[node] : 1.0f;
   const float cx = r.origin_x + float(column % size_t(r.nx)) * r.spacing;
   const float cy = r.origin_y + float(column / size_t(r.nx)) * r.spacing;
@@ -82,7 +86,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     float part = 0;
     if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, cx - L.x, cy - L.y, depth), 0.0f);
     for (int offset = 16; offset > 0; offset >>= 1) part += __shfl_down_sync(0xffffffffu, part, offset);
-    if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&share[i], double(part));
+    if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&shares[i], double(part));
   }
 }
 
@@ -98,7 +102,7 @@ Status CudaError(cudaError_t e, const char* what) {
 
 // Device buffers freed on every path out.
 struct DeviceBuffers {
-  void* p[16] = {};
+  void* p[20] = {};
   int n = 0;
   template <typename T>
   Status Alloc(T** out, size_t count) {
@@ -127,9 +131,29 @@ bool CudaDeviceAvailable(std::string* name) {
 
 Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
-                                  CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy) {
+                                  CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy,
+                                  float cluster_ratio) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   const size_t nodes = r.node_count(), columns = r.column_count();
+  // The load sets of the superposition (host): every level concatenated, each layer's offset.
+  std::vector<LoadLevel> levels;
+  if (cluster_ratio > 0) {
+    levels = BuildLoadLevels(loads);
+  } else {
+    levels.push_back(LoadLevel{0, loads, {}});
+  }
+  const std::vector<int32_t> layer_level = LayerLevels(r, levels, cluster_ratio);
+  std::vector<SurfaceLoad> all;
+  std::vector<int> level_offset;
+  for (const LoadLevel& lv : levels) {
+    level_offset.push_back(int(all.size()));
+    all.insert(all.end(), lv.loads.begin(), lv.loads.end());
+  }
+  std::vector<int> layer_offset(size_t(r.layers)), layer_count(size_t(r.layers));
+  for (int k = 0; k < r.layers; ++k) {
+    layer_offset[size_t(k)] = level_offset[size_t(layer_level[size_t(k)])];
+    layer_count[size_t(k)] = int(levels[size_t(layer_level[size_t(k)])].loads.size());
+  }
   cudaStream_t stream;
   VTIM_CUDA_OK(cudaStreamCreate(&stream), "cudaStreamCreate");
   cudaEvent_t e0, e1, e2, e3;
@@ -137,6 +161,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
   cudaEventCreate(&e1);
   cudaEventCreate(&e2);
   cudaEventCreate(&e3);
+  std::vector<double> shares(all.size(), 0.0);
   Status status = [&]() -> Status {
     DeviceBuffers buf;
     SoilNode* d_nodes;
@@ -144,21 +169,21 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     uint8_t* d_class;
     SoilConstants* d_constants;
     SurfaceLoad* d_loads;
-    float* d_stress;
-    float* d_depth;
-    float* d_compression;
-    float* d_energy;
+    int *d_offset, *d_count;
+    float *d_stress, *d_depth, *d_compression, *d_energy;
     double* d_share;
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_nodes, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_thickness, size_t(r.layers)));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_class, columns));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_constants, size_t(kUscsCount)));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_loads, loads.size()));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_loads, all.size()));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_offset, size_t(r.layers)));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_count, size_t(r.layers)));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_stress, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_depth, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_compression, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_energy, nodes));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_share, loads.size()));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_share, all.size()));
     cudaEventRecord(e0, stream);
     VTIM_CUDA_OK(cudaMemcpyAsync(d_nodes, r.nodes, nodes * sizeof(SoilNode), cudaMemcpyHostToDevice, stream), "copy nodes");
     VTIM_CUDA_OK(cudaMemcpyAsync(d_thickness, r.layer_thickness, size_t(r.layers) * sizeof(float), cudaMemcpyHostToDevice,
@@ -166,21 +191,24 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_CUDA_OK(cudaMemcpyAsync(d_class, r.soil_class, columns, cudaMemcpyHostToDevice, stream), "copy classes");
     VTIM_CUDA_OK(cudaMemcpyAsync(d_constants, r.constants, size_t(kUscsCount) * sizeof(SoilConstants),
                                  cudaMemcpyHostToDevice, stream), "copy constants");
-    if (!loads.empty()) {
-      VTIM_CUDA_OK(cudaMemcpyAsync(d_loads, loads.data(), loads.size() * sizeof(SurfaceLoad), cudaMemcpyHostToDevice,
-                                   stream), "copy loads");
+    if (!all.empty()) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(d_loads, all.data(), all.size() * sizeof(SurfaceLoad), cudaMemcpyHostToDevice, stream),
+                   "copy loads");
     }
-    VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, loads.size()) * sizeof(double), stream), "memset");
+    VTIM_CUDA_OK(cudaMemcpyAsync(d_offset, layer_offset.data(), layer_offset.size() * sizeof(int), cudaMemcpyHostToDevice,
+                                 stream), "copy offsets");
+    VTIM_CUDA_OK(cudaMemcpyAsync(d_count, layer_count.data(), layer_count.size() * sizeof(int), cudaMemcpyHostToDevice,
+                                 stream), "copy counts");
+    VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, all.size()) * sizeof(double), stream), "memset");
     cudaEventRecord(e1, stream);
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
-    const unsigned blocks = unsigned((nodes + kThreads - 1) / kThreads);
-    NodeDepths<<<blocks, kThreads, 0, stream>>>(dr, d_depth);
-    StressAndCompaction<<<blocks, kThreads, 0, stream>>>(dr, d_depth, d_loads, int(loads.size()), dt, d_stress,
-                                                         d_compression, d_energy, d_share);
+    NodeDepths<<<unsigned((nodes + kThreads - 1) / kThreads), kThreads, 0, stream>>>(dr, d_depth);
+    const dim3 grid(unsigned((columns + kThreads - 1) / kThreads), unsigned(r.layers));
+    StressAndCompaction<<<grid, kThreads, 0, stream>>>(dr, d_depth, d_loads, d_offset, d_count, dt, d_stress,
+                                                       d_compression, d_energy, d_share);
     VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
     cudaEventRecord(e2, stream);
     stress->resize(nodes);
-    per_load_energy->assign(loads.size(), 0.0);
     if (compression) compression->resize(nodes);
     if (energy) energy->resize(nodes);
     VTIM_CUDA_OK(cudaMemcpyAsync(r.nodes, d_nodes, nodes * sizeof(SoilNode), cudaMemcpyDeviceToHost, stream), "copy back");
@@ -194,9 +222,9 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
       VTIM_CUDA_OK(cudaMemcpyAsync(energy->data(), d_energy, nodes * sizeof(float), cudaMemcpyDeviceToHost, stream),
                    "copy energy");
     }
-    if (!loads.empty()) {
-      VTIM_CUDA_OK(cudaMemcpyAsync(per_load_energy->data(), d_share, loads.size() * sizeof(double),
-                                   cudaMemcpyDeviceToHost, stream), "copy shares");
+    if (!all.empty()) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(shares.data(), d_share, all.size() * sizeof(double), cudaMemcpyDeviceToHost, stream),
+                   "copy shares");
     }
     cudaEventRecord(e3, stream);
     VTIM_CUDA_OK(cudaStreamSynchronize(stream), "synchronize");
@@ -214,7 +242,24 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
   cudaEventDestroy(e2);
   cudaEventDestroy(e3);
   cudaStreamDestroy(stream);
-  return status;
+  VTIM_RETURN_IF_ERROR(status);
+  // The clusters' shares go to their members by normal force, as on the CPU.
+  per_load_energy->assign(loads.size(), 0.0);
+  for (size_t l = 0; l < levels.size(); ++l) {
+    for (size_t j = 0; j < levels[l].loads.size(); ++j) {
+      const double e = shares[size_t(level_offset[l]) + j];
+      if (e == 0) continue;
+      if (levels[l].members.empty()) {
+        (*per_load_energy)[j] += e;
+        continue;
+      }
+      const std::vector<uint32_t>& m = levels[l].members[j];
+      double fz = 0;
+      for (uint32_t i : m) fz += loads[i].fz;
+      for (uint32_t i : m) (*per_load_energy)[i] += fz > 0 ? e * loads[i].fz / fz : e / double(m.size());
+    }
+  }
+  return Status::Ok();
 }
 
 }  // namespace vtim

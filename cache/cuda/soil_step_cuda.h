@@ -26,6 +26,9 @@ struct CudaStepTiming {
   double total_ms = 0;     // with the copies in and out
 };
 
+// cluster_ratio: as SoilStepOptions::cluster_ratio (0: the exact direct sum); the
+// load clusters and each layer's level are built on the host by the same functions
+// as the CPU's.
 // Advances the region's nodes by dt under the loads (compaction only: shear and
 // bulldozing are per contact and stay on the host). Writes the per-node stress
 // (Pa), per-load vertical energy (J), and where given the per-node compression (m)
@@ -33,6 +36,6 @@ struct CudaStepTiming {
 Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression = nullptr,
-                                  std::vector<float>* energy = nullptr);
+                                  std::vector<float>* energy = nullptr, float cluster_ratio = 0.0f);
 
 }  // namespace vtim

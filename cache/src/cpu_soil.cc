@@ -471,6 +471,7 @@ Status CpuEngine::StepRegion(const TerrainInfo& t, const StepPlan& p, const std:
                         nodes.data(), columns.data(), classes.data(), (*model)->constants.data()};
   SoilStepOptions options;
   options.threads = options_.step_threads;
+  options.cluster_ratio = options_.cluster_ratio;
   SoilStepScratch scratch;
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   VTIM_RETURN_IF_ERROR(CheckRegion(region));

@@ -180,6 +180,19 @@ std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, in
   return levels;
 }
 
+std::vector<int32_t> LayerLevels(const SoilRegionView& r, const std::vector<LoadLevel>& levels, float ratio) {
+  std::vector<int32_t> out(size_t(r.layers), 0);
+  float top = 0;
+  for (int k = 0; k < r.layers; ++k) {
+    const float z = top + 0.5f * r.layer_thickness[k];  // the layer's initial mid-depth
+    top += r.layer_thickness[k];
+    int32_t l = 0;
+    while (size_t(l) + 1 < levels.size() && levels[size_t(l) + 1].cell <= ratio * z) ++l;
+    out[size_t(k)] = l;
+  }
+  return out;
+}
+
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load) {
   const size_t columns = r.column_count(), nodes = r.node_count();
@@ -192,11 +205,7 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   // The superposition's load sets: the loads alone (direct sum), or clusters by depth.
   const std::vector<LoadLevel> levels =
       options.cluster_ratio > 0 ? BuildLoadLevels(loads) : std::vector<LoadLevel>{LoadLevel{0, loads, {}}};
-  auto level_for = [&](float z) {
-    size_t l = 0;
-    while (l + 1 < levels.size() && levels[l + 1].cell <= options.cluster_ratio * z) ++l;
-    return l;
-  };
+  const std::vector<int32_t> layer_level = LayerLevels(r, levels, options.cluster_ratio);
 
   // 1-2. Per node: the stress of every load (at the depths of the step's start), the
   //      node's compaction, and its energy shared among the loads by their share of
@@ -217,7 +226,7 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
       for (int k = 0; k < L; ++k) {
         const size_t n = c * size_t(L) + size_t(k);
         const float v = ConcentrationFactor(s, r.nodes[n].density);
-        const size_t level = level_for(depth[size_t(k)]);
+        const size_t level = size_t(layer_level[size_t(k)]);
         const std::vector<SurfaceLoad>& set = levels[level].loads;
         float sigma = 0;
         for (size_t i = 0; i < set.size(); ++i) {

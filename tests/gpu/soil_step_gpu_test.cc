@@ -103,6 +103,56 @@ TEST_F(GpuSoilStep, OneStepMatchesTheCpuReference) {
               stress.size(), loads.size(), timing.kernel_ms, timing.total_ms, worst_stress, peak);
 }
 
+TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSum) {
+  // A tire-like contact: 60 x 60 loads at 5 mm over a 40 x 40 region of 2 cm columns.
+  std::vector<SurfaceLoad> loads;
+  for (int j = 0; j < 60; ++j) {
+    for (int i = 0; i < 60; ++i) {
+      SurfaceLoad L;
+      L.x = 0.25f + 0.005f * i;
+      L.y = 0.25f + 0.005f * j;
+      L.area = 0.005f * 0.005f;
+      const float u = (i - 29.5f) / 30.0f;
+      L.fz = 150e3f * std::max(0.0f, 1.0f - u * u) * L.area;
+      L.fx = 0.1f * L.fz;
+      loads.push_back(L);
+    }
+  }
+  RandomRegion direct(40, 40, 12, 5), cpu(40, 40, 12, 5), gpu(40, 40, 12, 5);
+  for (RandomRegion* r : {&direct, &cpu, &gpu}) {
+    r->thickness.assign(12, 0.05f);
+    r->view.spacing = 0.02f;
+  }
+  SoilStepOptions exact, clustered;
+  exact.keep_stress = clustered.keep_stress = true;
+  clustered.cluster_ratio = 0.25f;
+  SoilStepScratch s0, s1;
+  std::vector<LoadResponse> r0, r1;
+  StepTotals t0, t1;
+  ASSERT_TRUE(StepSoilRegion(direct.view, loads, 0.01f, exact, &s0, &r0, &t0).ok());
+  ASSERT_TRUE(StepSoilRegion(cpu.view, loads, 0.01f, clustered, &s1, &r1, &t1).ok());
+  std::vector<float> stress;
+  std::vector<double> energy;
+  CudaStepTiming timing;
+  ASSERT_TRUE(StepSoilRegionVerticalCuda(gpu.view, loads, 0.01f, &stress, &energy, &timing, nullptr, nullptr, 0.25f).ok());
+  const float peak = *std::max_element(s0.stress.begin(), s0.stress.end());
+  float vs_cpu = 0, vs_direct = 0;
+  for (size_t n = 0; n < stress.size(); ++n) {
+    vs_cpu = std::max(vs_cpu, std::fabs(stress[n] - s1.stress[n]));
+    vs_direct = std::max(vs_direct, std::fabs(stress[n] - s0.stress[n]));
+  }
+  EXPECT_LT(vs_cpu, 1e-4f * peak) << "the same clusters on both";
+  EXPECT_LT(vs_direct, 0.01f * peak) << "within 1 % of the direct sum's peak";
+  double e_cpu = 0, e_gpu = 0;
+  for (size_t i = 0; i < loads.size(); ++i) {
+    e_cpu += r1[i].vertical_energy;
+    e_gpu += energy[i];
+  }
+  EXPECT_NEAR(e_gpu, e_cpu, 1e-4 * e_cpu);
+  std::printf("clustered r = 0.25: stress vs CPU clusters %.3g Pa, vs direct sum %.3g%% of the peak; kernel %.3f ms\n",
+              vs_cpu, 100.0 * vs_direct / peak, timing.kernel_ms);
+}
+
 TEST_F(GpuSoilStep, ManyStepsStayCloseToTheCpu) {
   RandomRegion cpu(24, 24, 10, 3), gpu(24, 24, 10, 3);
   SoilStepScratch scratch;

@@ -69,12 +69,17 @@ struct EngineOptions {
   // beyond 0.5 m a load's stress is under 5 % of its value below it at 0.3 m depth
   // for v >= 3, and less in shallower layers.
   double region_margin = 0.5;
+  // Superposition of the soil steps (SoilStepOptions::cluster_ratio): 0 is the exact
+  // direct sum; 0.25 (the default) clusters loads by depth, 8 to 9 times fewer pairs
+  // for a tire's contact at under 1 % of the peak stress (0.65 % measured).
+  float cluster_ratio = 0.25f;
 
   Status Validate() const {
     if (cache_tiles < 4 || cache_tiles > (1u << 22)) return Status::InvalidArgument("cache_tiles must be in [4, 4194304]");
     if (max_query_points < 1) return Status::InvalidArgument("max_query_points must be >= 1");
     if (soil_cache_tiles < 4) return Status::InvalidArgument("soil_cache_tiles must be >= 4");
     if (!(region_margin >= 0.05 && region_margin <= 2.0)) return Status::InvalidArgument("region_margin must be in [0.05, 2] m");
+    if (!(cluster_ratio >= 0 && cluster_ratio <= 1)) return Status::InvalidArgument("cluster_ratio must be in [0, 1]");
     return Status::Ok();
   }
 };

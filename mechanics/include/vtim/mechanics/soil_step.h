@@ -63,8 +63,8 @@ struct SoilStepOptions {
   // Keep the per-node stress of the step in SoilStepScratch::stress (tests, lab).
   bool keep_stress = false;
   // Superposition. 0: exact direct summation of every load on every node (the
-  // reference). r > 0: loads clustered by depth: a node at depth z sums the loads
-  // merged on the coarsest grid whose cell is at most r z (cells of 2^l times the
+  // reference). r > 0: loads clustered by depth: a node of a layer whose initial
+  // mid-depth is z sums the loads merged on the coarsest grid whose cell is at most r z (cells of 2^l times the
   // loads' own side; each cluster is its members' total force at their force-weighted
   // centroid, its area their total area). The stress kernel varies on the scale of z,
   // so the error falls with r; docs/PERFORMANCE.md gives it against the direct sum.
@@ -78,6 +78,10 @@ struct LoadLevel {
   std::vector<std::vector<uint32_t>> members;  // indices of the original loads in each
 };
 std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, int max_levels = 8);
+// The level each layer of the region sums: the coarsest whose cell is at most ratio
+// times the layer's initial mid-depth (the same for every column, so that a device
+// block of one layer reads one load set).
+std::vector<int32_t> LayerLevels(const SoilRegionView& region, const std::vector<LoadLevel>& levels, float ratio);
 
 // Buffers a step needs, kept by the caller so that a loop of steps allocates nothing.
 struct SoilStepScratch {
