@@ -284,7 +284,9 @@ Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const
   if (!heights) return Status::Ok();
   // The soil state's change in height and its slopes, where loads have been.
   std::vector<float> change(n, 0.0f);
-  if (with_soil) {
+  const bool has_soil_grid = terrain.soil_grid_spacing > 0 && terrain.soil_columns_per_tile > 0 &&
+                             !terrain.layer_thickness.empty();
+  if (with_soil && has_soil_grid) {
     std::lock_guard<std::mutex> lock(soil_mu_);
     SoilMemo memo;
     for (size_t i = 0; i < n; ++i) {

@@ -320,7 +320,7 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
       return Status::OutOfRange(Where(i, loads[i]) + " is outside terrain '" + t.name + "'");
     }
   }
-  if (t.layer_thickness.empty() || !(t.soil_grid_spacing > 0)) {
+  if (t.layer_thickness.empty() || !(t.soil_grid_spacing > 0) || t.soil_columns_per_tile <= 0) {
     return Status::FailedPrecondition("terrain '" + t.name + "' has no soil grid");
   }
   // Loads farther apart than twice the margin are stepped in separate regions: the
@@ -333,15 +333,42 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
     if (!p.ok()) return p.status();
     plans.push_back(*p);
   }
+  // Regions must not share (or touch) a column: merge groups whose rectangles would,
+  // until none do (a group's box can reach around another's loads).
+  for (bool merged = true; merged;) {
+    merged = false;
+    for (size_t a = 0; a < plans.size() && !merged; ++a) {
+      for (size_t b = a + 1; b < plans.size() && !merged; ++b) {
+        const StepPlan &p = plans[a], &q = plans[b];
+        if (p.I0 > q.I1 + 1 || q.I0 > p.I1 + 1 || p.J0 > q.J1 + 1 || q.J0 > p.J1 + 1) continue;
+        std::vector<size_t> both = p.loads;
+        both.insert(both.end(), q.loads.begin(), q.loads.end());
+        StatusOr<StepPlan> m = PlanRegion(t, loads, both, margin);
+        if (!m.ok()) return m.status();
+        plans[a] = *m;
+        plans.erase(plans.begin() + std::ptrdiff_t(b));
+        merged = true;
+      }
+    }
+  }
   std::lock_guard<std::mutex> lock(soil_mu_);
   out->loads.assign(loads.size(), LoadResponse());
-  for (const StepPlan& plan : plans) {
+  // A step is whole: every region is gathered and stepped on copies first; only when
+  // all of them succeeded are they written back into their tiles.
+  std::vector<RegionBuffers> regions(plans.size());
+  for (size_t r = 0; r < plans.size(); ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, plans[r], &regions[r]));
+  std::vector<std::vector<LoadResponse>> responses(plans.size());
+  std::vector<StepTotals> region_totals(plans.size());
+  for (size_t r = 0; r < plans.size(); ++r) {
     std::vector<SurfaceLoad> part;
-    for (size_t i : plan.loads) part.push_back(loads[i]);
-    std::vector<LoadResponse> responses;
-    StepTotals totals;
-    VTIM_RETURN_IF_ERROR(StepRegion(t, plan, part, dt, &responses, &totals));
-    for (size_t k = 0; k < plan.loads.size(); ++k) out->loads[plan.loads[k]] = responses[k];
+    for (size_t i : plans[r].loads) part.push_back(loads[i]);
+    VTIM_RETURN_IF_ERROR(StepRegion(t, &regions[r], part, dt, &responses[r], &region_totals[r]));
+  }
+  for (RegionBuffers& region : regions) ScatterRegion(region);
+  for (size_t r = 0; r < plans.size(); ++r) {
+    const StepPlan& plan = plans[r];
+    const StepTotals& totals = region_totals[r];
+    for (size_t k = 0; k < plan.loads.size(); ++k) out->loads[plan.loads[k]] = responses[r][k];
     StepTotals& sum = out->totals;
     sum.vertical_energy += totals.vertical_energy;
     sum.horizontal_energy += totals.horizontal_energy;
@@ -430,45 +457,52 @@ StatusOr<CpuEngine::StepPlan> CpuEngine::PlanRegion(const TerrainInfo& t, const 
   return p;
 }
 
-Status CpuEngine::StepRegion(const TerrainInfo& t, const StepPlan& p, const std::vector<SurfaceLoad>& loads, float dt,
-                             std::vector<LoadResponse>* responses, StepTotals* totals) {
-  const double s = t.soil_grid_spacing;
+Status CpuEngine::GatherRegion(const TerrainInfo& t, const StepPlan& p, RegionBuffers* out) {
   const int32_t I0 = p.I0, I1 = p.I1, J0 = p.J0, J1 = p.J1;
-  const int32_t nx = I1 - I0 + 1, ny = J1 - J0 + 1, L = int32_t(t.layer_thickness.size());
-  // Gather the region's columns from their tiles (creating tiles on the first load).
-  const int32_t C = t.soil_columns_per_tile;
-  std::vector<SoilEntry*> tiles;
+  out->plan = p;
+  out->nx = I1 - I0 + 1;
+  out->ny = J1 - J0 + 1;
+  out->layers = int32_t(t.layer_thickness.size());
+  out->C = t.soil_columns_per_tile;
+  const int32_t C = out->C, L = out->layers;
+  // The region's tiles (created on the first load); entries stay put in the map.
+  out->tiles.clear();
   for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
     for (int32_t tx = I0 / C; tx <= I1 / C; ++tx) {
       StatusOr<SoilEntry*> e = SoilEntryFor(t, TileKey{t.grid.terrain, tx, ty}, true);
       if (!e.ok()) return e.status();
-      tiles.push_back(*e);
+      out->tiles.push_back(*e);
     }
   }
-  const int32_t tiles_x = I1 / C - I0 / C + 1;
-  auto entry_of = [&](int32_t I, int32_t J) { return tiles[size_t(J / C - J0 / C) * tiles_x + size_t(I / C - I0 / C)]; };
-  std::vector<float> thickness(t.layer_thickness.begin(), t.layer_thickness.end());
-  std::vector<SoilNode> nodes(size_t(nx) * ny * L);
-  std::vector<SoilColumn> columns(size_t(nx) * ny);
-  std::vector<uint8_t> classes(size_t(nx) * ny);
-  auto each = [&](auto&& f) {
-    for (int32_t j = 0; j < ny; ++j) {
-      for (int32_t i = 0; i < nx; ++i) {
-        const int32_t I = I0 + i, J = J0 + j;
-        SoilTile& tile = entry_of(I, J)->tile;
-        f(size_t(j) * nx + i, tile, size_t(J % C) * C + size_t(I % C));
-      }
-    }
-  };
-  each([&](size_t r, SoilTile& tile, size_t c) {
-    columns[r] = tile.column[c];
-    classes[r] = tile.soil_class[c];
-    std::copy_n(tile.nodes.begin() + std::ptrdiff_t(c * L), L, nodes.begin() + std::ptrdiff_t(r * L));
+  out->nodes.resize(size_t(out->nx) * out->ny * L);
+  out->columns.resize(size_t(out->nx) * out->ny);
+  out->classes.resize(size_t(out->nx) * out->ny);
+  out->ForEach([&](size_t r, SoilTile& tile, size_t c) {
+    out->columns[r] = tile.column[c];
+    out->classes[r] = tile.soil_class[c];
+    std::copy_n(tile.nodes.begin() + std::ptrdiff_t(c * L), L, out->nodes.begin() + std::ptrdiff_t(r * L));
   });
+  return Status::Ok();
+}
+
+void CpuEngine::ScatterRegion(RegionBuffers& b) {
+  const int32_t L = b.layers;
+  b.ForEach([&](size_t r, SoilTile& tile, size_t c) {
+    tile.column[c] = b.columns[r];
+    std::copy_n(b.nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));
+  });
+  for (SoilEntry* e : b.tiles) e->dirty = true;
+}
+
+Status CpuEngine::StepRegion(const TerrainInfo& t, RegionBuffers* b, const std::vector<SurfaceLoad>& loads, float dt,
+                             std::vector<LoadResponse>* responses, StepTotals* totals) {
+  const double s = t.soil_grid_spacing;
   StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
   if (!model.ok()) return model.status();
-  SoilRegionView region{nx, ny, L, float(s), float((I0 + 0.5) * s), float((J0 + 0.5) * s), thickness.data(),
-                        nodes.data(), columns.data(), classes.data(), (*model)->constants.data()};
+  std::vector<float> thickness(t.layer_thickness.begin(), t.layer_thickness.end());
+  SoilRegionView region{b->nx, b->ny, b->layers, float(s), float((b->plan.I0 + 0.5) * s), float((b->plan.J0 + 0.5) * s),
+                        thickness.data(), b->nodes.data(), b->columns.data(), b->classes.data(),
+                        (*model)->constants.data()};
   SoilStepOptions options;
   options.threads = options_.step_threads;
   options.cluster_ratio = options_.cluster_ratio;
@@ -477,11 +511,6 @@ Status CpuEngine::StepRegion(const TerrainInfo& t, const StepPlan& p, const std:
   VTIM_RETURN_IF_ERROR(CheckRegion(region));
   VTIM_RETURN_IF_ERROR(StepVertical(region, loads, dt, options, &scratch, responses));
   FinishSoilStep(region, loads, dt, options, &scratch, responses, totals);
-  each([&](size_t r, SoilTile& tile, size_t c) {
-    tile.column[c] = columns[r];
-    std::copy_n(nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));
-  });
-  for (SoilEntry* e : tiles) e->dirty = true;
   return Status::Ok();
 }
 

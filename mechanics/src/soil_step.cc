@@ -311,10 +311,20 @@ void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loa
     // on the failure wedge beyond: volume is conserved.
     const float volume = side * rut * push;
     const float wedge = BermWidth(rut, phi);
-    const float a0 = 0.5f * side + 0.5f * push, a1 = 0.5f * side + push + 0.5f * wedge;
+    // Removal ahead of the contact, the heap beyond it: at least one column apart each,
+    // so that a push shorter than a column still moves soil from one column to the next.
+    const float a0 = std::max(0.5f * side + 0.5f * push, r.spacing);
+    const float a1 = std::max(0.5f * side + push + 0.5f * wedge, a0 + r.spacing);
     std::vector<size_t> from = ColumnsInRect(r, load.x + a0 * ux, load.y + a0 * uy, ux, uy, push, side);
     std::vector<size_t> to = ColumnsInRect(r, load.x + a1 * ux, load.y + a1 * uy, ux, uy, wedge, side);
     if (from.empty() || to.empty()) continue;  // at the region's edge: nothing moves
+    // A push too small to reach past the contact's own column moves nothing.
+    bool degenerate = false;
+    for (size_t k : from) {
+      degenerate = degenerate || k == size_t(c);
+      for (size_t m : to) degenerate = degenerate || k == m;
+    }
+    if (degenerate) continue;
     for (size_t k : from) r.columns[k].removed += volume / (area * float(from.size()));
     for (size_t k : to) r.columns[k].berm += volume / (area * float(to.size()));
     for (size_t k : from) r.columns[k].horizontal_energy += out.bulldozing_force * push / float(from.size());

@@ -16,11 +16,15 @@ SessionTable::~SessionTable() {
   reaper_.join();
 }
 
-StatusOr<std::shared_ptr<Session>> SessionTable::Open(std::string name, uint32_t terrain,
+StatusOr<std::shared_ptr<Session>> SessionTable::Open(std::string name, uint32_t terrain, double origin_x,
+                                                       double origin_y, double z_reference,
                                                        std::vector<TireParameters> tires, double idle_timeout_s) {
   auto s = std::make_shared<Session>();
   s->name = std::move(name);
   s->terrain = terrain;
+  s->origin_x = origin_x;
+  s->origin_y = origin_y;
+  s->z_reference = z_reference;
   for (const TireParameters& t : tires) s->elements.emplace_back(size_t(t.element_count()));
   s->tires = std::move(tires);
   s->idle_timeout = std::chrono::duration_cast<std::chrono::steady_clock::duration>(

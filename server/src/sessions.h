@@ -38,8 +38,9 @@ class SessionTable {
   ~SessionTable();  // stops the reaper
 
   // Opens a session; ResourceExhausted beyond kMaxSessions.
-  StatusOr<std::shared_ptr<Session>> Open(std::string name, uint32_t terrain, std::vector<TireParameters> tires,
-                                          double idle_timeout_s);
+  // origin_x, origin_y, z_reference: the terrain's local frame.
+  StatusOr<std::shared_ptr<Session>> Open(std::string name, uint32_t terrain, double origin_x, double origin_y,
+                                          double z_reference, std::vector<TireParameters> tires, double idle_timeout_s);
   // The session, its deadline moved on; NotFound for an unknown or expired id.
   StatusOr<std::shared_ptr<Session>> Touch(const std::string& id);
   Status Close(const std::string& id);

@@ -147,11 +147,9 @@ grpc::Status TerrainService::OpenSession(grpc::ServerContext*, const v1::OpenSes
     if (!s.ok()) return Invalid("wheels[" + std::to_string(i) + "].tire: " + s.message());
     tires.push_back(p);
   }
-  StatusOr<std::shared_ptr<Session>> s = sessions_->Open(request->name(), t->grid.terrain, tires, timeout);
+  StatusOr<std::shared_ptr<Session>> s = sessions_->Open(request->name(), t->grid.terrain, t->grid.origin_x,
+                                                         t->grid.origin_y, t->grid.z_reference, tires, timeout);
   if (!s.ok()) return ToGrpcStatus(s.status());
-  (*s)->origin_x = t->grid.origin_x;
-  (*s)->origin_y = t->grid.origin_y;
-  (*s)->z_reference = t->grid.z_reference;
   response->set_session((*s)->id);
   for (const TireParameters& p : tires) response->add_elements(uint32_t(p.element_count()));
   return grpc::Status::OK;

@@ -136,6 +136,31 @@ TEST_F(SoilEngineTest, FarApartLoadsAreSteppedInTheirOwnRegions) {
   EXPECT_EQ(x.height_change[1], y.height_change[1]);
 }
 
+TEST_F(SoilEngineTest, AGroupInsideAnothersBoxIsSteppedOnceAStep) {
+  // An L of patches (each within 1 m of the next) around a patch 1.5 m from all of
+  // them: separate groups whose regions would overlap. Each column must be stepped
+  // once a step, so the inner rut matches the inner patch stepped alone.
+  auto together = MakeCpu(), alone = MakeCpu();
+  std::vector<SurfaceLoad> ell;
+  for (int k = 0; k <= 6; ++k) {
+    const std::vector<SurfaceLoad> a = Patch(10 + 0.5f * k, 10), b = Patch(13, 10 + 0.5f * k);
+    ell.insert(ell.end(), a.begin(), a.end());
+    ell.insert(ell.end(), b.begin(), b.end());
+  }
+  const std::vector<SurfaceLoad> inner = Patch(11.5f, 11.5f);
+  std::vector<SurfaceLoad> both = ell;
+  both.insert(both.end(), inner.begin(), inner.end());
+  ApplyResult r;
+  for (int step = 0; step < 10; ++step) {
+    ASSERT_TRUE(together->ApplyLoads(terrain_, both, 0.05f, &r).ok());
+    ASSERT_TRUE(alone->ApplyLoads(terrain_, inner, 0.05f, &r).ok());
+  }
+  const float a = At(together.get(), {11.5}, {11.5}).height_change[0];
+  const float b = At(alone.get(), {11.5}, {11.5}).height_change[0];
+  ASSERT_LT(b, -1e-4f);
+  EXPECT_NEAR(a, b, 0.02f * std::fabs(b)) << "the inner patch's rut with the L around it";
+}
+
 TEST_F(SoilEngineTest, BadLoadsChangeNothing) {
   auto engine = MakeCpu();
   std::vector<SurfaceLoad> loads = Patch(10, 10);

@@ -103,8 +103,31 @@ class CpuEngine : public Engine {
   static std::vector<std::vector<size_t>> GroupLoads(const std::vector<SurfaceLoad>& loads, double margin);
   static StatusOr<StepPlan> PlanRegion(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads,
                                        const std::vector<size_t>& group, double margin);
+  // One region's columns copied out of their tiles, stepped, and copied back.
+  struct RegionBuffers {
+    StepPlan plan;
+    int32_t nx = 0, ny = 0, layers = 0, C = 1;
+    std::vector<SoilEntry*> tiles;  // row by row of tiles over the plan
+    std::vector<SoilNode> nodes;
+    std::vector<SoilColumn> columns;
+    std::vector<uint8_t> classes;
+    // Calls f(region index, tile, index in the tile) for every column of the region.
+    template <typename F>
+    void ForEach(F&& f) {
+      const int32_t tiles_x = plan.I1 / C - plan.I0 / C + 1;
+      for (int32_t j = 0; j < ny; ++j) {
+        for (int32_t i = 0; i < nx; ++i) {
+          const int32_t I = plan.I0 + i, J = plan.J0 + j;
+          SoilEntry* e = tiles[size_t(J / C - plan.J0 / C) * size_t(tiles_x) + size_t(I / C - plan.I0 / C)];
+          f(size_t(j) * size_t(nx) + size_t(i), e->tile, size_t(J % C) * size_t(C) + size_t(I % C));
+        }
+      }
+    }
+  };
   // REQUIRES: soil_mu_ held.
-  Status StepRegion(const TerrainInfo& t, const StepPlan& plan, const std::vector<SurfaceLoad>& loads, float dt,
+  Status GatherRegion(const TerrainInfo& t, const StepPlan& plan, RegionBuffers* out);
+  void ScatterRegion(RegionBuffers& buffers);
+  Status StepRegion(const TerrainInfo& t, RegionBuffers* buffers, const std::vector<SurfaceLoad>& loads, float dt,
                     std::vector<LoadResponse>* responses, StepTotals* totals);
   // REQUIRES: step_mu_ held.
   Status ApplyLoadsLocked(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out);
