@@ -148,8 +148,8 @@ TEST_F(SoilEngineTest, AGroupInsideAnothersBoxIsSteppedOnceAStep) {
     ell.insert(ell.end(), b.begin(), b.end());
   }
   const std::vector<SurfaceLoad> inner = Patch(11.5f, 11.5f);
-  std::vector<SurfaceLoad> both = ell;
-  both.insert(both.end(), inner.begin(), inner.end());
+  std::vector<SurfaceLoad> both = inner;  // the inner group first: its region is planned first
+  both.insert(both.end(), ell.begin(), ell.end());
   ApplyResult r;
   for (int step = 0; step < 10; ++step) {
     ASSERT_TRUE(together->ApplyLoads(terrain_, both, 0.05f, &r).ok());
