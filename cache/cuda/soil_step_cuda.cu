@@ -247,16 +247,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
   per_load_energy->assign(loads.size(), 0.0);
   for (size_t l = 0; l < levels.size(); ++l) {
     for (size_t j = 0; j < levels[l].loads.size(); ++j) {
-      const double e = shares[size_t(level_offset[l]) + j];
-      if (e == 0) continue;
-      if (levels[l].members.empty()) {
-        (*per_load_energy)[j] += e;
-        continue;
-      }
-      const std::vector<uint32_t>& m = levels[l].members[j];
-      double fz = 0;
-      for (uint32_t i : m) fz += loads[i].fz;
-      for (uint32_t i : m) (*per_load_energy)[i] += fz > 0 ? e * loads[i].fz / fz : e / double(m.size());
+      ShareClusterEnergy(levels[l], j, shares[size_t(level_offset[l]) + j], loads, per_load_energy);
     }
   }
   return Status::Ok();

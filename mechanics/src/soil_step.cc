@@ -193,6 +193,19 @@ std::vector<int32_t> LayerLevels(const SoilRegionView& r, const std::vector<Load
   return out;
 }
 
+void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, const std::vector<SurfaceLoad>& loads,
+                        std::vector<double>* per_load) {
+  if (energy == 0) return;
+  if (level.members.empty()) {
+    (*per_load)[cluster] += energy;
+    return;
+  }
+  const std::vector<uint32_t>& m = level.members[cluster];
+  double fz = 0;
+  for (uint32_t i : m) fz += loads[i].fz;
+  for (uint32_t i : m) (*per_load)[i] += fz > 0 ? energy * loads[i].fz / fz : energy / double(m.size());
+}
+
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load) {
   const size_t columns = r.column_count(), nodes = r.node_count();
@@ -247,23 +260,13 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
       }
     }
   });
-  // Shares of clusters go to their members by normal force (equally where there is none).
+  std::vector<double> energy(loads.size(), 0.0);
   for (const auto& per_thread : share) {
     for (size_t l = 0; l < levels.size(); ++l) {
-      for (size_t j = 0; j < per_thread[l].size(); ++j) {
-        const double e = per_thread[l][j];
-        if (e == 0) continue;
-        if (levels[l].members.empty()) {
-          (*per_load)[j].vertical_energy += float(e);
-          continue;
-        }
-        const std::vector<uint32_t>& m = levels[l].members[j];
-        double fz = 0;
-        for (uint32_t i : m) fz += loads[i].fz;
-        for (uint32_t i : m) (*per_load)[i].vertical_energy += float(fz > 0 ? e * loads[i].fz / fz : e / double(m.size()));
-      }
+      for (size_t j = 0; j < per_thread[l].size(); ++j) ShareClusterEnergy(levels[l], j, per_thread[l][j], loads, &energy);
     }
   }
+  for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(energy[i]);
   int64_t total_pairs = 0;
   for (int64_t p : pairs) total_pairs += p;
   scratch->pairs = total_pairs;

@@ -82,6 +82,10 @@ std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, in
 // times the layer's initial mid-depth (the same for every column, so that a device
 // block of one layer reads one load set).
 std::vector<int32_t> LayerLevels(const SoilRegionView& region, const std::vector<LoadLevel>& levels, float ratio);
+// Adds a cluster's share of node energy (J) to its member loads, by their normal
+// force (equally where they have none); for the direct sum (no members) to the load.
+void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, const std::vector<SurfaceLoad>& loads,
+                        std::vector<double>* per_load);
 
 // Buffers a step needs, kept by the caller so that a loop of steps allocates nothing.
 struct SoilStepScratch {
