@@ -219,9 +219,8 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
   return Status::Ok();
 }
 
-Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, uint32_t fields,
-                             bool with_soil, QueryResult* result) {
-  const TerrainGrid& grid = terrain.grid;
+Status CpuEngine::EvaluateSurface(const TerrainGrid& grid, const double* lx, const double* ly, size_t n,
+                                  double* base, float* slope_x, float* slope_y, float* rci, uint8_t* uscs) {
   // Map: each point to its tile key; reduce: the unique keys (spatial hash).
   std::vector<uint32_t> unique_of(n);
   std::vector<TileKey> unique;
@@ -231,12 +230,7 @@ Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const
     unique_of[i] = dedupe.Insert(key, uint32_t(unique.size()));
     if (unique_of[i] == unique.size()) unique.push_back(key);
   }
-  const bool heights = fields & (kQueryHeight | kQueryUndisturbedHeight | kQueryHeightChange | kQueryNormal);
-  std::vector<double> base(heights ? n : 0);
-  std::vector<float> slope_x(heights ? n : 0), slope_y(heights ? n : 0);
-  if (fields & kQueryRci) result->rci.resize(n);
-  if (fields & kQueryUscs) result->uscs.resize(n);
-
+  const bool heights = base != nullptr;
   // Passes of at most half the pool, so that concurrent queries can share it.
   const size_t per_pass = std::max<size_t>(1, options_.cache_tiles / 2);
   std::vector<uint32_t> slot_of(unique.size(), kTileHashMiss);
@@ -271,16 +265,32 @@ Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const
         slope_x[i] = s.dhdx;
         slope_y[i] = s.dhdy;
       }
-      if (fields & (kQueryRci | kQueryUscs)) {
+      if (rci || uscs) {
         const int ci = std::clamp(int(std::floor((lx[i] - view.origin_x) / grid.spacing)), 0, cells - 1);
         const int cj = std::clamp(int(std::floor((ly[i] - view.origin_y) / grid.spacing)), 0, cells - 1);
         const size_t c = size_t(cj) * cells + ci;
-        if (fields & kQueryRci) result->rci[i] = slot.tile.rci[c];
-        if (fields & kQueryUscs) result->uscs[i] = slot.tile.uscs[c];
+        if (rci) rci[i] = slot.tile.rci[c];
+        if (uscs) uscs[i] = slot.tile.uscs[c];
       }
     }
     Release(slot_of, first, last);
   }
+  return Status::Ok();
+}
+
+Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, uint32_t fields,
+                             bool with_soil, QueryResult* result) {
+  const TerrainGrid& grid = terrain.grid;
+  const bool heights = fields & (kQueryHeight | kQueryUndisturbedHeight | kQueryHeightChange | kQueryNormal);
+  std::vector<double> base(heights ? n : 0);
+  std::vector<float> slope_x(heights ? n : 0), slope_y(heights ? n : 0);
+  if (fields & kQueryRci) result->rci.resize(n);
+  if (fields & kQueryUscs) result->uscs.resize(n);
+
+  VTIM_RETURN_IF_ERROR(EvaluateSurface(grid, lx, ly, n, heights ? base.data() : nullptr,
+                                       heights ? slope_x.data() : nullptr, heights ? slope_y.data() : nullptr,
+                                       (fields & kQueryRci) ? result->rci.data() : nullptr,
+                                       (fields & kQueryUscs) ? result->uscs.data() : nullptr));
   if (!heights) return Status::Ok();
   // The soil state's change in height and its slopes, where loads have been.
   std::vector<float> change(n, 0.0f);

@@ -48,6 +48,21 @@ class CpuEngine : public Engine {
                               const SoilStepOptions& options, SoilStepScratch* scratch,
                               std::vector<LoadResponse>* per_load);
 
+  // The undisturbed surface at local points (REQUIRES: inside the grid's extent):
+  // where base is given, z_reference + height and the slopes; where rci or uscs is
+  // given, the cell's value. Every output has n entries. The CPU's tile cache here;
+  // the CUDA engine answers from its device cache.
+  virtual Status EvaluateSurface(const TerrainGrid& grid, const double* lx, const double* ly, size_t n, double* base,
+                                 float* slope_x, float* slope_y, float* rci, uint8_t* uscs);
+
+  // A surface tile and the NURBS patches over it, read from the source.
+  struct Loaded {
+    size_t unique_index = 0;
+    SurfaceTile tile;
+    std::vector<NurbsPatch> patches;
+  };
+  Status LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* out);
+
  private:
   struct Slot {
     TileKey key;
@@ -59,12 +74,6 @@ class CpuEngine : public Engine {
     std::vector<const NurbsPatchHeader*> patch_headers;
     std::vector<const float*> patch_data;
   };
-  struct Loaded {
-    size_t unique_index;
-    SurfaceTile tile;
-    std::vector<NurbsPatch> patches;
-  };
-
   struct SoilEntry {
     SoilTile tile;
     bool exists = false;  // false: no soil state there (not in the source either)
@@ -136,7 +145,6 @@ class CpuEngine : public Engine {
   Status Acquire(const TerrainGrid& grid, const std::vector<TileKey>& keys, size_t first, size_t last,
                  std::vector<uint32_t>* slot_of);
   void Release(const std::vector<uint32_t>& slot_of, size_t first, size_t last);
-  Status LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* out);
   // A free slot, or the least recently used unpinned one (evicted). REQUIRES: mu_ held.
   StatusOr<uint32_t> TakeSlot();
 
