@@ -14,7 +14,8 @@ endfunction()
 vtim_test(mechanics_test SOURCES mechanics/bicubic_test.cc mechanics/nurbs_test.cc mechanics/tile_codec_test.cc
           mechanics/soil_parameters_test.cc mechanics/subsoil_stress_test.cc mechanics/compaction_test.cc
           mechanics/soil_step_test.cc mechanics/tire_test.cc LIBS vtim_mechanics)
-vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/cpu_engine_test.cc cache/soil_engine_test.cc LIBS vtim_cache)
+vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/range_allocator_test.cc cache/cpu_engine_test.cc
+          cache/soil_engine_test.cc LIBS vtim_cache)
 
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(db_test SOURCES db/store_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)
@@ -44,5 +45,5 @@ endif()
 
 # GPU tests: built wherever nvcc is found, they skip with a message without a device.
 if(VTIM_HAVE_CUDA)
-  vtim_test(gpu_test SOURCES gpu/soil_step_gpu_test.cc gpu/cuda_engine_test.cc LIBS vtim_cuda)
+  vtim_test(gpu_test SOURCES gpu/soil_step_gpu_test.cc gpu/cuda_engine_test.cc gpu/device_cache_test.cc LIBS vtim_cuda)
 endif()
