@@ -11,6 +11,14 @@ if(NOT VTIM_DEVICE_ONLY AND benchmark_FOUND)
   set_target_properties(step_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()
 
+# A client of the public API alone (gRPC, no engine), so it runs beside a server on
+# another machine: steps over gRPC against any backend, and step-by-step traces.
+if(NOT VTIM_DEVICE_ONLY)
+  add_executable(grpc_step_bench grpc_step_bench.cc)
+  target_link_libraries(grpc_step_bench PRIVATE vtim_proto)
+  set_target_properties(grpc_step_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endif()
+
 if(benchmark_FOUND)
   add_executable(soil_bench soil_bench.cc)
   target_link_libraries(soil_bench PRIVATE vtim_mechanics benchmark::benchmark Threads::Threads)
@@ -21,4 +29,11 @@ if(VTIM_HAVE_CUDA)
   add_executable(gpu_soil_bench gpu_soil_bench.cc)
   target_link_libraries(gpu_soil_bench PRIVATE vtim_cuda)
   set_target_properties(gpu_soil_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endif()
+
+if(VTIM_HAVE_CUDA)
+  add_executable(gpu_query_bench gpu_query_bench.cc)
+  target_include_directories(gpu_query_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(gpu_query_bench PRIVATE vtim_cuda)
+  set_target_properties(gpu_query_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()
