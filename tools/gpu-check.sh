@@ -1,27 +1,55 @@
 #!/usr/bin/env bash
 # On the GPU machine (CUDA and CMake only): builds the device-side parts, runs the
-# CPU and GPU tests, compute-sanitizer memcheck and racecheck on a GPU test, and the
-# GPU benchmark. Logs go to $OUT (or ./gpu-check-output). GoogleTest's sources come
-# from .gtest-src (a copy of /usr/src/googletest made on the development machine).
+# CPU and GPU tests, compute-sanitizer memcheck and racecheck on GPU tests, and the
+# GPU benchmarks; then, where .device-bundle/ came along (tools/device-bundle.sh),
+# serves the demo with vtim-server --backend cuda and --backend cpu, drives the same
+# steps on both and compares them, and times StepWheels over gRPC on loopback.
+# GoogleTest's sources come from .gtest-src (a copy of /usr/src/googletest made on
+# the development machine). Logs are packed into $OUT/gpu-check-logs.tar.gz.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out="${OUT:-$PWD/gpu-check-output}"
-mkdir -p "$out"
+logs=/tmp/gpu-check-logs
+mkdir -p "$out" "$logs"
+trap 'tar -C /tmp -czf "$out/gpu-check-logs.tar.gz" gpu-check-logs' EXIT
 build=/tmp/vtim-gpu-build
-nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$out/gpu.txt"
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$logs/gpu.txt"
 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVTIM_DEVICE_ONLY=ON -DVTIM_CUDA=ON \
   -DVTIM_GTEST_SOURCE_DIR="$PWD/.gtest-src" -DCMAKE_DISABLE_FIND_PACKAGE_GTest=ON \
-  -DCMAKE_DISABLE_FIND_PACKAGE_benchmark=ON >"$out/configure.log" 2>&1 || { tail -30 "$out/configure.log"; exit 1; }
-cmake --build "$build" -j"$(nproc)" >"$out/build.log" 2>&1 || { tail -40 "$out/build.log"; exit 1; }
+  -DCMAKE_DISABLE_FIND_PACKAGE_benchmark=ON >"$logs/configure.log" 2>&1 || { tail -30 "$logs/configure.log"; exit 1; }
+cmake --build "$build" -j"$(nproc)" >"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 echo "== CPU tests"
-"$build/tests/mechanics_test" >"$out/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -3 "$out/mechanics_test.log"
-"$build/tests/cache_test" >"$out/cache_test.log" 2>&1; echo "cache_test rc=$?"; tail -3 "$out/cache_test.log"
+"$build/tests/mechanics_test" >"$logs/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -1 "$logs/mechanics_test.log"
+"$build/tests/cache_test" >"$logs/cache_test.log" 2>&1; echo "cache_test rc=$?"; tail -1 "$logs/cache_test.log"
 echo "== GPU tests"
-"$build/tests/gpu_test" 2>&1 | tee "$out/gpu_test.log" | grep -E "device:|one step|60 steps|30 wheel steps|clustered r|OK|FAILED|PASSED|Failure"
+"$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
+grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|clustered r|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
 echo "== compute-sanitizer"
-compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter='*OneStep*' >"$out/memcheck.log" 2>&1
-echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$out/memcheck.log" | tail -3
-compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter='*OneStep*' >"$out/racecheck.log" 2>&1
-echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" "$out/racecheck.log" | tail -3
-echo "== GPU benchmark"
-"$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$out/gpu_soil_bench.log"
+filter='*OneStep*:DeviceCacheTest.ARepeated*:DeviceCacheTest.LeastRecently*:CudaEngineTest.*'
+compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
+echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
+compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
+echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" "$logs/racecheck.log" | tail -3
+echo "== GPU benchmarks"
+"$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
+"$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
+if [ -d .device-bundle ]; then
+  echo "== vtim-server over gRPC (bundle built on the development machine)"
+  export LD_LIBRARY_PATH="$PWD/.device-bundle/lib"
+  bin=.device-bundle/bin
+  for backend in cuda cpu; do
+    db=/tmp/demo-$backend.sqlite
+    cp .device-bundle/demo.sqlite "$db"
+    "$bin/vtim-server" --db "$db" --listen 127.0.0.1:0 --backend $backend >"$logs/server-$backend.log" 2>&1 &
+    pid=$!
+    for _ in $(seq 100); do grep -q "listening on" "$logs/server-$backend.log" && break; sleep 0.1; done
+    head -5 "$logs/server-$backend.log"
+    addr=$(sed -n 's/^listening on //p' "$logs/server-$backend.log")
+    if [ -z "$addr" ]; then echo "server ($backend) did not start"; kill $pid 2>/dev/null; continue; fi
+    "$bin/grpc_step_bench" --server "$addr" --trace "$logs/trace-$backend.csv" --steps 300 || echo "trace rc=$?"
+    "$bin/grpc_step_bench" --server "$addr" --seconds 3 2>&1 | tee "$logs/grpc-$backend.txt"
+    kill -TERM $pid; wait $pid
+  done
+  python3 .device-bundle/compare_traces.py "$logs/trace-cpu.csv" "$logs/trace-cuda.csv"
+  echo "trace comparison rc=$?"
+fi
