@@ -60,11 +60,8 @@ int main(int argc, char** argv) {
       best_kernel = std::min(best_kernel, t.kernel_ms);
       best_total = std::min(best_total, t.total_ms);
     }
-    // The pairs summed: every layer's level size times the columns.
-    std::vector<LoadLevel> levels = ratio > 0 ? BuildLoadLevels(loads) : std::vector<LoadLevel>{LoadLevel{0, loads, {}}};
-    const std::vector<int32_t> per_layer = LayerLevels(region, levels, ratio);
-    double pairs = 0;
-    for (int32_t l : per_layer) pairs += double(levels[size_t(l)].loads.size()) * double(n) * n;
+    // The pairs summed: every patch's clusters times its columns, per layer.
+    const double pairs = double(ClusteredPairs(region, BuildClusterHierarchy(loads, ratio), ratio));
     std::printf("cluster ratio %.2f: %.3g pairs, kernel (best of %d) %.3f ms = %.3g pairs/s, with copies %.3f ms; "
                 "8 wheels %.2f ms (target 1.0 ms)\n",
                 ratio, pairs, repeat, best_kernel, pairs / (best_kernel * 1e-3), best_total, 8 * best_kernel);

@@ -10,7 +10,8 @@
 namespace vtim {
 namespace {
 
-constexpr int kThreads = 256;  // per block; also the loads staged in shared memory at a time
+constexpr int kThreads = kSoilPatch * kSoilPatch;  // per block: one patch of one layer
+constexpr int kDepthThreads = 256;
 
 struct DeviceRegion {
   int32_t nx, ny, layers;
@@ -34,40 +35,80 @@ __global__ void NodeDepths(DeviceRegion r, float* depth) {
   depth[node] = d + 0.5f * LayerThickness(col[k], r.layer_thickness[k]);
 }
 
-// One thread per node, a block's nodes in one layer (blockIdx.y) so that they sum one
-// load set (the layer's cluster level; all loads for the direct sum), staged through
-// shared memory: stress, compaction, and the energy shared among the set's loads
-// (reduced over the warp before the atomics).
-__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* all_loads,
-                                    const int* layer_offset, const int* layer_count, float dt, float* stress,
-                                    float* compression, float* energy_out, double* share) {
-  __shared__ SurfaceLoad tile[kThreads];
+// The clusters a patch's nodes in one layer sum, handed to `consume` in chunks of at
+// most kList indices (in increasing flat order, as on the CPU). Every thread of the
+// block calls it; consume(list, count) runs in all of them.
+constexpr int kList = 512;
+template <typename Consume>
+__device__ void ForUsedClusters(const ClusterCell* cells, int total, const PatchBox& box, float z, float ratio,
+                                int* list, int* count, int* warp_counts, Consume consume) {
+  const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
+  if (threadIdx.x == 0) *count = 0;
+  __syncthreads();
+  for (int base = 0; base < total; base += kThreads) {
+    const int i = base + int(threadIdx.x);
+    const bool used = i < total && ClusterUsed(cells, i, box, z, ratio);
+    const unsigned mask = __ballot_sync(0xffffffffu, used);
+    if (lane == 0) warp_counts[warp] = __popc(mask);
+    __syncthreads();
+    int before = *count;
+    for (int w = 0; w < warp; ++w) before += warp_counts[w];
+    if (used) list[before + __popc(mask & ((1u << lane) - 1u))] = i;
+    __syncthreads();
+    if (threadIdx.x == 0) {
+      for (int w = 0; w < kThreads / 32; ++w) *count += warp_counts[w];
+    }
+    __syncthreads();
+    const int n = *count;
+    if (n > kList - kThreads || (base + kThreads >= total && n > 0)) {
+      consume(list, n);
+      __syncthreads();
+      if (threadIdx.x == 0) *count = 0;
+      __syncthreads();
+    }
+  }
+}
+
+// One block per patch of kSoilPatch x kSoilPatch columns and layer (blockIdx.y), one
+// thread per node: the patch's clusters (ClusterUsed, as on the CPU) staged as lists
+// of indices in shared memory; stress, compaction, and the energy shared among the
+// clusters (reduced over the warp before the atomics).
+__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads,
+                                    const ClusterCell* cells, int total, float ratio, const float* layer_z, float dt,
+                                    float* stress, float* compression, float* energy_out, double* share) {
+  __shared__ int list[kList];
+  __shared__ int count;
+  __shared__ int warp_counts[kThreads / 32];
   const int k = int(blockIdx.y);
-  const size_t column = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
-  const bool live = column < size_t(r.nx) * r.ny;
+  const int patches_x = (r.nx + kSoilPatch - 1) / kSoilPatch;
+  const int px = int(blockIdx.x) % patches_x, py = int(blockIdx.x) / patches_x;
+  const int i = px * kSoilPatch + int(threadIdx.x) % kSoilPatch, j = py * kSoilPatch + int(threadIdx.x) / kSoilPatch;
+  const bool live = i < r.nx && j < r.ny;
+  const size_t column = live ? size_t(j) * size_t(r.nx) + size_t(i) : 0;
   const size_t node = column * size_t(r.layers) + size_t(k);
-  const SurfaceLoad* loads = all_loads + layer_offset[k];
-  const int n_loads = layer_count[k];
-  double* shares = share + layer_offset[k];
+  SoilRegionView view;
+  view.nx = r.nx;
+  view.ny = r.ny;
+  view.spacing = r.spacing;
+  view.origin_x = r.origin_x;
+  view.origin_y = r.origin_y;
+  const PatchBox box = SoilPatchBox(view, px, py);
+  const float z_choice = layer_z[k];
   const float depth = live ? depths[node] : 1.0f;
-  const float cx = r.origin_x + float(column % size_t(r.nx)) * r.spacing;
-  const float cy = r.origin_y + float(column / size_t(r.nx)) * r.spacing;
+  const float cx = r.origin_x + float(i) * r.spacing;
+  const float cy = r.origin_y + float(j) * r.spacing;
   const SoilConstants s = r.constants[live ? r.soil_class[column] : 0];
   const float v = live ? ConcentrationFactor(s, r.nodes[node].density) : 3.0f;
   float sigma = 0, positive = 0;
-  for (int base = 0; base < n_loads; base += kThreads) {
-    __syncthreads();
-    if (base + int(threadIdx.x) < n_loads) tile[threadIdx.x] = loads[base + threadIdx.x];
-    __syncthreads();
-    const int count = min(kThreads, n_loads - base);
-    if (live) {
-      for (int i = 0; i < count; ++i) {
-        const float p = LoadStress(tile[i], v, cx - tile[i].x, cy - tile[i].y, depth);
-        sigma += p;
-        positive += fmaxf(p, 0.0f);
-      }
+  ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, [&](const int* l, int n) {
+    if (!live) return;
+    for (int m = 0; m < n; ++m) {
+      const SurfaceLoad& L = loads[l[m]];
+      const float p = LoadStress(L, v, cx - L.x, cy - L.y, depth);
+      sigma += p;
+      positive += fmaxf(p, 0.0f);
     }
-  }
+  });
   float energy = 0;
   if (live) {
     stress[node] = sigma;
@@ -77,17 +118,18 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     compression[node] = step.compression;
     energy_out[node] = step.energy;
   }
-  // The energy's shares: a second pass over the loads, only in warps with energy.
-  const unsigned lanes = __ballot_sync(0xffffffffu, energy > 0.0f);
-  if (lanes == 0) return;
+  // The energy's shares: a second pass over the clusters, only in blocks with energy.
+  if (!__syncthreads_or(energy > 0.0f)) return;
   const float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
-  for (int i = 0; i < n_loads; ++i) {
-    const SurfaceLoad& L = loads[i];
-    float part = 0;
-    if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, cx - L.x, cy - L.y, depth), 0.0f);
-    for (int offset = 16; offset > 0; offset >>= 1) part += __shfl_down_sync(0xffffffffu, part, offset);
-    if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&shares[i], double(part));
-  }
+  ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, [&](const int* l, int n) {
+    for (int m = 0; m < n; ++m) {
+      const SurfaceLoad& L = loads[l[m]];
+      float part = 0;
+      if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, cx - L.x, cy - L.y, depth), 0.0f);
+      for (int offset = 16; offset > 0; offset >>= 1) part += __shfl_down_sync(0xffffffffu, part, offset);
+      if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&share[l[m]], double(part));
+    }
+  });
 }
 
 Status CudaError(cudaError_t e, const char* what) {
@@ -135,25 +177,10 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
                                   float cluster_ratio) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   const size_t nodes = r.node_count(), columns = r.column_count();
-  // The load sets of the superposition (host): every level concatenated, each layer's offset.
-  std::vector<LoadLevel> levels;
-  if (cluster_ratio > 0) {
-    levels = BuildLoadLevels(loads);
-  } else {
-    levels.push_back(LoadLevel{0, loads, {}});
-  }
-  const std::vector<int32_t> layer_level = LayerLevels(r, levels, cluster_ratio);
-  std::vector<SurfaceLoad> all;
-  std::vector<int> level_offset;
-  for (const LoadLevel& lv : levels) {
-    level_offset.push_back(int(all.size()));
-    all.insert(all.end(), lv.loads.begin(), lv.loads.end());
-  }
-  std::vector<int> layer_offset(size_t(r.layers)), layer_count(size_t(r.layers));
-  for (int k = 0; k < r.layers; ++k) {
-    layer_offset[size_t(k)] = level_offset[size_t(layer_level[size_t(k)])];
-    layer_count[size_t(k)] = int(levels[size_t(layer_level[size_t(k)])].loads.size());
-  }
+  // The clusters of the superposition (host, the CPU's function), flat.
+  const ClusterHierarchy h = BuildClusterHierarchy(loads, cluster_ratio);
+  const std::vector<SurfaceLoad>& all = h.loads;
+  const std::vector<float> layer_z = LayerMidDepths(r);
   cudaStream_t stream;
   VTIM_CUDA_OK(cudaStreamCreate(&stream), "cudaStreamCreate");
   cudaEvent_t e0, e1, e2, e3;
@@ -169,7 +196,8 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     uint8_t* d_class;
     SoilConstants* d_constants;
     SurfaceLoad* d_loads;
-    int *d_offset, *d_count;
+    ClusterCell* d_cells;
+    float* d_layer_z;
     float *d_stress, *d_depth, *d_compression, *d_energy;
     double* d_share;
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_nodes, nodes));
@@ -177,8 +205,8 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_class, columns));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_constants, size_t(kUscsCount)));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_loads, all.size()));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_offset, size_t(r.layers)));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_count, size_t(r.layers)));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_cells, all.size()));
+    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_layer_z, size_t(r.layers)));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_stress, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_depth, nodes));
     VTIM_RETURN_IF_ERROR(buf.Alloc(&d_compression, nodes));
@@ -195,17 +223,19 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
       VTIM_CUDA_OK(cudaMemcpyAsync(d_loads, all.data(), all.size() * sizeof(SurfaceLoad), cudaMemcpyHostToDevice, stream),
                    "copy loads");
     }
-    VTIM_CUDA_OK(cudaMemcpyAsync(d_offset, layer_offset.data(), layer_offset.size() * sizeof(int), cudaMemcpyHostToDevice,
-                                 stream), "copy offsets");
-    VTIM_CUDA_OK(cudaMemcpyAsync(d_count, layer_count.data(), layer_count.size() * sizeof(int), cudaMemcpyHostToDevice,
-                                 stream), "copy counts");
+    if (!all.empty()) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(d_cells, h.cells.data(), all.size() * sizeof(ClusterCell), cudaMemcpyHostToDevice,
+                                   stream), "copy cells");
+    }
+    VTIM_CUDA_OK(cudaMemcpyAsync(d_layer_z, layer_z.data(), layer_z.size() * sizeof(float), cudaMemcpyHostToDevice,
+                                 stream), "copy depths");
     VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, all.size()) * sizeof(double), stream), "memset");
     cudaEventRecord(e1, stream);
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
-    NodeDepths<<<unsigned((nodes + kThreads - 1) / kThreads), kThreads, 0, stream>>>(dr, d_depth);
-    const dim3 grid(unsigned((columns + kThreads - 1) / kThreads), unsigned(r.layers));
-    StressAndCompaction<<<grid, kThreads, 0, stream>>>(dr, d_depth, d_loads, d_offset, d_count, dt, d_stress,
-                                                       d_compression, d_energy, d_share);
+    NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
+    const dim3 grid(unsigned(SoilPatchesX(r) * SoilPatchesY(r)), unsigned(r.layers));
+    StressAndCompaction<<<grid, kThreads, 0, stream>>>(dr, d_depth, d_loads, d_cells, int(all.size()), cluster_ratio,
+                                                       d_layer_z, dt, d_stress, d_compression, d_energy, d_share);
     VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
     cudaEventRecord(e2, stream);
     stress->resize(nodes);
@@ -245,9 +275,9 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
   VTIM_RETURN_IF_ERROR(status);
   // The clusters' shares go to their members by normal force, as on the CPU.
   per_load_energy->assign(loads.size(), 0.0);
-  for (size_t l = 0; l < levels.size(); ++l) {
-    for (size_t j = 0; j < levels[l].loads.size(); ++j) {
-      ShareClusterEnergy(levels[l], j, shares[size_t(level_offset[l]) + j], loads, per_load_energy);
+  for (size_t l = 0; l < h.levels.size(); ++l) {
+    for (size_t j = 0; j < h.levels[l].loads.size(); ++j) {
+      ShareClusterEnergy(h.levels[l], j, shares[size_t(h.level_offset[l]) + j], loads, per_load_energy);
     }
   }
   return Status::Ok();

@@ -1,6 +1,7 @@
 #include "vtim/mechanics/soil_step.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <functional>
 #include <map>
@@ -11,23 +12,6 @@
 
 namespace vtim {
 namespace {
-
-// Runs body(first, last, thread) over [0, n) split into contiguous parts.
-void ParallelFor(size_t n, int threads, const std::function<void(size_t, size_t, int)>& body) {
-  if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
-  threads = int(std::min<size_t>(size_t(threads), std::max<size_t>(1, n / 16)));
-  if (threads <= 1) {
-    body(0, n, 0);
-    return;
-  }
-  std::vector<std::thread> pool;
-  const size_t chunk = (n + size_t(threads) - 1) / size_t(threads);
-  for (int t = 0; t < threads; ++t) {
-    const size_t first = std::min(n, size_t(t) * chunk), last = std::min(n, first + chunk);
-    pool.emplace_back(body, first, last, t);
-  }
-  for (std::thread& th : pool) th.join();
-}
 
 bool Finite(float v) { return std::isfinite(v); }
 
@@ -81,6 +65,24 @@ std::vector<size_t> ColumnsInRect(const SoilRegionView& r, float cx, float cy, f
     if (c >= 0) out.push_back(size_t(c));
   }
   return out;
+}
+
+// Runs body(index, thread) for every index of [0, n), handed out one at a time to
+// `threads` threads (work of uneven size balances itself).
+void ParallelForEach(size_t n, int threads, const std::function<void(size_t, int)>& body) {
+  if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+  threads = int(std::min<size_t>(size_t(threads), std::max<size_t>(1, n)));
+  std::atomic<size_t> next{0};
+  auto run = [&](int t) {
+    for (size_t i = next++; i < n; i = next++) body(i, t);
+  };
+  if (threads <= 1) {
+    run(0);
+    return;
+  }
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(run, t);
+  for (std::thread& th : pool) th.join();
 }
 
 }  // namespace
@@ -180,17 +182,77 @@ std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, in
   return levels;
 }
 
-std::vector<int32_t> LayerLevels(const SoilRegionView& r, const std::vector<LoadLevel>& levels, float ratio) {
-  std::vector<int32_t> out(size_t(r.layers), 0);
+ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, float ratio) {
+  ClusterHierarchy h;
+  if (ratio > 0) {
+    h.levels = BuildLoadLevels(loads);
+  } else {
+    h.levels.push_back(LoadLevel{0, loads, {}});
+  }
+  for (size_t l = 0; l < h.levels.size(); ++l) {
+    const LoadLevel& lv = h.levels[l];
+    h.level_offset.push_back(int32_t(h.loads.size()));
+    h.loads.insert(h.loads.end(), lv.loads.begin(), lv.loads.end());
+    for (size_t j = 0; j < lv.loads.size(); ++j) {
+      ClusterCell c;
+      c.level = int32_t(l);
+      if (l == 0) {
+        c.x0 = c.x1 = lv.loads[j].x;
+        c.y0 = c.y1 = lv.loads[j].y;
+      } else {
+        // The cell of the grid that holds the members (the first one's, as they share it).
+        const SurfaceLoad& m = loads[lv.members[j][0]];
+        const float ix = std::floor(m.x / lv.cell), iy = std::floor(m.y / lv.cell);
+        c.x0 = ix * lv.cell;
+        c.y0 = iy * lv.cell;
+        c.x1 = c.x0 + lv.cell;
+        c.y1 = c.y0 + lv.cell;
+      }
+      h.cells.push_back(c);
+    }
+  }
+  // Parents: the next level's cluster that holds a cluster's first member.
+  for (size_t l = 0; l + 1 < h.levels.size(); ++l) {
+    const LoadLevel& up = h.levels[l + 1];
+    std::vector<int32_t> cluster_of(loads.size(), -1);
+    for (size_t j = 0; j < up.members.size(); ++j) {
+      for (uint32_t i : up.members[j]) cluster_of[i] = int32_t(j);
+    }
+    const LoadLevel& lv = h.levels[l];
+    for (size_t j = 0; j < lv.loads.size(); ++j) {
+      const uint32_t first = l == 0 ? uint32_t(j) : lv.members[j][0];
+      h.cells[size_t(h.level_offset[l]) + j].parent = h.level_offset[l + 1] + cluster_of[first];
+    }
+  }
+  return h;
+}
+
+std::vector<float> LayerMidDepths(const SoilRegionView& r) {
+  std::vector<float> z(size_t(r.layers));
   float top = 0;
   for (int k = 0; k < r.layers; ++k) {
-    const float z = top + 0.5f * r.layer_thickness[k];  // the layer's initial mid-depth
+    z[size_t(k)] = top + 0.5f * r.layer_thickness[k];
     top += r.layer_thickness[k];
-    int32_t l = 0;
-    while (size_t(l) + 1 < levels.size() && levels[size_t(l) + 1].cell <= ratio * z) ++l;
-    out[size_t(k)] = l;
   }
-  return out;
+  return z;
+}
+
+int64_t ClusteredPairs(const SoilRegionView& r, const ClusterHierarchy& h, float ratio) {
+  const std::vector<float> z = LayerMidDepths(r);
+  int64_t pairs = 0;
+  for (int32_t py = 0; py < SoilPatchesY(r); ++py) {
+    for (int32_t px = 0; px < SoilPatchesX(r); ++px) {
+      const PatchBox box = SoilPatchBox(r, px, py);
+      const int64_t columns = int64_t(std::min(kSoilPatch, r.nx - px * kSoilPatch)) *
+                              int64_t(std::min(kSoilPatch, r.ny - py * kSoilPatch));
+      for (int k = 0; k < r.layers; ++k) {
+        int64_t used = 0;
+        for (int32_t i = 0; i < int32_t(h.cells.size()); ++i) used += ClusterUsed(h.cells.data(), i, box, z[size_t(k)], ratio);
+        pairs += used * columns;
+      }
+    }
+  }
+  return pairs;
 }
 
 void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, const std::vector<SurfaceLoad>& loads,
@@ -208,62 +270,75 @@ void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, c
 
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load) {
-  const size_t columns = r.column_count(), nodes = r.node_count();
+  const size_t nodes = r.node_count();
   const int L = r.layers;
   const float area = r.spacing * r.spacing;
   scratch->stress.assign(nodes, 0.0f);
   scratch->compression.assign(nodes, 0.0f);
   scratch->energy.assign(nodes, 0.0f);
   per_load->assign(loads.size(), LoadResponse());
-  // The superposition's load sets: the loads alone (direct sum), or clusters by depth.
-  const std::vector<LoadLevel> levels =
-      options.cluster_ratio > 0 ? BuildLoadLevels(loads) : std::vector<LoadLevel>{LoadLevel{0, loads, {}}};
-  const std::vector<int32_t> layer_level = LayerLevels(r, levels, options.cluster_ratio);
+  const float ratio = options.cluster_ratio;
+  const ClusterHierarchy h = BuildClusterHierarchy(loads, ratio);
+  const std::vector<float> layer_z = LayerMidDepths(r);
+  const int32_t patches_x = SoilPatchesX(r), patches = patches_x * SoilPatchesY(r);
 
-  // 1-2. Per node: the stress of every load (at the depths of the step's start), the
-  //      node's compaction, and its energy shared among the loads by their share of
-  //      its stress (so per-load energies add up to the total). One pass over the loads
-  //      per node; the depths of a column are taken before any of its nodes moves.
+  // 1-2. Per patch and layer: the clusters its nodes sum; per node, their stress (at
+  //      the depths of the step's start), the node's compaction, and its energy shared
+  //      among the clusters by their share of its stress (so per-load energies add up
+  //      to the total). A patch's depths are all taken before any of its nodes moves.
   const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<std::vector<std::vector<double>>> share(static_cast<size_t>(threads));
-  for (auto& t : share) {
-    for (const LoadLevel& lv : levels) t.emplace_back(lv.loads.size(), 0.0);
-  }
+  std::vector<std::vector<double>> share(static_cast<size_t>(threads), std::vector<double>(h.loads.size(), 0.0));
   std::vector<int64_t> pairs(static_cast<size_t>(threads), 0);
-  ParallelFor(columns, options.threads, [&](size_t first, size_t last, int t) {
-    std::vector<float> depth(static_cast<size_t>(L)), part(loads.size());
-    for (size_t c = first; c < last; ++c) {
-      NodeDepths(r, c, depth.data());
-      const float cx = ColumnX(r, c), cy = ColumnY(r, c);
-      const SoilConstants& s = r.constants[r.soil_class[c]];
-      for (int k = 0; k < L; ++k) {
-        const size_t n = c * size_t(L) + size_t(k);
+  ParallelForEach(size_t(patches), threads, [&](size_t patch, int t) {
+    const int32_t px = int32_t(patch) % patches_x, py = int32_t(patch) / patches_x;
+    const PatchBox box = SoilPatchBox(r, px, py);
+    std::vector<size_t> cols;
+    for (int32_t j = py * kSoilPatch; j < std::min(r.ny, (py + 1) * kSoilPatch); ++j) {
+      for (int32_t i = px * kSoilPatch; i < std::min(r.nx, (px + 1) * kSoilPatch); ++i) cols.push_back(size_t(j) * r.nx + i);
+    }
+    std::vector<float> depth(cols.size() * size_t(L));
+    for (size_t m = 0; m < cols.size(); ++m) NodeDepths(r, cols[m], &depth[m * size_t(L)]);
+    std::vector<int32_t> used;
+    std::vector<float> part;
+    std::vector<double>& to = share[size_t(t)];
+    for (int k = 0; k < L; ++k) {
+      used.clear();
+      for (int32_t i = 0; i < int32_t(h.cells.size()); ++i) {
+        if (ClusterUsed(h.cells.data(), i, box, layer_z[size_t(k)], ratio)) used.push_back(i);
+      }
+      part.resize(used.size());
+      pairs[size_t(t)] += int64_t(used.size()) * int64_t(cols.size());
+      for (size_t m = 0; m < cols.size(); ++m) {
+        const size_t c = cols[m], n = c * size_t(L) + size_t(k);
+        const float cx = ColumnX(r, c), cy = ColumnY(r, c), z = depth[m * size_t(L) + size_t(k)];
+        const SoilConstants& s = r.constants[r.soil_class[c]];
         const float v = ConcentrationFactor(s, r.nodes[n].density);
-        const size_t level = size_t(layer_level[size_t(k)]);
-        const std::vector<SurfaceLoad>& set = levels[level].loads;
         float sigma = 0;
-        for (size_t i = 0; i < set.size(); ++i) {
-          part[i] = LoadStress(set[i], v, cx - set[i].x, cy - set[i].y, depth[size_t(k)]);
-          sigma += part[i];
+        for (size_t u = 0; u < used.size(); ++u) {
+          const SurfaceLoad& Lc = h.loads[size_t(used[u])];
+          part[u] = LoadStress(Lc, v, cx - Lc.x, cy - Lc.y, z);
+          sigma += part[u];
         }
-        pairs[size_t(t)] += int64_t(set.size());
         scratch->stress[n] = sigma;
         const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[n]);
         scratch->compression[n] = step.compression;
         scratch->energy[n] = step.energy;
         if (step.energy <= 0) continue;
         double sum = 0;
-        for (size_t i = 0; i < set.size(); ++i) sum += std::max(0.0f, part[i]);
+        for (size_t u = 0; u < used.size(); ++u) sum += std::max(0.0f, part[u]);
         if (sum <= 0) continue;
-        std::vector<double>& to = share[size_t(t)][level];
-        for (size_t i = 0; i < set.size(); ++i) to[i] += double(step.energy) * double(std::max(0.0f, part[i])) / sum;
+        for (size_t u = 0; u < used.size(); ++u) {
+          to[size_t(used[u])] += double(step.energy) * double(std::max(0.0f, part[u])) / sum;
+        }
       }
     }
   });
   std::vector<double> energy(loads.size(), 0.0);
-  for (const auto& per_thread : share) {
-    for (size_t l = 0; l < levels.size(); ++l) {
-      for (size_t j = 0; j < per_thread[l].size(); ++j) ShareClusterEnergy(levels[l], j, per_thread[l][j], loads, &energy);
+  for (const std::vector<double>& per_thread : share) {
+    for (size_t l = 0; l < h.levels.size(); ++l) {
+      for (size_t j = 0; j < h.levels[l].loads.size(); ++j) {
+        ShareClusterEnergy(h.levels[l], j, per_thread[size_t(h.level_offset[l]) + j], loads, &energy);
+      }
     }
   }
   for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(energy[i]);

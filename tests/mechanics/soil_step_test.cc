@@ -112,7 +112,9 @@ TEST(SoilStep, EnergyNeverDecreasesAndPerLoadSharesAddUpToTheTotal) {
     double node_energy = 0;
     for (const SoilNode& n : b.nodes) node_energy += n.energy;
     EXPECT_GE(node_energy, last);
-    if (step >= 16) EXPECT_NEAR(node_energy, last, 1e-12) << "no energy in rebound";
+    if (step >= 16) {
+      EXPECT_NEAR(node_energy, last, 1e-12) << "no energy in rebound";
+    }
     double shares = 0;
     for (const LoadResponse& r : per_load) shares += r.vertical_energy;
     EXPECT_NEAR(shares, totals.vertical_energy, 1e-4 * totals.vertical_energy + 1e-12);

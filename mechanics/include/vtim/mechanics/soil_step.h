@@ -63,25 +63,83 @@ struct SoilStepOptions {
   // Keep the per-node stress of the step in SoilStepScratch::stress (tests, lab).
   bool keep_stress = false;
   // Superposition. 0: exact direct summation of every load on every node (the
-  // reference). r > 0: loads clustered by depth: a node of a layer whose initial
-  // mid-depth is z sums the loads merged on the coarsest grid whose cell is at most r z (cells of 2^l times the
-  // loads' own side; each cluster is its members' total force at their force-weighted
-  // centroid, its area their total area). The stress kernel varies on the scale of z,
-  // so the error falls with r; docs/PERFORMANCE.md gives it against the direct sum.
+  // reference). r > 0: a tree code over the clusters of BuildLoadLevels (loads merged
+  // on grids of cell 2^l times the loads' own side; a cluster is its members' total
+  // force at their force-weighted centroid, its area their total area). The nodes of
+  // a patch of kSoilPatch x kSoilPatch columns in one layer sum, for every load, the
+  // coarsest cluster holding it whose cell is at most r times its distance from the
+  // patch, D = sqrt(horizontal distance^2 + z^2), z the layer's initial mid-depth. The
+  // stress kernel varies on the scale of D, so the error falls with r;
+  // docs/PERFORMANCE.md gives it against the direct sum.
   float cluster_ratio = 0.0f;
 };
 
-// Loads merged on grids of growing cell, level 0 being the loads themselves.
+// Loads merged on grids of growing cell, level 0 being the loads themselves. The
+// grids are nested (cells of 2^l times the loads' side, from the local origin).
 struct LoadLevel {
   float cell = 0;                        // m
   std::vector<SurfaceLoad> loads;        // the clusters of this level
   std::vector<std::vector<uint32_t>> members;  // indices of the original loads in each
 };
 std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, int max_levels = 8);
-// The level each layer of the region sums: the coarsest whose cell is at most ratio
-// times the layer's initial mid-depth (the same for every column, so that a device
-// block of one layer reads one load set).
-std::vector<int32_t> LayerLevels(const SoilRegionView& region, const std::vector<LoadLevel>& levels, float ratio);
+
+// A cluster's grid cell and its parent, for the choice of clusters (host and device).
+struct ClusterCell {
+  float x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // the cell its members lie in (level 0: the load's point)
+  int32_t parent = -1;                   // flat index of the next level's cluster holding it; -1 at the top
+  int32_t level = 0;
+};
+
+// Every level's clusters in flat arrays, level 0 (the loads) first.
+struct ClusterHierarchy {
+  std::vector<LoadLevel> levels;
+  std::vector<int32_t> level_offset;  // flat index of each level's first cluster
+  std::vector<SurfaceLoad> loads;     // [flat]
+  std::vector<ClusterCell> cells;     // [flat]
+};
+// ratio 0: the loads alone, each used by every node (the direct sum).
+ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, float ratio);
+
+// Columns per side of a patch: the nodes of a patch in one layer share one choice of
+// clusters (on the device, one thread block).
+constexpr int kSoilPatch = 8;
+
+struct PatchBox {
+  float x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // the patch's column centres, local m
+};
+
+VTIM_HOSTDEV VTIM_INLINE int32_t SoilPatchesX(const SoilRegionView& r) { return (r.nx + kSoilPatch - 1) / kSoilPatch; }
+VTIM_HOSTDEV VTIM_INLINE int32_t SoilPatchesY(const SoilRegionView& r) { return (r.ny + kSoilPatch - 1) / kSoilPatch; }
+VTIM_HOSTDEV VTIM_INLINE PatchBox SoilPatchBox(const SoilRegionView& r, int32_t px, int32_t py) {
+  const int32_t i1 = (px + 1) * kSoilPatch - 1 < r.nx - 1 ? (px + 1) * kSoilPatch - 1 : r.nx - 1;
+  const int32_t j1 = (py + 1) * kSoilPatch - 1 < r.ny - 1 ? (py + 1) * kSoilPatch - 1 : r.ny - 1;
+  return PatchBox{r.origin_x + float(px * kSoilPatch) * r.spacing, r.origin_y + float(py * kSoilPatch) * r.spacing,
+                  r.origin_x + float(i1) * r.spacing, r.origin_y + float(j1) * r.spacing};
+}
+
+// Whether a cluster's cell is small enough for the patch at depth z: cell size at
+// most ratio times its distance. Level 0 (a point) always is.
+VTIM_HOSTDEV VTIM_INLINE bool ClusterFar(const ClusterCell& c, const PatchBox& p, float z, float ratio) {
+  const float size = c.x1 - c.x0;
+  float dx = c.x0 - p.x1 > p.x0 - c.x1 ? c.x0 - p.x1 : p.x0 - c.x1;
+  float dy = c.y0 - p.y1 > p.y0 - c.y1 ? c.y0 - p.y1 : p.y0 - c.y1;
+  dx = dx > 0.0f ? dx : 0.0f;
+  dy = dy > 0.0f ? dy : 0.0f;
+  return size * size <= ratio * ratio * (dx * dx + dy * dy + z * z);
+}
+
+// Whether the patch sums cluster i: it is far enough and its parent is not (a cell
+// inside a far one is far too, so every load is counted by exactly one cluster).
+VTIM_HOSTDEV VTIM_INLINE bool ClusterUsed(const ClusterCell* cells, int32_t i, const PatchBox& p, float z, float ratio) {
+  if (!ClusterFar(cells[i], p, z, ratio)) return false;
+  return cells[i].parent < 0 || !ClusterFar(cells[cells[i].parent], p, z, ratio);
+}
+
+// Each layer's initial mid-depth, m (the depth the choice of clusters uses).
+std::vector<float> LayerMidDepths(const SoilRegionView& region);
+// The load-node pairs a step of the region sums with this hierarchy.
+int64_t ClusteredPairs(const SoilRegionView& region, const ClusterHierarchy& h, float ratio);
+
 // Adds a cluster's share of node energy (J) to its member loads, by their normal
 // force (equally where they have none); for the direct sum (no members) to the load.
 void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, const std::vector<SurfaceLoad>& loads,
