@@ -142,20 +142,50 @@ Status CudaError(cudaError_t e, const char* what) {
     if (vtim_e_ != cudaSuccess) return CudaError(vtim_e_, what); \
   } while (0)
 
-// Device buffers freed on every path out.
-struct DeviceBuffers {
-  void* p[20] = {};
-  int n = 0;
-  template <typename T>
-  Status Alloc(T** out, size_t count) {
-    VTIM_CUDA_OK(cudaMalloc(reinterpret_cast<void**>(out), std::max<size_t>(1, count) * sizeof(T)), "cudaMalloc");
-    p[n++] = *out;
+// Per thread: device buffers grown as needed and kept between steps (a cudaMalloc
+// costs more than a small step), a stream and its events.
+struct Workspace {
+  cudaStream_t stream = nullptr;
+  cudaEvent_t ev[4] = {};
+  struct Buffer {
+    void* p = nullptr;
+    size_t bytes = 0;
+  };
+  Buffer buffers[12];
+  ~Workspace() {
+    for (Buffer& b : buffers) cudaFree(b.p);
+    for (cudaEvent_t e : ev) {
+      if (e) cudaEventDestroy(e);
+    }
+    if (stream) cudaStreamDestroy(stream);
+  }
+  Status Init() {
+    if (stream) return Status::Ok();
+    VTIM_CUDA_OK(cudaStreamCreateWithFlags(&stream, cudaStreamNonBlocking), "cudaStreamCreate");
+    for (cudaEvent_t& e : ev) VTIM_CUDA_OK(cudaEventCreate(&e), "cudaEventCreate");
     return Status::Ok();
   }
-  ~DeviceBuffers() {
-    for (int i = 0; i < n; ++i) cudaFree(p[i]);
+  // Buffer `slot` with room for `count` T, grown by a quarter beyond the need.
+  template <typename T>
+  Status Get(int slot, T** out, size_t count) {
+    Buffer& b = buffers[slot];
+    const size_t need = std::max<size_t>(1, count) * sizeof(T);
+    if (b.bytes < need) {
+      cudaFree(b.p);
+      b.p = nullptr;
+      b.bytes = 0;
+      VTIM_CUDA_OK(cudaMalloc(&b.p, need + need / 4), "cudaMalloc");
+      b.bytes = need + need / 4;
+    }
+    *out = static_cast<T*>(b.p);
+    return Status::Ok();
   }
 };
+
+Workspace& ThreadWorkspace() {
+  thread_local Workspace w;
+  return w;
+}
 
 }  // namespace
 
@@ -181,16 +211,12 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
   const ClusterHierarchy h = BuildClusterHierarchy(loads, cluster_ratio);
   const std::vector<SurfaceLoad>& all = h.loads;
   const std::vector<float> layer_z = LayerMidDepths(r);
-  cudaStream_t stream;
-  VTIM_CUDA_OK(cudaStreamCreate(&stream), "cudaStreamCreate");
-  cudaEvent_t e0, e1, e2, e3;
-  cudaEventCreate(&e0);
-  cudaEventCreate(&e1);
-  cudaEventCreate(&e2);
-  cudaEventCreate(&e3);
+  Workspace& w = ThreadWorkspace();
+  VTIM_RETURN_IF_ERROR(w.Init());
+  cudaStream_t stream = w.stream;
+  cudaEvent_t e0 = w.ev[0], e1 = w.ev[1], e2 = w.ev[2], e3 = w.ev[3];
   std::vector<double> shares(all.size(), 0.0);
   Status status = [&]() -> Status {
-    DeviceBuffers buf;
     SoilNode* d_nodes;
     float* d_thickness;
     uint8_t* d_class;
@@ -200,18 +226,18 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     float* d_layer_z;
     float *d_stress, *d_depth, *d_compression, *d_energy;
     double* d_share;
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_nodes, nodes));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_thickness, size_t(r.layers)));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_class, columns));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_constants, size_t(kUscsCount)));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_loads, all.size()));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_cells, all.size()));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_layer_z, size_t(r.layers)));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_stress, nodes));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_depth, nodes));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_compression, nodes));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_energy, nodes));
-    VTIM_RETURN_IF_ERROR(buf.Alloc(&d_share, all.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(0, &d_nodes, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(1, &d_thickness, size_t(r.layers)));
+    VTIM_RETURN_IF_ERROR(w.Get(2, &d_class, columns));
+    VTIM_RETURN_IF_ERROR(w.Get(3, &d_constants, size_t(kUscsCount)));
+    VTIM_RETURN_IF_ERROR(w.Get(4, &d_loads, all.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(5, &d_cells, all.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(6, &d_layer_z, size_t(r.layers)));
+    VTIM_RETURN_IF_ERROR(w.Get(7, &d_stress, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(8, &d_depth, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(9, &d_compression, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(10, &d_energy, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(11, &d_share, all.size()));
     cudaEventRecord(e0, stream);
     VTIM_CUDA_OK(cudaMemcpyAsync(d_nodes, r.nodes, nodes * sizeof(SoilNode), cudaMemcpyHostToDevice, stream), "copy nodes");
     VTIM_CUDA_OK(cudaMemcpyAsync(d_thickness, r.layer_thickness, size_t(r.layers) * sizeof(float), cudaMemcpyHostToDevice,
@@ -267,11 +293,6 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     }
     return Status::Ok();
   }();
-  cudaEventDestroy(e0);
-  cudaEventDestroy(e1);
-  cudaEventDestroy(e2);
-  cudaEventDestroy(e3);
-  cudaStreamDestroy(stream);
   VTIM_RETURN_IF_ERROR(status);
   // The clusters' shares go to their members by normal force, as on the CPU.
   per_load_energy->assign(loads.size(), 0.0);

@@ -1,11 +1,11 @@
 // The vertical part of a soil step on the GPU: the superposed stress of every load on
-// every node (exact direct summation, as the CPU reference) and each node's
+// every node (the CPU's tree code of clusters, or the exact direct sum) and each node's
 // compaction, energy and power, with the energy shared among the loads, from the same
 // host/device functions as StepSoilRegion. Host API without CUDA types, so that the
 // engine and the tests include it from plain C++.
 //
-// This first device path copies the region in and out around the kernel; the
-// resident device cache of issue 5 keeps it on the device between steps.
+// This device path copies the region in and out around the kernels, through device
+// buffers kept per thread; keeping the soil resident on the device is the next step.
 // Thread safety: one call at a time per thread; calls on different threads are
 // independent (each uses its own stream and buffers).
 #pragma once
@@ -27,8 +27,8 @@ struct CudaStepTiming {
 };
 
 // cluster_ratio: as SoilStepOptions::cluster_ratio (0: the exact direct sum); the
-// load clusters and each layer's level are built on the host by the same functions
-// as the CPU's.
+// clusters and their cells are built on the host by the CPU's function, and each
+// block chooses its clusters with the same ClusterUsed.
 // Advances the region's nodes by dt under the loads (compaction only: shear and
 // bulldozing are per contact and stay on the host). Writes the per-node stress
 // (Pa), per-load vertical energy (J), and where given the per-node compression (m)
