@@ -33,6 +33,7 @@ echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" 
 echo "== GPU benchmarks"
 "$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
 "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
+"$build/bin/gpu_step_bench" --steps 20 --cpu-steps 3 2>&1 | tee "$logs/gpu_step_bench.log"
 if [ -d .device-bundle ]; then
   echo "== vtim-server over gRPC (bundle built on the development machine)"
   export LD_LIBRARY_PATH="$PWD/.device-bundle/lib"
