@@ -2,15 +2,14 @@
 // gdal_translate, CSV and JSON) and on the real DEMs of ../shared/data. The binary
 // is run as a user runs it; results are read back through the store and the engine.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include "demo_terrain.h"
+#include "import/import_support.h"
 #include "support/temp_dir.h"
 #include "vtim/cache/cpu_engine.h"
 #include "vtim/db/store.h"
@@ -18,47 +17,12 @@
 namespace vtim {
 namespace {
 
+using testing::CommandResult;
+using testing::Import;
+using testing::Open;
+using testing::Shell;
 using testing::TempDir;
-
-struct CommandResult {
-  int code = -1;
-  std::string output;
-};
-
-// Runs a shell command, returning its exit code and its stdout and stderr together.
-CommandResult Shell(const std::string& command) {
-  CommandResult r;
-  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
-  const int status = ::pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
-
-CommandResult Import(const std::string& args) { return Shell(std::string(VTIM_IMPORT_BIN) + " " + args); }
-
-// An ESRI ASCII grid of f at pixel centres x0 + (c + 0.5) s, rows from the north.
-void WriteAsc(const std::string& path, int cols, int rows, double x0, double y0, double s, double nodata,
-              const std::function<double(double, double)>& f) {
-  std::ofstream out(path);
-  out.precision(10);
-  out << "ncols " << cols << "\nnrows " << rows << "\nxllcorner " << x0 << "\nyllcorner " << y0 << "\ncellsize " << s
-      << "\nNODATA_value " << nodata << "\n";
-  for (int r = 0; r < rows; ++r) {
-    for (int c = 0; c < cols; ++c) {
-      const double x = x0 + (c + 0.5) * s, y = y0 + (rows - 0.5 - r) * s;
-      out << f(x, y) << (c + 1 < cols ? " " : "\n");
-    }
-  }
-}
-
-std::unique_ptr<Store> Open(const std::string& path) {
-  StatusOr<std::unique_ptr<Store>> s = Store::Open(path);
-  EXPECT_TRUE(s.ok()) << s.status().ToString();
-  return s.ok() ? std::move(s).value() : nullptr;
-}
+using testing::WriteAsc;
 
 QueryResult QueryPoints(Store* store, const std::string& terrain, const std::vector<double>& x,
                         const std::vector<double>& y, Status* status = nullptr) {
