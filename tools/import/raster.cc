@@ -14,9 +14,8 @@
 #include "progress.h"
 
 namespace vtim::tools {
-namespace {
 
-void RegisterGdal() {
+void RegisterGdalOnce() {
   static const bool once = [] {
     GDALAllRegister();
     CPLSetErrorHandler(CPLQuietErrorHandler);
@@ -29,6 +28,8 @@ std::string LastGdalError() {
   const char* m = CPLGetLastErrorMsg();
   return m && *m ? m : "GDAL gave no reason";
 }
+
+namespace {
 
 int ProgressCallback(double fraction, const char*, void* arg) {
   static_cast<Progress*>(arg)->Update(size_t(fraction * 1000));
@@ -47,7 +48,7 @@ bool Raster::PixelOf(double x, double y, int* col, int* row) const {
 }
 
 StatusOr<Raster> ReadRaster(const std::string& path, int band) {
-  RegisterGdal();
+  RegisterGdalOnce();
   std::unique_ptr<GDALDataset> ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
   if (!ds) return Status::InvalidArgument(path + ": not a raster GDAL can read: " + LastGdalError());
   if (band < 1 || band > ds->GetRasterCount()) {
@@ -86,7 +87,7 @@ StatusOr<Raster> ReadRaster(const std::string& path, int band) {
 }
 
 StatusOr<Raster> GridScatteredPoints(const std::string& path, double spacing) {
-  RegisterGdal();
+  RegisterGdalOnce();
   if (!(std::isfinite(spacing) && spacing > 0)) return Status::InvalidArgument("--spacing must be > 0 m");
   std::ifstream in(path);
   if (!in) return Status::NotFound(path + ": cannot open");

@@ -27,6 +27,12 @@ struct Raster {
   bool PixelOf(double x, double y, int* col, int* row) const;
 };
 
+// Registers GDAL's drivers, once per process, and routes GDAL's messages to
+// LastGdalError() instead of standard error.
+void RegisterGdalOnce();
+// The message of GDAL's last error, or "GDAL gave no reason".
+std::string LastGdalError();
+
 // Reads band `band` (1-based) of any raster GDAL opens. Refuses rotated rasters.
 StatusOr<Raster> ReadRaster(const std::string& path, int band = 1);
 
