@@ -7,8 +7,10 @@
 #include <sstream>
 #include <string>
 
+#include "crg_resample.h"
 #include "demo_terrain.h"
 #include "nurbs_json.h"
+#include "opencrg.h"
 #include "raster.h"
 #include "terrain_import.h"
 
@@ -29,6 +31,12 @@ commands:
   rci        --terrain NAME (--file RASTER | --value V)     Rating Cone Index
   uscs       --terrain NAME (--file RASTER | --value CLASS) USCS soil class (raster of
                                          codes 1..16, or a symbol such as CL)
+  crg        --terrain NAME --file ROAD.crg [--spacing M] [--margin M] [--epsg CODE]
+             [--tile-cells N] [--rci VALUE] [--uscs CLASS] [--repair crlf]
+                                         a new terrain from an ASAM OpenCRG road (text or
+                                         binary), resampled to a grid (default spacing: the
+                                         road's v increment) with --margin m of ground
+                                         (default 1) at the nearest road edge's height
   nurbs      --terrain NAME --file PATCHES.json             NURBS detail patches
   soil-grid  --terrain NAME --spacing M --layers SPEC       soil columns and layers;
                                          SPEC is "24x0.0254" or "0.02,0.03,0.05,..." (m)
@@ -116,34 +124,88 @@ Status ApplyDefaults(const Args& args, TerrainRasters* r) {
   return Status::Ok();
 }
 
-Status NewTerrain(Store* store, const Args& args, const Raster& dem, std::string* report) {
-  TerrainInfo info;
-  info.name = args.at("terrain");
-  info.crs = "LOCAL";
+// --epsg and --tile-cells of the commands that make a terrain.
+Status TerrainOptions(const Args& args, TerrainInfo* info) {
+  info->name = args.at("terrain");
+  info->crs = "LOCAL";
   if (args.count("epsg")) {
     StatusOr<int> code = ParseInt("epsg", args.at("epsg"), 1, 999999);
     if (!code.ok()) return code.status();
-    info.crs = "EPSG:" + std::to_string(*code);
+    info->crs = "EPSG:" + std::to_string(*code);
   }
   if (args.count("tile-cells")) {
     StatusOr<int> n = ParseInt("tile-cells", args.at("tile-cells"), 4, 1024);
     if (!n.ok()) return n.status();
-    info.grid.tile_cells = *n;
+    info->grid.tile_cells = *n;
   }
+  return Status::Ok();
+}
+
+// Applies --rci and --uscs, writes the new terrain and reports its extent.
+Status StoreNewTerrain(Store* store, const Args& args, TerrainInfo* info, TerrainRasters* r, std::string* report) {
+  VTIM_RETURN_IF_ERROR(ApplyDefaults(args, r));
+  VTIM_RETURN_IF_ERROR(WriteNewTerrain(store, info, *r));
+  std::ostringstream m;
+  m.precision(10);
+  m << "terrain '" << info->name << "' (" << info->crs << "): " << info->grid.nodes_x << " x " << info->grid.nodes_y
+    << " nodes at " << info->grid.spacing << " m, x in [" << info->grid.origin_x << ", "
+    << info->grid.origin_x + info->grid.width() << "], y in [" << info->grid.origin_y << ", "
+    << info->grid.origin_y + info->grid.height() << "], heights " << info->min_height << " to " << info->max_height
+    << " m, " << info->grid.tiles_x() * info->grid.tiles_y() << " tiles\n";
+  *report += m.str();
+  return Status::Ok();
+}
+
+Status NewTerrain(Store* store, const Args& args, const Raster& dem, std::string* report) {
+  TerrainInfo info;
+  VTIM_RETURN_IF_ERROR(TerrainOptions(args, &info));
   info.description = "imported from " + std::filesystem::path(dem.path).filename().string();
   StatusOr<TerrainRasters> r = RastersFromDem(dem, &info, report);
   if (!r.ok()) return r.status();
-  VTIM_RETURN_IF_ERROR(ApplyDefaults(args, &*r));
-  VTIM_RETURN_IF_ERROR(WriteNewTerrain(store, &info, *r));
-  std::ostringstream m;
-  m.precision(10);
-  m << "terrain '" << info.name << "' (" << info.crs << "): " << info.grid.nodes_x << " x " << info.grid.nodes_y
-    << " nodes at " << info.grid.spacing << " m, x in [" << info.grid.origin_x << ", "
-    << info.grid.origin_x + info.grid.width() << "], y in [" << info.grid.origin_y << ", "
-    << info.grid.origin_y + info.grid.height() << "], heights " << info.min_height << " to " << info.max_height
-    << " m, " << info.grid.tiles_x() * info.grid.tiles_y() << " tiles\n";
-  *report += m.str();
-  return Status::Ok();
+  return StoreNewTerrain(store, args, &info, &*r, report);
+}
+
+// crg: a new terrain from an OpenCRG road.
+Status NewCrgTerrain(Store* store, const Args& args, std::string* report) {
+  CrgReadOptions read;
+  if (args.count("repair")) {
+    if (args.at("repair") != "crlf") return Status::InvalidArgument("--repair takes 'crlf'");
+    read.restore_carriage_returns = true;
+  }
+  CrgGridOptions grid;
+  if (args.count("spacing")) {
+    StatusOr<double> v = ParseNumber("spacing", args.at("spacing"));
+    if (!v.ok()) return v.status();
+    if (!(*v > 0)) return Status::InvalidArgument("--spacing must be > 0 m");
+    grid.spacing = *v;
+  }
+  if (args.count("margin")) {
+    StatusOr<double> v = ParseNumber("margin", args.at("margin"));
+    if (!v.ok()) return v.status();
+    grid.margin = *v;
+  }
+  TerrainInfo info;
+  VTIM_RETURN_IF_ERROR(TerrainOptions(args, &info));
+  StatusOr<CrgRoad> road = ReadCrgFile(args.at("file"), read);
+  if (!road.ok()) return road.status();
+  *report += DescribeCrgRoad(*road);
+  const CrgReferenceLine line = BuildReferenceLine(*road);
+  *report += DescribeReferenceLine(*road, line);
+  info.description = "imported from " + std::filesystem::path(road->path).filename().string();
+  StatusOr<TerrainRasters> r = RastersFromCrg(*road, line, grid, &info, report);
+  if (!r.ok()) return r.status();
+  return StoreNewTerrain(store, args, &info, &*r, report);
+}
+
+// Writes changed layers back, in one transaction.
+Status RewriteLayers(Store* store, const TerrainInfo& info, const TerrainRasters& r) {
+  VTIM_RETURN_IF_ERROR(store->BeginWrite());
+  Status s = RewriteTiles(store, info, r);
+  if (!s.ok()) {
+    store->Rollback();
+    return s;
+  }
+  return store->Commit();
 }
 
 // rci / uscs on a stored terrain: read the tiles, change the layer, write them back.
@@ -162,20 +224,14 @@ Status ChangeLayer(Store* store, const Args& args, bool rci, std::string* report
     VTIM_RETURN_IF_ERROR(ApplyDefaults(defaults, &r));
     *report += std::string(rci ? "RCI" : "USCS") + " set to " + args.at("value") + " everywhere\n";
   }
-  VTIM_RETURN_IF_ERROR(store->BeginWrite());
-  Status s = RewriteTiles(store, *info, r);
-  if (!s.ok()) {
-    store->Rollback();
-    return s;
-  }
-  return store->Commit();
+  return RewriteLayers(store, *info, r);
 }
 
 Status Run(const std::string& command, const Args& args, std::string* report) {
   VTIM_RETURN_IF_ERROR(Require(args, "db"));
   const std::string db = args.at("db");
   const bool existed = std::filesystem::exists(db);
-  const bool creates = command == "demo" || command == "dem" || command == "xyz";
+  const bool creates = command == "demo" || command == "dem" || command == "xyz" || command == "crg";
   StoreOptions options;
   options.create_if_missing = creates;
   StatusOr<std::unique_ptr<Store>> opened = Store::Open(db, options);
@@ -210,6 +266,13 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       StatusOr<Raster> grid = GridScatteredPoints(args.at("file"), *spacing);
       if (!grid.ok()) return grid.status();
       return NewTerrain(store, args, *grid, report);
+    }
+    if (command == "crg") {
+      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "spacing", "margin", "epsg", "tile-cells", "rci",
+                                             "uscs", "repair"}));
+      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
+      VTIM_RETURN_IF_ERROR(Require(args, "file"));
+      return NewCrgTerrain(store, args, report);
     }
     if (command == "rci" || command == "uscs") {
       VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "value"}));
