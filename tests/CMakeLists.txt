@@ -19,6 +19,7 @@ vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/cpu_engine_test.cc ca
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(db_test SOURCES db/store_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)
   vtim_test(import_test SOURCES import/import_test.cc import/crg_import_test.cc import/crg_damaged_file_test.cc
+                                    import/soil_map_import_test.cc
             LIBS vtim_import_lib vtim_cache)
   target_compile_definitions(import_test PRIVATE VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
   add_dependencies(import_test vtim-import)

@@ -12,6 +12,7 @@
 #include "nurbs_json.h"
 #include "opencrg.h"
 #include "raster.h"
+#include "soil_map.h"
 #include "terrain_import.h"
 
 namespace vtim::tools {
@@ -37,6 +38,10 @@ commands:
                                          binary), resampled to a grid (default spacing: the
                                          road's v increment) with --margin m of ground
                                          (default 1) at the nearest road edge's height
+  soil-map   --terrain NAME --file POLYGONS [--uscs-field NAME] [--rci-field NAME]
+             [--layer-crs EPSG:CODE|terrain]
+                                         USCS class and RCI from polygons (any vector file
+                                         GDAL reads); later features win where they overlap
   nurbs      --terrain NAME --file PATCHES.json             NURBS detail patches
   soil-grid  --terrain NAME --spacing M --layers SPEC       soil columns and layers;
                                          SPEC is "24x0.0254" or "0.02,0.03,0.05,..." (m)
@@ -208,6 +213,20 @@ Status RewriteLayers(Store* store, const TerrainInfo& info, const TerrainRasters
   return store->Commit();
 }
 
+// soil-map: USCS and RCI from polygons.
+Status ApplySoilMapFile(Store* store, const Args& args, std::string* report) {
+  StatusOr<TerrainInfo> info = store->FindTerrain(args.at("terrain"));
+  if (!info.ok()) return info.status();
+  SoilMapOptions options;
+  if (args.count("uscs-field")) options.uscs_field = args.at("uscs-field");
+  if (args.count("rci-field")) options.rci_field = args.at("rci-field");
+  if (args.count("layer-crs")) options.layer_crs = args.at("layer-crs");
+  TerrainRasters r;
+  VTIM_RETURN_IF_ERROR(LoadRasters(store, *info, &r));
+  VTIM_RETURN_IF_ERROR(ApplySoilMap(args.at("file"), *info, options, &r, report));
+  return RewriteLayers(store, *info, r);
+}
+
 // rci / uscs on a stored terrain: read the tiles, change the layer, write them back.
 Status ChangeLayer(Store* store, const Args& args, bool rci, std::string* report) {
   StatusOr<TerrainInfo> info = store->FindTerrain(args.at("terrain"));
@@ -273,6 +292,12 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
       VTIM_RETURN_IF_ERROR(Require(args, "file"));
       return NewCrgTerrain(store, args, report);
+    }
+    if (command == "soil-map") {
+      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "uscs-field", "rci-field", "layer-crs"}));
+      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
+      VTIM_RETURN_IF_ERROR(Require(args, "file"));
+      return ApplySoilMapFile(store, args, report);
     }
     if (command == "rci" || command == "uscs") {
       VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "value"}));
