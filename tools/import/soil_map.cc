@@ -82,7 +82,10 @@ StatusOr<std::unique_ptr<OGRCoordinateTransformation>> LayerTransform(const std:
   }
   StatusOr<std::unique_ptr<OGRSpatialReference>> target = EpsgCrs(info.crs, "the terrain's CRS");
   if (!target.ok()) return target.status();
-  if (source->IsSame(target->get())) return none;
+  if (source->IsSame(target->get())) {
+    *report += "soil map: the layer is in " + CrsName(source.get()) + ", as the terrain\n";
+    return none;
+  }
   std::unique_ptr<OGRCoordinateTransformation> ct(OGRCreateCoordinateTransformation(source.get(), target->get()));
   if (!ct) {
     return Status::InvalidArgument(path + ": cannot reproject from " + CrsName(source.get()) + " to " + info.crs +
