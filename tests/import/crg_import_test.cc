@@ -268,7 +268,7 @@ TEST(ImportCrg, CurvedRoadEndsWhereItsHeadingsLead) {
   EXPECT_EQ(m.rasters.height, t.rasters.height);
 }
 
-// The text file's rows written again in `format` (LDFI, KRBI or KDBI).
+// The text file's rows written again in `format` (LRFI, LDFI, KRBI or KDBI).
 void WriteInFormat(const TextCrg& file, const std::string& format, const std::string& path) {
   std::ofstream out(path, std::ios::binary);
   for (size_t k = 0; k <= file.separator; ++k) {
@@ -280,7 +280,7 @@ void WriteInFormat(const TextCrg& file, const std::string& format, const std::st
       for (size_t c = 0; c < row.size(); ++c) {
         char field[32];
         if (std::isnan(row[c])) std::snprintf(field, sizeof(field), "%*s", width, "*missing*");
-        else std::snprintf(field, sizeof(field), "%*.*f", width, width - 5, row[c]);
+        else std::snprintf(field, sizeof(field), "%*.*f", width, width - 3, row[c]);
         out << field << ((c + 1) % size_t(per_line) == 0 || c + 1 == row.size() ? "\n" : "");
       }
     }
@@ -315,13 +315,13 @@ TEST(ImportCrg, EveryFormatOfOneRoadGivesOneTerrain) {
   const std::string db = dir.File("t.sqlite");
   ASSERT_EQ(Import("crg --db " + db + " --terrain lrfi --file " + path).code, 0);
   const StoredTerrain reference = LoadTerrain(db, "lrfi");
-  for (const std::string format : {"LDFI", "KRBI", "KDBI"}) {
+  for (const std::string format : {"LRFI", "LDFI", "KRBI", "KDBI"}) {
     const std::string copy = dir.File("straight_" + format + ".crg");
     WriteInFormat(file, format, copy);
-    testing::CommandResult r = Import("crg --db " + db + " --terrain " + format + " --file " + copy);
+    testing::CommandResult r = Import("crg --db " + db + " --terrain copy_" + format + " --file " + copy);
     ASSERT_EQ(r.code, 0) << format << ": " << r.output;
     EXPECT_NE(r.output.find("OpenCRG " + format), std::string::npos) << r.output;
-    const StoredTerrain t = LoadTerrain(db, format);
+    const StoredTerrain t = LoadTerrain(db, "copy_" + format);
     EXPECT_EQ(t.info.grid.nodes_x, reference.info.grid.nodes_x) << format;
     EXPECT_EQ(t.rasters.height, reference.rasters.height) << format;
   }

@@ -1,6 +1,6 @@
 // The reference line of an OpenCRG road and the map from road coordinates (u along
 // it, v to its left) to the world's x, y and z, as OpenCRG's own evaluation defines
-// them (docs/TOOLS.md "vtim-import crg"):
+// them (docs/TOOLS.md, "crg"):
 //
 //   points   P_0 = (REFERENCE_LINE_START_X, _Y); P_r = P_(r-1) + du (cos phi_r, sin phi_r)
 //            with the heading channel, the x, y channels as given, or a straight line

@@ -1,6 +1,6 @@
 // An OpenCRG road on a terrain's regular grid: the road surface z(u, v)
 // (crg_reference_line.h) sampled at every grid node it covers, and the ground
-// around it (docs/TOOLS.md "vtim-import crg").
+// around it (docs/TOOLS.md, "crg").
 //
 // The grid: nodes `spacing` apart, from the road's bounding box minus the margin
 // (rounded up to whole spacings) to the box plus the margin. Node (0, 0) is the box's

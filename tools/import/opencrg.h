@@ -1,4 +1,4 @@
-// Reading ASAM OpenCRG road files (OpenCRG 1.x, docs/TOOLS.md "vtim-import crg"):
+// Reading ASAM OpenCRG road files (OpenCRG 1.x, docs/TOOLS.md, "crg"):
 // the text header ($CT, $ROAD_CRG, $KD_Definition, ...) and the road data in the
 // four formats the standard names: LRFI and LDFI (text, 10- or 20-character
 // numbers, each cross section starting a new line) and KRBI and KDBI (binary

@@ -1,4 +1,4 @@
-// Soil maps as polygons (docs/TOOLS.md "vtim-import soil-map"): every polygon of a
+// Soil maps as polygons (docs/TOOLS.md, "soil-map"): every polygon of a
 // vector file GDAL/OGR reads (GeoJSON, Shapefile, GeoPackage, ...) carries a USCS
 // class and a Rating Cone Index, and sets them on the terrain's cells whose centre
 // lies inside it.
