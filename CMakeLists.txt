@@ -53,6 +53,9 @@ endif()
 message(STATUS "vtim: CUDA backend ${VTIM_HAVE_CUDA} (VTIM_CUDA=${VTIM_CUDA}), device-only build ${VTIM_DEVICE_ONLY}")
 
 add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-Wall> $<$<COMPILE_LANGUAGE:CXX>:-Wextra>)
+# Host floats rounded one operation at a time (no contraction into FMA), as the
+# device side does where both must agree (vtim/base/hostdev.h, MulRn and AddRn).
+add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-ffp-contract=off>)
 
 # --- Dependencies ---------------------------------------------------------------
 find_package(Threads REQUIRED)

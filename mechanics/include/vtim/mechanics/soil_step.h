@@ -113,8 +113,9 @@ VTIM_HOSTDEV VTIM_INLINE int32_t SoilPatchesY(const SoilRegionView& r) { return 
 VTIM_HOSTDEV VTIM_INLINE PatchBox SoilPatchBox(const SoilRegionView& r, int32_t px, int32_t py) {
   const int32_t i1 = (px + 1) * kSoilPatch - 1 < r.nx - 1 ? (px + 1) * kSoilPatch - 1 : r.nx - 1;
   const int32_t j1 = (py + 1) * kSoilPatch - 1 < r.ny - 1 ? (py + 1) * kSoilPatch - 1 : r.ny - 1;
-  return PatchBox{r.origin_x + float(px * kSoilPatch) * r.spacing, r.origin_y + float(py * kSoilPatch) * r.spacing,
-                  r.origin_x + float(i1) * r.spacing, r.origin_y + float(j1) * r.spacing};
+  return PatchBox{AddRn(r.origin_x, MulRn(float(px * kSoilPatch), r.spacing)),
+                  AddRn(r.origin_y, MulRn(float(py * kSoilPatch), r.spacing)),
+                  AddRn(r.origin_x, MulRn(float(i1), r.spacing)), AddRn(r.origin_y, MulRn(float(j1), r.spacing))};
 }
 
 // Whether a cluster's cell is small enough for the patch at depth z: cell size at
@@ -125,7 +126,9 @@ VTIM_HOSTDEV VTIM_INLINE bool ClusterFar(const ClusterCell& c, const PatchBox& p
   float dy = c.y0 - p.y1 > p.y0 - c.y1 ? c.y0 - p.y1 : p.y0 - c.y1;
   dx = dx > 0.0f ? dx : 0.0f;
   dy = dy > 0.0f ? dy : 0.0f;
-  return size * size <= ratio * ratio * (dx * dx + dy * dy + z * z);
+  // Rounded one operation at a time, so that both backends choose alike.
+  const float d2 = AddRn(AddRn(MulRn(dx, dx), MulRn(dy, dy)), MulRn(z, z));
+  return MulRn(size, size) <= MulRn(MulRn(ratio, ratio), d2);
 }
 
 // Whether the patch sums cluster i: it is far enough and its parent is not (a cell
