@@ -118,7 +118,25 @@ CREATE TABLE snapshot (
 INSERT INTO snapshot(terrain_id, name, version) SELECT id, 'pristine', 0 FROM terrain;
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3};
+// Version 4: the server's sessions, one row each (id is the API's session id), written
+// when a session closes or expires, at checkpoints, and when the server stops.
+constexpr const char* kV4 = R"sql(
+CREATE TABLE session (
+  id          TEXT PRIMARY KEY,
+  terrain_id  INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  client_name TEXT NOT NULL DEFAULT '',
+  opened_utc  TEXT NOT NULL,
+  closed_utc  TEXT,
+  end_reason  TEXT,
+  steps       INTEGER NOT NULL DEFAULT 0 CHECK (steps >= 0),
+  wheels      INTEGER NOT NULL DEFAULT 0 CHECK (wheels >= 0),
+  energy      REAL NOT NULL DEFAULT 0,
+  CHECK ((closed_utc IS NULL) = (end_reason IS NULL))
+) WITHOUT ROWID;
+CREATE INDEX session_by_terrain ON session(terrain_id, opened_utc);
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4};
 
 }  // namespace
 

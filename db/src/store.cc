@@ -69,7 +69,7 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     return s;
   }
   std::unique_ptr<Store> store(new Store(db, path, options.read_only));
-  sqlite3_busy_timeout(db, 5000);
+  sqlite3_busy_timeout(db, options.busy_timeout_ms);
   sqlite3_extended_result_codes(db, 1);
   std::lock_guard<std::mutex> lock(store->mu_);
   {
@@ -569,6 +569,90 @@ StatusOr<SoilParameters> Store::GetSoilClass(uint32_t terrain, Uscs code) {
     return Status::NotFound("no soil class " + std::string(UscsName(code)) + " for terrain #" + std::to_string(terrain));
   }
   return ReadSoil(s, 0);
+}
+
+StatusOr<int64_t> Store::SoilVersion(uint32_t terrain, const std::string& snapshot) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (snapshot == kCurrentState) {
+    Stmt s(db_, "SELECT soil_version FROM terrain WHERE id = ?");
+    s.Bind(1, int64_t(terrain));
+    if (s.Step()) return s.Int(0);
+    VTIM_RETURN_IF_ERROR(s.status());
+    return Status::NotFound("no terrain with id " + std::to_string(terrain));
+  }
+  Stmt s(db_, "SELECT version FROM snapshot WHERE terrain_id = ? AND name = ?");
+  s.Bind(1, int64_t(terrain)).Bind(2, snapshot);
+  if (s.Step()) return s.Int(0);
+  VTIM_RETURN_IF_ERROR(s.status());
+  return Status::NotFound("no snapshot named '" + snapshot + "'");
+}
+
+Status Store::ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileKey>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  Stmt s(db_,
+         "SELECT o.tx, o.ty FROM soil_tile o WHERE o.terrain_id = ?1 AND o.payload IS NOT NULL AND o.version = "
+         "(SELECT max(i.version) FROM soil_tile i WHERE i.terrain_id = ?1 AND i.tx = o.tx AND i.ty = o.ty AND "
+         " i.version <= ?2) ORDER BY o.ty, o.tx");
+  s.Bind(1, int64_t(terrain)).Bind(2, version);
+  while (s.Step()) out->push_back(TileKey{terrain, int32_t(s.Int(0)), int32_t(s.Int(1))});
+  return s.status();
+}
+
+Status Store::ReadSoilTileAt(const TileKey& key, int64_t version, SoilTile* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_,
+         "SELECT payload FROM soil_tile WHERE terrain_id = ? AND tx = ? AND ty = ? AND version <= ? "
+         "ORDER BY version DESC LIMIT 1");
+  s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty)).Bind(4, version);
+  if (!s.Step() || s.Blob(0).empty()) {
+    VTIM_RETURN_IF_ERROR(s.status());
+    return Status::NotFound("no soil state at " + TileName(key) + " in soil version " + std::to_string(version));
+  }
+  Status d = DecodeSoilTile(s.Blob(0), key, out);
+  if (!d.ok()) return d.WithContext("soil state of " + TileName(key));
+  return Status::Ok();
+}
+
+Status Store::RecordSessions(const std::vector<SessionRecord>& records) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < 4) return Status::FailedPrecondition(path_ + ": schema version " +
+                                                             std::to_string(schema_version_) + " has no session table");
+  return Atomically("recording sessions", [&]() -> Status {
+    for (const SessionRecord& r : records) {
+      Stmt s(db_,
+             "INSERT OR REPLACE INTO session(id, terrain_id, client_name, opened_utc, closed_utc, end_reason, steps, "
+             "wheels, energy) VALUES (?, ?, ?, ?, NULLIF(?, ''), NULLIF(?, ''), ?, ?, ?)");
+      s.Bind(1, r.id).Bind(2, int64_t(r.terrain)).Bind(3, r.client_name).Bind(4, r.opened_utc);
+      s.Bind(5, r.closed_utc).Bind(6, r.end_reason).Bind(7, r.steps).Bind(8, int64_t(r.wheels)).Bind(9, r.energy);
+      VTIM_RETURN_IF_ERROR(s.Run().WithContext("session '" + r.id + "'"));
+    }
+    return Status::Ok();
+  });
+}
+
+Status Store::ListSessions(uint32_t terrain, std::vector<SessionRecord>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  if (schema_version_ < 4) return Status::Ok();
+  Stmt s(db_,
+         "SELECT id, client_name, opened_utc, ifnull(closed_utc, ''), ifnull(end_reason, ''), steps, wheels, energy "
+         "FROM session WHERE terrain_id = ? ORDER BY opened_utc, id");
+  s.Bind(1, int64_t(terrain));
+  while (s.Step()) {
+    SessionRecord r;
+    r.id = s.Text(0);
+    r.terrain = terrain;
+    r.client_name = s.Text(1);
+    r.opened_utc = s.Text(2);
+    r.closed_utc = s.Text(3);
+    r.end_reason = s.Text(4);
+    r.steps = s.Int(5);
+    r.wheels = int32_t(s.Int(6));
+    r.energy = s.Double(7);
+    out->push_back(std::move(r));
+  }
+  return s.status();
 }
 
 StatusOr<int64_t> Store::CountSoilStateTiles(uint32_t terrain) {

@@ -331,6 +331,107 @@ TEST(Store, SnapshotsShareUntouchedTilesAndResetBringsTheirStateBack) {
   EXPECT_TRUE(store->CheckIntegrity().ok());
 }
 
+TEST(Store, MigratesAVersionThreeFileForwardWithAnEmptySessionTable) {
+  TempDir dir;
+  const std::string path = dir.File("v3.sqlite");
+  uint32_t id = 0;
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 3;
+    auto store = OpenOrDie(path, o);
+    ASSERT_EQ(store->schema_version(), 3);
+    id = WriteTerrain(store.get(), "v3").grid.terrain;
+    const SoilTile a = Soil(id, 0, 1320);
+    ASSERT_TRUE(store->WriteSoilTiles({&a}).ok());
+    EXPECT_EQ(store->RecordSessions({SessionRecord{}}).code(), Status::Code::kFailedPrecondition);
+  }
+  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "3");
+  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM sqlite_master WHERE name = 'session'"), "0");
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(store->schema_version(), 4);
+  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "4");
+  std::vector<SessionRecord> sessions;
+  ASSERT_TRUE(store->ListSessions(id, &sessions).ok());
+  EXPECT_TRUE(sessions.empty());
+  SoilTile got;  // the soil state of version 3 is untouched
+  ASSERT_TRUE(store->ReadSoilTile(TileKey{id, 0, 0}, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1320);
+  EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
+TEST(Store, SessionRecordsAreReplacedByIdAndListedByTerrain) {
+  TempDir dir;
+  const std::string path = dir.File("t.sqlite");
+  auto store = Create(path);
+  const uint32_t a = WriteTerrain(store.get(), "a").grid.terrain;
+  const uint32_t b = WriteTerrain(store.get(), "b").grid.terrain;
+  SessionRecord open{"s-1", a, "truck", "2026-12-12T10:00:00Z", "", "", 5, 4, 12.5};
+  SessionRecord other{"s-2", b, "quad", "2026-12-12T10:00:01Z", "2026-12-12T10:05:00Z", "expired", 2, 4, 1.0};
+  ASSERT_TRUE(store->RecordSessions({open, other}).ok());
+  open.steps = 9;
+  open.energy = 20.25;
+  open.closed_utc = "2026-12-12T10:10:00Z";
+  open.end_reason = "closed";
+  ASSERT_TRUE(store->RecordSessions({open}).ok());
+  std::vector<SessionRecord> list;
+  ASSERT_TRUE(store->ListSessions(a, &list).ok());
+  ASSERT_EQ(list.size(), 1u);
+  EXPECT_EQ(list[0].id, "s-1");
+  EXPECT_EQ(list[0].client_name, "truck");
+  EXPECT_EQ(list[0].steps, 9);
+  EXPECT_EQ(list[0].wheels, 4);
+  EXPECT_DOUBLE_EQ(list[0].energy, 20.25);
+  EXPECT_EQ(list[0].closed_utc, "2026-12-12T10:10:00Z");
+  EXPECT_EQ(list[0].end_reason, "closed");
+  // An open session is stored with NULL close fields, and read back empty.
+  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM session WHERE closed_utc IS NULL"), "0");
+  SessionRecord half{"s-3", a, "", "2026-12-12T11:00:00Z", "", "", 0, 0, 0};
+  ASSERT_TRUE(store->RecordSessions({half}).ok());
+  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM session WHERE closed_utc IS NULL AND end_reason IS NULL"), "1");
+  // A record for no terrain is refused whole: the good one beside it is not written.
+  SessionRecord orphan{"s-4", 999, "", "2026-12-12T12:00:00Z", "", "", 0, 0, 0};
+  SessionRecord fine{"s-5", a, "", "2026-12-12T12:00:00Z", "", "", 0, 0, 0};
+  EXPECT_FALSE(store->RecordSessions({fine, orphan}).ok());
+  ASSERT_TRUE(store->ListSessions(a, &list).ok());
+  EXPECT_EQ(list.size(), 2u);
+}
+
+TEST(Store, SoilTilesAreReadAtASnapshotsVersion) {
+  TempDir dir;
+  auto store = Create(dir.File("t.sqlite"));
+  const uint32_t id = WriteTerrain(store.get()).grid.terrain;
+  const SoilTile a1 = Soil(id, 0, 1300);
+  ASSERT_TRUE(store->WriteSoilTiles({&a1}).ok());
+  ASSERT_TRUE(store->CreateSnapshot(id, "one").ok());
+  const SoilTile a2 = Soil(id, 0, 1400), b2 = Soil(id, 1, 1410);
+  ASSERT_TRUE(store->WriteSoilTiles({&a2, &b2}).ok());
+  const int64_t one = *store->SoilVersion(id, "one"), now = *store->SoilVersion(id, kCurrentState);
+  EXPECT_EQ(*store->SoilVersion(id, kPristineSnapshot), 0);
+  EXPECT_LT(one, now);
+  EXPECT_EQ(store->SoilVersion(id, "two").status().code(), Status::Code::kNotFound);
+  std::vector<TileKey> keys;
+  ASSERT_TRUE(store->ListSoilTiles(id, one, &keys).ok());
+  ASSERT_EQ(keys.size(), 1u);
+  EXPECT_EQ(keys[0].tx, 0);
+  ASSERT_TRUE(store->ListSoilTiles(id, now, &keys).ok());
+  EXPECT_EQ(keys.size(), 2u);
+  ASSERT_TRUE(store->ListSoilTiles(id, 0, &keys).ok());
+  EXPECT_TRUE(keys.empty());
+  SoilTile got;
+  ASSERT_TRUE(store->ReadSoilTileAt(a1.key, one, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1300);
+  ASSERT_TRUE(store->ReadSoilTileAt(a1.key, now, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1400);
+  EXPECT_EQ(store->ReadSoilTileAt(b2.key, one, &got).code(), Status::Code::kNotFound);
+  // After a reset to pristine, the present state lists nothing; "one" still has its tile.
+  ASSERT_TRUE(store->ResetToSnapshot(id, kPristineSnapshot).ok());
+  ASSERT_TRUE(store->ListSoilTiles(id, *store->SoilVersion(id, kCurrentState), &keys).ok());
+  EXPECT_TRUE(keys.empty());
+  ASSERT_TRUE(store->ListSoilTiles(id, one, &keys).ok());
+  EXPECT_EQ(keys.size(), 1u);
+}
+
 TEST(Store, AReadOnlyStoreRefusesWrites) {
   TempDir dir;
   const std::string path = dir.File("t.sqlite");

@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "vtim/base/status.h"
+#include "vtim/db/session_record.h"
 #include "vtim/mechanics/soil_parameters.h"
 #include "vtim/tile/tile_source.h"
 
@@ -24,14 +25,18 @@ struct sqlite3;
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 3;
+constexpr int kSchemaVersion = 4;
 
+// Readers' name for a terrain's present soil state, beside its snapshots' names.
+constexpr const char* kCurrentState = "current";
 
 struct StoreOptions {
   // Create the file (and its schema) when it does not exist.
   bool create_if_missing = false;
   // Open read-only: no migration, no writes (an inspector beside a running server).
   bool read_only = false;
+  // How long a call waits for another connection's lock before it fails, ms.
+  int busy_timeout_ms = 5000;
   // Migrate no further than this version (tests of migration); 0 = kSchemaVersion.
   int target_schema_version = 0;
 };
@@ -79,6 +84,22 @@ class Store : public TileSource {
   Status PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params);
   StatusOr<SoilParameters> GetSoilClass(uint32_t terrain, Uscs code);
   StatusOr<int64_t> CountSoilStateTiles(uint32_t terrain);  // tiles with soil state now
+
+  // --- Soil state at a version (readers of snapshots) -----------------------------
+  // The soil version a name stands for: "current" is the terrain's present
+  // soil_version, any other name a snapshot's version. NotFound for an unknown name.
+  StatusOr<int64_t> SoilVersion(uint32_t terrain, const std::string& snapshot);
+  // The soil tiles that have state at `version` (their row of largest version <=
+  // `version` has a payload), ordered by ty, then tx.
+  Status ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileKey>* out);
+  // The tile's state at `version`; NotFound where it has none then.
+  Status ReadSoilTileAt(const TileKey& key, int64_t version, SoilTile* out);
+
+  // --- Sessions (schema version 4) -------------------------------------------------
+  // Inserts or replaces the records (keyed by id) in one transaction.
+  Status RecordSessions(const std::vector<SessionRecord>& records);
+  // The sessions recorded on a terrain, by opening time.
+  Status ListSessions(uint32_t terrain, std::vector<SessionRecord>* out);
 
   // --- Snapshots ----------------------------------------------------------------
   // Names the terrain's present soil state (as stored: checkpoint first). Later
