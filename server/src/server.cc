@@ -91,10 +91,15 @@ Server::~Server() {
   }
   impl_->cv.notify_all();
   if (impl_->checkpointer.joinable()) impl_->checkpointer.join();
-  // A clean shutdown keeps everything acknowledged.
+  // A clean shutdown keeps everything acknowledged, and records the open sessions as ended.
   if (impl_->engine) {
     Status s = impl_->engine->Checkpoint();
     if (!s.ok()) std::cerr << "vtim-server: final checkpoint failed: " << s.ToString() << std::endl;
+  }
+  if (impl_->sessions) {
+    impl_->sessions->CloseAll("server stopped");
+    Status s = impl_->sessions->Persist();
+    if (!s.ok()) std::cerr << "vtim-server: recording sessions failed: " << s.ToString() << std::endl;
   }
 }
 
@@ -122,7 +127,9 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   impl->engine = std::move(engine).value();
   std::vector<TerrainInfo> terrains;
   VTIM_RETURN_IF_ERROR(impl->engine->ListTerrains(&terrains));
-  impl->sessions = std::make_unique<SessionTable>();
+  Store* store_ptr = impl->store.get();
+  impl->sessions = std::make_unique<SessionTable>(
+      [store_ptr](const std::vector<SessionRecord>& records) { return store_ptr->RecordSessions(records); });
   impl->service =
       std::make_unique<TerrainService>(impl->engine.get(), impl->sessions.get(), options.engine.max_query_points);
 
@@ -147,6 +154,8 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
         lock.unlock();
         Status s = p->engine->Checkpoint();
         if (!s.ok()) std::cerr << "vtim-server: checkpoint failed: " << s.ToString() << std::endl;
+        s = p->sessions->Persist();
+        if (!s.ok()) std::cerr << "vtim-server: recording sessions failed: " << s.ToString() << std::endl;
         lock.lock();
       }
     });

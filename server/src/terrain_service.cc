@@ -233,6 +233,7 @@ grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::Step
   }
   response->set_energy(energy);
   response->set_power(energy / request.dt());
+  sessions_->CountStep(*found, energy);
   return grpc::Status::OK;
 }
 
@@ -287,6 +288,7 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext*, const v1::ApplyLoa
   Status st = engine_->ApplyLoads(s.terrain, loads, float(request->dt()), &r);
   if (!st.ok()) return ToGrpcStatus(st);
   response->set_step(r.step);
+  sessions_->CountStep(*found, r.totals.vertical_energy + r.totals.horizontal_energy);
   for (const LoadResponse& l : r.loads) {
     v1::LoadOutput* o = response->add_loads();
     o->set_sinkage(l.sinkage);
@@ -311,6 +313,8 @@ grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::Checkpoi
   CheckpointResult r;
   Status s = engine_->Checkpoint(&r);
   if (!s.ok()) return ToGrpcStatus(s);
+  s = sessions_->Persist();  // the sessions' records go with every checkpoint
+  if (!s.ok()) return ToGrpcStatus(s.WithContext("recording sessions"));
   response->set_step(r.durable_step);
   response->set_tiles_written(uint32_t(r.tiles_written));
   return grpc::Status::OK;

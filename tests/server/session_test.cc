@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <thread>
 
 #include "demo_terrain.h"
 #include "support/demo_database.h"
@@ -431,6 +433,97 @@ TEST_F(SessionTest, AnIdleSessionExpiresAndClosedOnesAreGone) {
   grpc::ClientContext ctx;
   ASSERT_TRUE(stub_->CloseSession(&ctx, c, &cr).ok());
   EXPECT_EQ(Step(Resting(closed, 60, 60), &resp).error_code(), grpc::StatusCode::NOT_FOUND);
+}
+
+// The session table of the database, read beside the running server (read-only).
+std::map<std::string, SessionRecord> RecordedSessions(const std::string& db) {
+  StoreOptions ro;
+  ro.read_only = true;
+  std::map<std::string, SessionRecord> out;
+  StatusOr<std::unique_ptr<Store>> store = Store::Open(db, ro);
+  EXPECT_TRUE(store.ok()) << store.status().ToString();
+  if (!store.ok()) return out;
+  StatusOr<TerrainInfo> demo = (*store)->FindTerrain("demo");
+  std::vector<SessionRecord> list;
+  EXPECT_TRUE((*store)->ListSessions(demo->grid.terrain, &list).ok());
+  for (const SessionRecord& r : list) out[r.id] = r;
+  return out;
+}
+
+TEST_F(SessionTest, SessionsAreRecordedAtCheckpointsWhenTheyCloseOrExpireAndWhenTheServerStops) {
+  // A one-wheel session: three steps, then a checkpoint records it as open.
+  const std::string driven = Open();
+  double energy = 0;
+  v1::StepWheelsResponse resp;
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(Step(Resting(driven, 70, 70), &resp).ok());
+    energy += resp.energy();
+  }
+  ASSERT_GT(energy, 0.0);
+  EXPECT_TRUE(RecordedSessions(db_).empty()) << "nothing is written before a checkpoint";
+  {
+    grpc::ClientContext ctx;
+    v1::CheckpointResponse cp;
+    ASSERT_TRUE(stub_->Checkpoint(&ctx, v1::CheckpointRequest(), &cp).ok());
+  }
+  std::map<std::string, SessionRecord> r = RecordedSessions(db_);
+  ASSERT_EQ(r.count(driven), 1u);
+  EXPECT_EQ(r[driven].client_name, "test vehicle");
+  EXPECT_EQ(r[driven].wheels, 1);
+  EXPECT_EQ(r[driven].steps, 3);
+  EXPECT_NEAR(r[driven].energy, energy, 1e-9 * energy);
+  EXPECT_EQ(r[driven].opened_utc.size(), 20u) << r[driven].opened_utc;  // 2026-12-12T13:22:02Z
+  EXPECT_TRUE(r[driven].closed_utc.empty());
+  EXPECT_TRUE(r[driven].end_reason.empty());
+
+  // One more step, then CloseSession writes the record at once, closed.
+  ASSERT_TRUE(Step(Resting(driven, 70, 70), &resp).ok());
+  energy += resp.energy();
+  {
+    v1::CloseSessionRequest c;
+    c.set_session(driven);
+    v1::CloseSessionResponse cr;
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->CloseSession(&ctx, c, &cr).ok());
+  }
+  r = RecordedSessions(db_);
+  EXPECT_EQ(r[driven].steps, 4);
+  EXPECT_NEAR(r[driven].energy, energy, 1e-9 * energy);
+  EXPECT_EQ(r[driven].end_reason, "closed");
+  EXPECT_GE(r[driven].closed_utc, r[driven].opened_utc);
+
+  // A session of ApplyLoads steps that expires: its record is written when it does.
+  const std::string idle = Open(0, 0.3);
+  v1::ApplyLoadsRequest req;
+  req.set_session(idle);
+  req.set_dt(0.1);
+  v1::SurfaceLoad* l = req.add_loads();
+  l->set_x(90);
+  l->set_y(90);
+  l->set_area(0.01);
+  l->set_fz(0.01 * 300e3);
+  v1::ApplyLoadsResponse applied;
+  {
+    grpc::ClientContext ctx;
+    ASSERT_TRUE(stub_->ApplyLoads(&ctx, req, &applied).ok());
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(900));
+  r = RecordedSessions(db_);
+  ASSERT_EQ(r.count(idle), 1u);
+  EXPECT_EQ(r[idle].end_reason, "expired");
+  EXPECT_EQ(r[idle].steps, 1);
+  EXPECT_EQ(r[idle].wheels, 0);
+  EXPECT_NEAR(r[idle].energy, applied.vertical_energy() + applied.horizontal_energy(), 1e-9);
+
+  // A session open when the server stops is recorded as ended by the stop.
+  const std::string open = Open(2);
+  Stop();
+  r = RecordedSessions(db_);
+  ASSERT_EQ(r.size(), 3u);
+  EXPECT_EQ(r[open].end_reason, "server stopped");
+  EXPECT_EQ(r[open].steps, 0);
+  EXPECT_EQ(r[open].wheels, 2);
+  EXPECT_FALSE(r[open].closed_utc.empty());
 }
 
 }  // namespace
