@@ -15,3 +15,14 @@ target_link_libraries(vtim_lab_lib PUBLIC vtim_mechanics PNG::PNG)
 add_executable(vtim-lab lab/main.cc)
 target_link_libraries(vtim-lab PRIVATE vtim_lab_lib)
 set_target_properties(vtim-lab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# vtim-inspect: reads a terrain database read-only (no server): summaries, maps,
+# profiles, snapshot differences, GeoTIFF and VTK exports.
+add_library(vtim_inspect_lib STATIC inspect/args.cc inspect/soil_view.cc inspect/surface.cc inspect/layers.cc
+                                    inspect/summary.cc inspect/font.cc inspect/render.cc inspect/profile.cc
+                                    inspect/export.cc)
+target_include_directories(vtim_inspect_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inspect)
+target_link_libraries(vtim_inspect_lib PUBLIC vtim_db vtim_mechanics GDAL::GDAL PNG::PNG)
+add_executable(vtim-inspect inspect/main.cc)
+target_link_libraries(vtim-inspect PRIVATE vtim_inspect_lib)
+set_target_properties(vtim-inspect PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
