@@ -44,8 +44,8 @@ endif()
 
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(inspect_test SOURCES inspect/inspect_fixture.cc inspect/summary_test.cc inspect/map_test.cc inspect/export_test.cc
-                                    inspect/serving_test.cc
-            LIBS vtim_server_lib vtim_import_lib vtim_cache vtim_proto SQLite::SQLite3 PNG::PNG GDAL::GDAL
+                                    inspect/serving_test.cc inspect/render_test.cc
+            LIBS vtim_inspect_lib vtim_server_lib vtim_import_lib vtim_cache vtim_proto SQLite::SQLite3 PNG::PNG GDAL::GDAL
                  nlohmann_json::nlohmann_json)
   target_compile_definitions(inspect_test PRIVATE VTIM_INSPECT_BIN="$<TARGET_FILE:vtim-inspect>")
   add_dependencies(inspect_test vtim-inspect)

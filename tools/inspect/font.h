@@ -1,6 +1,5 @@
 // A 5 x 7 pixel bitmap font of our own for the labels of vtim-inspect's images:
-// digits, lower-case letters (upper case is drawn as lower case) and the signs of
-// numbers and units. Each glyph advances 6 pixels; a line is 8 pixels high. A
+// digits, letters and the signs of numbers and units. Each glyph advances 6 pixels; a line is 8 pixels high. A
 // character without a glyph is drawn as a small box. Pure functions over a pixel
 // callback; thread-safe.
 #pragma once
@@ -19,7 +18,7 @@ void DrawText(const std::string& text, int x, int y, int scale, const std::funct
 // Width of `text` in image pixels (no trailing gap).
 int TextWidth(const std::string& text, int scale = 1);
 
-// True when the font has a glyph for c (after folding upper case to lower case).
+// True when the font has a glyph for c.
 bool HasGlyph(char c);
 
 }  // namespace vtim::inspect

@@ -86,7 +86,10 @@ Status PrintTerrainSummary(const SoilView& view, std::ostream& out) {
       << " m, " << view.ExtentText() << "; soil columns " << G(sp) << " m, " << view.layers() << " layers to "
       << G(t.soil_depth()) << " m\n";
   out << "  snapshots:";
-  for (const SnapshotInfo& i : snapshots) out << " " << i.name << " (version " << i.version << ", " << i.created_utc << ")";
+  for (size_t k = 0; k < snapshots.size(); ++k) {
+    out << (k ? ", " : " ") << snapshots[k].name << " (version " << snapshots[k].version << ", "
+        << snapshots[k].created_utc << ")";
+  }
   out << "\n";
   out << "  state: " << view.state_name() << " (soil version " << view.version() << "), " << s.tiles
       << " soil tiles with state\n";
