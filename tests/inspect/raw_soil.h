@@ -114,7 +114,7 @@ inline RawState ReadRawState(const std::string& path, const std::string& name, c
           const float density = f32(node), initial = f32(node + 4), energy = f32(node + 20);
           c.density.push_back(density);
           c.initial.push_back(initial);
-          c.sinkage += r.h0[size_t(l)] - r.h0[size_t(l)] * double(initial) / double(density);
+          c.sinkage += r.h0[size_t(l)] * (1.0 - double(initial) / double(density));
           c.vertical_energy += energy;
           c.touched = c.touched || density != initial || energy != 0;
         }

@@ -14,7 +14,8 @@ ColumnValues DeriveColumn(const SoilTile& tile, size_t c, const std::vector<doub
   v.horizontal_energy = col.horizontal_energy;
   v.touched = col.berm != 0 || col.removed != 0 || col.horizontal_energy != 0;
   for (int32_t k = 0; k < tile.layers; ++k) {
-    v.sinkage += h0[size_t(k)] - h0[size_t(k)] * double(n[k].initial_density) / double(n[k].density);
+    // H0 (1 - rho0 / rho): exactly 0 where the density is the initial one.
+    v.sinkage += h0[size_t(k)] * (1.0 - double(n[k].initial_density) / double(n[k].density));
     v.vertical_energy += n[k].energy;
     v.touched = v.touched || n[k].density != n[k].initial_density || n[k].energy != 0;
   }

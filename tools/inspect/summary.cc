@@ -37,7 +37,7 @@ Status Summarize(const SoilView& view, SoilSummary* out) {
         const SoilNode* n = tile.nodes.data() + c * size_t(tile.layers);
         for (int32_t k = 0; k < tile.layers; ++k) {
           if (!(n[k].density > n[k].initial_density)) continue;
-          const double h = h0[size_t(k)] * double(n[k].initial_density) / double(n[k].density);
+          const double h = h0[size_t(k)] * (double(n[k].initial_density) / double(n[k].density));
           const double rise = double(n[k].density) - double(n[k].initial_density);
           ++out->compacted_nodes;
           out->compacted_volume += h * area;
