@@ -30,7 +30,7 @@ StatusOr<std::unique_ptr<Store>> OpenReadOnly(const std::string& path, int busy_
   StatusOr<std::unique_ptr<Store>> store = Store::Open(path, o);
   if (!store.ok()) {
     const std::string& m = store.status().message();
-    if (m.find("database is locked") != std::string::npos || m.find("(sqlite 5") != std::string::npos) {
+    if (m.find("database is locked") != std::string::npos || m.find("(sqlite 5)") != std::string::npos) {
       return Status::IOError("--db " + path + ": the file is locked by another program (waited " +
                              std::to_string(busy_timeout_ms) + " ms): " + m);
     }
@@ -41,7 +41,7 @@ StatusOr<std::unique_ptr<Store>> OpenReadOnly(const std::string& path, int busy_
   std::vector<TerrainInfo> terrains;
   Status s = (*store)->ListTerrains(&terrains);
   if (!s.ok()) {
-    if (s.message().find("locked") != std::string::npos || s.message().find("busy") != std::string::npos) {
+    if (s.message().find("database is locked") != std::string::npos || s.message().find("(sqlite 5)") != std::string::npos) {
       return Status::IOError("--db " + path + ": the file is locked by another program (waited " +
                              std::to_string(busy_timeout_ms) + " ms): " + s.message());
     }
