@@ -1,7 +1,6 @@
 // vtim-inspect export: the GeoTIFF read by gdalinfo and GDAL's API, the .vti parsed.
-#include <gtest/gtest.h>
-
 #include <gdal_priv.h>
+#include <gtest/gtest.h>
 
 #include <cstring>
 #include <nlohmann/json.hpp>
@@ -49,8 +48,8 @@ TEST_F(InspectTest, GdalReadsTheGeoTiffWithTheTerrainsCrsAndGeotransform) {
   EXPECT_STREQ(ds->GetRasterBand(1)->GetUnitType(), "m");
   GDALClose(ds);
   // A LOCAL terrain gets its geotransform and no CRS, and the tool says so.
-  const CommandResult local = Run("export --db " + db_ + " --terrain demo --layer energy --format geotiff --out " +
-                                  Out("demo.tif"));
+  const CommandResult local =
+      Run("export --db " + db_ + " --terrain demo --layer energy --format geotiff --out " + Out("demo.tif"));
   ASSERT_EQ(local.code, 0) << local.err;
   EXPECT_NE(local.out.find("no coordinate reference"), std::string::npos) << local.out;
 }
@@ -94,8 +93,9 @@ std::vector<float> DataArray(const std::string& xml, const std::string& name, bo
 
 TEST_F(InspectTest, TheVtiHoldsTheLayeredDensityWhereTheToolSaysItIs) {
   const RawState raw = ReadRawState(db_, "demo");
-  const CommandResult r = Run("export --db " + db_ + " --terrain demo --format vtk --encoding ascii --bbox 99,49,101,51 --out " +
-                              Out("soil.vti"));
+  const CommandResult r =
+      Run("export --db " + db_ + " --terrain demo --format vtk --encoding ascii --bbox 99,49,101,51 --out " +
+          Out("soil.vti"));
   ASSERT_EQ(r.code, 0) << r.err;
   const std::string xml = testing::ReadFile(Out("soil.vti"));
   ASSERT_EQ(xml.rfind("<?xml version=\"1.0\"?>", 0), 0u);
@@ -127,8 +127,8 @@ TEST_F(InspectTest, TheVtiHoldsTheLayeredDensityWhereTheToolSaysItIs) {
   EXPECT_GT(change[((L - 1) * 20 + size_t(j)) * 20 + size_t(i)], 0.0f);
   EXPECT_EQ(change[0], 0.0f) << "the box's corner is untouched";
   // The base64 file holds the same floats.
-  const CommandResult b = Run("export --db " + db_ + " --terrain demo --format vtk --bbox 99,49,101,51 --out " +
-                              Out("soil64.vti"));
+  const CommandResult b =
+      Run("export --db " + db_ + " --terrain demo --format vtk --bbox 99,49,101,51 --out " + Out("soil64.vti"));
   ASSERT_EQ(b.code, 0) << b.err;
   const std::vector<float> decoded = DataArray(testing::ReadFile(Out("soil64.vti")), "density", &binary);
   EXPECT_TRUE(binary);

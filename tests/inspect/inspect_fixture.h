@@ -28,8 +28,8 @@ using testing::ReadRawState;
 using testing::TempDir;
 
 // Where the engine loaded the soil (world m; the demo's origin is 0, 0).
-constexpr double kRut1X = 100.0, kRut1Y = 50.0;  // before the snapshot "first"
-constexpr double kRut2X = 104.0, kRut2Y = 50.0;  // after it, then bulldozed east
+constexpr double kRut1X = 100.0, kRut1Y = 50.0;    // before the snapshot "first"
+constexpr double kRut2X = 104.0, kRut2Y = 50.0;    // after it, then bulldozed east
 constexpr double kGullyX = 60.0, kGullyY = 130.0;  // local m on the gully
 constexpr double kPatch = 0.3;                     // m, side of the loaded square
 constexpr double kPressure = 300e3;                // Pa

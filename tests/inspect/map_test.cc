@@ -43,8 +43,8 @@ void ExpectColour(const testing::Png& png, std::pair<int, int> at, std::array<in
                   const std::string& what) {
   const std::array<int, 3> got = png.At(at.first, at.second);
   for (int c = 0; c < 3; ++c) {
-    EXPECT_NEAR(got[size_t(c)], rgb[size_t(c)], tolerance)
-        << what << " at image (" << at.first << ", " << at.second << "): " << got[0] << ", " << got[1] << ", " << got[2];
+    EXPECT_NEAR(got[size_t(c)], rgb[size_t(c)], tolerance) << what << " at image (" << at.first << ", " << at.second
+                                                           << "): " << got[0] << ", " << got[1] << ", " << got[2];
   }
 }
 
@@ -52,7 +52,8 @@ constexpr std::array<int, 3> kNeutral{247, 247, 247}, kLow{33, 102, 172}, kHigh{
 
 TEST_F(InspectTest, ADzMapIsAPngOfItsStatedSizeWithTheRutInTheExtremeColour) {
   const std::string png_path = Out("dz.png");
-  const CommandResult r = Run("map --db " + db_ + " --terrain demo --layer dz --bbox 98,48,106,52 --px 0.1 --out " + png_path);
+  const CommandResult r =
+      Run("map --db " + db_ + " --terrain demo --layer dz --bbox 98,48,106,52 --px 0.1 --out " + png_path);
   ASSERT_EQ(r.code, 0) << r.err;
   MapGeometry m;
   ASSERT_TRUE(m.Parse(r.out)) << r.out;
@@ -207,8 +208,8 @@ TEST_F(InspectTest, AProfileFindsTheRutWhereTheLoadsWereAndNoChangeAwayFromIt) {
 
 TEST_F(InspectTest, ADiffShowsOnlyWhatChangedBetweenTwoSnapshots) {
   const std::string png_path = Out("diff.png");
-  const CommandResult r = Run("diff --db " + db_ + " --terrain demo --a first --b current --layer dz --bbox 98,48,106,52 --out " +
-                              png_path);
+  const CommandResult r = Run("diff --db " + db_ +
+                              " --terrain demo --a first --b current --layer dz --bbox 98,48,106,52 --out " + png_path);
   ASSERT_EQ(r.code, 0) << r.err;
   MapGeometry m;
   ASSERT_TRUE(m.Parse(r.out)) << r.out;
@@ -225,8 +226,9 @@ TEST_F(InspectTest, ADiffShowsOnlyWhatChangedBetweenTwoSnapshots) {
   }
   ASSERT_NE(second, nullptr);
   ExpectColour(png, m.PixelOf(second->x, second->y), kLow, 3, "the second rut");
-  const CommandResult same = Run("diff --db " + db_ + " --terrain demo --a current --b current --layer energy --bbox 98,48,106,52 --out " +
-                                 Out("same.png"));
+  const CommandResult same =
+      Run("diff --db " + db_ + " --terrain demo --a current --b current --layer energy --bbox 98,48,106,52 --out " +
+          Out("same.png"));
   ASSERT_EQ(same.code, 0) << same.err;
   EXPECT_NE(same.out.find("from 0 to 0 J/m^2"), std::string::npos) << same.out;
 }

@@ -13,11 +13,11 @@
 namespace vtim::testing {
 
 struct RawColumn {
-  int I = 0, J = 0;                   // terrain column
-  double x = 0, y = 0;                // world centre, m
-  double sinkage = 0, change = 0;     // m
+  int I = 0, J = 0;                // terrain column
+  double x = 0, y = 0;             // world centre, m
+  double sinkage = 0, change = 0;  // m
   float removed = 0, berm = 0, horizontal_energy = 0;
-  double vertical_energy = 0;         // J, sum over the nodes
+  double vertical_energy = 0;  // J, sum over the nodes
   bool touched = false;
   std::vector<float> density, initial;  // per layer, top first
 };
@@ -63,8 +63,9 @@ inline RawState ReadRawState(const std::string& path, const std::string& name, c
   sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr);
   const std::string id = Scalar(db, "SELECT id FROM terrain WHERE name = '" + name + "'");
   const std::string version =
-      snapshot.empty() ? Scalar(db, "SELECT soil_version FROM terrain WHERE id = " + id)
-                       : Scalar(db, "SELECT version FROM snapshot WHERE terrain_id = " + id + " AND name = '" + snapshot + "'");
+      snapshot.empty()
+          ? Scalar(db, "SELECT soil_version FROM terrain WHERE id = " + id)
+          : Scalar(db, "SELECT version FROM snapshot WHERE terrain_id = " + id + " AND name = '" + snapshot + "'");
   r.spacing = std::stod(Scalar(db, "SELECT spacing FROM soil_grid WHERE terrain_id = " + id));
   r.columns_per_tile = std::stoi(Scalar(db, "SELECT columns_per_tile FROM soil_grid WHERE terrain_id = " + id));
   r.origin_x = std::stod(Scalar(db, "SELECT origin_x FROM terrain WHERE id = " + id));

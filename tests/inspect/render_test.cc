@@ -1,5 +1,7 @@
 // The pieces of vtim-inspect's pictures on their own: the font, the tick steps and
 // labels, the palettes' ends and the hillshade of known surfaces.
+#include "render.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +9,6 @@
 #include <vector>
 
 #include "font.h"
-#include "render.h"
 
 namespace vtim::inspect {
 namespace {

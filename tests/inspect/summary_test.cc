@@ -74,8 +74,8 @@ TEST_F(InspectTest, DisplacedVolumeAndEnergyAreWhatTheLoadsCompactedAndSpent) {
   for (const testing::RawColumn& c : raw.columns) {
     for (size_t k = 0; k < c.density.size(); ++k) {
       if (c.density[k] > c.initial[k]) {
-        expected_mass += double(c.initial[k]) * raw.h0[k] * (1 - double(c.initial[k]) / c.density[k]) *
-                         raw.spacing * raw.spacing;
+        expected_mass +=
+            double(c.initial[k]) * raw.h0[k] * (1 - double(c.initial[k]) / c.density[k]) * raw.spacing * raw.spacing;
       }
     }
   }
@@ -118,7 +118,8 @@ TEST_F(InspectTest, BadInputIsRefusedNamingTheOptionAndTheBound) {
       {"summary" + db + " --terrain mars", 1, {"--terrain 'mars'", "'demo'", "'gully'"}},
       {"map" + db + " --terrain demo --layer dz --snapshot never --out " + out, 1, {"--snapshot 'never'", "'first'"}},
       {"map" + db + " --terrain demo --layer slope --out " + out, 2, {"--layer 'slope'", "dz, berm"}},
-      {"map" + db + " --terrain demo --layer dz --bbox 390,290,410,310 --out " + out, 1,
+      {"map" + db + " --terrain demo --layer dz --bbox 390,290,410,310 --out " + out,
+       1,
        {"--bbox 390,290,410,310", "x in [0, 400], y in [0, 300]"}},
       {"map" + db + " --terrain demo --layer dz --bbox 10,10,5,20 --out " + out, 2, {"--bbox", "x0 < x1"}},
       {"map" + db + " --terrain demo --layer density --depth 0.7 --out " + out, 1, {"--depth 0.7", "[0, 0.6)"}},
@@ -127,7 +128,8 @@ TEST_F(InspectTest, BadInputIsRefusedNamingTheOptionAndTheBound) {
       {"map" + db + " --terrain demo --layer dz --z-factor 10 --out " + out, 2, {"--z-factor", "relief only"}},
       {"map" + db + " --terrain demo --layer dz", 2, {"--out is required"}},
       {"map" + db + " --terrain demo --layer dz --snapshot pristine --out " + out, 1, {"no disturbed soil", "--bbox"}},
-      {"profile" + db + " --terrain demo --from 10,10 --to 500,10 --out " + Out("refused"), 1,
+      {"profile" + db + " --terrain demo --from 10,10 --to 500,10 --out " + Out("refused"),
+       1,
        {"--to 500,10", "x in [0, 400]"}},
       {"profile" + db + " --terrain demo --from 10 --to 20,10 --out " + Out("refused"), 2, {"--from '10'", "x,y"}},
       {"diff" + db + " --terrain demo --a first --b later --layer dz --out " + out, 1, {"--b 'later'", "'first'"}},

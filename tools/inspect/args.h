@@ -3,9 +3,9 @@
 // needs ("--bbox '1,2,3': expected x0,y0,x1,y1 (4 numbers, m)"). Not synchronised.
 #pragma once
 
-#include <vector>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "vtim/base/status.h"
 

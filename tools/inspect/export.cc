@@ -20,7 +20,8 @@ std::string Base64(const std::vector<uint8_t>& bytes) {
   std::string out;
   out.reserve((bytes.size() + 2) / 3 * 4);
   for (size_t i = 0; i < bytes.size(); i += 3) {
-    const uint32_t a = bytes[i], b = i + 1 < bytes.size() ? bytes[i + 1] : 0, c = i + 2 < bytes.size() ? bytes[i + 2] : 0;
+    const uint32_t a = bytes[i], b = i + 1 < bytes.size() ? bytes[i + 1] : 0,
+                   c = i + 2 < bytes.size() ? bytes[i + 2] : 0;
     const uint32_t v = (a << 16) | (b << 8) | c;
     out += kAlphabet[(v >> 18) & 63];
     out += kAlphabet[(v >> 12) & 63];
@@ -115,8 +116,8 @@ Status WriteVti(const std::string& path, const SoilView& view, SurfaceSampler* s
   const int64_t points = int64_t(grid.nx) * grid.ny * L;
   if (points > kMaxVtkValues) {
     return Status::InvalidArgument("the box holds " + std::to_string(points) + " points (" + std::to_string(grid.nx) +
-                                   " x " + std::to_string(grid.ny) + " x " + std::to_string(L) +
-                                   " layers); at most " + std::to_string(kMaxVtkValues) + ": raise --px or shrink --bbox");
+                                   " x " + std::to_string(grid.ny) + " x " + std::to_string(L) + " layers); at most " +
+                                   std::to_string(kMaxVtkValues) + ": raise --px or shrink --bbox");
   }
   const std::vector<double>& h0 = view.terrain().layer_thickness;
   const double mean = view.terrain().soil_depth() / L;
@@ -146,8 +147,8 @@ Status WriteVti(const std::string& path, const SoilView& view, SurfaceSampler* s
   std::snprintf(origin, sizeof(origin), "%.10g %.10g %.10g", grid.x0 + 0.5 * grid.px, grid.y0 + 0.5 * grid.px,
                 -(view.terrain().soil_depth() - 0.5 * mean));
   std::snprintf(spacing, sizeof(spacing), "%.10g %.10g %.10g", grid.px, grid.px, mean);
-  const std::string extent = "0 " + std::to_string(grid.nx - 1) + " 0 " + std::to_string(grid.ny - 1) + " 0 " +
-                             std::to_string(L - 1);
+  const std::string extent =
+      "0 " + std::to_string(grid.nx - 1) + " 0 " + std::to_string(grid.ny - 1) + " 0 " + std::to_string(L - 1);
   f << "<?xml version=\"1.0\"?>\n"
     << "<!-- vtim-inspect: terrain '" << view.terrain().name << "' (" << view.terrain().crs << "), state '"
     << view.state_name() << "' (soil version " << view.version()

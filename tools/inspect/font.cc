@@ -11,6 +11,7 @@ struct Glyph {
 };
 
 // Drawn by hand for this tool.
+// clang-format off
 const Glyph kGlyphs[] = {
     {'0', {" ### ", "#   #", "#  ##", "# # #", "##  #", "#   #", " ### "}},
     {'1', {"  #  ", " ##  ", "  #  ", "  #  ", "  #  ", "  #  ", " ### "}},
@@ -96,6 +97,7 @@ const Glyph kGlyphs[] = {
 };
 
 const char* const kNoGlyph[kGlyphHeight] = {"#####", "#   #", "#   #", "#   #", "#   #", "#   #", "#####"};
+// clang-format on
 
 const char* const* RowsOf(char c) {
   for (const Glyph& g : kGlyphs) {

@@ -18,8 +18,10 @@ std::string Number(double v) {
 float ColumnLayerValue(const SoilTile& tile, size_t c, const LayerSpec& spec, const std::vector<double>& h0,
                        double area) {
   switch (spec.layer) {
-    case Layer::kDz: return float(DeriveColumn(tile, c, h0).change);
-    case Layer::kBerm: return tile.column[c].berm;
+    case Layer::kDz:
+      return float(DeriveColumn(tile, c, h0).change);
+    case Layer::kBerm:
+      return tile.column[c].berm;
     case Layer::kDensity: {
       const SoilNode& n = tile.nodes[c * size_t(tile.layers) + size_t(spec.soil_layer)];
       return n.density - n.initial_density;
@@ -28,7 +30,8 @@ float ColumnLayerValue(const SoilTile& tile, size_t c, const LayerSpec& spec, co
       const ColumnValues v = DeriveColumn(tile, c, h0);
       return float((v.vertical_energy + v.horizontal_energy) / area);
     }
-    case Layer::kRelief: break;
+    case Layer::kRelief:
+      break;
   }
   return 0.0f;
 }
@@ -37,11 +40,16 @@ float ColumnLayerValue(const SoilTile& tile, size_t c, const LayerSpec& spec, co
 
 const char* LayerName(Layer layer) {
   switch (layer) {
-    case Layer::kDz: return "dz";
-    case Layer::kBerm: return "berm";
-    case Layer::kDensity: return "density";
-    case Layer::kEnergy: return "energy";
-    case Layer::kRelief: return "relief";
+    case Layer::kDz:
+      return "dz";
+    case Layer::kBerm:
+      return "berm";
+    case Layer::kDensity:
+      return "density";
+    case Layer::kEnergy:
+      return "energy";
+    case Layer::kRelief:
+      return "relief";
   }
   return "?";
 }
@@ -50,9 +58,12 @@ const char* LayerUnit(Layer layer) {
   switch (layer) {
     case Layer::kDz:
     case Layer::kBerm:
-    case Layer::kRelief: return "m";
-    case Layer::kDensity: return "kg/m^3";
-    case Layer::kEnergy: return "J/m^2";
+    case Layer::kRelief:
+      return "m";
+    case Layer::kDensity:
+      return "kg/m^3";
+    case Layer::kEnergy:
+      return "J/m^2";
   }
   return "";
 }
@@ -222,7 +233,8 @@ Status ReadLayer(const SoilView& view, SurfaceSampler* surface, const LayerSpec&
   // Local pixel centres, clamped into the extent (a box edge on the extent's edge).
   std::vector<double> lx(size_t(grid.nx)), ly(size_t(grid.ny));
   for (int32_t i = 0; i < grid.nx; ++i) lx[size_t(i)] = std::min(grid.x0 + (i + 0.5) * grid.px - g.origin_x, g.width());
-  for (int32_t j = 0; j < grid.ny; ++j) ly[size_t(j)] = std::min(grid.y0 + (j + 0.5) * grid.px - g.origin_y, g.height());
+  for (int32_t j = 0; j < grid.ny; ++j)
+    ly[size_t(j)] = std::min(grid.y0 + (j + 0.5) * grid.px - g.origin_y, g.height());
   if (spec.layer == Layer::kRelief) {
     ChangeWindow change;
     VTIM_RETURN_IF_ERROR(ReadChangeWindow(view, lx.front(), ly.front(), lx.back(), ly.back(), &change));
@@ -230,8 +242,7 @@ Status ReadLayer(const SoilView& view, SurfaceSampler* surface, const LayerSpec&
       for (int32_t i = 0; i < grid.nx; ++i) {
         StatusOr<double> z = surface->Undisturbed(lx[size_t(i)], ly[size_t(j)]);
         if (!z.ok()) return z.status();
-        out->values[size_t(j) * size_t(grid.nx) + size_t(i)] =
-            float(*z + change.At(lx[size_t(i)], ly[size_t(j)]));
+        out->values[size_t(j) * size_t(grid.nx) + size_t(i)] = float(*z + change.At(lx[size_t(i)], ly[size_t(j)]));
       }
     }
     return Status::Ok();
@@ -274,7 +285,8 @@ Status ColumnReader::Density(int32_t I, int32_t J, std::vector<float>* density, 
     initial->assign(size_t(L), *rho0);
     return Status::Ok();
   }
-  auto it = std::find_if(tiles_.begin(), tiles_.end(), [&](const auto& t) { return t.first == std::make_pair(tx, ty); });
+  auto it =
+      std::find_if(tiles_.begin(), tiles_.end(), [&](const auto& t) { return t.first == std::make_pair(tx, ty); });
   if (it == tiles_.end()) {
     if (tiles_.size() >= kMaxTiles) tiles_.erase(tiles_.begin());
     tiles_.emplace_back(std::make_pair(tx, ty), SoilTile());

@@ -29,7 +29,7 @@ enum class Layer {
 
 struct LayerSpec {
   Layer layer = Layer::kDz;
-  double depth = 0;  // m below the undisturbed surface (kDensity)
+  double depth = 0;        // m below the undisturbed surface (kDensity)
   int32_t soil_layer = 0;  // the layer whose initial depth range holds `depth`
 };
 
@@ -58,7 +58,7 @@ struct TouchedBox {
 };
 Status FindTouched(const SoilView& view, TouchedBox* out);
 
-constexpr double kDefaultMargin = 1.0;      // m around the touched columns (default box)
+constexpr double kDefaultMargin = 1.0;         // m around the touched columns (default box)
 constexpr int64_t kMaxRasterPixels = 1 << 24;  // 4096 x 4096
 constexpr int32_t kMaxRasterSide = 16384;
 

@@ -87,7 +87,8 @@ MapPicture PictureOf(const LayerSpec& spec, const Raster& r, bool difference, co
 
 std::string LayerTitle(const LayerSpec& spec) {
   std::string t = LayerName(spec.layer);
-  if (spec.layer == Layer::kDensity) t += " change at " + G(spec.depth) + " m (layer " + std::to_string(spec.soil_layer) + ")";
+  if (spec.layer == Layer::kDensity)
+    t += " change at " + G(spec.depth) + " m (layer " + std::to_string(spec.soil_layer) + ")";
   return t + " [" + LayerUnit(spec.layer) + "]";
 }
 
@@ -96,9 +97,8 @@ Status WriteMap(const std::string& out, const Raster& raster, const MapPicture& 
   MapLayout layout;
   const Image image = RenderMap(raster, picture, &layout);
   VTIM_RETURN_IF_ERROR(WritePng(out, image));
-  report << "wrote " << out << ": " << layout.width << " x " << layout.height << " px; map of "
-         << GridText(raster.grid) << ", " << layout.scale << " px per pixel, at (" << layout.left << ", " << layout.top
-         << "); " << what << "\n";
+  report << "wrote " << out << ": " << layout.width << " x " << layout.height << " px; map of " << GridText(raster.grid)
+         << ", " << layout.scale << " px per pixel, at (" << layout.left << ", " << layout.top << "); " << what << "\n";
   return Status::Ok();
 }
 
@@ -112,7 +112,8 @@ Status Map(Store* store, const Args& args, std::ostream& report) {
     if (spec->layer != Layer::kRelief) return Status::InvalidArgument("--z-factor is for --layer relief only");
     StatusOr<double> z = ParseNumber("z-factor", args.at("z-factor"));
     if (!z.ok()) return z.status();
-    if (!(*z > 0 && *z <= 1000)) return Status::InvalidArgument("--z-factor " + args.at("z-factor") + " must be in (0, 1000]");
+    if (!(*z > 0 && *z <= 1000))
+      return Status::InvalidArgument("--z-factor " + args.at("z-factor") + " must be in (0, 1000]");
     z_factor = *z;
   }
   TouchedBox touched;
@@ -168,10 +169,10 @@ Status Diff(Store* store, const Args& args, std::ostream& report) {
   for (size_t i = 0; i < rb.values.size(); ++i) rb.values[i] -= ra.values[i];
   double lo = 0, hi = 0;
   Range(rb, &lo, &hi);
-  const std::string title = LayerTitle(*spec) + ": " + a->terrain().name + ", " + b->state_name() + " - " +
-                            a->state_name();
-  const std::string what = std::string(LayerName(spec->layer)) + " of '" + b->state_name() + "' - '" +
-                           a->state_name() + "' from " + G(lo) + " to " + G(hi) + " " + LayerUnit(spec->layer);
+  const std::string title =
+      LayerTitle(*spec) + ": " + a->terrain().name + ", " + b->state_name() + " - " + a->state_name();
+  const std::string what = std::string(LayerName(spec->layer)) + " of '" + b->state_name() + "' - '" + a->state_name() +
+                           "' from " + G(lo) + " to " + G(hi) + " " + LayerUnit(spec->layer);
   return WriteMap(args.at("out"), rb, PictureOf(*spec, rb, true, title), report, what);
 }
 
@@ -194,9 +195,8 @@ Status ProfileCommand(Store* store, const Args& args, std::ostream& report) {
   const std::string prefix = args.at("out");
   VTIM_RETURN_IF_ERROR(WriteProfileCsv(prefix + ".csv", profile));
   int w = 0, h = 0;
-  const std::string title = "profile: " + view->terrain().name + ", " + view->state_name() + ", (" +
-                            G(from->x0, 10) + ", " + G(from->y0, 10) + ") to (" + G(to->x0, 10) + ", " +
-                            G(to->y0, 10) + ")";
+  const std::string title = "profile: " + view->terrain().name + ", " + view->state_name() + ", (" + G(from->x0, 10) +
+                            ", " + G(from->y0, 10) + ") to (" + G(to->x0, 10) + ", " + G(to->y0, 10) + ")";
   VTIM_RETURN_IF_ERROR(WriteProfilePng(prefix + ".png", profile, title, &w, &h));
   const ProfileSample* deepest = &profile.samples[0];
   for (const ProfileSample& p : profile.samples) {
@@ -243,10 +243,10 @@ Status Export(Store* store, const Args& args, std::ostream& report) {
     double lo = 0, hi = 0, t[6];
     Range(raster, &lo, &hi);
     GeoTransformOf(*grid, t);
-    report << "wrote " << args.at("out") << ": GeoTIFF, " << GridText(*grid) << ", Float32 "
-           << LayerName(spec.layer) << (spec.layer == Layer::kRelief ? " height (world z)" : "") << " from " << G(lo)
-           << " to " << G(hi) << " " << LayerUnit(spec.layer) << ", " << view->terrain().crs << ", geotransform ("
-           << G(t[0], 12) << ", " << G(t[1]) << ", 0, " << G(t[3], 12) << ", 0, " << G(t[5]) << ")\n";
+    report << "wrote " << args.at("out") << ": GeoTIFF, " << GridText(*grid) << ", Float32 " << LayerName(spec.layer)
+           << (spec.layer == Layer::kRelief ? " height (world z)" : "") << " from " << G(lo) << " to " << G(hi) << " "
+           << LayerUnit(spec.layer) << ", " << view->terrain().crs << ", geotransform (" << G(t[0], 12) << ", "
+           << G(t[1]) << ", 0, " << G(t[3], 12) << ", 0, " << G(t[5]) << ")\n";
   } else {
     const std::string encoding = Get(args, "encoding", "base64");
     if (encoding != "base64" && encoding != "ascii") {
@@ -255,8 +255,7 @@ Status Export(Store* store, const Args& args, std::ostream& report) {
     VTIM_RETURN_IF_ERROR(WriteVti(args.at("out"), *view, &surface, *grid,
                                   encoding == "ascii" ? VtkEncoding::kAscii : VtkEncoding::kBase64, &note));
     report << "wrote " << args.at("out") << ": VTK ImageData (" << encoding << "), " << grid->nx << " x " << grid->ny
-           << " x " << view->layers() << " points, density and density_change in kg/m^3, " << GridText(*grid)
-           << "\n";
+           << " x " << view->layers() << " points, density and density_change in kg/m^3, " << GridText(*grid) << "\n";
   }
   if (!note.empty()) report << "note: " << note << "\n";
   return Status::Ok();
@@ -265,8 +264,8 @@ Status Export(Store* store, const Args& args, std::ostream& report) {
 Status Summary(Store* store, const Args& args, std::ostream& report) {
   std::vector<TerrainInfo> terrains;
   VTIM_RETURN_IF_ERROR(store->ListTerrains(&terrains));
-  report << "database " << store->path() << ": schema version " << store->schema_version() << ", "
-         << terrains.size() << " terrains (opened read-only)\n";
+  report << "database " << store->path() << ": schema version " << store->schema_version() << ", " << terrains.size()
+         << " terrains (opened read-only)\n";
   std::vector<std::string> names;
   if (args.count("terrain")) {
     names.push_back(args.at("terrain"));
@@ -289,14 +288,22 @@ struct Command {
 
 const Command kCommands[] = {
     {"summary", {"db", "terrain", "snapshot"}, {"db"}, Summary},
-    {"map", {"db", "terrain", "layer", "depth", "z-factor", "snapshot", "bbox", "px", "out"},
-     {"db", "terrain", "layer", "out"}, Map},
-    {"profile", {"db", "terrain", "from", "to", "step", "snapshot", "out"}, {"db", "terrain", "from", "to", "out"},
+    {"map",
+     {"db", "terrain", "layer", "depth", "z-factor", "snapshot", "bbox", "px", "out"},
+     {"db", "terrain", "layer", "out"},
+     Map},
+    {"profile",
+     {"db", "terrain", "from", "to", "step", "snapshot", "out"},
+     {"db", "terrain", "from", "to", "out"},
      ProfileCommand},
-    {"diff", {"db", "terrain", "a", "b", "layer", "depth", "bbox", "px", "out"}, {"db", "terrain", "a", "b", "layer", "out"},
+    {"diff",
+     {"db", "terrain", "a", "b", "layer", "depth", "bbox", "px", "out"},
+     {"db", "terrain", "a", "b", "layer", "out"},
      Diff},
-    {"export", {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "out"},
-     {"db", "terrain", "format", "out"}, Export},
+    {"export",
+     {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "out"},
+     {"db", "terrain", "format", "out"},
+     Export},
 };
 
 // 0 done, 1 failed, 2 bad command line.

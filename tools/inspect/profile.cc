@@ -76,7 +76,8 @@ Status WriteProfileCsv(const std::string& path, const Profile& profile) {
   std::ofstream f(path);
   if (!f) return Status::IOError("--out " + path + ": cannot write the file");
   f << "distance_m,x_m,y_m,before_m,after_m,change_m";
-  for (size_t k = 0; k < profile.layer_top.size(); ++k) f << ",density_" << Mid(profile.layer_top[k], profile.layer_bottom[k]) << "m";
+  for (size_t k = 0; k < profile.layer_top.size(); ++k)
+    f << ",density_" << Mid(profile.layer_top[k], profile.layer_bottom[k]) << "m";
   for (size_t k = 0; k < profile.layer_top.size(); ++k) {
     f << ",density_change_" << Mid(profile.layer_top[k], profile.layer_bottom[k]) << "m";
   }
@@ -112,8 +113,8 @@ Status WriteProfilePng(const std::string& path, const Profile& profile, const st
   const double d1 = s.back().distance > 0 ? s.back().distance : 1;
   auto polyline = [&](const Frame& f, auto value, Rgb c) {
     for (size_t k = 1; k < s.size(); ++k) {
-      image.Line(f.PixelX(s[k - 1].distance), f.PixelY(value(s[k - 1])), f.PixelX(s[k].distance),
-                 f.PixelY(value(s[k])), c);
+      image.Line(f.PixelX(s[k - 1].distance), f.PixelY(value(s[k - 1])), f.PixelX(s[k].distance), f.PixelY(value(s[k])),
+                 c);
     }
     if (s.size() == 1) image.Set(f.PixelX(s[0].distance), f.PixelY(value(s[0])), c);
   };
@@ -125,8 +126,10 @@ Status WriteProfilePng(const std::string& path, const Profile& profile, const st
   }
   const double pad = std::max(0.05 * (hi - lo), 0.005);
   const Frame surfaces{left, 40, plot_w, 180, 0, d1, lo - pad, hi + pad};
-  polyline(surfaces, [](const ProfileSample& p) { return p.before; }, kBefore);
-  polyline(surfaces, [](const ProfileSample& p) { return p.after; }, kAfter);
+  polyline(
+      surfaces, [](const ProfileSample& p) { return p.before; }, kBefore);
+  polyline(
+      surfaces, [](const ProfileSample& p) { return p.after; }, kAfter);
   DrawAxes(&image, surfaces, "", "height [m]: before (grey), after (red)");
   // 2. The change in height.
   double clo = 0, chi = 0;
@@ -136,7 +139,8 @@ Status WriteProfilePng(const std::string& path, const Profile& profile, const st
   }
   const double cpad = std::max(0.05 * (chi - clo), 1e-4);
   const Frame changes{left, 262, plot_w, 100, 0, d1, clo - cpad, chi + cpad};
-  polyline(changes, [](const ProfileSample& p) { return p.change; }, kAfter);
+  polyline(
+      changes, [](const ProfileSample& p) { return p.change; }, kAfter);
   DrawAxes(&image, changes, "", "change in height [m]");
   // 3. The density change by depth (initial depth of the layers), distance along x.
   const double depth = profile.layer_bottom.empty() ? 1 : profile.layer_bottom.back();

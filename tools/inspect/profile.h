@@ -15,13 +15,13 @@
 namespace vtim::inspect {
 
 struct ProfileSample {
-  double distance = 0;        // m from --from
-  double x = 0, y = 0;        // world m
-  double before = 0;          // undisturbed height, world z, m
-  double after = 0;           // deformed height, world z, m
-  double change = 0;          // after - before, m
-  std::vector<float> density; // kg/m^3, per layer, top first
-  std::vector<float> initial; // kg/m^3, the layers' initial density
+  double distance = 0;         // m from --from
+  double x = 0, y = 0;         // world m
+  double before = 0;           // undisturbed height, world z, m
+  double after = 0;            // deformed height, world z, m
+  double change = 0;           // after - before, m
+  std::vector<float> density;  // kg/m^3, per layer, top first
+  std::vector<float> initial;  // kg/m^3, the layers' initial density
 };
 
 struct Profile {

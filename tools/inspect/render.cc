@@ -108,9 +108,12 @@ Rgb ColourOf(Palette palette, double t) {
   static const Rgb sequential[] = {kNeutral, {254, 217, 118}, {253, 141, 60}, {227, 26, 28}, kSequentialHigh};
   static const Rgb grey[] = {{0, 0, 0}, {255, 255, 255}};
   switch (palette) {
-    case Palette::kDiverging: return Mix(diverging, 5, t);
-    case Palette::kSequential: return Mix(sequential, 5, t);
-    case Palette::kGrey: return Mix(grey, 2, t);
+    case Palette::kDiverging:
+      return Mix(diverging, 5, t);
+    case Palette::kSequential:
+      return Mix(sequential, 5, t);
+    case Palette::kGrey:
+      return Mix(grey, 2, t);
   }
   return kNeutral;
 }
@@ -206,15 +209,17 @@ std::vector<float> Hillshade(const Raster& heights, double z_factor) {
       const int span_y = std::min(j + 1, g.ny - 1) - std::max(j - 1, 0);
       const double dzdx = span_x == 0 ? 0.0
                                       : ((z(i + 1, j + 1) + 2 * z(i + 1, j) + z(i + 1, j - 1)) -
-                                         (z(i - 1, j + 1) + 2 * z(i - 1, j) + z(i - 1, j - 1))) / (4 * span_x * g.px);
+                                         (z(i - 1, j + 1) + 2 * z(i - 1, j) + z(i - 1, j - 1))) /
+                                            (4 * span_x * g.px);
       const double dzdy = span_y == 0 ? 0.0
                                       : ((z(i - 1, j + 1) + 2 * z(i, j + 1) + z(i + 1, j + 1)) -
-                                         (z(i - 1, j - 1) + 2 * z(i, j - 1) + z(i + 1, j - 1))) / (4 * span_y * g.px);
+                                         (z(i - 1, j - 1) + 2 * z(i, j - 1) + z(i + 1, j - 1))) /
+                                            (4 * span_y * g.px);
       const double slope = std::atan(std::hypot(dzdx, dzdy));
       // Aspect as a compass direction of the downhill side; light from the azimuth.
       const double aspect = std::atan2(-dzdx, -dzdy);
-      const double shade = std::cos(zenith) * std::cos(slope) + std::sin(zenith) * std::sin(slope) *
-                                                                    std::cos(azimuth - aspect);
+      const double shade =
+          std::cos(zenith) * std::cos(slope) + std::sin(zenith) * std::sin(slope) * std::cos(azimuth - aspect);
       out[size_t(j) * size_t(g.nx) + size_t(i)] = float(std::clamp(shade, 0.0, 1.0));
     }
   }

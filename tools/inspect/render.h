@@ -55,7 +55,7 @@ Rgb ColourOf(Palette palette, double t);  // t in [0, 1], clamped
 
 // A rectangle of the image and the data range it shows; y grows upward in data.
 struct Frame {
-  int x = 0, y = 0, w = 0, h = 0;   // image pixels, (x, y) the top-left corner
+  int x = 0, y = 0, w = 0, h = 0;  // image pixels, (x, y) the top-left corner
   double x0 = 0, x1 = 1, y0 = 0, y1 = 1;
   int PixelX(double v) const;
   int PixelY(double v) const;
@@ -81,16 +81,16 @@ std::vector<float> Hillshade(const Raster& heights, double z_factor);
 // inside the frame at (left, top); margins hold the axes, the title and the bar.
 struct MapLayout {
   int scale = 1;
-  int left = 0, top = 0;   // the map area's top-left corner
+  int left = 0, top = 0;      // the map area's top-left corner
   int width = 0, height = 0;  // the whole image
 };
 MapLayout LayoutMap(int nx, int ny);
 
 struct MapPicture {
   std::string title;
-  std::string unit;        // of the colour bar
+  std::string unit;  // of the colour bar
   Palette palette = Palette::kDiverging;
-  double lo = 0, hi = 1;   // the colour bar's range
+  double lo = 0, hi = 1;  // the colour bar's range
 };
 // Draws the raster (its values mapped to lo..hi; kGrey draws values as they are in
 // [0, 1]) with metric axes in world m and the colour bar.

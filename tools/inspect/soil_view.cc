@@ -41,7 +41,8 @@ StatusOr<std::unique_ptr<Store>> OpenReadOnly(const std::string& path, int busy_
   std::vector<TerrainInfo> terrains;
   Status s = (*store)->ListTerrains(&terrains);
   if (!s.ok()) {
-    if (s.message().find("database is locked") != std::string::npos || s.message().find("(sqlite 5)") != std::string::npos) {
+    if (s.message().find("database is locked") != std::string::npos ||
+        s.message().find("(sqlite 5)") != std::string::npos) {
       return Status::IOError("--db " + path + ": the file is locked by another program (waited " +
                              std::to_string(busy_timeout_ms) + " ms): " + s.message());
     }
@@ -51,7 +52,7 @@ StatusOr<std::unique_ptr<Store>> OpenReadOnly(const std::string& path, int busy_
 }
 
 StatusOr<SoilView> SoilView::Open(Store* store, const std::string& terrain, const std::string& snapshot,
-                                   const std::string& snapshot_option) {
+                                  const std::string& snapshot_option) {
   SoilView v;
   v.store_ = store;
   StatusOr<TerrainInfo> info = store->FindTerrain(terrain);
@@ -76,8 +77,8 @@ StatusOr<SoilView> SoilView::Open(Store* store, const std::string& terrain, cons
     VTIM_RETURN_IF_ERROR(store->ListSnapshots(v.terrain_.grid.terrain, &list));
     std::string names;
     for (const SnapshotInfo& s : list) names += ", '" + s.name + "'";
-    return Status::NotFound("--" + snapshot_option + " '" + snapshot + "': terrain '" + terrain + "' has no such snapshot (it has '" +
-                            kCurrentState + "' (the present state)" + names + ")");
+    return Status::NotFound("--" + snapshot_option + " '" + snapshot + "': terrain '" + terrain +
+                            "' has no such snapshot (it has '" + kCurrentState + "' (the present state)" + names + ")");
   }
   v.state_ = snapshot;
   v.version_ = *version;

@@ -19,10 +19,10 @@ namespace vtim::inspect {
 
 // The derived values of one soil column.
 struct ColumnValues {
-  double change = 0;    // m: berm - removed - sinkage (negative in a rut)
-  double sinkage = 0;   // m: compaction, sum over layers of H0 - H
-  double berm = 0;      // m of soil heaped here by bulldozing
-  double removed = 0;   // m of soil pushed out of here by bulldozing
+  double change = 0;             // m: berm - removed - sinkage (negative in a rut)
+  double sinkage = 0;            // m: compaction, sum over layers of H0 - H
+  double berm = 0;               // m of soil heaped here by bulldozing
+  double removed = 0;            // m of soil pushed out of here by bulldozing
   double vertical_energy = 0;    // J spent compressing the column's nodes
   double horizontal_energy = 0;  // J spent shearing and bulldozing here
   // The column differs from the resting state it was created in: a layer's density is
@@ -43,8 +43,8 @@ class SoilView {
 
   Store* store() const { return store_; }
   const TerrainInfo& terrain() const { return terrain_; }
-  const std::string& state_name() const { return state_; }  // "current" or the snapshot's name
-  int64_t version() const { return version_; }               // the soil version read
+  const std::string& state_name() const { return state_; }       // "current" or the snapshot's name
+  int64_t version() const { return version_; }                   // the soil version read
   double spacing() const { return terrain_.soil_grid_spacing; }  // m between columns
   int32_t columns_per_tile() const { return terrain_.soil_columns_per_tile; }
   int32_t layers() const { return int32_t(terrain_.layer_thickness.size()); }

@@ -105,9 +105,8 @@ Status PrintTerrainSummary(const SoilView& view, std::ostream& out) {
   out << ", mean " << G(s.mean_rut) << " m over the touched columns\n";
   out << "  displaced volume: " << G(s.displaced_volume) << " m^3 (compaction sinkage x column area)\n";
   out << "  berm volume: " << G(s.berm_volume) << " m^3; bulldozed out of ruts: " << G(s.removed_volume) << " m^3\n";
-  out << "  compacted soil: " << G(s.compacted_volume) << " m^3 in " << s.compacted_nodes
-      << " nodes, density change " << G(s.mean_density_change) << " kg/m^3 (volume-weighted mean), mass change "
-      << G(s.mass_change) << " kg\n";
+  out << "  compacted soil: " << G(s.compacted_volume) << " m^3 in " << s.compacted_nodes << " nodes, density change "
+      << G(s.mean_density_change) << " kg/m^3 (volume-weighted mean), mass change " << G(s.mass_change) << " kg\n";
   out << "  energy spent: " << G(s.vertical_energy + s.horizontal_energy) << " J (compaction " << G(s.vertical_energy)
       << " J, shear and bulldozing " << G(s.horizontal_energy) << " J)\n";
   if (view.store()->schema_version() < 4) {
