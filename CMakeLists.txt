@@ -60,6 +60,7 @@ if(NOT VTIM_DEVICE_ONLY)
   find_package(SQLite3 REQUIRED)
   find_package(Protobuf REQUIRED)
   find_package(gRPC CONFIG REQUIRED)
+  find_package(OpenSSL REQUIRED)  # libcrypto: token digests and checks of the TLS files
   find_package(GDAL REQUIRED)
   find_package(nlohmann_json REQUIRED)
   find_package(PNG REQUIRED)

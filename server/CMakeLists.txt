@@ -1,9 +1,10 @@
 # server/: the gRPC service over the engine and the store.
-add_library(vtim_server_lib STATIC src/server.cc src/terrain_service.cc src/status_map.cc src/sessions.cc)
+add_library(vtim_server_lib STATIC src/server.cc src/terrain_service.cc src/status_map.cc src/sessions.cc
+                                   src/token_table.cc src/method_roles.cc)
 target_include_directories(vtim_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(vtim_server_lib PUBLIC vtim_cache vtim_proto
-                                      PRIVATE vtim_db gRPC::grpc++_reflection)
+                                      PRIVATE vtim_db gRPC::grpc++_reflection OpenSSL::Crypto)
 if(VTIM_HAVE_CUDA)
   target_link_libraries(vtim_server_lib PRIVATE vtim_cuda)
   target_compile_definitions(vtim_server_lib PRIVATE VTIM_WITH_CUDA=1)

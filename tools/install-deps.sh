@@ -7,6 +7,7 @@ packages=(
   build-essential cmake ninja-build ccache pkg-config git
   libsqlite3-dev sqlite3 libeigen3-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  libssl-dev openssl
   libgtest-dev libgmock-dev libbenchmark-dev
   libgdal-dev gdal-bin nlohmann-json3-dev libpng-dev
   python3 python3-grpcio python3-protobuf
