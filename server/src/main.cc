@@ -1,6 +1,7 @@
 // vtim-server: serves one terrain database over gRPC.
 //   vtim-server --db FILE [--listen 127.0.0.1:50051] [--backend auto|cpu|cuda]
-//               [--cache-tiles N]
+//               [--cache-tiles N] [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]
+//               [--tokens FILE]
 // Prints "listening on HOST:PORT" once it serves; SIGINT or SIGTERM shut it down
 // cleanly.
 #include <csignal>
@@ -17,13 +18,20 @@ namespace {
 const char* kUsage =
     "usage: vtim-server --db FILE [--listen HOST:PORT] [--backend auto|cpu|cuda] [--cache-tiles N]\n"
     "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--step-threads N]\n"
+    "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
     "  --db FILE        terrain database made by vtim-import\n"
-    "  --listen ADDR    loopback address to serve (default 127.0.0.1:50051; port 0 picks one)\n"
+    "  --listen ADDR    address to serve (default 127.0.0.1:50051; port 0 picks one); other than\n"
+    "                   loopback it needs --tls-cert, --tls-key and --tokens\n"
     "  --backend NAME   auto (default): CUDA where built and a device is present, else cpu\n"
     "  --cache-tiles N  tile slots in the cache (default 1024)\n"
     "  --checkpoint-interval S  seconds between automatic checkpoints (default 1; 0: none)\n"
     "  --soil-cache-tiles N     soil state tiles kept in memory (default 256)\n"
-    "  --step-threads N         threads of a soil step (default 0: all cores)\n";
+    "  --step-threads N         threads of a soil step (default 0: all cores)\n"
+    "  --tls-cert FILE          PEM certificate (chain) of the server: serve TLS\n"
+    "  --tls-key FILE           PEM private key of that certificate, unencrypted\n"
+    "  --tls-client-ca FILE     PEM CA certificates: clients must present a certificate they signed\n"
+    "  --tokens FILE            lines 'read TOKEN' or 'write TOKEN': every call needs\n"
+    "                           'authorization: Bearer TOKEN' with the method's role (needs TLS)\n";
 
 int Fail(const std::string& m) {
   std::cerr << "vtim-server: " << m << "\n" << kUsage;
@@ -52,6 +60,13 @@ int main(int argc, char** argv) {
       const char* v = value("--listen");
       if (!v) return Fail("--listen needs HOST:PORT");
       options.listen = v;
+    } else if (a == "--tls-cert" || a == "--tls-key" || a == "--tls-client-ca" || a == "--tokens") {
+      const char* v = value(a.c_str());
+      if (!v || *v == '\0') return Fail(a + " needs a file");
+      if (a == "--tls-cert") options.tls_cert_path = v;
+      else if (a == "--tls-key") options.tls_key_path = v;
+      else if (a == "--tls-client-ca") options.tls_client_ca_path = v;
+      else options.tokens_path = v;
     } else if (a == "--backend") {
       const char* v = value("--backend");
       const std::string b = v ? v : "";
@@ -97,7 +112,7 @@ int main(int argc, char** argv) {
   }
   const std::string note = (*server)->backend_note();
   std::cout << "vtim-server: serving " << options.db_path << " with the " << (*server)->backend_name() << " backend"
-            << (note.empty() ? "" : " (" + note + ")") << "\nlistening on " << (*server)->address() << std::endl;
+            << (note.empty() ? "" : " (" + note + ")") << "; " << (*server)->security() << "\nlistening on " << (*server)->address() << std::endl;
   int received = 0;
   sigwait(&signals, &received);
   std::cout << "vtim-server: " << (received == SIGINT ? "SIGINT" : "SIGTERM") << ", shutting down" << std::endl;

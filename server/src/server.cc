@@ -11,6 +11,7 @@
 
 #include "sessions.h"
 #include "terrain_service.h"
+#include "transport_security.h"
 #include "vtim/db/store.h"
 #ifdef VTIM_WITH_CUDA
 #include "cuda_engine.h"
@@ -50,10 +51,28 @@ Status ServerOptions::Validate() const {
   if (listen.rfind(':') == std::string::npos) {
     return Status::InvalidArgument("--listen " + listen + ": expected HOST:PORT");
   }
+  const bool tls = !tls_cert_path.empty() || !tls_key_path.empty();
   if (!IsLoopbackAddress(listen)) {
-    return Status::InvalidArgument("--listen " + listen +
-                                   ": only loopback addresses (127.0.0.0/8, localhost, [::1]) are served; "
-                                   "listening elsewhere needs TLS and tokens, which this version does not have");
+    std::string missing;
+    auto need = [&missing](const std::string& path, const char* option) {
+      if (path.empty()) missing += std::string(missing.empty() ? "" : ", ") + option;
+    };
+    need(tls_cert_path, "--tls-cert FILE");
+    need(tls_key_path, "--tls-key FILE");
+    need(tokens_path, "--tokens FILE");
+    if (!missing.empty()) {
+      return Status::InvalidArgument("--listen " + listen +
+                                     " is not a loopback address (127.0.0.0/8, localhost, [::1]); serving it "
+                                     "needs TLS and tokens; missing: " + missing);
+    }
+  }
+  if (tls && tls_cert_path.empty()) return Status::InvalidArgument("--tls-key needs --tls-cert FILE");
+  if (tls && tls_key_path.empty()) return Status::InvalidArgument("--tls-cert needs --tls-key FILE");
+  if (!tls && !tls_client_ca_path.empty()) {
+    return Status::InvalidArgument("--tls-client-ca needs --tls-cert FILE and --tls-key FILE");
+  }
+  if (!tls && !tokens_path.empty()) {
+    return Status::InvalidArgument("--tokens needs --tls-cert FILE and --tls-key FILE: tokens are accepted over TLS only");
   }
   if (!(std::isfinite(checkpoint_interval_s) && checkpoint_interval_s >= 0 && checkpoint_interval_s <= 3600)) {
     return Status::InvalidArgument("--checkpoint-interval must be in [0, 3600] s");
@@ -75,6 +94,7 @@ struct Server::Impl {
   int port = 0;
   std::string host;
   std::string backend_note;  // why auto chose the CPU, if it did
+  std::string security;      // TransportSecurity::description
 };
 
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -100,7 +120,11 @@ Server::~Server() {
 
 StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   VTIM_RETURN_IF_ERROR(options.Validate());
+  // The security files first: a bad one stops the server before it opens the database.
+  StatusOr<TransportSecurity> security = MakeTransportSecurity(options);
+  if (!security.ok()) return security.status();
   auto impl = std::make_unique<Impl>();
+  impl->security = security->description;
   StatusOr<std::unique_ptr<Store>> store = Store::Open(options.db_path);
   if (!store.ok()) return store.status();
   impl->store = std::move(store).value();
@@ -129,7 +153,7 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(options.listen, grpc::InsecureServerCredentials(), &impl->port);
+  builder.AddListeningPort(options.listen, security->credentials, &impl->port);
   builder.SetMaxReceiveMessageSize(options.max_receive_bytes);
   builder.SetMaxSendMessageSize(options.max_send_bytes);
   builder.RegisterService(impl->service.get());
@@ -159,6 +183,7 @@ int Server::port() const { return impl_->port; }
 std::string Server::address() const { return impl_->host + ":" + std::to_string(impl_->port); }
 std::string Server::backend_name() const { return impl_->engine->backend_name(); }
 std::string Server::backend_note() const { return impl_->backend_note; }
+std::string Server::security() const { return impl_->security; }
 
 void Server::Shutdown() {
   impl_->server->GetHealthCheckService()->SetServingStatus(false);

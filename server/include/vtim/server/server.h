@@ -1,5 +1,6 @@
 // Server: a running vtim gRPC server over one terrain database: the store, the
-// engine, the Terrain service, the health service and server reflection.
+// engine, the Terrain service, the health service and server reflection, in
+// plaintext on loopback or over TLS with a token check of every call.
 //
 // Thread safety: Start() returns a server that gRPC's own threads serve; Shutdown()
 // may be called from any thread, once; Wait() blocks until it has happened.
@@ -26,7 +27,18 @@ struct ServerOptions {
   int max_receive_bytes = 8 << 20;
   int max_send_bytes = 32 << 20;
 
-  // Checks the fields; only loopback addresses are allowed (no TLS yet).
+  // Transport security (docs/API.md, "Security"). All empty: plaintext, no tokens,
+  // allowed on loopback addresses only. Any other address needs tls_cert_path,
+  // tls_key_path and tokens_path. On loopback, what is given is enforced.
+  std::string tls_cert_path;       // --tls-cert: PEM certificate (chain) of the server
+  std::string tls_key_path;        // --tls-key: its PEM private key, unencrypted; with tls_cert_path
+  std::string tls_client_ca_path;  // --tls-client-ca: PEM CAs; set: clients must present a certificate
+                                   // they signed (mutual TLS); needs TLS
+  std::string tokens_path;         // --tokens: tokens file (vtim/server/token_table.h); set: every call
+                                   // needs a token with the method's role; needs TLS
+
+  // Checks the fields: the paths' combinations and loopback-or-secured, not the
+  // files themselves (Server::Start reads them).
   Status Validate() const;
 };
 
@@ -42,6 +54,7 @@ class Server {
   std::string address() const;       // "127.0.0.1:<port>"
   std::string backend_name() const;  // "cpu" or "cuda"
   std::string backend_note() const;  // why --backend auto chose the CPU, or empty
+  std::string security() const;      // "plaintext, no tokens", "TLS, 3 tokens", "mutual TLS, 3 tokens"
   void Shutdown();
   void Wait();
 
