@@ -41,6 +41,9 @@ if(NOT VTIM_DEVICE_ONLY)
   vtim_test(crash_test SOURCES server/crash_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
   add_dependencies(crash_test vtim-server)
+  vtim_test(security_test SOURCES server/security_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
+  target_compile_definitions(security_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
+  add_dependencies(security_test vtim-server)
 endif()
 
 # GPU tests: built wherever nvcc is found, they skip with a message without a device.
