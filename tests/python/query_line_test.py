@@ -4,7 +4,10 @@
 Builds the demo terrain with vtim-import, starts vtim-server on a free loopback port,
 runs tools/python/vtim_query_line.py along a line clear of the NURBS patches, checks
 every printed height against the demo's formula and the RCI against its gradient,
-then stops the server with SIGTERM and expects a clean exit.
+then stops the server with SIGTERM and expects a clean exit. Then the same against a
+server with TLS and tokens (certificates made here with the openssl command): the
+example with --ca and --token-file gets the same rows, without a token it fails with
+UNAUTHENTICATED.
 """
 import argparse
 import math
@@ -40,6 +43,66 @@ def check_reflection(stubs, port):
     return []
 
 
+def start_server(bin_dir, db, extra):
+    """vtim-server on a free loopback port; returns (process, port)."""
+    server = subprocess.Popen([os.path.join(bin_dir, "vtim-server"), "--db", db, "--listen", "127.0.0.1:0"] + extra,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 30
+    while time.time() < deadline:
+        line = server.stdout.readline()
+        if not line:
+            break
+        m = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)
+        if m:
+            return server, int(m.group(1))
+    server.kill()
+    sys.exit("the server did not say where it listens")
+
+
+def stop_server(server, failures):
+    server.send_signal(signal.SIGTERM)
+    code = server.wait(timeout=30)
+    if code != 0:
+        failures.append(f"the server exited with {code} after SIGTERM")
+
+
+def run_example(a, port, extra):
+    return subprocess.run([sys.executable, a.example, "--target", f"127.0.0.1:{port}", "--terrain", "demo",
+                           "--from", "5", "60", "--to", "395", "80", "--points", "14", "--stubs", a.stubs] + extra,
+                          capture_output=True, text=True, timeout=60)
+
+
+def check_rows(out, failures):
+    rows = [r for r in out.stdout.splitlines() if r and not r.startswith("#") and not r.startswith("x,")]
+    if len(rows) != 14:
+        failures.append(f"expected 14 rows, got {len(rows)}:\n{out.stdout}")
+    for r in rows:
+        x, y, h, dh, nz, rci, uscs = r.split(",")
+        x, y, h, rci = float(x), float(y), float(h), float(rci)
+        if abs(h - demo_height(x, y)) > 1e-3:
+            failures.append(f"height at ({x}, {y}) is {h}, expected {demo_height(x, y):.4f}")
+        if abs(rci - (40 + 120 * x / 400)) > 0.2:
+            failures.append(f"RCI at x = {x} is {rci}")
+        if uscs not in ("CL", "SM"):
+            failures.append(f"USCS at ({x}, {y}) is {uscs}")
+        if float(dh) != 0.0:
+            failures.append(f"height change at ({x}, {y}) is {dh} on untouched soil")
+
+
+def make_certificates(tmp):
+    """A CA and a server certificate for 127.0.0.1 (EC P-256, one day)."""
+    key = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-noenc"]
+    p = lambda name: os.path.join(tmp, name)
+    with open(p("server.ext"), "w") as f:
+        f.write("subjectAltName=IP:127.0.0.1,DNS:localhost\n")
+    for command in (
+            ["req", "-x509"] + key + ["-keyout", p("ca.key"), "-out", p("ca.pem"), "-days", "1", "-subj", "/CN=ca"],
+            ["req"] + key + ["-keyout", p("server.key"), "-out", p("server.csr"), "-subj", "/CN=localhost"],
+            ["x509", "-req", "-in", p("server.csr"), "-CA", p("ca.pem"), "-CAkey", p("ca.key"), "-CAcreateserial",
+             "-out", p("server.pem"), "-days", "1", "-extfile", p("server.ext")]):
+        subprocess.run(["openssl"] + command, check=True, capture_output=True)
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--bin", required=True)
@@ -50,46 +113,42 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         db = os.path.join(tmp, "demo.sqlite")
         subprocess.run([os.path.join(a.bin, "vtim-import"), "demo", "--db", db], check=True)
-        server = subprocess.Popen([os.path.join(a.bin, "vtim-server"), "--db", db, "--listen", "127.0.0.1:0"],
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        server, port = start_server(a.bin, db, [])
         try:
-            port = None
-            deadline = time.time() + 30
-            while time.time() < deadline:
-                line = server.stdout.readline()
-                if not line:
-                    break
-                m = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)
-                if m:
-                    port = int(m.group(1))
-                    break
-            if port is None:
-                sys.exit("the server did not say where it listens")
-            out = subprocess.run([sys.executable, a.example, "--target", f"127.0.0.1:{port}", "--terrain", "demo",
-                                  "--from", "5", "60", "--to", "395", "80", "--points", "14", "--stubs", a.stubs],
-                                 capture_output=True, text=True, timeout=60)
+            out = run_example(a, port, [])
             if out.returncode != 0:
                 sys.exit(f"the example failed: {out.stderr}")
-            rows = [r for r in out.stdout.splitlines() if r and not r.startswith("#") and not r.startswith("x,")]
-            if len(rows) != 14:
-                failures.append(f"expected 14 rows, got {len(rows)}:\n{out.stdout}")
-            for r in rows:
-                x, y, h, dh, nz, rci, uscs = r.split(",")
-                x, y, h, rci = float(x), float(y), float(h), float(rci)
-                if abs(h - demo_height(x, y)) > 1e-3:
-                    failures.append(f"height at ({x}, {y}) is {h}, expected {demo_height(x, y):.4f}")
-                if abs(rci - (40 + 120 * x / 400)) > 0.2:
-                    failures.append(f"RCI at x = {x} is {rci}")
-                if uscs not in ("CL", "SM"):
-                    failures.append(f"USCS at ({x}, {y}) is {uscs}")
-                if float(dh) != 0.0:
-                    failures.append(f"height change at ({x}, {y}) is {dh} on untouched soil")
+            check_rows(out, failures)
             print(out.stdout)
             failures += check_reflection(a.stubs, port)
-            server.send_signal(signal.SIGTERM)
-            code = server.wait(timeout=30)
-            if code != 0:
-                failures.append(f"the server exited with {code} after SIGTERM")
+            stop_server(server, failures)
+        finally:
+            if server.poll() is None:
+                server.kill()
+
+        make_certificates(tmp)
+        token = "py-example-Qw8Er4Ty6Ui2"
+        with open(os.path.join(tmp, "tokens.txt"), "w") as f:
+            f.write(f"read {token}\n")
+        with open(os.path.join(tmp, "my-token.txt"), "w") as f:
+            f.write(token + "\n")
+        server, port = start_server(a.bin, db, ["--tls-cert", os.path.join(tmp, "server.pem"), "--tls-key",
+                                                os.path.join(tmp, "server.key"), "--tokens",
+                                                os.path.join(tmp, "tokens.txt")])
+        try:
+            ca = ["--ca", os.path.join(tmp, "ca.pem")]
+            out = run_example(a, port, ca + ["--token-file", os.path.join(tmp, "my-token.txt")])
+            if out.returncode != 0:
+                failures.append(f"the example with --ca and --token-file failed: {out.stderr}")
+            else:
+                check_rows(out, failures)
+            out = run_example(a, port, ca + ["--token", token])
+            if out.returncode != 0:
+                failures.append(f"the example with --ca and --token failed: {out.stderr}")
+            out = run_example(a, port, ca)
+            if out.returncode == 0 or "UNAUTHENTICATED" not in out.stderr:
+                failures.append(f"the example without a token did not fail with UNAUTHENTICATED: {out.stderr}")
+            stop_server(server, failures)
         finally:
             if server.poll() is None:
                 server.kill()

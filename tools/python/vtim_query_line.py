@@ -8,6 +8,10 @@ Example (against the demo terrain):
 Prints one row per point: x, y, height, change in height, normal z, RCI, USCS.
 Uses Debian's python3-grpcio and stubs generated from proto/ at build time
 (build/python; --stubs names another folder).
+
+A server started with --tls-cert and --tokens (docs/API.md, "Security"):
+    /usr/bin/python3 tools/python/vtim_query_line.py --target 127.0.0.1:50051 \
+        --ca ca.pem --token-file my-read-token.txt
 """
 import argparse
 import os
@@ -26,9 +30,28 @@ def main():
     parser.add_argument("--points", type=int, default=11, help="number of points on the line")
     parser.add_argument("--stubs", default=default_stubs, help="folder with the generated vtim Python stubs")
     parser.add_argument("--timeout", type=float, default=10.0, help="seconds per call")
+    parser.add_argument("--ca", help="PEM file of the CA that signed the server's certificate: connect with TLS")
+    parser.add_argument("--token", help="token sent as 'authorization: Bearer TOKEN' (needs --ca)")
+    parser.add_argument("--token-file", help="file whose first line is the token (not shown by ps, unlike --token)")
     args = parser.parse_args()
     if args.points < 1:
         parser.error("--points must be at least 1")
+    token = args.token
+    if args.token_file:
+        try:
+            with open(args.token_file) as f:
+                token = f.readline().strip()
+        except OSError as e:
+            parser.error(f"--token-file {args.token_file}: {e.strerror}")
+    if token and not args.ca:
+        parser.error("--token needs --ca: tokens are sent over TLS only")
+    root_certificates = None
+    if args.ca:
+        try:
+            with open(args.ca, "rb") as f:
+                root_certificates = f.read()
+        except OSError as e:
+            parser.error(f"--ca {args.ca}: {e.strerror}")
 
     sys.path.insert(0, args.stubs)
     try:
@@ -37,7 +60,15 @@ def main():
     except ImportError as e:
         sys.exit(f"vtim_query_line: {e} (run with /usr/bin/python3; build the project for the stubs in {args.stubs})")
 
-    channel = grpc.insecure_channel(args.target, options=[("grpc.max_receive_message_length", 64 << 20)])
+    options = [("grpc.max_receive_message_length", 64 << 20)]
+    if args.ca:
+        credentials = grpc.ssl_channel_credentials(root_certificates=root_certificates)
+        if token:
+            # Sends "authorization: Bearer TOKEN" with every call, over TLS only.
+            credentials = grpc.composite_channel_credentials(credentials, grpc.access_token_call_credentials(token))
+        channel = grpc.secure_channel(args.target, credentials, options=options)
+    else:
+        channel = grpc.insecure_channel(args.target, options=options)
     stub = terrain_pb2_grpc.TerrainStub(channel)
     try:
         terrains = stub.ListTerrains(terrain_pb2.ListTerrainsRequest(), timeout=args.timeout).terrains
