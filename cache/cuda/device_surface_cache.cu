@@ -372,7 +372,10 @@ struct DeviceSurfaceCache::Impl {
     for (uint64_t e = 0; e < new_entries; ++e) hps[e] = h + e;
     for (auto& [cells, p] : pools) {
       for (const SlotInfo& s : p.info) {
-        for (uint64_t k = 0; k < s.entry_count; ++k) dps[s.entry_first + k] = f + s.floats[k].first;
+        // A slot being filled by this page-in may not have all its ranges yet; its
+        // pointers are staged after every range is allocated.
+        const uint64_t ready = std::min<uint64_t>(s.entry_count, s.floats.size());
+        for (uint64_t k = 0; k < ready; ++k) dps[s.entry_first + k] = f + s.floats[k].first;
       }
     }
     VTIM_CUDA_OK(cudaMemcpyAsync(hp, hps.data(), new_entries * sizeof(void*), cudaMemcpyHostToDevice, stream),
@@ -487,12 +490,14 @@ struct DeviceSurfaceCache::Impl {
     }
     for (Incoming& t : in) {
       SlotInfo& s = p->info[t.slot];
-      s.entry_count = t.patches.size();
-      s.entry_first = entries.Allocate(s.entry_count);
-      while (s.entry_first == RangeAllocator::kNone) {
-        VTIM_RETURN_IF_ERROR(GrowArena(2 * entry_capacity + s.entry_count, float_capacity));
-        s.entry_first = entries.Allocate(s.entry_count);
+      const uint64_t count = t.patches.size();
+      uint64_t first = entries.Allocate(count);
+      while (first == RangeAllocator::kNone) {
+        VTIM_RETURN_IF_ERROR(GrowArena(2 * entry_capacity + count, float_capacity));
+        first = entries.Allocate(count);
       }
+      s.entry_first = first;
+      s.entry_count = count;
       for (const NurbsPatch& np : t.patches) {
         uint64_t fo = float_ranges.Allocate(np.data.size());
         while (fo == RangeAllocator::kNone) {

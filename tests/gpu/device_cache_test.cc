@@ -176,6 +176,31 @@ TEST_F(DeviceCacheTest, LeastRecentlyUsedTilesAreTheOnesEvicted) {
   }
 }
 
+// More patches than the arena first holds (4 entries a slot): it grows while tiles
+// are paged in, and every patch still evaluates as on the CPU.
+TEST_F(DeviceCacheTest, ManyPatchesGrowThePatchArena) {
+  const TerrainInfo& t = infos_[0];
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(0.0f, 30.0f);
+  for (int k = 0; k < 150; ++k) {  // 150 patches over 4 x 4 tiles of 8 m
+    const float x0 = u(rng), y0 = u(rng);
+    NurbsPatch p = RandomPatch(&rng, x0, y0, x0 + 3.0f, y0 + 2.5f);
+    cpu_source_.AddPatch(t.grid.terrain, p);
+    gpu_source_.AddPatch(t.grid.terrain, p);
+  }
+  EngineOptions o;
+  o.cache_tiles = 16;
+  cpu_ = std::make_unique<CpuEngine>(&cpu_source_, o);
+  auto gpu = MakeCudaEngine(&gpu_source_, o);
+  ASSERT_TRUE(gpu.ok()) << gpu.status().ToString();
+  gpu_ = std::move(gpu).value();
+  std::vector<double> x, y;
+  for (int k = 0; k < 4; ++k) {
+    Points(t, 16.0 * (k % 2), 16.0 * (k / 2), 16.0, 20000, &x, &y);  // 4 tiles a batch
+    ExpectSame(t, x, y);
+  }
+}
+
 // The pipeline alone: for 1e5 points the hash, de-duplication and look-up kernels,
 // and the evaluation, timed with CUDA events (warm cache). Prints; the benchmark
 // (gpu_query_bench) is where the numbers are recorded.
