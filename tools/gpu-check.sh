@@ -25,7 +25,7 @@ echo "== GPU tests"
 "$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
 grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|clustered r|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
 echo "== compute-sanitizer"
-filter='*OneStep*:DeviceCacheTest.ARepeated*:DeviceCacheTest.LeastRecently*:CudaEngineTest.*'
+filter='*OneStep*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
 echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
 compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
