@@ -1,0 +1,48 @@
+// vtim-drive's command line: every option with its default, unit and bound.
+// ParseOptions names the option and its bound in its error; the checks that need the
+// vehicle or the terrain (the torque limit, the turning radius, the extent) are in
+// run.cc. Thread safety: plain data.
+#pragma once
+
+#include <string>
+
+#include "vtim/base/status.h"
+
+namespace vtim::drive {
+
+// The documented start on the demo terrain: a nearly level spot (slope under 0.2 %)
+// on its CL soil, heading east.
+constexpr double kDemoStartX = 84, kDemoStartY = 167, kDemoStartHeadingDeg = 0;
+
+struct DriveOptions {
+  std::string server = "127.0.0.1:50051";  // --server HOST:PORT
+  std::string terrain = "demo";            // --terrain NAME
+  std::string vehicle = "car";             // --vehicle car|truck|8x8|FILE.json
+  std::string name;                        // --name: the session's name; "": "vtim-drive VEHICLE"
+  double speed = 3.0;                      // --speed M/S, [0, 40]; 0 holds the vehicle braked
+  bool torque_mode = false;                // --torque given
+  double torque = 0;                       // --torque NM per driven wheel, within the vehicle's limit
+  double duration = 0;                     // --duration S, simulated; 0: until the path ends
+  double distance = 0;                     // --distance M driven; 0: until the path ends
+  std::string path = "line:20";            // --path line:L | circle:R | eight:R
+  std::string path_csv;                    // --path-csv FILE (x,y per line); overrides --path
+  bool has_start = false;                  // --start given
+  double start_x = kDemoStartX, start_y = kDemoStartY;  // --start X,Y,HEADING: world m
+  double start_heading_deg = kDemoStartHeadingDeg;      // deg counter-clockwise from east
+  int repeat = 1;                          // --repeat N, [1, 1000]
+  std::string csv;                         // --csv FILE: one row per logged step
+  int csv_every = 1;                       // --csv-every N: log every N-th step, [1, 1000000]
+  bool quiet = false;                      // --quiet: no progress lines (the summary stays)
+  double dt = 1e-3;                        // --dt S, [1e-4, 0.01]: the client's and the server's step
+  bool unary = false;                      // --unary: StepWheels calls instead of one StreamWheels stream
+  int tire_rings = 0, tire_elements = 0;   // --tire-grid RINGSxELEMENTS: a coarser or finer tire; 0: the vehicle's
+  double connect_timeout_s = 5;            // s to wait for the server
+};
+
+// Parses argv. On --help, sets *help and returns OK. Errors read "--dt 0.5: must be
+// in [0.0001, 0.01] s".
+Status ParseOptions(int argc, char** argv, DriveOptions* out, bool* help);
+
+extern const char* const kUsage;
+
+}  // namespace vtim::drive

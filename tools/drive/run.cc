@@ -1,0 +1,338 @@
+#include "run.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <sstream>
+
+#include "client.h"
+#include "control.h"
+#include "dynamics.h"
+#include "report.h"
+#include "route.h"
+#include "vehicle.h"
+
+namespace vtim::drive {
+namespace {
+
+constexpr double kProgressEveryS = 1.0;  // s of wall time between progress lines
+
+std::atomic<bool> stop_requested{false};
+static_assert(std::atomic<bool>::is_always_lock_free, "RequestStop must be async-signal-safe");
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+std::string ExtentText(const v1::TerrainInfo& t) {
+  const v1::Extent& e = t.extent();
+  return "terrain '" + t.name() + "', whose extent is x in [" + Num(e.min_x()) + ", " + Num(e.max_x()) + "], y in [" +
+         Num(e.min_y()) + ", " + Num(e.max_y()) + "]";
+}
+
+bool Inside(const v1::Extent& e, double x, double y, double margin) {
+  return x >= e.min_x() + margin && x <= e.max_x() - margin && y >= e.min_y() + margin && y <= e.max_y() - margin;
+}
+
+// The radius of a circle: or eight: shape, 0 for others.
+double ShapeRadius(const std::string& shape) {
+  for (const char* kind : {"circle:", "eight:"}) {
+    if (shape.rfind(kind, 0) == 0) return std::atof(shape.c_str() + std::string(kind).size());
+  }
+  return 0;
+}
+
+v1::TireSpec ToProto(const TireChoice& t) {
+  v1::TireSpec s;
+  s.set_preset(t.preset);
+  s.set_radius(t.radius);
+  s.set_width(t.width);
+  s.set_rings(uint32_t(t.rings));
+  s.set_elements(uint32_t(t.elements));
+  s.set_radial_stiffness(t.radial_stiffness);
+  s.set_interradial_stiffness(t.interradial_stiffness);
+  s.set_radial_damping(t.radial_damping);
+  s.set_tread_tangential_stiffness(t.tread_tangential_stiffness);
+  s.set_tread_lateral_stiffness(t.tread_lateral_stiffness);
+  return s;
+}
+
+void SetWheel(const WheelPose& p, v1::WheelState* w) {
+  w->set_x(p.center.x);
+  w->set_y(p.center.y);
+  w->set_z(p.center.z);
+  w->set_qw(p.orientation.w);
+  w->set_qx(p.orientation.x);
+  w->set_qy(p.orientation.y);
+  w->set_qz(p.orientation.z);
+  w->set_vx(p.velocity.x);
+  w->set_vy(p.velocity.y);
+  w->set_vz(p.velocity.z);
+  w->set_wx(p.angular_velocity.x);
+  w->set_wy(p.angular_velocity.y);
+  w->set_wz(p.angular_velocity.z);
+}
+
+// The world xy of the unsteered axles' centre, the pure-pursuit reference point.
+Point2 Reference(const VehicleDynamics& v) {
+  const Vec3 p = v.position() + v.BodyAxis({v.spec().RearAxleX(), 0, 0});
+  return {p.x, p.y};
+}
+
+// The local checks of the options against the vehicle and the terrain.
+Status CheckAgainst(const DriveOptions& o, const VehicleSpec& spec, const v1::TerrainInfo& terrain,
+                    const Path& path, Point2 start) {
+  if (o.torque_mode && std::fabs(o.torque) > spec.torque_limit) {
+    return Status::InvalidArgument("--torque " + Num(o.torque) + ": must be within the " + spec.name +
+                                   "'s torque limit, [-" + Num(spec.torque_limit) + ", " + Num(spec.torque_limit) +
+                                   "] N m");
+  }
+  const double radius = o.path_csv.empty() ? ShapeRadius(o.path) : 0;
+  if (radius > 0 && radius < spec.MinTurningRadius()) {
+    return Status::InvalidArgument("--path " + o.path + ": the " + spec.name + " turns no tighter than a radius of " +
+                                   Num(std::ceil(spec.MinTurningRadius() * 10) / 10) + " m (wheelbase " +
+                                   Num(spec.Wheelbase()) + " m, steering " + Num(spec.max_steer_deg) + " deg)");
+  }
+  if (!Inside(terrain.extent(), start.x, start.y, 0)) {
+    return Status::InvalidArgument("--start " + Num(start.x) + "," + Num(start.y) + ": outside " + ExtentText(terrain));
+  }
+  // The whole vehicle must stay on the terrain along the path.
+  double reach = 0;
+  for (const WheelSpec& w : spec.wheels) reach = std::max(reach, std::hypot(w.position.x, w.position.y));
+  reach += spec.tire.Radius();
+  for (const Point2& p : path.points()) {
+    if (!Inside(terrain.extent(), p.x, p.y, reach)) {
+      return Status::InvalidArgument((o.path_csv.empty() ? "--path " + o.path : "--path-csv " + o.path_csv) +
+                                     ": the path comes within " + Num(reach) + " m (the " + spec.name +
+                                     "'s reach) of the edge of " + ExtentText(terrain) + " at (" + Num(p.x) + ", " +
+                                     Num(p.y) + ")");
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
+  StatusOr<VehicleSpec> loaded = LoadVehicle(o.vehicle);
+  if (!loaded.ok()) return loaded.status().WithContext("--vehicle");
+  VehicleSpec spec = std::move(loaded).value();
+  if (o.tire_rings > 0) spec.tire = spec.tire.WithGrid(o.tire_rings, o.tire_elements);
+  sum->vehicle = spec.name;
+  sum->wheels = spec.wheels.size();
+  sum->mass = spec.mass;
+
+  StatusOr<std::unique_ptr<TerrainClient>> connected = TerrainClient::Connect(o.server, o.connect_timeout_s);
+  if (!connected.ok()) return connected.status();
+  TerrainClient& client = **connected;
+  StatusOr<v1::TerrainInfo> terrain = client.GetTerrainInfo(o.terrain);
+  if (!terrain.ok()) return terrain.status();
+  StatusOr<v1::Stats> stats = client.GetStats();
+  if (stats.ok()) sum->backend = stats->backend();
+
+  // The start: given, the demo's documented point, or the extent's centre.
+  Point2 start{o.start_x, o.start_y};
+  double heading = o.start_heading_deg * kPi / 180;
+  if (!o.has_start && o.terrain != "demo") {
+    const v1::Extent& e = terrain->extent();
+    start = {0.5 * (e.min_x() + e.max_x()), 0.5 * (e.min_y() + e.max_y())};
+  }
+  StatusOr<Path> path = o.path_csv.empty() ? Path::FromShape(o.path, start, heading) : Path::FromCsv(o.path_csv);
+  if (!path.ok()) return path.status();
+  if (!o.path_csv.empty() && !o.has_start) {
+    start = path->points()[0];
+    heading = path->HeadingAt(0);
+  }
+  VTIM_RETURN_IF_ERROR(CheckAgainst(o, spec, *terrain, *path, start));
+
+  std::unique_ptr<CsvLog> csv;
+  if (!o.csv.empty()) {
+    StatusOr<std::unique_ptr<CsvLog>> opened = CsvLog::Open(o.csv, spec.wheels.size());
+    if (!opened.ok()) return opened.status();
+    csv = std::move(opened).value();
+  }
+
+  // Place the vehicle on the ground under its wheels: tilting it moves the wheels,
+  // so the ground is asked for again under the tilted wheels (millimetres after two).
+  VehicleDynamics vehicle(spec);
+  std::vector<Vec3> at = vehicle.LevelWheelCentres(start.x, start.y, heading);
+  for (int pass = 0; pass < 3; ++pass) {
+    std::vector<double> x, y;
+    for (const Vec3& p : at) {
+      x.push_back(p.x);
+      y.push_back(p.y);
+    }
+    StatusOr<std::vector<double>> ground = client.Heights(o.terrain, x, y);
+    if (!ground.ok()) return ground.status();
+    vehicle.Place(start.x, start.y, heading, *ground);
+    for (size_t i = 0; i < at.size(); ++i) at[i] = vehicle.Pose(i).center;
+  }
+
+  v1::OpenSessionRequest open;
+  open.set_name(o.name.empty() ? "vtim-drive " + spec.name : o.name);
+  open.set_terrain(o.terrain);
+  for (const WheelSpec& w : spec.wheels) {
+    v1::WheelSpec* ws = open.add_wheels();
+    ws->set_name(w.name);
+    *ws->mutable_tire() = ToProto(spec.tire);
+  }
+  VTIM_RETURN_IF_ERROR(client.OpenSession(open));
+  sum->session = client.session();
+
+  RouteOptions ro;
+  ro.repeat = o.repeat;
+  ro.speed = o.torque_mode ? 1.0 : o.speed;
+  ro.acceleration = spec.max_acceleration;
+  ro.wheelbase = spec.Wheelbase();
+  ro.lookahead_min = std::max(3.0, 1.8 * spec.Wheelbase());
+  ro.max_steer = spec.max_steer_deg * kPi / 180;
+  Route route(*path, ro);
+  sum->passes = route.passes();
+  SpeedController controller(spec);
+  const double steer_step = spec.steer_rate_deg_s * kPi / 180 * o.dt;
+  const double radius = spec.tire.Radius();
+
+  v1::StepWheelsRequest request;
+  request.set_dt(o.dt);
+  for (size_t i = 0; i < spec.wheels.size(); ++i) request.add_wheels();
+  v1::StepWheelsResponse response;
+  std::vector<SpindleLoad> loads(spec.wheels.size());
+  std::vector<DriveCommand> drives;
+  StepRow row;
+  row.wheels.resize(spec.wheels.size());
+
+  const auto wall_start = std::chrono::steady_clock::now();
+  auto next_progress = wall_start + std::chrono::duration<double>(kProgressEveryS);
+  double t = 0;
+  Status failure;
+  for (uint64_t k = 0;; ++k) {
+    if (stop_requested.load()) {
+      sum->ended_by = "an interrupt";
+      break;
+    }
+    if (o.duration > 0 && t >= o.duration - 0.5 * o.dt) {
+      sum->ended_by = "--duration";
+      break;
+    }
+    if (o.distance > 0 && sum->distance >= o.distance) {
+      sum->ended_by = "--distance";
+      break;
+    }
+    const Route::Command command = route.Update({vehicle.position().x, vehicle.position().y}, Reference(vehicle),
+                                                vehicle.Heading(), vehicle.ForwardSpeed(), o.dt);
+    sum->passes_done = route.pass() + (command.done ? 1 : 0);
+    if (command.done) {
+      sum->ended_by = "the path's end";
+      break;
+    }
+    sum->max_cross_track = std::max(sum->max_cross_track, route.cross_track());
+    vehicle.SetSteering(vehicle.steering() + std::clamp(command.steer - vehicle.steering(), -steer_step, steer_step),
+                        o.dt);
+    std::vector<WheelPose> poses(spec.wheels.size());
+    for (size_t i = 0; i < poses.size(); ++i) {
+      poses[i] = vehicle.Pose(i);
+      SetWheel(poses[i], request.mutable_wheels(int(i)));
+    }
+    request.set_sequence(k);
+    failure = client.Step(&request, !o.unary, &response);
+    if (!failure.ok()) {
+      sum->ended_by = "a server error";
+      break;
+    }
+    for (size_t i = 0; i < loads.size(); ++i) {
+      const v1::WheelOutput& w = response.wheels(int(i));
+      loads[i] = SpindleLoad{{w.fx(), w.fy(), w.fz()}, {w.mx(), w.my(), w.mz()}};
+    }
+    if (o.torque_mode) controller.Torque(route.reverse() ? -o.torque : o.torque, &drives);
+    else controller.Speed(vehicle, command.speed, o.dt, &drives);
+
+    // The row of this step: the state it started from and the server's outputs.
+    const bool log = csv && k % uint64_t(o.csv_every) == 0;
+    if (log) {
+      row.t = t;
+      row.position = vehicle.position();
+      row.euler = ToEuler(vehicle.orientation());
+      row.speed = vehicle.ForwardSpeed();
+    }
+    for (size_t i = 0; i < loads.size(); ++i) {
+      const v1::WheelOutput& w = response.wheels(int(i));
+      sum->soil_energy += w.energy();
+      if (w.sinkage() > sum->max_sinkage) {
+        sum->max_sinkage = w.sinkage();
+        sum->max_sinkage_wheel = int(i) + 1;
+      }
+      if (!log) continue;
+      WheelRow& r = row.wheels[i];
+      const WheelPose& p = poses[i];
+      const Vec3 heading_dir = Cross(p.axle, vehicle.BodyAxis({0, 0, 1}));
+      const double along = Dot(p.velocity, heading_dir), rim = vehicle.wheel(i).spin * radius;
+      r.sinkage = w.sinkage();
+      r.slip = w.slip_velocity();
+      r.force = loads[i].force;
+      r.energy = w.energy();
+      r.power = w.power();
+      r.center = p.center;
+      r.travel = vehicle.wheel(i).travel;
+      r.omega = vehicle.wheel(i).spin;
+      r.slip_ratio = (rim - along) / std::max({std::fabs(rim), std::fabs(along), 0.1});
+      r.contacts = w.contacts();
+    }
+    const Vec3 v = vehicle.velocity();
+    vehicle.Advance(loads, drives, o.dt);
+    if (log) {
+      for (size_t i = 0; i < loads.size(); ++i) row.wheels[i].torque = vehicle.wheel(i).torque;
+      csv->Write(row);
+    }
+    sum->distance += std::hypot(v.x, v.y) * o.dt;
+    t += o.dt;
+    sum->steps = k + 1;
+    const auto now = std::chrono::steady_clock::now();
+    if (progress && now >= next_progress) {
+      const double wall = std::chrono::duration<double>(now - wall_start).count();
+      std::fprintf(progress,
+                   "vtim-drive: t %.3f s, distance %.2f m, speed %.2f m/s, soil energy %s, %.1f steps/s, "
+                   "real-time factor %.4f\n",
+                   t, sum->distance, vehicle.ForwardSpeed(), Joules(sum->soil_energy).c_str(), double(sum->steps) / wall,
+                   t / wall);
+      std::fflush(progress);
+      next_progress = now + std::chrono::duration<double>(kProgressEveryS);
+    }
+  }
+  sum->wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+  sum->simulated_s = t;
+  sum->end_position = vehicle.position();
+  sum->end_heading = vehicle.Heading();
+  Status closed = client.Close();
+  if (csv) {
+    sum->csv_rows = csv->rows();
+    Status c = csv->Close();
+    if (closed.ok()) closed = c;
+  }
+  if (!failure.ok()) return failure;
+  return closed;
+}
+
+void RequestStop() { stop_requested.store(true); }
+
+void PrintSummary(const RunSummary& s, std::FILE* out) {
+  const double mean = s.simulated_s > 0 ? s.distance / s.simulated_s : 0;
+  std::fprintf(out, "vtim-drive: done at %s (pass %d of %d)\n", s.ended_by.c_str(), std::max(s.passes_done, 1),
+               std::max(s.passes, 1));
+  std::fprintf(out, "  vehicle      %s, %zu wheels, %.0f kg; session %s on the %s backend\n", s.vehicle.c_str(),
+               s.wheels, s.mass, s.session.c_str(), s.backend.c_str());
+  std::fprintf(out, "  distance     %.2f m in %.3f s simulated, mean speed %.2f m/s\n", s.distance, s.simulated_s, mean);
+  std::fprintf(out, "  steps        %llu in %.1f s wall: %.1f steps/s, real-time factor %.4f\n",
+               static_cast<unsigned long long>(s.steps), s.wall_s, s.wall_s > 0 ? double(s.steps) / s.wall_s : 0,
+               s.wall_s > 0 ? s.simulated_s / s.wall_s : 0);
+  std::fprintf(out, "  max sinkage  %.1f mm (wheel %d)\n", s.max_sinkage * 1e3, s.max_sinkage_wheel);
+  std::fprintf(out, "  soil energy  %s\n", Joules(s.soil_energy).c_str());
+  std::fprintf(out, "  end          x %.2f y %.2f z %.3f m, heading %.1f deg; at most %.2f m off the path\n",
+               s.end_position.x, s.end_position.y, s.end_position.z, s.end_heading * 180 / kPi, s.max_cross_track);
+  if (s.csv_rows > 0) std::fprintf(out, "  csv          %llu rows\n", static_cast<unsigned long long>(s.csv_rows));
+}
+
+}  // namespace vtim::drive
