@@ -61,3 +61,12 @@ endif()
 if(VTIM_HAVE_CUDA)
   vtim_test(gpu_test SOURCES gpu/soil_step_gpu_test.cc gpu/cuda_engine_test.cc gpu/device_cache_test.cc LIBS vtim_cuda)
 endif()
+
+if(NOT VTIM_DEVICE_ONLY)
+  # vtim-drive against a real vtim-server process; the test reads the car preset and the
+  # passenger-car tire to know what equilibrium to expect.
+  vtim_test(drive_test SOURCES drive/drive_test.cc LIBS vtim_drive_lib vtim_import_lib vtim_proto vtim_mechanics)
+  target_compile_definitions(drive_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
+                                                VTIM_DRIVE_BIN="$<TARGET_FILE:vtim-drive>")
+  add_dependencies(drive_test vtim-server vtim-drive)
+endif()
