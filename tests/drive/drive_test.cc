@@ -1,7 +1,8 @@
 // vtim-drive against a real vtim-server process on loopback over a demo database:
 // the car settles to static equilibrium, follows a line at its speed, closes a
 // circle, spends energy on the soil and logs it; two drives at once are two
-// sessions; bad options are refused by name. The tests use the car at dt = 5 ms
+// sessions; bad options are refused by name; a server with TLS and tokens is driven
+// with them and refuses the drive without. The tests use the car at dt = 5 ms
 // (10 ms on the circle) and coarser tire grids where the check is about the vehicle,
 // not the tire: docs/TOOLS.md shows the client's poses converged at these steps.
 #include <grpcpp/grpcpp.h>
@@ -9,6 +10,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -336,6 +338,54 @@ TEST_F(DriveTest, BadOptionsAreRefusedNamingTheOptionAndItsBound) {
   EXPECT_NE(p.Stderr().find("cannot reach vtim-server at 127.0.0.1:1 (UNAVAILABLE"), std::string::npos) << p.Stderr();
   EXPECT_EQ(Stats().sessions(), 0u) << "no refused run left a session open";
   EXPECT_EQ(Stats().steps(), 0u) << "and none stepped";
+}
+
+// A server with TLS and tokens (docs/API.md, "Security"): certificates made by the
+// openssl command at run time, a tokens file with a write and a read token.
+TEST(DriveSecurity, DrivesAServerWithTlsAndTokensAndReportsItsRefusals) {
+  TempDir dir;
+  const std::string d = dir.path().string() + "/", db = d + "demo.sqlite";
+  ASSERT_TRUE(testing::MakeDemoDatabase(db).ok());
+  std::ofstream(d + "server.ext") << "subjectAltName=IP:127.0.0.1,DNS:localhost\nextendedKeyUsage=serverAuth\n";
+  const std::string key = "-newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -noenc";
+  for (const std::string& c :
+       {"openssl req -x509 " + key + " -keyout " + d + "ca.key -out " + d + "ca.pem -days 2 -subj /CN=vtim-drive-ca",
+        "openssl req " + key + " -keyout " + d + "server.key -out " + d + "server.csr -subj /CN=localhost",
+        "openssl x509 -req -in " + d + "server.csr -CA " + d + "ca.pem -CAkey " + d + "ca.key -CAcreateserial -out " + d +
+            "server.pem -days 2 -extfile " + d + "server.ext"}) {
+    ASSERT_EQ(std::system((c + " >>" + d + "openssl.log 2>&1").c_str()), 0) << c;
+  }
+  const std::string write_token = "Dr1veWr1teT0ken5aQ9", read_token = "Dr1veRead0nly7kP3xZ";
+  std::ofstream(d + "tokens.txt") << "write " << write_token << "\nread " << read_token << "\n";
+  std::ofstream(d + "write-token.txt") << write_token << "\n";
+  ServerProcess server(VTIM_SERVER_BIN, {"--db", db, "--backend", "cpu", "--checkpoint-interval", "0", "--tls-cert",
+                                         d + "server.pem", "--tls-key", d + "server.key", "--tokens", d + "tokens.txt"});
+  ASSERT_FALSE(server.address().empty()) << "vtim-server did not start with TLS";
+  auto drive = [&](std::vector<std::string> extra, const std::string& tag, std::string* out, std::string* err) {
+    std::vector<std::string> args{VTIM_DRIVE_BIN, "--server", server.address(), "--quiet", "--speed", "2",
+                                  "--duration", "0.1", "--dt", "0.005", "--tire-grid", "10x60", "--start", "60,40,0"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    ChildProcess p(args, dir.path().string(), tag);
+    const int rc = p.Wait();
+    *out = p.Stdout();
+    *err = p.Stderr();
+    return rc;
+  };
+  std::string out, err;
+  EXPECT_EQ(drive({"--ca", d + "ca.pem", "--token-file", d + "write-token.txt"}, "good", &out, &err), 0) << err;
+  EXPECT_EQ(SummaryNumber(out, "steps        "), 20) << out;
+  EXPECT_EQ(drive({"--ca", d + "ca.pem"}, "no-token", &out, &err), 1);
+  EXPECT_NE(err.find("GetTerrainInfo: UNAUTHENTICATED: this server needs a token"), std::string::npos) << err;
+  EXPECT_EQ(drive({"--ca", d + "ca.pem", "--token", read_token}, "read-token", &out, &err), 1);
+  EXPECT_NE(err.find("OpenSession: PERMISSION_DENIED: /vtim.v1.Terrain/OpenSession needs the write role"),
+            std::string::npos)
+      << err;
+  EXPECT_EQ(drive({}, "plaintext", &out, &err), 1);
+  EXPECT_NE(err.find("cannot reach vtim-server at " + server.address()), std::string::npos) << err;
+  EXPECT_EQ(drive({"--token", write_token}, "token-without-tls", &out, &err), 2);
+  EXPECT_NE(err.find("--token needs --ca FILE: tokens are sent over TLS only"), std::string::npos) << err;
+  EXPECT_EQ(out.find(write_token), std::string::npos);
+  EXPECT_EQ(err.find(write_token), std::string::npos) << "no token is printed";
 }
 
 // The vehicles' statics, without a server.

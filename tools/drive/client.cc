@@ -53,10 +53,22 @@ TerrainClient::~TerrainClient() {
   }
 }
 
-StatusOr<std::unique_ptr<TerrainClient>> TerrainClient::Connect(const std::string& address, double timeout_s) {
+StatusOr<std::unique_ptr<TerrainClient>> TerrainClient::Connect(const std::string& address, const Transport& transport,
+                                                                 double timeout_s) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
-  auto channel = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
+  if (!transport.ca_pem.empty()) {
+    grpc::SslCredentialsOptions tls;
+    tls.pem_root_certs = transport.ca_pem;
+    tls.pem_cert_chain = transport.client_cert_pem;
+    tls.pem_private_key = transport.client_key_pem;
+    credentials = grpc::SslCredentials(tls);
+    if (!transport.token.empty()) {
+      credentials = grpc::CompositeChannelCredentials(credentials, grpc::AccessTokenCredentials(transport.token));
+    }
+  }
+  auto channel = grpc::CreateCustomChannel(address, credentials, args);
   // Ready, or a failure (connection refused: nothing listens there) ends the wait
   // before the deadline.
   const auto deadline = std::chrono::system_clock::now() + std::chrono::milliseconds(int64_t(timeout_s * 1000));
@@ -66,7 +78,8 @@ StatusOr<std::unique_ptr<TerrainClient>> TerrainClient::Connect(const std::strin
     if (failed || !channel->WaitForStateChange(state, deadline)) {
       return Status::IOError("cannot reach vtim-server at " + address + " (UNAVAILABLE: " +
                              (failed ? std::string("the connection failed") : "no answer within " + std::to_string(int(timeout_s)) + " s") +
-                             "); is it running, and is --server right?");
+                             "); is it running, is --server right, and does it serve " +
+                             (transport.ca_pem.empty() ? "plaintext (without --ca)?" : "TLS with a certificate --ca trusts?"));
     }
   }
 }

@@ -1,7 +1,7 @@
 // TerrainClient: vtim-drive's side of the public gRPC API (proto/vtim/v1/terrain.proto):
 // the terrain's extent, heights under the wheels, one session, and its steps either
 // on one StreamWheels stream (one request and one response per step, in order) or as
-// unary StepWheels calls. A failed call becomes a Status whose message reads
+// unary StepWheels calls; plaintext or TLS with a bearer token. A failed call becomes a Status whose message reads
 // "Call: GRPC_CODE: the server's message".
 // Thread safety: none; one simulation loop owns it.
 #pragma once
@@ -22,10 +22,20 @@ const char* GrpcCodeName(grpc::StatusCode code);
 // "Call: GRPC_CODE: message" as an error Status (OK stays OK).
 Status FromGrpc(const char* call, const grpc::Status& status);
 
+// How to reach the server: plaintext, or TLS (with a token and a client certificate
+// where the server asks for them; docs/API.md, "Security").
+struct Transport {
+  std::string ca_pem;           // PEM CA certificates; empty: plaintext
+  std::string token;            // sent as "authorization: Bearer TOKEN" with every call (TLS only)
+  std::string client_cert_pem;  // for mutual TLS, with client_key_pem
+  std::string client_key_pem;
+};
+
 class TerrainClient {
  public:
   // Connects to HOST:PORT, waiting up to `timeout_s` for the channel.
-  static StatusOr<std::unique_ptr<TerrainClient>> Connect(const std::string& address, double timeout_s);
+  static StatusOr<std::unique_ptr<TerrainClient>> Connect(const std::string& address, const Transport& transport,
+                                                          double timeout_s);
   ~TerrainClient();  // ends a stream still open (the session stays; see Close)
 
   StatusOr<v1::TerrainInfo> GetTerrainInfo(const std::string& terrain);

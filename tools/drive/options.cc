@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <sstream>
 
 namespace vtim::drive {
@@ -26,6 +27,10 @@ const char* const kUsage = R"(usage: vtim-drive [options]
   --tire-grid RxE        the tire on R rings x E elements, stiffness scaled to keep its load curve
   --name NAME            the session's name (default "vtim-drive VEHICLE")
   --quiet                no progress lines (the summary is still printed)
+  --ca FILE              connect with TLS, trusting the CA certificates in FILE (PEM)
+  --token TOKEN          send 'authorization: Bearer TOKEN' with every call (needs --ca)
+  --token-file FILE      the token from the first line of FILE (ps does not show it)
+  --client-cert FILE     a client certificate for mutual TLS (PEM), with --client-key FILE
 The run ends at the path's end (after --repeat), or at --duration or --distance, whichever
 comes first; SIGINT (Ctrl-C) or SIGTERM ends it after the present step. Exit status: 0 done,
 1 a server or run error, 2 a bad command line, 130 interrupted (the session is closed).
@@ -137,6 +142,19 @@ Status ParseOptions(int argc, char** argv, DriveOptions* o, bool* help) {
       VTIM_RETURN_IF_ERROR(IntRange(a, v, 1, 1000000, &o->csv_every));
     } else if (a == "--dt") {
       VTIM_RETURN_IF_ERROR(Range(a, v, 1e-4, 0.01, "s", &o->dt));
+    } else if (a == "--ca" || a == "--client-cert" || a == "--client-key") {
+      if (v.empty()) return Bad(a, "''", "a file name is required");
+      (a == "--ca" ? o->ca_file : a == "--client-cert" ? o->client_cert_file : o->client_key_file) = v;
+    } else if (a == "--token") {
+      if (v.empty()) return Bad(a, "''", "a token is required");
+      o->token = v;
+    } else if (a == "--token-file") {
+      std::ifstream in(v);
+      std::string line;
+      if (!in || !std::getline(in, line)) return Bad(a, v, "cannot read the file's first line");
+      const size_t b = line.find_first_not_of(" \t\r"), e = line.find_last_not_of(" \t\r");
+      if (b == std::string::npos) return Bad(a, v, "the first line holds no token");
+      o->token = line.substr(b, e - b + 1);
     } else if (a == "--tire-grid") {
       const size_t x = v.find('x');
       if (x == std::string::npos || !IntRange(a, v.substr(0, x), 1, 256, &o->tire_rings).ok() ||
@@ -148,6 +166,12 @@ Status ParseOptions(int argc, char** argv, DriveOptions* o, bool* help) {
     }
   }
   if (o->torque_mode && speed_given) return Status::InvalidArgument("--speed and --torque: give one of them");
+  if (!o->token.empty() && o->ca_file.empty()) {
+    return Status::InvalidArgument("--token needs --ca FILE: tokens are sent over TLS only");
+  }
+  if (o->client_cert_file.empty() != o->client_key_file.empty() || (!o->client_cert_file.empty() && o->ca_file.empty())) {
+    return Status::InvalidArgument("--client-cert and --client-key go together, and with --ca FILE");
+  }
   if (!o->torque_mode && o->speed == 0 && o->duration == 0) {
     return Status::InvalidArgument("--speed 0: the vehicle stays where it is; give --duration S");
   }

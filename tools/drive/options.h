@@ -37,6 +37,11 @@ struct DriveOptions {
   bool unary = false;                      // --unary: StepWheels calls instead of one StreamWheels stream
   int tire_rings = 0, tire_elements = 0;   // --tire-grid RINGSxELEMENTS: a coarser or finer tire; 0: the vehicle's
   double connect_timeout_s = 5;            // s to wait for the server
+  // Transport security (docs/API.md, "Security"): TLS when ca_file is given.
+  std::string ca_file;                     // --ca FILE: PEM CA certificates that signed the server's
+  std::string token;                       // --token TOKEN or the first line of --token-file FILE
+  std::string client_cert_file;            // --client-cert FILE: PEM, for mutual TLS
+  std::string client_key_file;             // --client-key FILE: its PEM private key
 };
 
 // Parses argv. On --help, sets *help and returns OK. Errors read "--dt 0.5: must be

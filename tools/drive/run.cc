@@ -4,8 +4,10 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <memory>
 #include <sstream>
+#include <tuple>
 
 #include "client.h"
 #include "control.h"
@@ -115,9 +117,113 @@ Status CheckAgainst(const DriveOptions& o, const VehicleSpec& spec, const v1::Te
   return Status::Ok();
 }
 
+// The certificates and keys of --ca, --client-cert and --client-key.
+StatusOr<Transport> ReadTransport(const DriveOptions& o) {
+  Transport t;
+  t.token = o.token;
+  for (auto [file, pem, option] : {std::tuple{&o.ca_file, &t.ca_pem, "--ca"},
+                                   {&o.client_cert_file, &t.client_cert_pem, "--client-cert"},
+                                   {&o.client_key_file, &t.client_key_pem, "--client-key"}}) {
+    if (file->empty()) continue;
+    std::ifstream in(*file, std::ios::binary);
+    std::stringstream text;
+    text << in.rdbuf();
+    *pem = text.str();
+    if (!in || pem->empty()) return Status::InvalidArgument(std::string(option) + " " + *file + ": cannot read the file");
+  }
+  return t;
+}
+
+// Puts the vehicle on the ground under its wheels: tilting it moves the wheels, so the
+// ground is asked for again under the tilted wheels (millimetres after two).
+Status PlaceVehicle(TerrainClient* client, const std::string& terrain, Point2 start, double heading,
+                    VehicleDynamics* vehicle) {
+  std::vector<Vec3> at = vehicle->LevelWheelCentres(start.x, start.y, heading);
+  for (int pass = 0; pass < 3; ++pass) {
+    std::vector<double> x, y;
+    for (const Vec3& p : at) {
+      x.push_back(p.x);
+      y.push_back(p.y);
+    }
+    StatusOr<std::vector<double>> ground = client->Heights(terrain, x, y);
+    if (!ground.ok()) return ground.status();
+    vehicle->Place(start.x, start.y, heading, *ground);
+    for (size_t i = 0; i < at.size(); ++i) at[i] = vehicle->Pose(i).center;
+  }
+  return Status::Ok();
+}
+
+v1::OpenSessionRequest SessionRequest(const DriveOptions& o, const VehicleSpec& spec) {
+  v1::OpenSessionRequest open;
+  open.set_name(o.name.empty() ? "vtim-drive " + spec.name : o.name);
+  open.set_terrain(o.terrain);
+  for (const WheelSpec& w : spec.wheels) {
+    v1::WheelSpec* ws = open.add_wheels();
+    ws->set_name(w.name);
+    *ws->mutable_tire() = ToProto(spec.tire);
+  }
+  return open;
+}
+
+RouteOptions RouteFor(const DriveOptions& o, const VehicleSpec& spec) {
+  RouteOptions r;
+  r.repeat = o.repeat;
+  r.speed = o.torque_mode ? 1.0 : o.speed;  // with --torque only the route's steering and end are used
+  r.acceleration = spec.max_acceleration;
+  r.wheelbase = spec.Wheelbase();
+  r.lookahead_min = std::max(3.0, 1.8 * spec.Wheelbase());
+  r.max_steer = spec.max_steer_deg * kPi / 180;
+  return r;
+}
+
+// Why the drive stops before its next step, or null.
+const char* StopReason(const DriveOptions& o, double t, const RunSummary& sum) {
+  if (stop_requested.load()) return "an interrupt";
+  if (o.duration > 0 && t >= o.duration - 0.5 * o.dt) return "--duration";
+  if (o.distance > 0 && sum.distance >= o.distance) return "--distance";
+  return nullptr;
+}
+
+// The CSV row of one step: the state it started from and the server's outputs (the
+// drive torques are known after the step).
+void FillRow(double t, const VehicleDynamics& vehicle, const std::vector<WheelPose>& poses,
+             const v1::StepWheelsResponse& response, StepRow* row) {
+  row->t = t;
+  row->position = vehicle.position();
+  row->euler = ToEuler(vehicle.orientation());
+  row->speed = vehicle.ForwardSpeed();
+  const double radius = vehicle.spec().tire.Radius();
+  for (size_t i = 0; i < poses.size(); ++i) {
+    const v1::WheelOutput& w = response.wheels(int(i));
+    const WheelPose& p = poses[i];
+    WheelRow& r = row->wheels[i];
+    const Vec3 heading = Cross(p.axle, vehicle.BodyAxis({0, 0, 1}));
+    const double along = Dot(p.velocity, heading), rim = vehicle.wheel(i).spin * radius;
+    r.sinkage = w.sinkage();
+    r.slip = w.slip_velocity();
+    r.force = {w.fx(), w.fy(), w.fz()};
+    r.energy = w.energy();
+    r.power = w.power();
+    r.center = p.center;
+    r.travel = vehicle.wheel(i).travel;
+    r.omega = vehicle.wheel(i).spin;
+    r.slip_ratio = (rim - along) / std::max({std::fabs(rim), std::fabs(along), 0.1});
+    r.contacts = w.contacts();
+  }
+}
+
+void PrintProgress(std::FILE* out, double t, const RunSummary& sum, double speed, double wall_s) {
+  std::fprintf(out,
+               "vtim-drive: t %.3f s, distance %.2f m, speed %.2f m/s, soil energy %s, %.1f steps/s, "
+               "real-time factor %.4f\n",
+               t, sum.distance, speed, Joules(sum.soil_energy).c_str(), double(sum.steps) / wall_s, t / wall_s);
+  std::fflush(out);
+}
+
 }  // namespace
 
 Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
+  // The vehicle, the server, the terrain, and the options checked against them.
   StatusOr<VehicleSpec> loaded = LoadVehicle(o.vehicle);
   if (!loaded.ok()) return loaded.status().WithContext("--vehicle");
   VehicleSpec spec = std::move(loaded).value();
@@ -125,15 +231,15 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   sum->vehicle = spec.name;
   sum->wheels = spec.wheels.size();
   sum->mass = spec.mass;
-
-  StatusOr<std::unique_ptr<TerrainClient>> connected = TerrainClient::Connect(o.server, o.connect_timeout_s);
+  StatusOr<Transport> transport = ReadTransport(o);
+  if (!transport.ok()) return transport.status();
+  StatusOr<std::unique_ptr<TerrainClient>> connected = TerrainClient::Connect(o.server, *transport, o.connect_timeout_s);
   if (!connected.ok()) return connected.status();
   TerrainClient& client = **connected;
   StatusOr<v1::TerrainInfo> terrain = client.GetTerrainInfo(o.terrain);
   if (!terrain.ok()) return terrain.status();
   StatusOr<v1::Stats> stats = client.GetStats();
   if (stats.ok()) sum->backend = stats->backend();
-
   // The start: given, the demo's documented point, or the extent's centre.
   Point2 start{o.start_x, o.start_y};
   double heading = o.start_heading_deg * kPi / 180;
@@ -148,7 +254,6 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
     heading = path->HeadingAt(0);
   }
   VTIM_RETURN_IF_ERROR(CheckAgainst(o, spec, *terrain, *path, start));
-
   std::unique_ptr<CsvLog> csv;
   if (!o.csv.empty()) {
     StatusOr<std::unique_ptr<CsvLog>> opened = CsvLog::Open(o.csv, spec.wheels.size());
@@ -156,70 +261,33 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
     csv = std::move(opened).value();
   }
 
-  // Place the vehicle on the ground under its wheels: tilting it moves the wheels,
-  // so the ground is asked for again under the tilted wheels (millimetres after two).
+  // The vehicle on the ground, its session, its driver.
   VehicleDynamics vehicle(spec);
-  std::vector<Vec3> at = vehicle.LevelWheelCentres(start.x, start.y, heading);
-  for (int pass = 0; pass < 3; ++pass) {
-    std::vector<double> x, y;
-    for (const Vec3& p : at) {
-      x.push_back(p.x);
-      y.push_back(p.y);
-    }
-    StatusOr<std::vector<double>> ground = client.Heights(o.terrain, x, y);
-    if (!ground.ok()) return ground.status();
-    vehicle.Place(start.x, start.y, heading, *ground);
-    for (size_t i = 0; i < at.size(); ++i) at[i] = vehicle.Pose(i).center;
-  }
-
-  v1::OpenSessionRequest open;
-  open.set_name(o.name.empty() ? "vtim-drive " + spec.name : o.name);
-  open.set_terrain(o.terrain);
-  for (const WheelSpec& w : spec.wheels) {
-    v1::WheelSpec* ws = open.add_wheels();
-    ws->set_name(w.name);
-    *ws->mutable_tire() = ToProto(spec.tire);
-  }
-  VTIM_RETURN_IF_ERROR(client.OpenSession(open));
+  VTIM_RETURN_IF_ERROR(PlaceVehicle(&client, o.terrain, start, heading, &vehicle));
+  VTIM_RETURN_IF_ERROR(client.OpenSession(SessionRequest(o, spec)));
   sum->session = client.session();
-
-  RouteOptions ro;
-  ro.repeat = o.repeat;
-  ro.speed = o.torque_mode ? 1.0 : o.speed;
-  ro.acceleration = spec.max_acceleration;
-  ro.wheelbase = spec.Wheelbase();
-  ro.lookahead_min = std::max(3.0, 1.8 * spec.Wheelbase());
-  ro.max_steer = spec.max_steer_deg * kPi / 180;
-  Route route(*path, ro);
+  Route route(*path, RouteFor(o, spec));
   sum->passes = route.passes();
   SpeedController controller(spec);
   const double steer_step = spec.steer_rate_deg_s * kPi / 180 * o.dt;
-  const double radius = spec.tire.Radius();
 
   v1::StepWheelsRequest request;
   request.set_dt(o.dt);
   for (size_t i = 0; i < spec.wheels.size(); ++i) request.add_wheels();
   v1::StepWheelsResponse response;
+  std::vector<WheelPose> poses(spec.wheels.size());
   std::vector<SpindleLoad> loads(spec.wheels.size());
   std::vector<DriveCommand> drives;
   StepRow row;
   row.wheels.resize(spec.wheels.size());
-
   const auto wall_start = std::chrono::steady_clock::now();
   auto next_progress = wall_start + std::chrono::duration<double>(kProgressEveryS);
   double t = 0;
   Status failure;
   for (uint64_t k = 0;; ++k) {
-    if (stop_requested.load()) {
-      sum->ended_by = "an interrupt";
-      break;
-    }
-    if (o.duration > 0 && t >= o.duration - 0.5 * o.dt) {
-      sum->ended_by = "--duration";
-      break;
-    }
-    if (o.distance > 0 && sum->distance >= o.distance) {
-      sum->ended_by = "--distance";
+    // The driver: the end, the steering and the target speed.
+    if (const char* reason = StopReason(o, t, *sum)) {
+      sum->ended_by = reason;
       break;
     }
     const Route::Command command = route.Update({vehicle.position().x, vehicle.position().y}, Reference(vehicle),
@@ -232,7 +300,7 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
     sum->max_cross_track = std::max(sum->max_cross_track, route.cross_track());
     vehicle.SetSteering(vehicle.steering() + std::clamp(command.steer - vehicle.steering(), -steer_step, steer_step),
                         o.dt);
-    std::vector<WheelPose> poses(spec.wheels.size());
+    // The server's step for the wheels' poses.
     for (size_t i = 0; i < poses.size(); ++i) {
       poses[i] = vehicle.Pose(i);
       SetWheel(poses[i], request.mutable_wheels(int(i)));
@@ -246,41 +314,17 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
     for (size_t i = 0; i < loads.size(); ++i) {
       const v1::WheelOutput& w = response.wheels(int(i));
       loads[i] = SpindleLoad{{w.fx(), w.fy(), w.fz()}, {w.mx(), w.my(), w.mz()}};
-    }
-    if (o.torque_mode) controller.Torque(route.reverse() ? -o.torque : o.torque, &drives);
-    else controller.Speed(vehicle, command.speed, o.dt, &drives);
-
-    // The row of this step: the state it started from and the server's outputs.
-    const bool log = csv && k % uint64_t(o.csv_every) == 0;
-    if (log) {
-      row.t = t;
-      row.position = vehicle.position();
-      row.euler = ToEuler(vehicle.orientation());
-      row.speed = vehicle.ForwardSpeed();
-    }
-    for (size_t i = 0; i < loads.size(); ++i) {
-      const v1::WheelOutput& w = response.wheels(int(i));
       sum->soil_energy += w.energy();
       if (w.sinkage() > sum->max_sinkage) {
         sum->max_sinkage = w.sinkage();
         sum->max_sinkage_wheel = int(i) + 1;
       }
-      if (!log) continue;
-      WheelRow& r = row.wheels[i];
-      const WheelPose& p = poses[i];
-      const Vec3 heading_dir = Cross(p.axle, vehicle.BodyAxis({0, 0, 1}));
-      const double along = Dot(p.velocity, heading_dir), rim = vehicle.wheel(i).spin * radius;
-      r.sinkage = w.sinkage();
-      r.slip = w.slip_velocity();
-      r.force = loads[i].force;
-      r.energy = w.energy();
-      r.power = w.power();
-      r.center = p.center;
-      r.travel = vehicle.wheel(i).travel;
-      r.omega = vehicle.wheel(i).spin;
-      r.slip_ratio = (rim - along) / std::max({std::fabs(rim), std::fabs(along), 0.1});
-      r.contacts = w.contacts();
     }
+    // The client's step: drives, then the vehicle's dynamics.
+    if (o.torque_mode) controller.Torque(route.reverse() ? -o.torque : o.torque, &drives);
+    else controller.Speed(vehicle, command.speed, o.dt, &drives);
+    const bool log = csv && k % uint64_t(o.csv_every) == 0;
+    if (log) FillRow(t, vehicle, poses, response, &row);
     const Vec3 v = vehicle.velocity();
     vehicle.Advance(loads, drives, o.dt);
     if (log) {
@@ -292,13 +336,7 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
     sum->steps = k + 1;
     const auto now = std::chrono::steady_clock::now();
     if (progress && now >= next_progress) {
-      const double wall = std::chrono::duration<double>(now - wall_start).count();
-      std::fprintf(progress,
-                   "vtim-drive: t %.3f s, distance %.2f m, speed %.2f m/s, soil energy %s, %.1f steps/s, "
-                   "real-time factor %.4f\n",
-                   t, sum->distance, vehicle.ForwardSpeed(), Joules(sum->soil_energy).c_str(), double(sum->steps) / wall,
-                   t / wall);
-      std::fflush(progress);
+      PrintProgress(progress, t, *sum, vehicle.ForwardSpeed(), std::chrono::duration<double>(now - wall_start).count());
       next_progress = now + std::chrono::duration<double>(kProgressEveryS);
     }
   }
