@@ -119,6 +119,15 @@ double Path::HeadingAt(double s) const {
   return std::atan2(points_[i + 1].y - points_[i].y, points_[i + 1].x - points_[i].x);
 }
 
+int Path::TurnAt(double s) const {
+  if (s < 0 || s >= length()) return 0;
+  const size_t i = Segment(s);
+  if (i + 2 >= points_.size()) return 0;
+  const double a = HeadingAt(s_[i]), b = std::atan2(points_[i + 2].y - points_[i + 1].y, points_[i + 2].x - points_[i + 1].x);
+  const double turn = std::remainder(b - a, 2 * kPi);
+  return turn > 1e-4 ? 1 : turn < -1e-4 ? -1 : 0;
+}
+
 double Path::Project(Point2 p, double lo, double hi) const {
   double best_s = std::clamp(lo, 0.0, length()), best_d = 1e300;
   for (size_t i = Segment(lo); i + 1 < points_.size() && s_[i] <= hi; ++i) {

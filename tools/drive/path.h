@@ -39,6 +39,9 @@ class Path {
   Point2 At(double s) const;
   // The heading (rad from east) of the path at arc length s.
   double HeadingAt(double s) const;
+  // The way the path turns at the end of the segment holding s: +1 left, -1 right, 0
+  // straight on (a turn of less than 1e-4 rad, and beyond the ends).
+  int TurnAt(double s) const;
   // The arc length of the point of the path nearest to p among s in [lo, hi], the
   // extensions before the start (s < 0) and beyond the end included where [lo, hi]
   // reaches them.

@@ -42,6 +42,7 @@ Route::Command Route::Update(Point2 position, Point2 reference, double heading, 
     remaining = p->path.length() - s_;
     target_speed_ = 0;
     trim_ = 0;
+    turn_ = 0;
   }
   // The CG's signed distance from the path (+: left of its direction).
   const Point2 on = p->path.At(s_);
@@ -63,6 +64,11 @@ Route::Command Route::Update(Point2 position, Point2 reference, double heading, 
   // The trim: an integral of the CG's offset steers out what pure pursuit leaves, the
   // CG ahead of the reference point on a curve, understeer and side slopes (in reverse
   // the same correction needs the opposite steering).
+  // What the trim holds on a curve is mostly the curve's (the CG's offset, understeer),
+  // mirrored when the path turns the other way: it changes sign with the turn.
+  const int turn = p->path.TurnAt(s_);
+  if (turn != 0 && turn_ != 0 && turn != turn_) trim_ = -trim_;
+  if (turn != 0) turn_ = turn;
   const double bound = options_.trim_limit / options_.trim_gain;
   trim_ = std::clamp(trim_ + lateral * dt, -bound, bound);
   c.steer = std::clamp(pursuit + (p->reverse ? 1 : -1) * options_.trim_gain * trim_, -options_.max_steer,

@@ -62,6 +62,7 @@ class Route {
   double target_speed_ = 0;  // m/s, magnitude, the ramp's state
   double cross_track_ = 0;
   double trim_ = 0;          // m s, the integral of the CG's signed offset on this pass
+  int turn_ = 0;             // the way the path turned where it last turned (+1 left, -1 right)
 };
 
 }  // namespace vtim::drive

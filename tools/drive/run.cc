@@ -225,7 +225,11 @@ void PrintProgress(std::FILE* out, double t, const RunSummary& sum, double speed
 Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   // The vehicle, the server, the terrain, and the options checked against them.
   StatusOr<VehicleSpec> loaded = LoadVehicle(o.vehicle);
-  if (!loaded.ok()) return loaded.status().WithContext("--vehicle");
+  if (!loaded.ok()) {
+    // "--vehicle buggy.json: wheels[0].position: ..." (the message starts with the file).
+    const std::string m = "--vehicle " + loaded.status().message();
+    return loaded.status().code() == Status::Code::kNotFound ? Status::NotFound(m) : Status::InvalidArgument(m);
+  }
   VehicleSpec spec = std::move(loaded).value();
   if (o.tire_rings > 0) spec.tire = spec.tire.WithGrid(o.tire_rings, o.tire_elements);
   sum->vehicle = spec.name;
