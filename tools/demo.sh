@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
 # The main job on the built-in demo: installs what is missing, builds, creates the
-# demo terrain in a local SQLite file, starts vtim-server on loopback (CPU backend
-# when no GPU), queries it with the Python example client, and stops the server.
+# demo terrain in a local SQLite file, starts vtim-server on loopback (the CUDA
+# backend where a GPU is found, else the CPU), drives the 8x8 preset across the
+# terrain twice in the same track (forward, then back) and once crossing it, stops
+# the server, and writes the maps and a profile of the ruts with vtim-inspect.
 # Everything it writes goes to demo-output/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash tools/install-deps.sh
 bash tools/build.sh
 out="$PWD/demo-output"
+rm -rf "$out"
 mkdir -p "$out"
 db="$out/vtim-demo.sqlite"
-rm -f "$db" "$db-wal" "$db-shm"
 build/bin/vtim-import demo --db "$db"
 build/bin/vtim-server --db "$db" --listen 127.0.0.1:0 >"$out/server.log" 2>&1 &
 server=$!
@@ -23,8 +25,43 @@ done
 address=$(sed -n 's/^listening on //p' "$out/server.log")
 cat "$out/server.log"
 /usr/bin/python3 tools/python/vtim_query_line.py --target "$address" --terrain demo \
-  --from 5 150 --to 395 150 --points 40 | tee "$out/query-line.csv"
-kill -TERM $server
+  --from 5 150 --to 395 150 --points 40 >"$out/query-line.csv"
+
+# The drive. The demo's soil grid is 10 cm x 12 layers of 5 cm. On the CPU a coarser
+# tire (12 rings x 72 elements, its stiffness scaled to keep its load curve) and
+# dt = 5 ms keep the drive to a couple of minutes; the GPU takes the same settings.
+if grep -q "with the cuda backend" "$out/server.log"; then
+  echo "vtim demo: the server runs the CUDA backend"
+else
+  echo "vtim demo: no usable GPU, so the server runs the CPU backend; the 8x8 drives a coarser tire (12x72) at" \
+       "dt = 5 ms, which this CPU steps at a fraction of real time (the drive prints its real-time factor)"
+fi
+drive=(build/bin/vtim-drive --server "$address" --terrain demo --vehicle 8x8 --tire-grid 12x72 --dt 0.005)
+"${drive[@]}" --start 144,160,0 --path line:24 --repeat 2 --csv "$out/drive-track.csv" | tee "$out/drive-track.txt"
+"${drive[@]}" --start 156,155,90 --path line:16 --csv "$out/drive-cross.csv" | tee "$out/drive-cross.txt"
+kill -TERM $server  # the server writes its last checkpoint before it exits
 wait $server
 trap - EXIT
-echo "vtim demo: database $db, server log $out/server.log, heights along y = 150 m in $out/query-line.csv"
+
+# What the driving did to the soil, from the database alone.
+inspect=build/bin/vtim-inspect
+"$inspect" summary --db "$db" --terrain demo | tee "$out/summary.txt"
+box=140,150,172,172
+"$inspect" map --db "$db" --terrain demo --layer dz --bbox $box --px 0.05 --out "$out/dz.png"
+"$inspect" map --db "$db" --terrain demo --layer berm --bbox $box --px 0.05 --out "$out/berm.png"
+"$inspect" map --db "$db" --terrain demo --layer density --depth 0.1 --bbox $box --px 0.05 --out "$out/density-0.1m.png"
+"$inspect" map --db "$db" --terrain demo --layer energy --bbox $box --px 0.05 --out "$out/energy.png"
+"$inspect" map --db "$db" --terrain demo --layer relief --z-factor 20 --bbox $box --px 0.05 --out "$out/relief.png"
+"$inspect" profile --db "$db" --terrain demo --from 150,156 --to 150,164 --step 0.02 --out "$out/profile-track"
+"$inspect" export --db "$db" --terrain demo --layer dz --format geotiff --bbox $box --px 0.05 --out "$out/dz.tif"
+"$inspect" export --db "$db" --terrain demo --format vtk --bbox $box --out "$out/soil.vti"
+echo
+echo "vtim demo: everything is in $out:"
+echo "  database              $db (open it with vtim-inspect or sqlite3)"
+echo "  server log            $out/server.log"
+echo "  heights along y=150   $out/query-line.csv (the Python example client)"
+echo "  drives                $out/drive-track.csv, $out/drive-cross.csv (and their summaries, .txt)"
+echo "  summary               $out/summary.txt"
+echo "  maps (PNG)            $out/dz.png, berm.png, density-0.1m.png, energy.png, relief.png"
+echo "  profile across track  $out/profile-track.png and .csv"
+echo "  for QGIS / ParaView   $out/dz.tif (GeoTIFF), $out/soil.vti (VTK image data)"
