@@ -12,6 +12,7 @@ namespace {
 
 constexpr int kThreads = kSoilPatch * kSoilPatch;  // per block: one patch of one layer
 constexpr int kDepthThreads = 256;
+constexpr size_t kMaxFrontierBytes = 96 * 1024;  // dynamic shared memory of the walk
 
 struct DeviceRegion {
   int32_t nx, ny, layers;
@@ -69,16 +70,149 @@ __device__ void ForUsedClusters(const ClusterCell* cells, int total, const Patch
   }
 }
 
+// The cluster tree on the device: each level's clusters in their parents' order, so
+// a cluster's children are one run of the level below.
+struct ClusterTree {
+  const ClusterCell* cells;
+  const int* child_first;
+  const int* child_count;
+  int top_first, top_count;
+  int cap;  // frontier capacity (FrontierBound); 0: walk by scanning every cluster
+};
+
+// Appends the threads' flagged values to out[*size] in thread order (deterministic).
+// Past `capacity` nothing is written and *error is set.
+__device__ void AppendInOrder(bool flag, int value, int* out, int* size, int capacity, int* warp_counts, int* error) {
+  const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
+  const unsigned mask = __ballot_sync(0xffffffffu, flag);
+  if (lane == 0) warp_counts[warp] = __popc(mask);
+  __syncthreads();
+  int before = *size;
+  for (int w = 0; w < warp; ++w) before += warp_counts[w];
+  if (flag) {
+    const int at = before + __popc(mask & ((1u << lane) - 1u));
+    if (at < capacity) {
+      out[at] = value;
+    } else {
+      atomicExch(error, 1);
+    }
+  }
+  __syncthreads();
+  if (threadIdx.x == 0) {
+    for (int w = 0; w < kThreads / 32; ++w) *size += warp_counts[w];
+    if (*size > capacity) *size = capacity;
+  }
+  __syncthreads();
+}
+
+// The clusters a patch's nodes sum, walking the tree from the top: a cluster far
+// enough for the patch is used (its parent, having been walked into, was not); one
+// that is not hands its children to the next round. The same set as ClusterUsed over
+// every cluster (the CPU's scan), found by testing about as many clusters as are
+// used. consume(list, n) runs in every thread for each chunk of used clusters.
+// Shared: list[kList], and in `frontier` 3 x cap ints.
+template <typename Consume>
+__device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z, float ratio, int* list, int* count,
+                             int* frontier_shared, int* warp_counts, int* sizes, int* error, Consume consume) {
+  int* frontier = frontier_shared;
+  int* next = frontier_shared + t.cap;
+  int* offsets = frontier_shared + 2 * t.cap;
+  if (threadIdx.x == 0) {
+    *count = 0;
+    sizes[0] = -1;  // round 0 walks the top level's run
+  }
+  __syncthreads();
+  while (true) {
+    // This round's clusters: the top run, or the children of the frontier.
+    const int f = sizes[0];
+    int total;
+    if (f < 0) {
+      total = t.top_count;
+    } else {
+      // Exclusive prefix of the frontier's child counts: each thread a stretch, then
+      // the stretches' sums in order.
+      const int per = (f + kThreads - 1) / kThreads, first = int(threadIdx.x) * per;
+      const int last = min(f, first + per);
+      int sum = 0;
+      for (int k = first; k < last; ++k) sum += t.child_count[frontier[k]];
+      __shared__ int partial[kThreads];
+      partial[threadIdx.x] = sum;
+      __syncthreads();
+      if (threadIdx.x == 0) {
+        int run = 0;
+        for (int k = 0; k < kThreads; ++k) {
+          const int v = partial[k];
+          partial[k] = run;
+          run += v;
+        }
+        sizes[2] = run;
+      }
+      __syncthreads();
+      int run = partial[threadIdx.x];
+      for (int k = first; k < last; ++k) {
+        offsets[k] = run;
+        run += t.child_count[frontier[k]];
+      }
+      __syncthreads();
+      total = sizes[2];
+    }
+    if (total == 0) break;
+    if (threadIdx.x == 0) sizes[1] = 0;
+    __syncthreads();
+    for (int base = 0; base < total; base += kThreads) {
+      const int e = base + int(threadIdx.x);
+      int c = -1;
+      if (e < total) {
+        if (f < 0) {
+          c = t.top_first + e;
+        } else {
+          int lo = 0, hi = f - 1;  // the last frontier entry whose offset is <= e
+          while (lo < hi) {
+            const int mid = (lo + hi + 1) >> 1;
+            if (offsets[mid] <= e) lo = mid; else hi = mid - 1;
+          }
+          c = t.child_first[frontier[lo]] + (e - offsets[lo]);
+        }
+      }
+      const bool far = c >= 0 && ClusterFar(t.cells[c], box, z, ratio);
+      AppendInOrder(far, c, list, count, kList, warp_counts, error);
+      // The next frontier; its bound holds by construction (FrontierBound), an
+      // overflow is reported rather than written past the end.
+      AppendInOrder(c >= 0 && !far, c, next, &sizes[1], t.cap, warp_counts, error);
+      const int n = *count;
+      if (n > kList - kThreads) {
+        consume(list, n);
+        __syncthreads();
+        if (threadIdx.x == 0) *count = 0;
+        __syncthreads();
+      }
+    }
+    // The next round walks the children of the clusters that were not far enough.
+    const int nf = sizes[1];
+    for (int k = int(threadIdx.x); k < nf; k += kThreads) frontier[k] = next[k];
+    __syncthreads();
+    if (threadIdx.x == 0) sizes[0] = nf;
+    __syncthreads();
+    if (nf == 0) break;
+  }
+  const int n = *count;
+  if (n > 0) consume(list, n);
+  __syncthreads();
+}
+
 // One block per patch of kSoilPatch x kSoilPatch columns and layer (blockIdx.y), one
 // thread per node: the patch's clusters (ClusterUsed, as on the CPU) staged as lists
 // of indices in shared memory; stress, compaction, and the energy shared among the
 // clusters (reduced over the warp before the atomics).
-__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads,
-                                    const ClusterCell* cells, int total, float ratio, const float* layer_z, float dt,
-                                    float* stress, float* compression, float* energy_out, double* share) {
+__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
+                                    int total, float ratio, const float* layer_z, float dt, float* stress,
+                                    float* compression, float* energy_out, double* share, int* error) {
   __shared__ int list[kList];
   __shared__ int count;
   __shared__ int warp_counts[kThreads / 32];
+  __shared__ int sizes[3];
+  extern __shared__ int frontier[];  // 3 x tree.cap ints
+  const ClusterCell* cells = tree.cells;
   const int k = int(blockIdx.y);
   const int patches_x = (r.nx + kSoilPatch - 1) / kSoilPatch;
   const int px = int(blockIdx.x) % patches_x, py = int(blockIdx.x) / patches_x;
@@ -100,7 +234,14 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   const SoilConstants s = r.constants[live ? r.soil_class[column] : 0];
   const float v = live ? ConcentrationFactor(s, r.nodes[node].density) : 3.0f;
   float sigma = 0, positive = 0;
-  ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, [&](const int* l, int n) {
+  auto walk = [&](auto consume) {
+    if (tree.cap > 0) {
+      WalkClusters(tree, box, z_choice, ratio, list, &count, frontier, warp_counts, sizes, error, consume);
+    } else {
+      ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, consume);
+    }
+  };
+  walk([&](const int* l, int n) {
     if (!live) return;
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
@@ -121,7 +262,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   // The energy's shares: a second pass over the clusters, only in blocks with energy.
   if (!__syncthreads_or(energy > 0.0f)) return;
   const float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
-  ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, [&](const int* l, int n) {
+  walk([&](const int* l, int n) {
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
       float part = 0;
@@ -151,7 +292,7 @@ struct Workspace {
     void* p = nullptr;
     size_t bytes = 0;
   };
-  Buffer buffers[12];
+  Buffer buffers[16];
   ~Workspace() {
     for (Buffer& b : buffers) cudaFree(b.p);
     for (cudaEvent_t e : ev) {
@@ -238,6 +379,21 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_RETURN_IF_ERROR(w.Get(9, &d_compression, nodes));
     VTIM_RETURN_IF_ERROR(w.Get(10, &d_energy, nodes));
     VTIM_RETURN_IF_ERROR(w.Get(11, &d_share, all.size()));
+    int *d_child_first, *d_child_count, *d_error;
+    VTIM_RETURN_IF_ERROR(w.Get(12, &d_child_first, all.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(13, &d_child_count, all.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(14, &d_error, 1));
+    // The walk's frontier in dynamic shared memory; a bound too large for it falls
+    // back to scanning every cluster (the same set, more tests).
+    int cap = FrontierBound(r, h, cluster_ratio);
+    if (size_t(cap) * 3 * sizeof(int) > kMaxFrontierBytes) cap = 0;
+    if (!all.empty()) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(d_child_first, h.child_first.data(), all.size() * sizeof(int), cudaMemcpyHostToDevice,
+                                   stream), "copy children");
+      VTIM_CUDA_OK(cudaMemcpyAsync(d_child_count, h.child_count.data(), all.size() * sizeof(int), cudaMemcpyHostToDevice,
+                                   stream), "copy children");
+    }
+    VTIM_CUDA_OK(cudaMemsetAsync(d_error, 0, sizeof(int), stream), "memset");
     cudaEventRecord(e0, stream);
     VTIM_CUDA_OK(cudaMemcpyAsync(d_nodes, r.nodes, nodes * sizeof(SoilNode), cudaMemcpyHostToDevice, stream), "copy nodes");
     VTIM_CUDA_OK(cudaMemcpyAsync(d_thickness, r.layer_thickness, size_t(r.layers) * sizeof(float), cudaMemcpyHostToDevice,
@@ -260,8 +416,13 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
     NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
     const dim3 grid(unsigned(SoilPatchesX(r) * SoilPatchesY(r)), unsigned(r.layers));
-    StressAndCompaction<<<grid, kThreads, 0, stream>>>(dr, d_depth, d_loads, d_cells, int(all.size()), cluster_ratio,
-                                                       d_layer_z, dt, d_stress, d_compression, d_energy, d_share);
+    static const cudaError_t attribute = cudaFuncSetAttribute(
+        StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(kMaxFrontierBytes));
+    VTIM_CUDA_OK(attribute, "shared memory attribute");
+    const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap};
+    StressAndCompaction<<<grid, kThreads, size_t(cap) * 3 * sizeof(int), stream>>>(
+        dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio, d_layer_z, dt, d_stress, d_compression, d_energy,
+        d_share, d_error);
     VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
     cudaEventRecord(e2, stream);
     stress->resize(nodes);
@@ -282,8 +443,11 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
       VTIM_CUDA_OK(cudaMemcpyAsync(shares.data(), d_share, all.size() * sizeof(double), cudaMemcpyDeviceToHost, stream),
                    "copy shares");
     }
+    int error = 0;
+    VTIM_CUDA_OK(cudaMemcpyAsync(&error, d_error, sizeof(int), cudaMemcpyDeviceToHost, stream), "copy flag");
     cudaEventRecord(e3, stream);
     VTIM_CUDA_OK(cudaStreamSynchronize(stream), "synchronize");
+    if (error != 0) return Status::Internal("the cluster walk's frontier passed its bound (FrontierBound)");
     float k_ms = 0, t_ms = 0;
     cudaEventElapsedTime(&k_ms, e1, e2);
     cudaEventElapsedTime(&t_ms, e0, e3);

@@ -189,6 +189,42 @@ ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, fl
   } else {
     h.levels.push_back(LoadLevel{0, loads, {}});
   }
+  const size_t top = h.levels.size() - 1;
+  // Each cluster's parent (its index in the next level), from its first member.
+  std::vector<std::vector<int32_t>> parent(h.levels.size());
+  for (size_t l = 0; l < top; ++l) {
+    std::vector<int32_t> cluster_of(loads.size(), -1);
+    const LoadLevel& up = h.levels[l + 1];
+    for (size_t j = 0; j < up.members.size(); ++j) {
+      for (uint32_t i : up.members[j]) cluster_of[i] = int32_t(j);
+    }
+    const LoadLevel& lv = h.levels[l];
+    for (size_t j = 0; j < lv.loads.size(); ++j) parent[l].push_back(cluster_of[lv.members[j][0]]);
+  }
+  // Top down, each level in the order of its parents (stable), so that siblings are
+  // one run; parent[l] is then rewritten to the parents' new positions.
+  std::vector<int32_t> new_position_up;
+  for (size_t l = top + 1; l-- > 0;) {
+    LoadLevel& lv = h.levels[l];
+    std::vector<int32_t> order(lv.loads.size());
+    for (size_t j = 0; j < order.size(); ++j) order[j] = int32_t(j);
+    if (l < top) {
+      std::stable_sort(order.begin(), order.end(), [&](int32_t a, int32_t b) {
+        return new_position_up[size_t(parent[l][size_t(a)])] < new_position_up[size_t(parent[l][size_t(b)])];
+      });
+      LoadLevel sorted{lv.cell, {}, {}};
+      std::vector<int32_t> sorted_parent;
+      for (int32_t j : order) {
+        sorted.loads.push_back(lv.loads[size_t(j)]);
+        if (!lv.members.empty()) sorted.members.push_back(lv.members[size_t(j)]);
+        sorted_parent.push_back(new_position_up[size_t(parent[l][size_t(j)])]);
+      }
+      lv = std::move(sorted);
+      parent[l] = std::move(sorted_parent);
+    }
+    new_position_up.assign(order.size(), 0);
+    for (size_t k = 0; k < order.size(); ++k) new_position_up[size_t(order[k])] = int32_t(k);
+  }
   for (size_t l = 0; l < h.levels.size(); ++l) {
     const LoadLevel& lv = h.levels[l];
     h.level_offset.push_back(int32_t(h.loads.size()));
@@ -211,20 +247,32 @@ ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, fl
       h.cells.push_back(c);
     }
   }
-  // Parents: the next level's cluster that holds a cluster's first member.
-  for (size_t l = 0; l + 1 < h.levels.size(); ++l) {
-    const LoadLevel& up = h.levels[l + 1];
-    std::vector<int32_t> cluster_of(loads.size(), -1);
-    for (size_t j = 0; j < up.members.size(); ++j) {
-      for (uint32_t i : up.members[j]) cluster_of[i] = int32_t(j);
-    }
-    const LoadLevel& lv = h.levels[l];
-    for (size_t j = 0; j < lv.loads.size(); ++j) {
-      const uint32_t first = l == 0 ? uint32_t(j) : lv.members[j][0];
-      h.cells[size_t(h.level_offset[l]) + j].parent = h.level_offset[l + 1] + cluster_of[first];
+  h.child_first.assign(h.loads.size(), 0);
+  h.child_count.assign(h.loads.size(), 0);
+  for (size_t l = 0; l < top; ++l) {
+    for (size_t j = 0; j < h.levels[l].loads.size(); ++j) {
+      const int32_t self = h.level_offset[l] + int32_t(j), up = h.level_offset[l + 1] + parent[l][j];
+      h.cells[size_t(self)].parent = up;
+      if (h.child_count[size_t(up)]++ == 0) h.child_first[size_t(up)] = self;
     }
   }
+  h.top_first = h.level_offset[top];
+  h.top_count = int32_t(h.levels[top].loads.size());
   return h;
+}
+
+int32_t FrontierBound(const SoilRegionView& r, const ClusterHierarchy& h, float ratio) {
+  if (ratio <= 0) return 1;
+  const double width = double(kSoilPatch - 1) * r.spacing;
+  int64_t bound = 1;
+  for (size_t l = 1; l < h.levels.size(); ++l) {
+    const double c = h.levels[l].cell;
+    // Not far: within c / ratio of the patch in x and in y; cells of side c met by
+    // an interval of that length, one more for rounding.
+    const int64_t side = int64_t(std::ceil((width + 2.0 * c / ratio) / c)) + 3;
+    bound = std::max(bound, std::min<int64_t>(side * side, int64_t(h.levels[l].loads.size())));
+  }
+  return int32_t(bound);
 }
 
 std::vector<float> LayerMidDepths(const SoilRegionView& r) {

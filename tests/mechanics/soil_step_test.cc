@@ -281,3 +281,64 @@ TEST(SoilStep, BadLoadsAreRefusedNamingTheFieldAndNothingChanges) {
 
 }  // namespace
 }  // namespace vtim
+
+namespace vtim {
+namespace {
+
+// The tree the device walks: siblings are one run, every cluster's parent holds it,
+// and walking from the top (testing a cluster only when its parent was not far)
+// finds exactly the clusters that ClusterUsed picks from all of them, for patches
+// anywhere and at any depth; the frontier never passes FrontierBound.
+TEST(SoilStep, WalkingTheClusterTreeFindsTheClustersOfTheScan) {
+  const std::vector<SurfaceLoad> loads = TireContact(0.4f, 0.4f);
+  const ClusterHierarchy h = BuildClusterHierarchy(loads, 0.25f);
+  ASSERT_GT(h.levels.size(), 3u);
+  for (size_t i = 0; i < h.cells.size(); ++i) {
+    const int32_t p = h.cells[i].parent;
+    if (p < 0) continue;
+    EXPECT_GE(int32_t(i), h.child_first[size_t(p)]);
+    EXPECT_LT(int32_t(i), h.child_first[size_t(p)] + h.child_count[size_t(p)]);
+    EXPECT_LE(h.cells[size_t(p)].x0, h.cells[i].x0);
+    EXPECT_GE(h.cells[size_t(p)].x1, h.cells[i].x1);
+  }
+  Block b(60, 60, 0.02f);
+  b.thickness.assign(12, 0.05f);
+  const int32_t bound = FrontierBound(b.view, h, 0.25f);
+  const std::vector<float> z = LayerMidDepths(b.view);
+  int32_t widest = 0;
+  for (int32_t py = 0; py < SoilPatchesY(b.view); py += 2) {
+    for (int32_t px = 0; px < SoilPatchesX(b.view); px += 3) {
+      const PatchBox box = SoilPatchBox(b.view, px, py);
+      for (int k = 0; k < 12; k += 3) {
+        std::vector<int32_t> scan, walk, frontier;
+        for (int32_t i = 0; i < int32_t(h.cells.size()); ++i) {
+          if (ClusterUsed(h.cells.data(), i, box, z[size_t(k)], 0.25f)) scan.push_back(i);
+        }
+        std::vector<int32_t> round;
+        for (int32_t i = 0; i < h.top_count; ++i) round.push_back(h.top_first + i);
+        while (!round.empty()) {
+          std::vector<int32_t> next;
+          for (int32_t c : round) {
+            if (ClusterFar(h.cells[size_t(c)], box, z[size_t(k)], 0.25f)) {
+              walk.push_back(c);
+            } else {
+              frontier.push_back(c);
+              for (int32_t j = 0; j < h.child_count[size_t(c)]; ++j) next.push_back(h.child_first[size_t(c)] + j);
+            }
+          }
+          widest = std::max(widest, int32_t(frontier.size()));
+          frontier.clear();
+          round = next;
+        }
+        std::sort(walk.begin(), walk.end());
+        ASSERT_EQ(walk, scan) << "patch (" << px << ", " << py << "), layer " << k;
+      }
+    }
+  }
+  EXPECT_LE(widest, bound);
+  std::printf("cluster tree: %zu clusters in %zu levels, widest frontier %d, bound %d\n", h.cells.size(),
+              h.levels.size(), widest, bound);
+}
+
+}  // namespace
+}  // namespace vtim

@@ -91,14 +91,23 @@ struct ClusterCell {
 };
 
 // Every level's clusters in flat arrays, level 0 (the loads) first.
+// Each level is ordered by its clusters' parents, so that the children of a cluster
+// are one run of the level below (child_first, child_count): the device walks the
+// tree from the top instead of testing every cluster.
 struct ClusterHierarchy {
   std::vector<LoadLevel> levels;
   std::vector<int32_t> level_offset;  // flat index of each level's first cluster
   std::vector<SurfaceLoad> loads;     // [flat]
   std::vector<ClusterCell> cells;     // [flat]
+  std::vector<int32_t> child_first;   // [flat] flat index of the first child (level 0: none)
+  std::vector<int32_t> child_count;   // [flat]
+  int32_t top_first = 0, top_count = 0;  // the top level's clusters
 };
 // ratio 0: the loads alone, each used by every node (the direct sum).
 ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, float ratio);
+// An upper bound of the clusters of one level that are not far enough for a patch of
+// the region (ClusterFar false), over the levels above 0: the device's frontier size.
+int32_t FrontierBound(const SoilRegionView& region, const ClusterHierarchy& h, float ratio);
 
 // Columns per side of a patch: the nodes of a patch in one layer share one choice of
 // clusters (on the device, one thread block).
