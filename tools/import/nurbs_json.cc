@@ -68,7 +68,11 @@ StatusOr<std::vector<NurbsPatch>> ReadNurbsFile(const std::string& path, const T
   if (!in) return Status::NotFound(path + ": cannot open");
   std::stringstream buffer;
   buffer << in.rdbuf();
-  const std::string text = buffer.str();
+  return ParseNurbsJson(path, buffer.str(), grid);
+}
+
+StatusOr<std::vector<NurbsPatch>> ParseNurbsJson(const std::string& path, const std::string& text,
+                                                 const TerrainGrid& grid) {
   json doc;
   try {
     doc = json::parse(text);

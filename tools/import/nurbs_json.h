@@ -15,5 +15,8 @@ namespace vtim::tools {
 // file says "frame": "local") to the terrain's local frame. Every patch must
 // overlap the terrain.
 StatusOr<std::vector<NurbsPatch>> ReadNurbsFile(const std::string& path, const TerrainGrid& grid);
+// The same from the file's text; `path` only names the file in errors.
+StatusOr<std::vector<NurbsPatch>> ParseNurbsJson(const std::string& path, const std::string& text,
+                                                 const TerrainGrid& grid);
 
 }  // namespace vtim::tools

@@ -212,7 +212,11 @@ Status ParseCrgHeader(const std::string& path, const std::string& file, CrgParse
 StatusOr<CrgRoad> ReadCrgFile(const std::string& path, const CrgReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status::NotFound(path + ": cannot open");
-  std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return ParseCrg(path, file, options);
+}
+
+StatusOr<CrgRoad> ParseCrg(const std::string& path, const std::string& file, const CrgReadOptions& options) {
   if (file.empty()) return Status::InvalidArgument(path + ": the file is empty");
   CrgParsedHeader h;
   VTIM_RETURN_IF_ERROR(ParseCrgHeader(path, file, &h));

@@ -68,6 +68,8 @@ struct CrgReadOptions {
 // (OpenCRG's rule); they are filled from the nearest valid value of their cross
 // section (OpenCRG's default NaN handling) and counted in nan_filled.
 StatusOr<CrgRoad> ReadCrgFile(const std::string& path, const CrgReadOptions& options = {});
+// The same from the file's bytes; `path` only names the file in errors.
+StatusOr<CrgRoad> ParseCrg(const std::string& path, const std::string& file, const CrgReadOptions& options = {});
 
 // Lines for the import report: format, sizes, v range, NaNs, notes.
 std::string DescribeCrgRoad(const CrgRoad& road);

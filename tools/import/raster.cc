@@ -87,10 +87,15 @@ StatusOr<Raster> ReadRaster(const std::string& path, int band) {
 }
 
 StatusOr<Raster> GridScatteredPoints(const std::string& path, double spacing) {
-  RegisterGdalOnce();
   if (!(std::isfinite(spacing) && spacing > 0)) return Status::InvalidArgument("--spacing must be > 0 m");
   std::ifstream in(path);
   if (!in) return Status::NotFound(path + ": cannot open");
+  StatusOr<ScatteredPoints> points = ReadScatteredPoints(path, in);
+  if (!points.ok()) return points.status();
+  return GridPoints(path, *points, spacing);
+}
+
+StatusOr<ScatteredPoints> ReadScatteredPoints(const std::string& path, std::istream& in) {
   std::vector<double> xs, ys, zs;
   std::string line;
   int number = 0;
@@ -147,6 +152,19 @@ StatusOr<Raster> GridScatteredPoints(const std::string& path, double spacing) {
     ys.swap(uy);
     zs.swap(uz);
   }
+  ScatteredPoints points;
+  points.x = std::move(xs);
+  points.y = std::move(ys);
+  points.z = std::move(zs);
+  return points;
+}
+
+StatusOr<Raster> GridPoints(const std::string& path, const ScatteredPoints& points, double spacing) {
+  RegisterGdalOnce();
+  if (!(std::isfinite(spacing) && spacing > 0)) return Status::InvalidArgument("--spacing must be > 0 m");
+  const std::vector<double>& xs = points.x;
+  const std::vector<double>& ys = points.y;
+  const std::vector<double>& zs = points.z;
   if (xs.size() < 3) return Status::InvalidArgument(path + ": needs at least 3 points, has " + std::to_string(xs.size()));
   double x0 = xs[0], x1 = xs[0], y0 = ys[0], y1 = ys[0];
   for (size_t i = 0; i < xs.size(); ++i) {

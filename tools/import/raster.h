@@ -4,6 +4,7 @@
 
 #include <array>
 #include <cmath>
+#include <istream>
 #include <string>
 #include <vector>
 
@@ -41,5 +42,14 @@ StatusOr<Raster> ReadRaster(const std::string& path, int band = 1);
 // Delaunay triangulation (nearest point outside the hull) onto nodes spaced `spacing`
 // apart from the points' south-west corner. The result's pixels are the nodes.
 StatusOr<Raster> GridScatteredPoints(const std::string& path, double spacing);
+
+// The two halves of GridScatteredPoints. ReadScatteredPoints parses the text of
+// `path` (errors name path:line) and keeps one point per (x, y), at the mean height
+// of the points there; GridPoints grids them (at least 3) as above.
+struct ScatteredPoints {
+  std::vector<double> x, y, z;  // m, finite
+};
+StatusOr<ScatteredPoints> ReadScatteredPoints(const std::string& path, std::istream& in);
+StatusOr<Raster> GridPoints(const std::string& path, const ScatteredPoints& points, double spacing);
 
 }  // namespace vtim::tools
