@@ -57,6 +57,10 @@ if(NOT VTIM_DEVICE_ONLY)
   add_dependencies(inspect_test vtim-inspect)
 endif()
 
+if(NOT VTIM_DEVICE_ONLY)
+  include(fuzz/fuzz_tests.cmake)  # libFuzzer targets, built with clang by tools/fuzz.sh
+endif()
+
 # GPU tests: built wherever nvcc is found, they skip with a message without a device.
 if(VTIM_HAVE_CUDA)
   vtim_test(gpu_test SOURCES gpu/soil_step_gpu_test.cc gpu/cuda_engine_test.cc gpu/device_cache_test.cc LIBS vtim_cuda)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages vtim builds and runs with (as root; with sudo
 # otherwise). Does nothing when they are all present. CUDA is optional and comes from
-# /usr/local/cuda, not from apt.
+# /usr/local/cuda, not from apt. clang, libclang-rt-14-dev (libFuzzer and the
+# sanitizers' runtimes) and llvm-14 (llvm-symbolizer) build and run tests/fuzz/.
 set -euo pipefail
 packages=(
   build-essential cmake ninja-build ccache pkg-config git
@@ -11,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libgdal-dev gdal-bin nlohmann-json3-dev libpng-dev
   python3 python3-grpcio python3-protobuf
+  clang libclang-rt-14-dev llvm-14
 )
 missing=()
 for p in "${packages[@]}"; do
