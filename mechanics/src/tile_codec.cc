@@ -3,6 +3,8 @@
 #include <array>
 #include <bit>
 #include <cstring>
+#include <string>
+#include <utility>
 
 namespace vtim {
 namespace {
@@ -65,6 +67,15 @@ Status OpenBlock(std::string_view bytes, uint32_t magic, uint16_t format, BlockH
 
 size_t Pad4(size_t n) { return (n + 3) & ~size_t(3); }
 
+// The encoder writes zeros after the `used` bytes of a padded run of `padded` bytes;
+// a block with anything else there is not one it wrote (and would not round-trip).
+bool ZeroPadding(const char* p, size_t used, size_t padded) {
+  for (size_t i = used; i < padded; ++i) {
+    if (p[i] != 0) return false;
+  }
+  return true;
+}
+
 // A block must carry the key it is stored under.
 Status CheckKey(const BlockHeader& h, const TileKey& expected, const char* what) {
   if (h.tx == expected.tx && h.ty == expected.ty && h.terrain == expected.terrain) return Status::Ok();
@@ -104,12 +115,17 @@ Status DecodeSurfaceTile(std::string_view bytes, const TileKey& expected, Surfac
   if (h.halo_low != kHaloLow || h.halo_high != kHaloHigh || h.cells == 0) {
     return Status::Corruption("unexpected tile shape");
   }
+  // The sizes from the header first: a block of a few bytes may claim 65535 cells.
+  const size_t n = h.cells, stride = size_t(HeightStride(h.cells));
+  const size_t hb = stride * stride * sizeof(float), rb = n * n * sizeof(float);
+  if (h.body_bytes != hb + rb + Pad4(n * n)) return Status::Corruption("body size does not match cells");
   SurfaceTile t;
   t.key = expected;
   t.Resize(h.cells);
-  const size_t hb = t.height.size() * sizeof(float), rb = t.rci.size() * sizeof(float);
-  if (h.body_bytes != hb + rb + Pad4(t.uscs.size())) return Status::Corruption("body size does not match cells");
   const char* p = bytes.data() + sizeof(BlockHeader);
+  if (!ZeroPadding(p + hb + rb, t.uscs.size(), Pad4(t.uscs.size()))) {
+    return Status::Corruption("non-zero padding after the USCS codes");
+  }
   std::memcpy(t.height.data(), p, hb);
   std::memcpy(t.rci.data(), p + hb, rb);
   std::memcpy(t.uscs.data(), p + hb + rb, t.uscs.size());
@@ -137,15 +153,18 @@ Status DecodeSoilTile(std::string_view bytes, const TileKey& expected, SoilTile*
   BlockHeader h;
   VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kSoilTileMagic, kSoilTileFormat, &h));
   VTIM_RETURN_IF_ERROR(CheckKey(h, expected, "soil block"));
-  if (h.cells == 0 || h.halo_low == 0) return Status::Corruption("unexpected soil tile shape");
+  if (h.cells == 0 || h.halo_low == 0 || h.halo_high != 0) return Status::Corruption("unexpected soil tile shape");
+  // The sizes from the header first: a block of a few bytes may claim 65535^2 columns.
+  const size_t columns = size_t(h.cells) * h.cells;
+  const size_t classes = Pad4(columns), cols = columns * sizeof(SoilColumn);
+  if (h.body_bytes != classes + cols + columns * h.halo_low * sizeof(SoilNode)) {
+    return Status::Corruption("soil body size does not match columns and layers");
+  }
   SoilTile t;
   t.key = expected;
   t.Resize(h.cells, h.halo_low);
-  const size_t classes = Pad4(t.soil_class.size()), cols = t.column.size() * sizeof(SoilColumn);
-  if (h.body_bytes != classes + cols + t.nodes.size() * sizeof(SoilNode)) {
-    return Status::Corruption("soil body size does not match columns and layers");
-  }
   const char* p = bytes.data() + sizeof(BlockHeader);
+  if (!ZeroPadding(p, t.soil_class.size(), classes)) return Status::Corruption("non-zero padding after the soil classes");
   std::memcpy(t.soil_class.data(), p, t.soil_class.size());
   std::memcpy(t.column.data(), p + classes, cols);
   std::memcpy(t.nodes.data(), p + classes + cols, t.nodes.size() * sizeof(SoilNode));
@@ -168,14 +187,24 @@ std::string EncodeNurbsPatch(const NurbsPatch& patch) {
 Status DecodeNurbsPatch(std::string_view bytes, int64_t id, NurbsPatch* out) {
   BlockHeader h;
   VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kNurbsPatchMagic, kNurbsPatchFormat, &h));
+  if (h.tx != 0 || h.ty != 0 || h.terrain != 0 || h.cells != 0 || h.halo_low != 0 || h.halo_high != 0) {
+    return Status::Corruption("patch block header: tx, ty, terrain, cells and halos must be 0");
+  }
   if (h.body_bytes < sizeof(NurbsPatchHeader)) return Status::Corruption("patch body shorter than its header");
   NurbsPatch p;
   p.id = id;
   std::memcpy(&p.header, bytes.data() + sizeof(BlockHeader), sizeof(NurbsPatchHeader));
   const size_t floats = (h.body_bytes - sizeof(NurbsPatchHeader)) / sizeof(float);
-  if (p.header.degree_u < 1 || p.header.degree_v < 1 || p.header.count_u < 1 || p.header.count_v < 1 ||
-      p.header.degree_u > kMaxNurbsDegree || p.header.degree_v > kMaxNurbsDegree ||
-      floats != size_t(NurbsFloats(p.header)) || (h.body_bytes - sizeof(NurbsPatchHeader)) % sizeof(float) != 0) {
+  // Counts bounded before NurbsFloats, whose int arithmetic they could overflow.
+  for (auto [count, name] : {std::pair{p.header.count_u, "count_u"}, std::pair{p.header.count_v, "count_v"}}) {
+    if (count < 1 || count > kMaxNurbsControlSide) {
+      return Status::Corruption(std::string("patch header: ") + name + " = " + std::to_string(count) +
+                                " is outside [1, " + std::to_string(kMaxNurbsControlSide) + "]");
+    }
+  }
+  if (p.header.degree_u < 1 || p.header.degree_v < 1 || p.header.degree_u > kMaxNurbsDegree ||
+      p.header.degree_v > kMaxNurbsDegree || floats != size_t(NurbsFloats(p.header)) ||
+      (h.body_bytes - sizeof(NurbsPatchHeader)) % sizeof(float) != 0) {
     return Status::Corruption("patch header does not match its data");
   }
   p.data.resize(floats);

@@ -1,8 +1,10 @@
 #include "vtim/tile/tile_codec.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <cstring>
+#include <fstream>
 
 namespace vtim {
 namespace {
@@ -18,6 +20,64 @@ SurfaceTile SampleTile() {
   }
   return t;
 }
+
+SoilTile SampleSoilTile() {
+  SoilTile t;
+  t.key = TileKey{2, 5, -4};
+  t.Resize(3, 2);  // 9 classes: 3 bytes of padding
+  for (size_t i = 0; i < t.soil_class.size(); ++i) t.soil_class[i] = uint8_t(1 + i);
+  for (size_t i = 0; i < t.nodes.size(); ++i) t.nodes[i].density = 1400.0f + float(i);
+  return t;
+}
+
+// The block with its CRC made right again after a change (what a writer that
+// computes the checksum of a wrong block leaves).
+std::string Resealed(std::string block) {
+  std::memset(block.data() + 12, 0, 4);
+  const uint32_t crc = Crc32(block.data(), block.size());
+  std::memcpy(block.data() + 12, &crc, 4);
+  return block;
+}
+
+// A 32-byte block whose header claims `cells` and `halo_low` (the soil tile's layers)
+// and a body of 4 bytes, with a right CRC.
+std::string ClaimingHeader(uint32_t magic, uint16_t cells, uint8_t halo_low, uint8_t halo_high, TileKey key) {
+  std::string b(kTileHeaderBytes + 4, '\0');
+  const uint16_t format = 1, header_bytes = 32;
+  const uint32_t body = 4;
+  std::memcpy(b.data(), &magic, 4);
+  std::memcpy(b.data() + 4, &format, 2);
+  std::memcpy(b.data() + 6, &header_bytes, 2);
+  std::memcpy(b.data() + 8, &body, 4);
+  std::memcpy(b.data() + 16, &key.tx, 4);
+  std::memcpy(b.data() + 20, &key.ty, 4);
+  std::memcpy(b.data() + 24, &key.terrain, 4);
+  std::memcpy(b.data() + 28, &cells, 2);
+  b[30] = char(halo_low);
+  b[31] = char(halo_high);
+  return Resealed(b);
+}
+
+// Caps the address space for one test at what it uses now plus `extra` bytes, so that
+// an allocation a decoder must not make throws std::bad_alloc instead of paging in
+// gigabytes. Not for sanitizer builds (their shadow memory needs the address space).
+class AddressSpaceCap {
+ public:
+  explicit AddressSpaceCap(size_t extra) {
+    getrlimit(RLIMIT_AS, &saved_);
+    size_t pages = 0;
+    std::ifstream("/proc/self/statm") >> pages;
+    rlimit r = saved_;
+    r.rlim_cur = rlim_t(pages) * 4096 + extra;
+    if (saved_.rlim_cur == RLIM_INFINITY || r.rlim_cur < saved_.rlim_cur) setrlimit(RLIMIT_AS, &r);
+  }
+  ~AddressSpaceCap() { setrlimit(RLIMIT_AS, &saved_); }
+
+ private:
+  rlimit saved_{};
+};
+
+constexpr size_t kOneGiB = size_t(1) << 30;
 
 TEST(Crc32, MatchesTheStandardCheckValue) {
   // The CRC-32/IEEE check value of "123456789".
@@ -62,6 +122,98 @@ TEST(SurfaceTileCodec, RefusesTruncatedBlocks) {
   EXPECT_EQ(DecodeSurfaceTile(good.substr(0, 10), TileKey{7, 3, -2}, &out).code(), Status::Code::kCorruption);
   EXPECT_EQ(DecodeSurfaceTile(good.substr(0, good.size() - 4), TileKey{7, 3, -2}, &out).code(),
             Status::Code::kCorruption);
+}
+
+// Found by surface_tile_fuzzer (tests/fuzz/regressions/surface_tile_fuzzer/
+// uscs_padding_not_zero): the padding after the codes was not checked, so a block that
+// the encoder never writes decoded, and did not encode back to itself.
+TEST(SurfaceTileCodec, RefusesNonZeroPaddingAfterTheUscsCodes) {
+  SurfaceTile t = SampleTile();
+  t.Resize(5);  // 25 codes: 3 bytes of padding
+  std::string bytes = EncodeSurfaceTile(t);
+  bytes[bytes.size() - 2] = 1;
+  SurfaceTile out;
+  Status s = DecodeSurfaceTile(Resealed(bytes), t.key, &out);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption);
+  EXPECT_NE(s.message().find("padding"), std::string::npos) << s.ToString();
+}
+
+// The soil tile's twin below was found by soil_tile_fuzzer; this one showed as a
+// surface_tile_fuzzer run at 1.1 GB: the tile was sized from the header (here
+// (65535 + 3)^2 heights, 17 GB) before the body size was checked against it.
+TEST(SurfaceTileCodec, RefusesAHugeClaimedShapeWithoutAllocatingIt) {
+  const TileKey key{1, 0, 0};
+  const std::string blob = ClaimingHeader(kSurfaceTileMagic, 65535, kHaloLow, kHaloHigh, key);
+  AddressSpaceCap cap(kOneGiB);
+  SurfaceTile out;
+  Status s = DecodeSurfaceTile(blob, key, &out);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption) << s.ToString();
+}
+
+// Found by soil_tile_fuzzer (regressions/soil_tile_fuzzer/huge_shape_small_body: a
+// 476-byte blob claiming 33554^2 columns of 58 layers, 2 TB): out of memory.
+TEST(SoilTileCodec, RefusesAHugeClaimedShapeWithoutAllocatingIt) {
+  const TileKey key{1, 0, 0};
+  const std::string blob = ClaimingHeader(kSoilTileMagic, 65535, 255, 0, key);
+  AddressSpaceCap cap(kOneGiB);
+  SoilTile out;
+  Status s = DecodeSoilTile(blob, key, &out);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption) << s.ToString();
+}
+
+TEST(SoilTileCodec, RoundTripsEveryByte) {
+  const SoilTile t = SampleSoilTile();
+  const std::string bytes = EncodeSoilTile(t);
+  SoilTile back;
+  ASSERT_TRUE(DecodeSoilTile(bytes, t.key, &back).ok());
+  EXPECT_EQ(EncodeSoilTile(back), bytes);
+}
+
+// Found by soil_tile_fuzzer (regressions/soil_tile_fuzzer/class_padding_not_zero).
+TEST(SoilTileCodec, RefusesNonZeroPaddingAfterTheClasses) {
+  const SoilTile t = SampleSoilTile();
+  std::string bytes = EncodeSoilTile(t);
+  bytes[kTileHeaderBytes + 11] = 1;  // the last of the 3 padding bytes
+  SoilTile out;
+  Status s = DecodeSoilTile(Resealed(bytes), t.key, &out);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption);
+  EXPECT_NE(s.message().find("padding"), std::string::npos) << s.ToString();
+}
+
+TEST(SoilTileCodec, RefusesANonZeroHaloHigh) {
+  const SoilTile t = SampleSoilTile();
+  std::string bytes = EncodeSoilTile(t);
+  bytes[31] = 2;
+  SoilTile out;
+  EXPECT_EQ(DecodeSoilTile(Resealed(bytes), t.key, &out).code(), Status::Code::kCorruption);
+}
+
+// Found by nurbs_patch_fuzzer (regressions/nurbs_patch_fuzzer/header_terrain_not_zero):
+// a patch block's header fields that the encoder writes as 0 were not checked.
+TEST(NurbsPatchCodec, RefusesABlockHeaderWithATileKey) {
+  NurbsPatch p;
+  p.header = NurbsPatchHeader{1, 1, 2, 2, 0, 0, 1, 1};
+  p.data = {0, 0, 1, 1, 0, 0, 1, 1, 0.1f, 1, 0.2f, 1, 0.3f, 1, 0.4f, 2};
+  std::string bytes = EncodeNurbsPatch(p);
+  bytes[24] = 32;  // terrain
+  NurbsPatch out;
+  EXPECT_EQ(DecodeNurbsPatch(Resealed(bytes), 1, &out).code(), Status::Code::kCorruption);
+}
+
+// Found by nurbs_patch_fuzzer (regressions/nurbs_patch_fuzzer/
+// count_overflows_float_count): count_v = 2037937156 overflowed the int arithmetic of
+// NurbsFloats (undefined behaviour) before any bound was checked.
+TEST(NurbsPatchCodec, RefusesCountsBeyondTheBoundBeforeCountingFloats) {
+  NurbsPatch p;
+  p.header = NurbsPatchHeader{2, 2, 4, 3, 0, 0, 1, 1};
+  p.data.assign(size_t(NurbsFloats(p.header)), 1.0f);
+  std::string bytes = EncodeNurbsPatch(p);
+  const int32_t count_v = 2037937156;
+  std::memcpy(bytes.data() + kTileHeaderBytes + 12, &count_v, 4);
+  NurbsPatch out;
+  Status s = DecodeNurbsPatch(Resealed(bytes), 1, &out);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption);
+  EXPECT_NE(s.message().find("count_v = 2037937156"), std::string::npos) << s.ToString();
 }
 
 TEST(NurbsPatchCodec, RoundTripsAndDetectsCorruption) {
