@@ -214,6 +214,25 @@ TEST(ImportNurbs, PatchesAddDetailAndErrorsNameLineOrField) {
   r = Import("nurbs --db " + db + " --terrain flat --file " + knots);
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.output.find("patches[0]: knots_u has 3 values"), std::string::npos) << r.output;
+  // Found by nurbs_json_fuzzer (tests/fuzz/regressions/nurbs_json_fuzzer/
+  // number_overflows_double.json): JSON's parser throws out_of_range for a number
+  // beyond a double, which escaped and killed vtim-import (std::terminate).
+  const std::string huge = dir.File("huge.json");
+  std::ofstream(huge) << R"({"patches": [888E888]})";
+  r = Import("nurbs --db " + db + " --terrain flat --file " + huge);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find(huge + ": not valid JSON"), std::string::npos) << r.output;
+  // A degree beyond int overflowed the knot count (count_u + degree_u + 1, seen by
+  // nurbs_json_fuzzer's UBSan), and 4294967297 was read as degree 1.
+  for (const char* degree : {"2147483647", "4294967297"}) {
+    const std::string big = dir.File("degree.json");
+    std::ofstream(big) << R"({"patches": [{"degree_u": )" << degree << R"(, "degree_v": 1, "x_min": 1, "x_max": 2,
+        "y_min": 1, "y_max": 2, "knots_u": [0, 0, 0, 1, 1], "knots_v": [0, 0, 1, 1], "heights": [[0, 0], [0, 0]]}]})";
+    r = Import("nurbs --db " + db + " --terrain flat --file " + big);
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find(std::string("patches[0]: degree_u = ") + degree + " is outside [1, 7]"), std::string::npos)
+        << r.output;
+  }
   auto store = Open(db);
   EXPECT_EQ(store->FindTerrain("flat")->nurbs_patch_count, 1) << "failed imports added nothing";
 }

@@ -23,9 +23,17 @@ Status Number(const json& p, const char* key, const std::string& where, double* 
   return Status::Ok();
 }
 
-Status Integer(const json& p, const char* key, const std::string& where, int* out) {
+// An integer in [lo, hi]; a JSON integer beyond int is refused, not truncated.
+Status Integer(const json& p, const char* key, const std::string& where, int lo, int hi, int* out) {
   if (!p.contains(key) || !p[key].is_number_integer()) return Field(where, std::string(key) + " must be an integer");
-  *out = p[key].get<int>();
+  const json& v = p[key];
+  const bool in_range = v.is_number_unsigned() ? v.get<uint64_t>() <= uint64_t(hi)
+                                               : v.get<int64_t>() >= lo && v.get<int64_t>() <= hi;
+  if (!in_range) {
+    return Field(where, std::string(key) + " = " + v.dump() + " is outside [" + std::to_string(lo) + ", " +
+                            std::to_string(hi) + "]");
+  }
+  *out = v.get<int>();
   return Status::Ok();
 }
 
@@ -79,6 +87,8 @@ StatusOr<std::vector<NurbsPatch>> ParseNurbsJson(const std::string& path, const 
   } catch (const json::parse_error& e) {
     return Status::InvalidArgument(path + ":" + std::to_string(LineOf(text, e.byte)) + ": not valid JSON (" +
                                    e.what() + ")");
+  } catch (const json::exception& e) {  // out_of_range: a number beyond a double ("1e400")
+    return Status::InvalidArgument(path + ": not valid JSON (" + e.what() + ")");
   }
   if (!doc.is_object() || !doc.contains("patches") || !doc["patches"].is_array()) {
     return Status::InvalidArgument(path + ": expected an object with an array \"patches\"");
@@ -97,8 +107,9 @@ StatusOr<std::vector<NurbsPatch>> ParseNurbsJson(const std::string& path, const 
     NurbsPatch patch;
     NurbsPatchHeader& h = patch.header;
     double x0, x1, y0, y1;
-    VTIM_RETURN_IF_ERROR(Integer(p, "degree_u", where, &h.degree_u));
-    VTIM_RETURN_IF_ERROR(Integer(p, "degree_v", where, &h.degree_v));
+    // Degrees bounded here: the knot counts below add them to the counts.
+    VTIM_RETURN_IF_ERROR(Integer(p, "degree_u", where, 1, kMaxNurbsDegree, &h.degree_u));
+    VTIM_RETURN_IF_ERROR(Integer(p, "degree_v", where, 1, kMaxNurbsDegree, &h.degree_v));
     VTIM_RETURN_IF_ERROR(Number(p, "x_min", where, &x0));
     VTIM_RETURN_IF_ERROR(Number(p, "x_max", where, &x1));
     VTIM_RETURN_IF_ERROR(Number(p, "y_min", where, &y0));
