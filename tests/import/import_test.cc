@@ -83,6 +83,23 @@ TEST(ImportDem, AnAsciiGridWithNodataHolesIsFilled) {
   EXPECT_LT(q.height[0], 12.5);
 }
 
+// Found by ascii_grid_fuzzer (tests/fuzz/regressions/ascii_grid_fuzzer/nan_origin.asc):
+// GDAL reads "1.#SNAN" as NaN; the DEM's origin went on to the store, which refused
+// it without naming the file.
+TEST(ImportDem, AnOriginOrPixelSizeThatIsNotFiniteIsNamed) {
+  TempDir dir;
+  const std::string db = dir.File("t.sqlite");
+  for (const char* header : {"xllcorner 1.#SNAN-5\nyllcorner -5\ncellsize 1\n",
+                             "xllcorner 0\nyllcorner 0\ncellsize 1e999\n"}) {
+    const std::string asc = dir.File("bad.asc");
+    std::ofstream(asc) << "ncols 2\nnrows 2\n" << header << "0 0\n0 1\n";
+    CommandResult r = Import("dem --db " + db + " --terrain bad --file " + asc);
+    EXPECT_EQ(r.code, 1) << r.output;
+    EXPECT_NE(r.output.find(asc + ": the raster's origin or pixel size is not finite"), std::string::npos)
+        << r.output;
+  }
+}
+
 // The first number after `key` in an ESRI ASCII header.
 double Header(const std::string& path, const std::string& key) {
   std::ifstream in(path);

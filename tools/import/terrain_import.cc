@@ -52,6 +52,14 @@ std::string Pixel(const Raster& r, int col, int row) {
 }  // namespace
 
 StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, std::string* report) {
+  for (double t : dem.transform) {
+    if (!std::isfinite(t)) {
+      return Status::InvalidArgument(dem.path + ": the raster's origin or pixel size is not finite (" +
+                                     std::to_string(dem.transform[0]) + ", " + std::to_string(dem.transform[3]) +
+                                     "; " + std::to_string(dem.transform[1]) + " x " +
+                                     std::to_string(-dem.transform[5]) + ")");
+    }
+  }
   const double dx = dem.transform[1], dy = -dem.transform[5];
   if (!(dx > 0 && dy > 0) || std::fabs(dx - dy) > 1e-6 * dx) {
     return Status::InvalidArgument(dem.path + ": pixels are " + std::to_string(dx) + " x " + std::to_string(dy) +
