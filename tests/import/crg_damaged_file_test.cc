@@ -241,5 +241,32 @@ TEST(ImportCrgDamage, ACutOrBadTextFileNamesItsLineAndChangesNothing) {
   EXPECT_EQ(LoadTerrain(db, "good").rasters.height, before.rasters.height);
 }
 
+// Found by opencrg_fuzzer (tests/fuzz/regressions/opencrg_fuzzer/
+// height_overflows_float.crg, binary heights near 1e300): a road height beyond what a
+// terrain can store was imported as an infinite float32 height.
+TEST(ImportCrgDamage, AHeightBeyondAHundredKilometresIsRefused) {
+  const std::string path = std::string(VTIM_SHARED_DATA_DIR) + "/opencrg/handmade_straight.crg";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no real data at " << path;
+  std::vector<std::string> lines;
+  {
+    std::ifstream in(path);
+    for (std::string l; std::getline(in, l);) lines.push_back(l);
+  }
+  size_t sep = 0;
+  while (sep < lines.size() && lines[sep].rfind("$$$$", 0) != 0) ++sep;
+  ASSERT_LT(sep + 3, lines.size());
+  lines[sep + 3].replace(30, 10, "1.0000D+99");  // a long section's height, 1e99 m
+  TempDir dir;
+  const std::string bad = dir.File("high.crg"), db = dir.File("t.sqlite");
+  {
+    std::ofstream out(bad);
+    for (const std::string& l : lines) out << l << "\n";
+  }
+  CommandResult r = Import("crg --db " + db + " --terrain high --file " + bad);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find(bad + ": cross section 2, long section"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("beyond +-100 km"), std::string::npos) << r.output;
+}
+
 }  // namespace
 }  // namespace vtim

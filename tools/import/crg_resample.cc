@@ -13,6 +13,7 @@ namespace {
 constexpr double kInside = 1e-9;        // tolerance of the cell parameters t, s in [0, 1]
 constexpr double kMaxNodes = 4e8;       // as for vtim-import xyz
 constexpr double kWholeSpacings = 1e-9; // a box side within this many spacings of a whole number is whole
+constexpr double kMaxHeight = 1e5;      // m, as for vtim-import dem: beyond +-100 km is not a road
 
 double Cross(double ax, double ay, double bx, double by) { return ax * by - ay * bx; }
 
@@ -128,6 +129,14 @@ StatusOr<TerrainRasters> RastersFromCrg(const CrgRoad& road, const CrgReferenceL
       nx_world[k] = line.NodeX(size_t(r), road.v[c]);
       ny_world[k] = line.NodeY(size_t(r), road.v[c]);
       h[k] = CrgNodeHeight(road, line, r, c);
+      if (!std::isfinite(nx_world[k]) || !std::isfinite(ny_world[k]) || !(std::fabs(h[k]) <= kMaxHeight)) {
+        std::ostringstream m;
+        m.precision(10);
+        m << road.path << ": cross section " << r << ", long section " << c << ": the road lies at (" << nx_world[k]
+          << ", " << ny_world[k] << ", " << h[k] << ") m, not finite or beyond +-100 km in height "
+          << "(its height, slope, banking or reference line)";
+        return Status::InvalidArgument(m.str());
+      }
       x0 = std::min(x0, nx_world[k]);
       x1 = std::max(x1, nx_world[k]);
       y0 = std::min(y0, ny_world[k]);
