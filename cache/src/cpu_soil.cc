@@ -18,6 +18,15 @@ namespace {
 int32_t SoilColumnsX(const TerrainInfo& t) { return int32_t(std::ceil(t.grid.width() / t.soil_grid_spacing)); }
 int32_t SoilColumnsY(const TerrainInfo& t) { return int32_t(std::ceil(t.grid.height() / t.soil_grid_spacing)); }
 
+// A floor or ceil of a coordinate as a column index in [0, hi]. A coordinate far off
+// the terrain (1e104 m in a request's box) clamps before the conversion to int, which
+// would be undefined beyond int's range.
+int32_t ClampIndex(double index, int32_t hi) {
+  if (!(index > 0)) return 0;  // NaN too
+  if (index >= double(hi)) return hi;
+  return int32_t(index);
+}
+
 float ColumnChange(const TerrainInfo& t, const SoilTile& tile, size_t column) {
   const SoilNode* n = tile.nodes.data() + column * size_t(tile.layers);
   float sinkage = 0;
@@ -253,10 +262,10 @@ Status CpuEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<
   if (box.max_x < 0 || box.max_y < 0 || box.min_x > t.grid.width() || box.min_y > t.grid.height()) {
     return Status::Ok();  // wholly outside the terrain
   }
-  const int32_t I0 = std::clamp(int32_t(std::ceil(box.min_x / s - 0.5)), 0, nxa - 1);
-  const int32_t I1 = std::clamp(int32_t(std::floor(box.max_x / s - 0.5)), 0, nxa - 1);
-  const int32_t J0 = std::clamp(int32_t(std::ceil(box.min_y / s - 0.5)), 0, nya - 1);
-  const int32_t J1 = std::clamp(int32_t(std::floor(box.max_y / s - 0.5)), 0, nya - 1);
+  const int32_t I0 = ClampIndex(std::ceil(box.min_x / s - 0.5), nxa - 1);
+  const int32_t I1 = ClampIndex(std::floor(box.max_x / s - 0.5), nxa - 1);
+  const int32_t J0 = ClampIndex(std::ceil(box.min_y / s - 0.5), nya - 1);
+  const int32_t J1 = ClampIndex(std::floor(box.max_y / s - 0.5), nya - 1);
   if (I1 < I0 || J1 < J0) return Status::Ok();
   if (double(I1 / C - I0 / C + 1) * double(J1 / C - J0 / C + 1) > 4096) {
     return Status::ResourceExhausted("the box covers more than 4096 soil tiles; read it in parts");
@@ -444,10 +453,10 @@ StatusOr<CpuEngine::StepPlan> CpuEngine::PlanRegion(const TerrainInfo& t, const 
   const int32_t nxa = SoilColumnsX(t), nya = SoilColumnsY(t);
   StepPlan p;
   p.loads = group;
-  p.I0 = std::clamp(int32_t(std::floor((x0 - margin) / s)), 0, nxa - 1);
-  p.I1 = std::clamp(int32_t(std::floor((x1 + margin) / s)), 0, nxa - 1);
-  p.J0 = std::clamp(int32_t(std::floor((y0 - margin) / s)), 0, nya - 1);
-  p.J1 = std::clamp(int32_t(std::floor((y1 + margin) / s)), 0, nya - 1);
+  p.I0 = ClampIndex(std::floor((x0 - margin) / s), nxa - 1);
+  p.I1 = ClampIndex(std::floor((x1 + margin) / s), nxa - 1);
+  p.J0 = ClampIndex(std::floor((y0 - margin) / s), nya - 1);
+  p.J1 = ClampIndex(std::floor((y1 + margin) / s), nya - 1);
   const double nodes = double(p.I1 - p.I0 + 1) * (p.J1 - p.J0 + 1) * double(t.layer_thickness.size());
   if (nodes > 5e7) {
     return Status::ResourceExhausted("the loads span " + std::to_string(p.I1 - p.I0 + 1) + " x " +

@@ -77,6 +77,22 @@ TEST_F(SoilEngineTest, LoadsMakeARutThatQueriesSee) {
   EXPECT_EQ(source_.soil_tile_count(), 0u) << "nothing written before a checkpoint";
 }
 
+// Found by server_request_fuzzer (tests/fuzz/regressions/server_request_fuzzer/
+// read_region_box_beyond_int): a box's far corner at 1e104 m went through int32_t
+// before it was clamped to the terrain (undefined; INT_MIN on x86, so the box read as
+// the first column only).
+TEST_F(SoilEngineTest, AReadRegionBoxFarBeyondTheTerrainIsClampedToIt) {
+  auto engine = MakeCpu();
+  ApplyResult r;
+  ASSERT_TRUE(engine->ApplyLoads(terrain_, Patch(10.4f, 10.4f), 0.05f, &r).ok());  // inside soil tile (6, 6)
+  std::vector<RegionTile> tiles;
+  ASSERT_TRUE(engine->ReadRegion(terrain_, LocalBox{-1e104, -1e104, 1e104, 1e104}, &tiles).ok());
+  ASSERT_EQ(tiles.size(), 1u);
+  EXPECT_EQ(tiles[0].tx, 6);  // 10.4 m / (32 columns x 0.05 m)
+  EXPECT_EQ(tiles[0].ty, 6);
+  EXPECT_EQ(tiles[0].columns_x, 32);
+}
+
 TEST_F(SoilEngineTest, ACheckpointMakesTheRutDurableForTheNextEngine) {
   float change = 0;
   {
