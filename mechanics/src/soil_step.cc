@@ -15,6 +15,8 @@ namespace {
 
 bool Finite(float v) { return std::isfinite(v); }
 
+constexpr float kMaxLoadDisplacement = 1e3f;  // m, |shear|, |slip| and |bulldoze| of a load
+
 Status CheckLoad(const SurfaceLoad& L, size_t i) {
   const std::string at = "loads[" + std::to_string(i) + "].";
   const float fields[] = {L.x, L.y, L.fz, L.fx, L.fy, L.area, L.shear_x, L.shear_y, L.slip_x, L.slip_y,
@@ -28,6 +30,13 @@ Status CheckLoad(const SurfaceLoad& L, size_t i) {
   if (L.fz < 0) return Status::InvalidArgument(at + "fz must be >= 0 N (a load presses down)");
   if (L.fz > 1e7f || std::fabs(L.fx) > 1e7f || std::fabs(L.fy) > 1e7f) {
     return Status::InvalidArgument(at + "forces must be below 1e7 N");
+  }
+  // No contact moves a kilometre in a step (dt <= 1 s); beyond it the bulldozing
+  // geometry overflows float (a push of 1e38 m reached infinity and NaN columns).
+  for (float d : {L.shear_x, L.shear_y, L.slip_x, L.slip_y, L.bulldoze_x, L.bulldoze_y}) {
+    if (std::fabs(d) > kMaxLoadDisplacement) {
+      return Status::InvalidArgument(at + "shear, slip and bulldoze displacements must be below 1e3 m");
+    }
   }
   return Status::Ok();
 }

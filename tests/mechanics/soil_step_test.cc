@@ -279,5 +279,23 @@ TEST(SoilStep, BadLoadsAreRefusedNamingTheFieldAndNothingChanges) {
   for (size_t n = 0; n < before.size(); ++n) ASSERT_EQ(b.nodes[n].density, before[n].density);
 }
 
+// Found by server_request_fuzzer (tests/fuzz/regressions/server_request_fuzzer/
+// apply_loads_bulldoze_1e38): a finite bulldoze motion of 1e38 m made the push
+// infinite, the swept columns' bounds -inf, and their conversion to long undefined.
+TEST(SoilStep, DisplacementsBeyondAKilometreAreRefused) {
+  Block b(10, 10, 0.05f);
+  const std::vector<SoilNode> before = b.nodes;
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  std::vector<SurfaceLoad> loads = Patch(0.25f, 0.25f);
+  loads[2].bulldoze_x = 1e38f;
+  Status s = StepSoilRegion(b.view, loads, 0.01f, {}, &scratch, &per_load, &totals);
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("loads[2].shear, slip and bulldoze displacements must be below 1e3 m"), std::string::npos)
+      << s.message();
+  for (size_t n = 0; n < before.size(); ++n) ASSERT_EQ(b.nodes[n].density, before[n].density);
+}
+
 }  // namespace
 }  // namespace vtim
