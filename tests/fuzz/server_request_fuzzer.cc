@@ -11,6 +11,7 @@
 // request whose `session` is empty goes to the session this target keeps open (two
 // small wheels), so that steps and loads reach the engine; sessions an input opens
 // are closed after it. At exit the database must pass SQLite's integrity check.
+#include <google/protobuf/stubs/logging.h>
 #include <grpcpp/grpcpp.h>
 
 #include <cmath>
@@ -377,6 +378,9 @@ void StopFixture() {
 }  // namespace vtim::fuzz
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  // Parsing mutated bytes logs every string field that is not UTF-8; the fuzzer's
+  // output is for findings.
+  google::protobuf::SetLogHandler([](google::protobuf::LogLevel, const char*, int, const std::string&) {});
   vtim::fuzz::fixture = new vtim::fuzz::Fixture();
   std::atexit(vtim::fuzz::StopFixture);
   return 0;
