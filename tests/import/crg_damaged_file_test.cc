@@ -268,5 +268,21 @@ TEST(ImportCrgDamage, AHeightBeyondAHundredKilometresIsRefused) {
   EXPECT_NE(r.output.find("beyond +-100 km"), std::string::npos) << r.output;
 }
 
+// Found by opencrg_fuzzer (tests/fuzz/regressions/opencrg_fuzzer/
+// section_number_beyond_int.crg): "long section 8.9e35" is a whole number >= 1, and
+// its conversion to int was undefined (INT_MIN on x86: a road 4e9 m wide).
+TEST(ImportCrgDamage, ALongSectionNumberedBeyondIntIsRefused) {
+  TempDir dir;
+  const std::string bad = dir.File("numbered.crg"), db = dir.File("t.sqlite");
+  std::ofstream(bad) << "$ROAD_CRG\nREFERENCE_LINE_INCREMENT = 1.0\nLONG_SECTION_V_RIGHT = -1.0\n"
+                        "LONG_SECTION_V_LEFT = 1.0\n$\n$KD_Definition\n#:LRFI\nD:long section 1,m\n"
+                        "D:long section 8.9e35,m\n$\n$$$$\n0.00000000 0.0000000\n0.00000000 0.0000000\n";
+  CommandResult r = Import("crg --db " + db + " --terrain numbered --file " + bad);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find(bad + ":9: long section 'long section 8.9e35' is numbered beyond 2147483647"),
+            std::string::npos)
+      << r.output;
+}
+
 }  // namespace
 }  // namespace vtim

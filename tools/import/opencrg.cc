@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "crg_data.h"
@@ -63,6 +64,10 @@ Status ParseChannel(const std::string& path, int line, const std::string& text, 
       if (!CrgParseNumber(rest, &n) || n < 1 || n != std::floor(n)) {
         return Status::InvalidArgument(At(path, line) + ": long section '" + c->name +
                                        "' is neither 'at v = NUMBER' nor a number 1, 2, ...");
+      }
+      if (n > double(std::numeric_limits<int>::max())) {  // beyond int: its conversion would be undefined
+        return Status::InvalidArgument(At(path, line) + ": long section '" + c->name + "' is numbered beyond " +
+                                       std::to_string(std::numeric_limits<int>::max()));
       }
       c->number = int(n);
     }
