@@ -164,7 +164,9 @@ Status DecodeSoilTile(std::string_view bytes, const TileKey& expected, SoilTile*
   t.key = expected;
   t.Resize(h.cells, h.halo_low);
   const char* p = bytes.data() + sizeof(BlockHeader);
-  if (!ZeroPadding(p, t.soil_class.size(), classes)) return Status::Corruption("non-zero padding after the soil classes");
+  if (!ZeroPadding(p, t.soil_class.size(), classes)) {
+    return Status::Corruption("non-zero padding after the soil classes");
+  }
   std::memcpy(t.soil_class.data(), p, t.soil_class.size());
   std::memcpy(t.column.data(), p + classes, cols);
   std::memcpy(t.nodes.data(), p + classes + cols, t.nodes.size() * sizeof(SoilNode));
