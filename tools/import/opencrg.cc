@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "crg_data.h"
@@ -63,6 +64,10 @@ Status ParseChannel(const std::string& path, int line, const std::string& text, 
       if (!CrgParseNumber(rest, &n) || n < 1 || n != std::floor(n)) {
         return Status::InvalidArgument(At(path, line) + ": long section '" + c->name +
                                        "' is neither 'at v = NUMBER' nor a number 1, 2, ...");
+      }
+      if (n > double(std::numeric_limits<int>::max())) {  // beyond int: its conversion would be undefined
+        return Status::InvalidArgument(At(path, line) + ": long section '" + c->name + "' is numbered beyond " +
+                                       std::to_string(std::numeric_limits<int>::max()));
       }
       c->number = int(n);
     }
@@ -212,7 +217,11 @@ Status ParseCrgHeader(const std::string& path, const std::string& file, CrgParse
 StatusOr<CrgRoad> ReadCrgFile(const std::string& path, const CrgReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return Status::NotFound(path + ": cannot open");
-  std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return ParseCrg(path, file, options);
+}
+
+StatusOr<CrgRoad> ParseCrg(const std::string& path, const std::string& file, const CrgReadOptions& options) {
   if (file.empty()) return Status::InvalidArgument(path + ": the file is empty");
   CrgParsedHeader h;
   VTIM_RETURN_IF_ERROR(ParseCrgHeader(path, file, &h));
