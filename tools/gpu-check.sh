@@ -6,6 +6,7 @@
 # steps on both and compares them, and times StepWheels over gRPC on loopback.
 # GoogleTest's sources come from .gtest-src (a copy of /usr/src/googletest made on
 # the development machine). Logs are packed into $OUT/gpu-check-logs.tar.gz.
+# GPU_CHECK_QUICK=1: only the build, the GPU tests and the soil-step benchmark.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out="${OUT:-$PWD/gpu-check-output}"
@@ -24,6 +25,10 @@ echo "== CPU tests"
 echo "== GPU tests"
 "$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
 grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|clustered r|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
+if [ "${GPU_CHECK_QUICK:-0}" = 1 ]; then
+  "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
+  exit 0
+fi
 echo "== compute-sanitizer"
 filter='*OneStep*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
