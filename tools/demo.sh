@@ -14,28 +14,37 @@ rm -rf "$out"
 mkdir -p "$out"
 db="$out/vtim-demo.sqlite"
 build/bin/vtim-import demo --db "$db"
-build/bin/vtim-server --db "$db" --listen 127.0.0.1:0 >"$out/server.log" 2>&1 &
-server=$!
+start_server() {
+  build/bin/vtim-server --db "$db" --listen 127.0.0.1:0 >"$out/server.log" 2>&1 &
+  server=$!
+  for _ in $(seq 100); do
+    grep -q "listening on" "$out/server.log" && break
+    kill -0 $server 2>/dev/null || { cat "$out/server.log"; exit 1; }
+    sleep 0.1
+  done
+  address=$(sed -n 's/^listening on //p' "$out/server.log")
+}
+start_server
 trap 'kill $server 2>/dev/null || true' EXIT
-for _ in $(seq 100); do
-  grep -q "listening on" "$out/server.log" && break
-  kill -0 $server 2>/dev/null || { cat "$out/server.log"; exit 1; }
-  sleep 0.1
-done
-address=$(sed -n 's/^listening on //p' "$out/server.log")
+# The demo's soil grid is 10 cm x 12 layers of 5 cm. Without a GPU the server runs the
+# CPU backend, and a grid of 20 cm x 6 layers of 10 cm keeps the 8x8 at about real
+# time on two cores (tested on the development machine: 199 steps/s of 5 ms).
+if grep -q "with the cuda backend" "$out/server.log"; then
+  echo "vtim demo: the server runs the CUDA backend, on the demo's soil grid (10 cm x 12 layers)"
+else
+  kill -TERM $server
+  wait $server || true
+  build/bin/vtim-import soil-grid --db "$db" --terrain demo --spacing 0.2 --layers 6x0.1
+  start_server
+  echo "vtim demo: no usable GPU, so the server runs the CPU backend, on a soil grid of 20 cm x 6 layers of" \
+       "10 cm that keeps the drive at about real time here (it prints its real-time factor)"
+fi
 cat "$out/server.log"
 /usr/bin/python3 tools/python/vtim_query_line.py --target "$address" --terrain demo \
   --from 5 150 --to 395 150 --points 40 >"$out/query-line.csv"
 
-# The drive. The demo's soil grid is 10 cm x 12 layers of 5 cm. On the CPU a coarser
-# tire (12 rings x 72 elements, its stiffness scaled to keep its load curve) and
-# dt = 5 ms keep the drive to a couple of minutes; the GPU takes the same settings.
-if grep -q "with the cuda backend" "$out/server.log"; then
-  echo "vtim demo: the server runs the CUDA backend"
-else
-  echo "vtim demo: no usable GPU, so the server runs the CPU backend; the 8x8 drives a coarser tire (12x72) at" \
-       "dt = 5 ms, which this CPU steps at a fraction of real time (the drive prints its real-time factor)"
-fi
+# The drive: the 8x8 on a coarser tire (12 rings x 72 elements, its stiffness scaled
+# to keep its load curve) at dt = 5 ms, on either backend.
 drive=(build/bin/vtim-drive --server "$address" --terrain demo --vehicle 8x8 --tire-grid 12x72 --dt 0.005)
 "${drive[@]}" --start 144,160,0 --path line:24 --repeat 2 --csv "$out/drive-track.csv" | tee "$out/drive-track.txt"
 "${drive[@]}" --start 156,155,90 --path line:16 --csv "$out/drive-cross.csv" | tee "$out/drive-cross.txt"
