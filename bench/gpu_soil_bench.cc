@@ -49,22 +49,26 @@ int main(int argc, char** argv) {
   std::printf("device: %s\n", name.c_str());
   std::printf("one wheel: %zu nodes x %zu loads = %.3g direct pairs\n", nodes.size(), loads.size(),
               double(nodes.size()) * double(loads.size()));
-  for (float ratio : {0.0f, 0.25f, 0.5f}) {
+  const std::pair<float, bool> cases[] = {{0.0f, false}, {0.25f, false}, {0.25f, true}, {0.5f, false}, {0.5f, true}};
+  for (auto [ratio, walk] : cases) {
     std::vector<float> stress;
     std::vector<double> energy;
     CudaStepTiming t;
     double best_kernel = 1e30, best_total = 1e30;
     for (int r = 0; r < repeat; ++r) {
       std::fill(nodes.begin(), nodes.end(), RestingNode(1250));
-      if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t, nullptr, nullptr, ratio).ok()) return 1;
+      if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t, nullptr, nullptr, ratio, walk).ok()) {
+        return 1;
+      }
       best_kernel = std::min(best_kernel, t.kernel_ms);
       best_total = std::min(best_total, t.total_ms);
     }
     // The pairs summed: every patch's clusters times its columns, per layer.
     const double pairs = double(ClusteredPairs(region, BuildClusterHierarchy(loads, ratio), ratio));
-    std::printf("cluster ratio %.2f: %.3g pairs, kernel (best of %d) %.3f ms = %.3g pairs/s, with copies %.3f ms; "
+    std::printf("cluster ratio %.2f (%s): %.3g pairs, kernel (best of %d) %.3f ms = %.3g pairs/s, with copies %.3f ms; "
                 "8 wheels %.2f ms (target 1.0 ms)\n",
-                ratio, pairs, repeat, best_kernel, pairs / (best_kernel * 1e-3), best_total, 8 * best_kernel);
+                ratio, walk ? "tree walk" : "scan", pairs, repeat, best_kernel, pairs / (best_kernel * 1e-3), best_total,
+                8 * best_kernel);
   }
   return 0;
 }

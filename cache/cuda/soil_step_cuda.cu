@@ -345,7 +345,7 @@ bool CudaDeviceAvailable(std::string* name) {
 Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy,
-                                  float cluster_ratio) {
+                                  float cluster_ratio, bool walk_cluster_tree) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   const size_t nodes = r.node_count(), columns = r.column_count();
   // The clusters of the superposition (host, the CPU's function), flat.
@@ -385,7 +385,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_RETURN_IF_ERROR(w.Get(14, &d_error, 1));
     // The walk's frontier in dynamic shared memory; a bound too large for it falls
     // back to scanning every cluster (the same set, more tests).
-    int cap = FrontierBound(r, h, cluster_ratio);
+    int cap = walk_cluster_tree ? FrontierBound(r, h, cluster_ratio) : 0;
     if (size_t(cap) * 3 * sizeof(int) > kMaxFrontierBytes) cap = 0;
     if (!all.empty()) {
       VTIM_CUDA_OK(cudaMemcpyAsync(d_child_first, h.child_first.data(), all.size() * sizeof(int), cudaMemcpyHostToDevice,

@@ -28,7 +28,11 @@ struct CudaStepTiming {
 
 // cluster_ratio: as SoilStepOptions::cluster_ratio (0: the exact direct sum); the
 // clusters and their cells are built on the host by the CPU's function, and each
-// block chooses its clusters with the same ClusterUsed.
+// block chooses its clusters with the same ClusterUsed: by testing every cluster
+// (the default, verified on the device), or with walk_cluster_tree by walking the
+// tree from the top (the same set with about as many tests as clusters used; written
+// after the last device run, so not yet verified there: gpu_test and gpu_soil_bench
+// run both).
 // Advances the region's nodes by dt under the loads (compaction only: shear and
 // bulldozing are per contact and stay on the host). Writes the per-node stress
 // (Pa), per-load vertical energy (J), and where given the per-node compression (m)
@@ -36,6 +40,7 @@ struct CudaStepTiming {
 Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression = nullptr,
-                                  std::vector<float>* energy = nullptr, float cluster_ratio = 0.0f);
+                                  std::vector<float>* energy = nullptr, float cluster_ratio = 0.0f,
+                                  bool walk_cluster_tree = false);
 
 }  // namespace vtim

@@ -118,8 +118,8 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
       loads.push_back(L);
     }
   }
-  RandomRegion direct(40, 40, 12, 5), cpu(40, 40, 12, 5), gpu(40, 40, 12, 5);
-  for (RandomRegion* r : {&direct, &cpu, &gpu}) {
+  RandomRegion direct(40, 40, 12, 5), cpu(40, 40, 12, 5), gpu(40, 40, 12, 5), walk(40, 40, 12, 5);
+  for (RandomRegion* r : {&direct, &cpu, &gpu, &walk}) {
     r->thickness.assign(12, 0.05f);
     r->view.spacing = 0.02f;
   }
@@ -151,6 +151,23 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
   EXPECT_NEAR(e_gpu, e_cpu, 1e-4 * e_cpu);
   std::printf("clustered r = 0.25: stress vs CPU clusters %.3g Pa, vs direct sum %.3g%% of the peak; kernel %.3f ms\n",
               vs_cpu, 100.0 * vs_direct / peak, timing.kernel_ms);
+  // The tree walk chooses the same clusters (it sums them in another order).
+  std::vector<float> walked;
+  std::vector<double> walked_energy;
+  CudaStepTiming walk_timing;
+  ASSERT_TRUE(StepSoilRegionVerticalCuda(walk.view, loads, 0.01f, &walked, &walked_energy, &walk_timing, nullptr,
+                                         nullptr, 0.25f, true).ok());
+  float walk_vs_cpu = 0;
+  for (size_t n = 0; n < walked.size(); ++n) walk_vs_cpu = std::max(walk_vs_cpu, std::fabs(walked[n] - s1.stress[n]));
+  EXPECT_LT(walk_vs_cpu, 1e-4f * peak) << "the walk's clusters are the scan's";
+  double e_walk = 0;
+  for (double e : walked_energy) e_walk += e;
+  EXPECT_NEAR(e_walk, e_cpu, 1e-4 * e_cpu);
+  for (size_t n = 0; n < walk.nodes.size(); ++n) {
+    ASSERT_NEAR(walk.nodes[n].density, cpu.nodes[n].density, 1e-2f) << "node " << n;
+  }
+  std::printf("tree walk r = 0.25: stress vs CPU clusters %.3g Pa; kernel %.3f ms (scan %.3f ms)\n", walk_vs_cpu,
+              walk_timing.kernel_ms, timing.kernel_ms);
 }
 
 TEST_F(GpuSoilStep, ManyStepsStayCloseToTheCpu) {
