@@ -56,8 +56,10 @@ class CudaEngine : public CpuEngine {
                       const SoilStepOptions& options, SoilStepScratch* scratch,
                       std::vector<LoadResponse>* per_load) override {
     std::vector<double> shares;
-    VTIM_RETURN_IF_ERROR(StepSoilRegionVerticalCuda(region, loads, dt, &scratch->stress, &shares, nullptr,
+    CudaStepTiming done;
+    VTIM_RETURN_IF_ERROR(StepSoilRegionVerticalCuda(region, loads, dt, &scratch->stress, &shares, &done,
                                                     &scratch->compression, &scratch->energy, options.cluster_ratio));
+    scratch->pairs = done.pairs;
     per_load->assign(loads.size(), LoadResponse());
     for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(shares[i]);
     return Status::Ok();

@@ -129,6 +129,7 @@ struct EvalArgs {
   const float* const* data_ptr;
   float *out_height, *out_sx, *out_sy, *out_rci;
   uint8_t* out_uscs;
+  uint32_t* error;  // set when a point's tile has no slot (a bug: the host then fails the query)
 };
 
 // The last kernel: every point from its tile, as the CPU's EvaluateSurface.
@@ -137,6 +138,10 @@ __global__ void EvaluateKernel(EvalArgs a) {
   if (i >= a.n) return;
   const uint32_t u = a.set_value[a.pos[i]];
   const uint32_t slot = a.unique_slot[u];
+  if (slot == kTileHashMiss) {
+    atomicExch(a.error, 1u);
+    return;
+  }
   const unsigned long long key = a.unique_key[u];
   const int32_t tx = int32_t(uint32_t(key & 0xffffffffull)), ty = int32_t(uint32_t(key >> 32));
   const int cells = a.grid.tile_cells, stride = HeightStride(cells);
@@ -242,8 +247,6 @@ struct DeviceSurfaceCache::Impl {
   uint8_t* h_staging = nullptr;
   uint8_t* d_staging = nullptr;
   size_t staging_bytes = 0;
-  Segment* d_segments = nullptr;
-  size_t segment_capacity = 0;
   uint64_t clock = 0;
   DeviceCacheStats stats;
 
@@ -257,7 +260,7 @@ struct DeviceSurfaceCache::Impl {
       cudaFree(p.last_use);
     }
     void* device[] = {headers, header_ptr, data_ptr, floats, d_lx, d_ly, d_pos, d_set_value, d_unique_slot, d_missed,
-                      d_counters, d_set_keys, d_unique_key, d_height, d_sx, d_sy, d_rci, d_uscs, d_staging, d_segments};
+                      d_counters, d_set_keys, d_unique_key, d_height, d_sx, d_sy, d_rci, d_uscs, d_staging};
     for (void* p : device) cudaFree(p);
     void* host[] = {h_lx, h_ly, h_counters, h_missed, h_unique_key, h_height, h_sx, h_sy, h_rci, h_uscs,
                     h_staging};
@@ -281,7 +284,7 @@ struct DeviceSurfaceCache::Impl {
     VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_unique_key, n));
     VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_unique_slot, n));
     VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_missed, n));
-    VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_counters, 2));
+    VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_counters, 3));
     VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_height, n));
     VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_sx, n));
     VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_sy, n));
@@ -289,7 +292,7 @@ struct DeviceSurfaceCache::Impl {
     VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_uscs, n));
     VTIM_RETURN_IF_ERROR(HostAlloc(&h_lx, n));
     VTIM_RETURN_IF_ERROR(HostAlloc(&h_ly, n));
-    VTIM_RETURN_IF_ERROR(HostAlloc(&h_counters, 2));
+    VTIM_RETURN_IF_ERROR(HostAlloc(&h_counters, 3));
     VTIM_RETURN_IF_ERROR(HostAlloc(&h_missed, n));
     VTIM_RETURN_IF_ERROR(HostAlloc(&h_unique_key, n));
     VTIM_RETURN_IF_ERROR(HostAlloc(&h_height, n));
@@ -424,55 +427,50 @@ struct DeviceSurfaceCache::Impl {
       p->resident.Erase(s.key);
       FreePatches(&s);
       s.used = false;
+      s.key = TileKey{TileHashSlot::kEmptyTerrain, 0, 0};
+      p->host_meta[best] = SlotMeta{};
       --p->used;
       ++stats.evictions;
     }
     return best;
   }
 
-  Status EnsureStaging(size_t bytes, size_t segments) {
-    if (bytes > staging_bytes) {
-      cudaFreeHost(h_staging);
-      cudaFree(d_staging);
-      h_staging = nullptr;
-      d_staging = nullptr;
-      staging_bytes = 0;
-      const size_t want = std::max(bytes, 2 * staging_bytes);
-      VTIM_RETURN_IF_ERROR(HostAlloc(&h_staging, want));
-      VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_staging, want));
-      staging_bytes = want;
-    }
-    if (segments > segment_capacity) {
-      cudaFree(d_segments);
-      d_segments = nullptr;
-      segment_capacity = 0;
-      VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_segments, std::max<size_t>(segments, 64)));
-      segment_capacity = std::max<size_t>(segments, 64);
-    }
+  Status EnsureStaging(size_t bytes) {
+    if (bytes <= staging_bytes) return Status::Ok();
+    const size_t want = std::max(bytes, 2 * staging_bytes);  // grown geometrically
+    cudaFreeHost(h_staging);
+    cudaFree(d_staging);
+    h_staging = nullptr;
+    d_staging = nullptr;
+    staging_bytes = 0;
+    VTIM_RETURN_IF_ERROR(HostAlloc(&h_staging, want));
+    VTIM_RETURN_IF_ERROR(DeviceAlloc(&d_staging, want));
+    staging_bytes = want;
     return Status::Ok();
   }
 
+  // A missing tile on its way in.
+  struct Incoming {
+    uint32_t u = 0, slot = 0;
+    SurfaceTile tile;
+    std::vector<NurbsPatch> patches;
+  };
+
   // Reads the missing tiles, places them in slots, and sends them in one copy.
   Status PageIn(const TerrainGrid& grid, Pool* p, uint32_t missed, uint64_t epoch, uint64_t* bytes) {
-    struct Incoming {
-      uint32_t u, slot;
-      SurfaceTile tile;
-      std::vector<NurbsPatch> patches;
-    };
     std::vector<Incoming> in(missed);
-    size_t need_entries = 0, need_floats = 0;
     for (uint32_t m = 0; m < missed; ++m) {
       in[m].u = h_missed[m];
       const unsigned long long key = h_unique_key[in[m].u];
       const TileKey k{grid.terrain, int32_t(uint32_t(key & 0xffffffffull)), int32_t(uint32_t(key >> 32))};
       VTIM_RETURN_IF_ERROR(loader(grid, k, &in[m].tile, &in[m].patches));
-      if (in[m].tile.cells != p->cells || in[m].tile.height.size() != size_t(p->stride) * size_t(p->stride)) {
+      const size_t values = size_t(p->cells) * size_t(p->cells);
+      if (in[m].tile.cells != p->cells || in[m].tile.height.size() != size_t(p->stride) * size_t(p->stride) ||
+          in[m].tile.rci.size() != values || in[m].tile.uscs.size() != values) {
         return Status::Corruption("tile (" + std::to_string(k.tx) + ", " + std::to_string(k.ty) + ") has " +
                                   std::to_string(in[m].tile.cells) + " cells, its terrain " + std::to_string(p->cells));
       }
       in[m].tile.key = k;
-      need_entries += in[m].patches.size();
-      for (const NurbsPatch& np : in[m].patches) need_floats += np.data.size();
     }
     // Recency of every slot (the pipeline kernel marked this batch's hits).
     VTIM_CUDA_OK(cudaMemcpyAsync(p->host_last_use.data(), p->last_use, slots * sizeof(unsigned long long),
@@ -481,13 +479,28 @@ struct DeviceSurfaceCache::Impl {
     for (uint32_t i = 0; i < slots; ++i) p->info[i].last_use = std::max<uint64_t>(p->info[i].last_use, p->host_last_use[i]);
     // Slots (evictions free arena space), then every patch's arena offsets; offsets
     // survive a growth of the arena, so pointers are computed only after all fit.
+    std::vector<uint32_t> taken;
     for (Incoming& t : in) {
       t.slot = TakeSlot(p, epoch);
-      if (t.slot == kTileHashMiss) return Status::Internal("no free device cache slot for a batch within its limit");
+      if (t.slot == kTileHashMiss) {
+        return Undo(p, taken, Status::Internal("no free device cache slot for a batch within its limit"));
+      }
+      taken.push_back(t.slot);
       p->info[t.slot].last_use = epoch;  // not taken again by this batch
       p->info[t.slot].used = true;
       ++p->used;
     }
+    // From here every failure gives the taken slots back empty (Undo), so that no key
+    // is left pointing at a slot whose data did not arrive.
+    const Status filled = Fill(p, in, bytes);
+    if (!filled.ok()) return Undo(p, taken, filled);
+    stats.misses += missed;
+    stats.bytes_paged_in += *bytes;
+    return Status::Ok();
+  }
+
+  // The taken slots' patch ranges, the staging buffer, one copy and the scatter.
+  Status Fill(Pool* p, std::vector<Incoming>& in, uint64_t* bytes) {
     for (Incoming& t : in) {
       SlotInfo& s = p->info[t.slot];
       const uint64_t count = t.patches.size();
@@ -520,7 +533,7 @@ struct DeviceSurfaceCache::Impl {
       }
     }
     total += Align16(segments * sizeof(Segment));
-    VTIM_RETURN_IF_ERROR(EnsureStaging(total, segments));
+    VTIM_RETURN_IF_ERROR(EnsureStaging(total));
     std::vector<Segment> seg;
     seg.reserve(segments);
     size_t at = 0;
@@ -549,7 +562,6 @@ struct DeviceSurfaceCache::Impl {
       }
       s.key = t.tile.key;
       p->host_meta[t.slot] = SlotMeta{int32_t(s.entry_first), int32_t(s.entry_count)};
-      p->resident.Insert(s.key, t.slot);
     }
     const size_t seg_at = at;
     std::memcpy(h_staging + seg_at, seg.data(), seg.size() * sizeof(Segment));
@@ -558,11 +570,25 @@ struct DeviceSurfaceCache::Impl {
     const Segment* d_seg = reinterpret_cast<const Segment*>(d_staging + seg_at);
     ScatterKernel<<<unsigned(seg.size()), kThreads, 0, stream>>>(d_staging, d_seg);
     VTIM_CUDA_OK(cudaGetLastError(), "scatter kernel");
+    for (const Incoming& t : in) p->resident.Insert(t.tile.key, t.slot);  // only now that the data is on its way
     VTIM_RETURN_IF_ERROR(UploadTable(p));  // synchronizes: the staging buffer is free again
     *bytes = bytes_sent;
-    stats.misses += missed;
-    stats.bytes_paged_in += bytes_sent;
     return Status::Ok();
+  }
+
+  // Gives the slots of a failed page-in back empty and republishes the table.
+  Status Undo(Pool* p, const std::vector<uint32_t>& taken, Status failure) {
+    for (uint32_t slot : taken) {
+      SlotInfo& s = p->info[slot];
+      if (s.key.terrain != TileHashSlot::kEmptyTerrain && p->resident.Find(s.key) == slot) p->resident.Erase(s.key);
+      FreePatches(&s);
+      s.used = false;
+      s.key = TileKey{TileHashSlot::kEmptyTerrain, 0, 0};
+      p->host_meta[slot] = SlotMeta{};
+      --p->used;
+    }
+    (void)UploadTable(p);
+    return failure;
   }
 
   Status Evaluate(const TerrainGrid& grid, const double* lx, const double* ly, size_t n, double* base, float* slope_x,
@@ -587,7 +613,7 @@ struct DeviceSurfaceCache::Impl {
     VTIM_CUDA_OK(cudaMemcpyAsync(d_ly, h_ly, n * sizeof(double), cudaMemcpyHostToDevice, stream), "upload y");
     cudaEventRecord(ev[1], stream);
     VTIM_CUDA_OK(cudaMemsetAsync(d_set_keys, 0xff, size_t(cap) * sizeof(unsigned long long), stream), "clear set");
-    VTIM_CUDA_OK(cudaMemsetAsync(d_counters, 0, 2 * sizeof(uint32_t), stream), "clear counters");
+    VTIM_CUDA_OK(cudaMemsetAsync(d_counters, 0, 3 * sizeof(uint32_t), stream), "clear counters");
     const unsigned blocks = unsigned((n + kThreads - 1) / kThreads);
     const uint64_t epoch = ++clock;
     KeysKernel<<<blocks, kThreads, 0, stream>>>(grid, d_lx, d_ly, uint32_t(n), d_set_keys, cap - 1, d_pos);
@@ -637,7 +663,8 @@ struct DeviceSurfaceCache::Impl {
                d_sx,
                d_sy,
                rci ? d_rci : nullptr,
-               uscs ? d_uscs : nullptr};
+               uscs ? d_uscs : nullptr,
+               d_counters + 2};
     EvaluateKernel<<<blocks, kThreads, 0, stream>>>(a);
     VTIM_CUDA_OK(cudaGetLastError(), "evaluate kernel");
     cudaEventRecord(ev[4], stream);
@@ -648,8 +675,11 @@ struct DeviceSurfaceCache::Impl {
     }
     if (rci) VTIM_CUDA_OK(cudaMemcpyAsync(h_rci, d_rci, n * 4, cudaMemcpyDeviceToHost, stream), "rci");
     if (uscs) VTIM_CUDA_OK(cudaMemcpyAsync(h_uscs, d_uscs, n, cudaMemcpyDeviceToHost, stream), "uscs");
+    VTIM_CUDA_OK(cudaMemcpyAsync(h_counters + 2, d_counters + 2, sizeof(uint32_t), cudaMemcpyDeviceToHost, stream),
+                 "error flag");
     cudaEventRecord(ev[5], stream);
     VTIM_CUDA_OK(cudaStreamSynchronize(stream), "synchronize");
+    if (h_counters[2] != 0) return Status::Internal("device surface cache: a point's tile was not resident after page-in");
     if (heights) {
       for (size_t i = 0; i < n; ++i) base[i] = grid.z_reference + double(h_height[i]);
       std::memcpy(slope_x, h_sx, n * 4);
@@ -688,7 +718,7 @@ DeviceSurfaceCache::~DeviceSurfaceCache() = default;
 StatusOr<std::unique_ptr<DeviceSurfaceCache>> DeviceSurfaceCache::Create(uint32_t slots, uint32_t max_points,
                                                                          Loader loader) {
   if (slots < 4) return Status::InvalidArgument("the device cache needs at least 4 slots");
-  if (max_points < 1) return Status::InvalidArgument("max_points must be >= 1");
+  if (max_points < 1 || max_points > (1u << 28)) return Status::InvalidArgument("max_points must be in [1, 2^28]");
   auto impl = std::make_unique<Impl>();
   impl->slots = slots;
   impl->max_points = max_points;

@@ -206,8 +206,10 @@ __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z,
 // clusters (reduced over the warp before the atomics).
 __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
                                     int total, float ratio, const float* layer_z, float dt, float* stress,
-                                    float* compression, float* energy_out, double* share, int* error) {
+                                    float* compression, float* energy_out, double* share, int* error,
+                                    unsigned long long* pairs) {
   __shared__ int list[kList];
+  __shared__ int used_here;  // the clusters this block summed (for the pair count)
   __shared__ int count;
   __shared__ int warp_counts[kThreads / 32];
   __shared__ int sizes[3];
@@ -229,9 +231,10 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   const PatchBox box = SoilPatchBox(view, px, py);
   const float z_choice = layer_z[k];
   const float depth = live ? depths[node] : 1.0f;
-  const float cx = r.origin_x + float(i) * r.spacing;
-  const float cy = r.origin_y + float(j) * r.spacing;
+  const float cx = AddRn(r.origin_x, MulRn(float(i), r.spacing));  // as the CPU's ColumnX, unfused
+  const float cy = AddRn(r.origin_y, MulRn(float(j), r.spacing));
   const SoilConstants s = r.constants[live ? r.soil_class[column] : 0];
+  if (threadIdx.x == 0) used_here = 0;  // ordered by the walk's first barrier
   const float v = live ? ConcentrationFactor(s, r.nodes[node].density) : 3.0f;
   float sigma = 0, positive = 0;
   auto walk = [&](auto consume) {
@@ -242,6 +245,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     }
   };
   walk([&](const int* l, int n) {
+    if (threadIdx.x == 0) used_here += n;
     if (!live) return;
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
@@ -259,6 +263,8 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     compression[node] = step.compression;
     energy_out[node] = step.energy;
   }
+  const int live_columns = __syncthreads_count(live);
+  if (threadIdx.x == 0) atomicAdd(pairs, (unsigned long long)used_here * (unsigned long long)live_columns);
   // The energy's shares: a second pass over the clusters, only in blocks with energy.
   if (!__syncthreads_or(energy > 0.0f)) return;
   const float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
@@ -383,6 +389,8 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_RETURN_IF_ERROR(w.Get(12, &d_child_first, all.size()));
     VTIM_RETURN_IF_ERROR(w.Get(13, &d_child_count, all.size()));
     VTIM_RETURN_IF_ERROR(w.Get(14, &d_error, 1));
+    unsigned long long* d_pairs;
+    VTIM_RETURN_IF_ERROR(w.Get(15, &d_pairs, 1));
     // The walk's frontier in dynamic shared memory; a bound too large for it falls
     // back to scanning every cluster (the same set, more tests).
     int cap = walk_cluster_tree ? FrontierBound(r, h, cluster_ratio) : 0;
@@ -394,6 +402,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
                                    stream), "copy children");
     }
     VTIM_CUDA_OK(cudaMemsetAsync(d_error, 0, sizeof(int), stream), "memset");
+    VTIM_CUDA_OK(cudaMemsetAsync(d_pairs, 0, sizeof(unsigned long long), stream), "memset");
     cudaEventRecord(e0, stream);
     VTIM_CUDA_OK(cudaMemcpyAsync(d_nodes, r.nodes, nodes * sizeof(SoilNode), cudaMemcpyHostToDevice, stream), "copy nodes");
     VTIM_CUDA_OK(cudaMemcpyAsync(d_thickness, r.layer_thickness, size_t(r.layers) * sizeof(float), cudaMemcpyHostToDevice,
@@ -416,15 +425,24 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
     NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
     const dim3 grid(unsigned(SoilPatchesX(r) * SoilPatchesY(r)), unsigned(r.layers));
-    static const cudaError_t attribute = cudaFuncSetAttribute(
-        StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(kMaxFrontierBytes));
-    VTIM_CUDA_OK(attribute, "shared memory attribute");
+    const size_t dynamic = size_t(cap) * 3 * sizeof(int);
+    if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
+      VTIM_CUDA_OK(cudaFuncSetAttribute(StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
+                   "shared memory attribute");
+    }
     const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap};
-    StressAndCompaction<<<grid, kThreads, size_t(cap) * 3 * sizeof(int), stream>>>(
-        dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio, d_layer_z, dt, d_stress, d_compression, d_energy,
-        d_share, d_error);
+    StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio,
+                                                             d_layer_z, dt, d_stress, d_compression, d_energy, d_share,
+                                                             d_error, d_pairs);
     VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
     cudaEventRecord(e2, stream);
+    // The walk's flag before anything comes back: a failed step leaves the region as it was.
+    int error = 0;
+    unsigned long long summed = 0;
+    VTIM_CUDA_OK(cudaMemcpyAsync(&error, d_error, sizeof(int), cudaMemcpyDeviceToHost, stream), "copy flag");
+    VTIM_CUDA_OK(cudaMemcpyAsync(&summed, d_pairs, sizeof(summed), cudaMemcpyDeviceToHost, stream), "copy pairs");
+    VTIM_CUDA_OK(cudaStreamSynchronize(stream), "synchronize");
+    if (error != 0) return Status::Internal("the cluster walk's frontier passed its bound (FrontierBound)");
     stress->resize(nodes);
     if (compression) compression->resize(nodes);
     if (energy) energy->resize(nodes);
@@ -443,15 +461,13 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
       VTIM_CUDA_OK(cudaMemcpyAsync(shares.data(), d_share, all.size() * sizeof(double), cudaMemcpyDeviceToHost, stream),
                    "copy shares");
     }
-    int error = 0;
-    VTIM_CUDA_OK(cudaMemcpyAsync(&error, d_error, sizeof(int), cudaMemcpyDeviceToHost, stream), "copy flag");
     cudaEventRecord(e3, stream);
     VTIM_CUDA_OK(cudaStreamSynchronize(stream), "synchronize");
-    if (error != 0) return Status::Internal("the cluster walk's frontier passed its bound (FrontierBound)");
     float k_ms = 0, t_ms = 0;
     cudaEventElapsedTime(&k_ms, e1, e2);
     cudaEventElapsedTime(&t_ms, e0, e3);
     if (timing) {
+      timing->pairs = int64_t(summed);
       timing->kernel_ms = k_ms;
       timing->total_ms = t_ms;
     }

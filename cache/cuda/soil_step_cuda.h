@@ -24,6 +24,7 @@ bool CudaDeviceAvailable(std::string* name);
 struct CudaStepTiming {
   double kernel_ms = 0;    // the stress-and-compaction kernel alone (CUDA events)
   double total_ms = 0;     // with the copies in and out
+  int64_t pairs = 0;       // load-node pairs summed (as SoilStepScratch::pairs)
 };
 
 // cluster_ratio: as SoilStepOptions::cluster_ratio (0: the exact direct sum); the

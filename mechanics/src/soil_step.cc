@@ -278,8 +278,10 @@ int32_t FrontierBound(const SoilRegionView& r, const ClusterHierarchy& h, float 
     const double c = h.levels[l].cell;
     // Not far: within c / ratio of the patch in x and in y; cells of side c met by
     // an interval of that length, one more for rounding.
-    const int64_t side = int64_t(std::ceil((width + 2.0 * c / ratio) / c)) + 3;
-    bound = std::max(bound, std::min<int64_t>(side * side, int64_t(h.levels[l].loads.size())));
+    // In double: for a tiny ratio side^2 passes any integer, the level's size does not.
+    const double side = std::ceil((width + 2.0 * c / ratio) / c) + 3.0;
+    const double cells = std::min(side * side, double(h.levels[l].loads.size()));
+    bound = std::max<int64_t>(bound, int64_t(cells));
   }
   return int32_t(bound);
 }

@@ -142,6 +142,7 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
     vs_direct = std::max(vs_direct, std::fabs(stress[n] - s0.stress[n]));
   }
   EXPECT_LT(vs_cpu, 1e-4f * peak) << "the same clusters on both";
+  EXPECT_EQ(timing.pairs, t1.stress_pairs) << "the same pairs on both";
   EXPECT_LT(vs_direct, 0.01f * peak) << "within 1 % of the direct sum's peak";
   double e_cpu = 0, e_gpu = 0;
   for (size_t i = 0; i < loads.size(); ++i) {
@@ -160,6 +161,7 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
   float walk_vs_cpu = 0;
   for (size_t n = 0; n < walked.size(); ++n) walk_vs_cpu = std::max(walk_vs_cpu, std::fabs(walked[n] - s1.stress[n]));
   EXPECT_LT(walk_vs_cpu, 1e-4f * peak) << "the walk's clusters are the scan's";
+  EXPECT_EQ(walk_timing.pairs, t1.stress_pairs);
   double e_walk = 0;
   for (double e : walked_energy) e_walk += e;
   EXPECT_NEAR(e_walk, e_cpu, 1e-4 * e_cpu);
