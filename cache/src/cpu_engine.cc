@@ -28,6 +28,13 @@ size_t TileBytes(const SurfaceTile& t, const std::vector<NurbsPatch>& patches) {
 CpuEngine::CpuEngine(TileSource* source, const EngineOptions& options)
     : source_(source), options_(options), resident_(options.cache_tiles), slots_(options.cache_tiles) {
   stats_.capacity_tiles = options.cache_tiles;
+  StatusOr<uint64_t> durable = source_->DurableStep();
+  if (durable.ok()) {
+    soil_stats_.steps = soil_stats_.durable_step = written_step_ = *durable;
+    last_soil_ = soil_stats_;
+  } else {
+    start_error_ = durable.status().WithContext("reading the last durable step; steps are refused");
+  }
 }
 
 Status CpuEngine::ListTerrains(std::vector<TerrainInfo>* out) {
@@ -332,19 +339,40 @@ CacheStats CpuEngine::stats() const {
     std::lock_guard<std::mutex> lock(mu_);
     s = stats_;
   }
-  std::lock_guard<std::mutex> lock(soil_mu_);
-  s.steps = soil_stats_.steps;
-  s.soil_tiles_created = soil_stats_.soil_tiles_created;
-  s.soil_tiles_written = soil_stats_.soil_tiles_written;
-  s.evictions_soil = soil_stats_.evictions_soil;
-  s.checkpoints = soil_stats_.checkpoints;
-  s.durable_step = soil_stats_.durable_step;
-  s.soil_tiles = 0;
-  s.dirty_soil_tiles = 0;
-  for (const auto& [key, entry] : soil_) {
-    s.soil_tiles += entry.exists ? 1 : 0;
-    s.dirty_soil_tiles += entry.dirty ? 1 : 0;
+  CacheStats soil;
+  // A long step holds the soil lock: then the counters as the last call saw them,
+  // so that monitoring never waits for a step.
+  std::unique_lock<std::mutex> lock(soil_mu_, std::try_to_lock);
+  if (lock.owns_lock()) {
+    soil = soil_stats_;
+    if (!start_error_.ok()) {
+      soil.write_error = start_error_.ToString();
+    } else if (!write_error_.ok()) {
+      soil.write_error = write_error_.ToString();
+    } else if (Status w = source_->CheckWritable(); !w.ok()) {
+      soil.write_error = w.ToString();
+    }
+    for (const auto& [key, entry] : soil_) {
+      soil.soil_tiles += entry.exists ? 1 : 0;
+      soil.dirty_soil_tiles += entry.dirty ? 1 : 0;
+    }
+    lock.unlock();
+    std::lock_guard<std::mutex> last(last_soil_mu_);
+    last_soil_ = soil;
+  } else {
+    std::lock_guard<std::mutex> last(last_soil_mu_);
+    soil = last_soil_;
   }
+  s.steps = soil.steps;
+  s.soil_tiles_created = soil.soil_tiles_created;
+  s.soil_tiles_written = soil.soil_tiles_written;
+  s.evictions_soil = soil.evictions_soil;
+  s.checkpoints = soil.checkpoints;
+  s.durable_step = soil.durable_step;
+  s.write_failures = soil.write_failures;
+  s.write_error = soil.write_error;
+  s.soil_tiles = soil.soil_tiles;
+  s.dirty_soil_tiles = soil.dirty_soil_tiles;
   return s;
 }
 

@@ -157,14 +157,56 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
   return Status::Ok();
 }
 
-Status CpuEngine::WriteBack(std::vector<SoilEntry*>& entries) {
+Status CpuEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step) {
   std::vector<const SoilTile*> tiles;
   for (SoilEntry* e : entries) tiles.push_back(&e->tile);
-  if (tiles.empty()) return Status::Ok();
-  VTIM_RETURN_IF_ERROR(source_->WriteSoilTiles(tiles));
+  if (tiles.empty() && durable_step == written_step_ && write_error_.ok()) return Status::Ok();
+  Status written = source_->WriteSoilTiles(tiles, durable_step);
+  if (!written.ok()) {
+    ++soil_stats_.write_failures;
+    if (write_error_.ok()) {
+      std::cerr << "vtim: writing the soil state failed; steps are refused until a write succeeds "
+                   "(Query and ReadRegion are served): "
+                << written.ToString() << std::endl;
+    }
+    write_error_ = written;
+    write_failed_at_ = std::chrono::steady_clock::now();
+    return written;
+  }
+  if (!write_error_.ok()) {
+    std::cerr << "vtim: the soil state was written again (through step " << durable_step
+              << "); steps are accepted" << std::endl;
+    write_error_ = Status::Ok();
+  }
   for (SoilEntry* e : entries) e->dirty = false;
   soil_stats_.soil_tiles_written += tiles.size();
+  written_step_ = durable_step;
   return Status::Ok();
+}
+
+Status CpuEngine::WriteAllDirty(size_t* written) {
+  std::vector<SoilEntry*> dirty;
+  for (auto& [key, e] : soil_) {
+    if (e.dirty) dirty.push_back(&e);
+  }
+  VTIM_RETURN_IF_ERROR(WriteBack(dirty, soil_stats_.steps));
+  ++soil_stats_.checkpoints;
+  soil_stats_.durable_step = soil_stats_.steps;
+  if (written) *written = dirty.size();
+  return Status::Ok();
+}
+
+Status CpuEngine::StepsAllowed() {
+  VTIM_RETURN_IF_ERROR(start_error_);
+  Status writable = source_->CheckWritable();
+  if (!writable.ok()) return writable.WithContext("steps are refused while the soil state cannot be written");
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  if (write_error_.ok()) return Status::Ok();
+  // The last write failed: try again (a checkpoint) at most every kWriteRetrySeconds.
+  const auto retry = std::chrono::duration<double>(kWriteRetrySeconds);
+  if (std::chrono::steady_clock::now() - write_failed_at_ >= retry && WriteAllDirty().ok()) return Status::Ok();
+  return write_error_.WithContext(
+      "steps are refused until the soil state can be written (a Checkpoint call tries at once); the last write failed");
 }
 
 Status CpuEngine::EvictSoil() {
@@ -182,36 +224,24 @@ Status CpuEngine::EvictSoil() {
   const size_t drop = existing - options_.soil_cache_tiles / 2;  // down to half
   // Eviction is a checkpoint: every changed tile is written in one transaction, so the
   // file always holds the state after one whole step, never a mix of steps.
-  std::vector<SoilEntry*> dirty;
-  for (auto& [key, e] : soil_) {
-    if (e.dirty) dirty.push_back(&e);
-  }
-  Status written = WriteBack(dirty);
-  if (!written.ok()) {
-    // Keep everything in memory and try again at the next step or checkpoint.
-    std::cerr << "vtim: soil write-back failed, nothing evicted: " << written.ToString() << std::endl;
-    return Status::Ok();
-  }
+  // A failed write keeps everything in memory; WriteBack said so, and steps are
+  // refused until a write succeeds (StepsAllowed).
+  if (!WriteAllDirty().ok()) return Status::Ok();
   for (size_t k = 0; k < drop; ++k) soil_.erase(by_age[k].second);
   soil_stats_.evictions_soil += drop;
-  ++soil_stats_.checkpoints;
-  soil_stats_.durable_step = soil_stats_.steps;
   return Status::Ok();
 }
 
 Status CpuEngine::Checkpoint(CheckpointResult* result) {
+  // A source that cannot be written says so, also when nothing is waiting to be written.
+  VTIM_RETURN_IF_ERROR(source_->CheckWritable());
   std::lock_guard<std::mutex> step(step_mu_);  // no step half-applied
   std::lock_guard<std::mutex> lock(soil_mu_);
-  std::vector<SoilEntry*> dirty;
-  for (auto& [key, e] : soil_) {
-    if (e.dirty) dirty.push_back(&e);
-  }
-  VTIM_RETURN_IF_ERROR(WriteBack(dirty));
-  ++soil_stats_.checkpoints;
-  soil_stats_.durable_step = soil_stats_.steps;
+  size_t written = 0;
+  VTIM_RETURN_IF_ERROR(WriteAllDirty(&written));
   if (result) {
     result->durable_step = soil_stats_.steps;
-    result->tiles_written = dirty.size();
+    result->tiles_written = written;
   }
   return Status::Ok();
 }
@@ -220,11 +250,7 @@ Status CpuEngine::CreateSnapshot(uint32_t terrain, const std::string& name) {
   VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
   std::lock_guard<std::mutex> step(step_mu_);
   std::lock_guard<std::mutex> lock(soil_mu_);
-  std::vector<SoilEntry*> dirty;
-  for (auto& [key, e] : soil_) {
-    if (e.dirty) dirty.push_back(&e);
-  }
-  VTIM_RETURN_IF_ERROR(WriteBack(dirty));
+  VTIM_RETURN_IF_ERROR(WriteAllDirty());
   return source_->CreateSnapshot(terrain, name);
 }
 
@@ -242,7 +268,8 @@ Status CpuEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   for (auto& [key, e] : soil_) {
     if (e.dirty && e.tile.key.terrain != terrain) others.push_back(&e);
   }
-  VTIM_RETURN_IF_ERROR(WriteBack(others));
+  // Not a checkpoint: this terrain's changes are not written, so the durable step stays.
+  VTIM_RETURN_IF_ERROR(WriteBack(others, written_step_));
   VTIM_RETURN_IF_ERROR(source_->ResetToSnapshot(terrain, name));
   presence_.erase(terrain);
   for (auto it = soil_.begin(); it != soil_.end();) {
@@ -317,6 +344,7 @@ Status CpuEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& l
   StatusOr<TerrainInfo> info = TerrainById(terrain);
   if (!info.ok()) return info.status();
   std::lock_guard<std::mutex> step(step_mu_);
+  VTIM_RETURN_IF_ERROR(StepsAllowed());
   return ApplyLoadsLocked(*info, loads, dt, out);
 }
 

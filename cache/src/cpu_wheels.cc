@@ -28,6 +28,7 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
     }
   }
   std::lock_guard<std::mutex> step(step_mu_);
+  VTIM_RETURN_IF_ERROR(StepsAllowed());
   out->assign(wheels.size(), WheelResult());
   // 1. The activity array: a height bound under each wheel from one query at its
   //    centre (deformed surface, plus a third of the radius for relief under the tire).

@@ -77,10 +77,16 @@ Status MemoryTileSource::ReadSoilTile(const TileKey& key, SoilTile* out) {
   return Status::Ok();
 }
 
-Status MemoryTileSource::WriteSoilTiles(const std::vector<const SoilTile*>& tiles) {
+Status MemoryTileSource::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) {
   std::lock_guard<std::mutex> lock(mu_);
   for (const SoilTile* t : tiles) soil_[t->key] = *t;
+  durable_step_ = durable_step;
   return Status::Ok();
+}
+
+StatusOr<uint64_t> MemoryTileSource::DurableStep() {
+  std::lock_guard<std::mutex> lock(mu_);
+  return durable_step_;
 }
 
 Status MemoryTileSource::ReadSoilClasses(uint32_t, std::vector<SoilParameters>* out) {

@@ -2,8 +2,15 @@
 
 #include <sqlite3.h>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
+#include <iostream>
 #include <sstream>
 
 #include "schema.h"
@@ -51,6 +58,35 @@ SoilParameters ReadSoil(const Stmt& s, int first) {
 
 std::string Quote(const std::string& s) { return "'" + s + "'"; }
 
+// 0, or the errno of opening `path` for writing.
+int OpenForWritingError(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDWR | O_CLOEXEC);
+  if (fd < 0) return errno;
+  ::close(fd);
+  return 0;
+}
+
+// Why `path` cannot be written, e.g. "x.sqlite cannot be written (Permission denied)".
+std::string WhyNotWritable(const std::string& path) {
+  const int error = OpenForWritingError(path);
+  return path + " cannot be written (" + (error ? std::strerror(error) : "SQLite opened it read-only") + ")";
+}
+
+// SQLite makes FILE-wal and FILE-shm with the mode the database file had then: a file
+// opened while it was read-only leaves them read-only after it is made writable.
+// Once the database can be written, they get its mode again (this process made them).
+void MatchCompanionModes(const std::string& path) {
+  struct stat db {};
+  if (OpenForWritingError(path) != 0 || ::stat(path.c_str(), &db) != 0) return;
+  for (const char* suffix : {"-wal", "-shm"}) {
+    const std::string companion = path + suffix;
+    struct stat c {};
+    if (::stat(companion.c_str(), &c) == 0 && OpenForWritingError(companion) != 0) {
+      ::chmod(companion.c_str(), db.st_mode & 07777);
+    }
+  }
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const StoreOptions& options) {
@@ -69,11 +105,19 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     return s;
   }
   std::unique_ptr<Store> store(new Store(db, path, options.read_only));
-  sqlite3_busy_timeout(db, options.busy_timeout_ms);
-  sqlite3_extended_result_codes(db, 1);
+  store->busy_timeout_ms_ = options.busy_timeout_ms;
+  // SQLite opens a file it may not write for reading only; say so, and why.
+  const bool writable = options.read_only || sqlite3_db_readonly(db, "main") == 0;
+  if (!writable) {
+    store->not_writable_ = true;
+    store->not_writable_reason_ = WhyNotWritable(path);
+    store->writable_tried_ = std::chrono::steady_clock::now();
+  }
   std::lock_guard<std::mutex> lock(store->mu_);
   {
     // Reading the schema version is the first read: a file that is not a database fails here.
+    sqlite3_busy_timeout(db, options.busy_timeout_ms);
+    sqlite3_extended_result_codes(db, 1);
     Stmt v(db, "PRAGMA user_version");
     if (!v.Step()) {
       Status s = v.status().ok() ? Status::Corruption("no user_version") : v.status();
@@ -93,16 +137,13 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     }
     VTIM_RETURN_IF_ERROR(t.status().WithContext(path));
   }
-  VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA foreign_keys = ON").WithContext(path));
-  if (!options.read_only) {
-    VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA journal_mode = WAL").WithContext(path));
-    VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA synchronous = FULL").WithContext(path));
-  }
+  VTIM_RETURN_IF_ERROR(Configure(db, !options.read_only && writable, options.busy_timeout_ms).WithContext(path));
   const int target = options.target_schema_version > 0 ? options.target_schema_version : kSchemaVersion;
   if (store->schema_version_ < target) {
-    if (options.read_only) {
+    if (options.read_only || !writable) {
       return Status::FailedPrecondition(path + ": schema version " + std::to_string(store->schema_version_) +
-                                        " needs migration; open it writable once");
+                                        " needs migration; open it writable once" +
+                                        (writable ? "" : " (" + store->not_writable_reason_ + ")"));
     }
     VTIM_RETURN_IF_ERROR(store->Migrate(target).WithContext(path));
   }
@@ -140,14 +181,54 @@ Status Store::Migrate(int target) {
   return Status::Ok();
 }
 
-Status Store::CheckWritable() const {
-  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only");
+Status Store::Configure(sqlite3* db, bool write, int busy_timeout_ms) {
+  sqlite3_busy_timeout(db, busy_timeout_ms);
+  sqlite3_extended_result_codes(db, 1);
+  VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA foreign_keys = ON"));
+  if (write) {
+    VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA journal_mode = WAL"));
+    VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA synchronous = FULL"));
+  }
   return Status::Ok();
+}
+
+Status Store::CheckWritable() {
+  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only");
+  if (!not_writable_.load(std::memory_order_acquire)) return Status::Ok();
+  std::lock_guard<std::mutex> lock(mu_);
+  return CheckWritableLocked();
+}
+
+Status Store::CheckWritableLocked() {
+  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only");
+  if (!not_writable_.load(std::memory_order_acquire)) return Status::Ok();
+  const auto now = std::chrono::steady_clock::now();
+  if (now - writable_tried_ >= std::chrono::milliseconds(kWritableRetryMs) && sqlite3_get_autocommit(db_)) {
+    writable_tried_ = now;
+    // Open the file again. The read-only connection goes first: SQLite shares one
+    // WAL index per file in a process, and that one was opened read-only.
+    sqlite3_close(db_);
+    db_ = nullptr;
+    MatchCompanionModes(path_);
+    const int rc = sqlite3_open_v2(path_.c_str(), &db_, SQLITE_OPEN_FULLMUTEX | SQLITE_OPEN_READWRITE, nullptr);
+    const bool writable = rc == SQLITE_OK && sqlite3_db_readonly(db_, "main") == 0;
+    // Read-only again, it serves reads as before; a failed open leaves a handle whose
+    // calls fail with the open's error.
+    Status configured = Configure(db_, writable, busy_timeout_ms_);
+    if (writable && configured.ok()) {
+      not_writable_.store(false, std::memory_order_release);
+      std::cerr << "vtim: " << path_ << " can be written again" << std::endl;
+      return Status::Ok();
+    }
+    not_writable_reason_ = rc == SQLITE_OK ? WhyNotWritable(path_)
+                                           : path_ + " cannot be opened again (" + sqlite3_errmsg(db_) + ")";
+  }
+  return Status::FailedPrecondition(not_writable_reason_ + "; writes are refused until it can be written");
 }
 
 template <typename F>
 Status Store::Atomically(const char* name, F&& body) {
-  VTIM_RETURN_IF_ERROR(CheckWritable());
+  VTIM_RETURN_IF_ERROR(CheckWritableLocked());
   const bool outer = sqlite3_get_autocommit(db_) != 0;
   VTIM_RETURN_IF_ERROR(Exec(db_, outer ? "BEGIN IMMEDIATE" : "SAVEPOINT w"));
   Status s = body();
@@ -166,7 +247,7 @@ Status Store::Atomically(const char* name, F&& body) {
 
 Status Store::BeginWrite() {
   std::lock_guard<std::mutex> lock(mu_);
-  VTIM_RETURN_IF_ERROR(CheckWritable());
+  VTIM_RETURN_IF_ERROR(CheckWritableLocked());
   return Exec(db_, "BEGIN IMMEDIATE");
 }
 
@@ -418,7 +499,7 @@ Status Store::ReadSoilTile(const TileKey& key, SoilTile* out) {
   return Status::Ok();
 }
 
-Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles) {
+Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) {
   std::vector<std::string> payloads;
   payloads.reserve(tiles.size());
   for (const SoilTile* t : tiles) payloads.push_back(EncodeSoilTile(*t));
@@ -433,8 +514,28 @@ Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles) {
       VTIM_RETURN_IF_ERROR(s.Run());
       if (sqlite3_changes(db_) != 1) return Status::NotFound("no terrain with id " + std::to_string(tiles[i]->key.terrain));
     }
-    return Status::Ok();
+    // The step the tiles are the state after, committed with them.
+    Stmt d(db_, "INSERT OR REPLACE INTO meta(key, value) VALUES ('durable_step', ?)");
+    d.Bind(1, std::to_string(durable_step));
+    return d.Run();
   });
+}
+
+StatusOr<uint64_t> Store::DurableStep() {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, "SELECT value FROM meta WHERE key = 'durable_step'");
+  if (!s.Step()) {
+    VTIM_RETURN_IF_ERROR(s.status().WithContext(path_));
+    return uint64_t(0);
+  }
+  const std::string text = s.Text(0);
+  char* end = nullptr;
+  errno = 0;
+  const unsigned long long v = std::strtoull(text.c_str(), &end, 10);
+  if (text.empty() || *end != '\0' || errno != 0 || text[0] == '-') {
+    return Status::Corruption(path_ + ": meta row durable_step is '" + text.substr(0, 40) + "', not a step number");
+  }
+  return uint64_t(v);
 }
 
 Status Store::CreateSnapshot(uint32_t terrain, const std::string& name) {

@@ -300,11 +300,11 @@ TEST(Store, SnapshotsShareUntouchedTilesAndResetBringsTheirStateBack) {
   auto store = Create(path);
   const uint32_t id = WriteTerrain(store.get()).grid.terrain;
   const SoilTile a1 = Soil(id, 0, 1300), b1 = Soil(id, 1, 1310);
-  ASSERT_TRUE(store->WriteSoilTiles({&a1, &b1}).ok());
+  ASSERT_TRUE(store->WriteSoilTiles({&a1, &b1}, 1).ok());
   ASSERT_TRUE(store->CreateSnapshot(id, "first").ok());
   EXPECT_EQ(store->CreateSnapshot(id, "first").code(), Status::Code::kAlreadyExists);
   const SoilTile a2 = Soil(id, 0, 1400);  // only tile 0 changes after the snapshot
-  ASSERT_TRUE(store->WriteSoilTiles({&a2}).ok());
+  ASSERT_TRUE(store->WriteSoilTiles({&a2}, 2).ok());
   EXPECT_EQ(Rows(path), 3) << "the untouched tile is shared, not copied";
   SoilTile got;
   ASSERT_TRUE(store->ReadSoilTile(a1.key, &got).ok());

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <array>
+#include <chrono>
 #include <condition_variable>
 #include <map>
 #include <mutex>
@@ -22,7 +23,8 @@ namespace vtim {
 
 class CpuEngine : public Engine {
  public:
-  // REQUIRES: options.Validate().ok(); source outlives the engine.
+  // REQUIRES: options.Validate().ok(); source outlives the engine. Reads the
+  // source's durable step, from which steps are numbered on.
   CpuEngine(TileSource* source, const EngineOptions& options);
 
   std::string backend_name() const override { return "cpu"; }
@@ -102,8 +104,15 @@ class CpuEngine : public Engine {
   Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change, float* dx,
                             float* dy);
   StatusOr<const SoilModel*> ModelFor(uint32_t terrain);
-  Status WriteBack(std::vector<SoilEntry*>& entries);
+  // Writes the entries with the durable step; records a failure in write_error_ (and
+  // clears it on success), saying so on stderr when the state changes.
+  Status WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step);
+  // Every changed tile, with the present step: a checkpoint.
+  Status WriteAllDirty(size_t* written = nullptr);
   Status EvictSoil();
+  // Ok when a step may be applied now; else why not (see Engine::ApplyLoads). May
+  // retry the failed write. REQUIRES: step_mu_ held, soil_mu_ not held.
+  Status StepsAllowed();
   // A soil region of one step: whole soil columns [I0, I1] x [J0, J1] and the loads in it.
   struct StepPlan {
     std::vector<size_t> loads;
@@ -168,6 +177,15 @@ class CpuEngine : public Engine {
   uint8_t* Presence(const TerrainInfo& terrain, const TileKey& key);  // REQUIRES: soil_mu_ held
   uint64_t soil_clock_ = 0;
   CacheStats soil_stats_;              // steps, soil tiles created and written
+  // The soil-state writes (GUARDED_BY(soil_mu_)): the last failure, when it happened,
+  // and the durable step of the last write that succeeded.
+  Status write_error_;
+  std::chrono::steady_clock::time_point write_failed_at_;
+  uint64_t written_step_ = 0;
+  Status start_error_;                 // reading the source's durable step failed
+  // The soil counters as stats() last read them, for a call while a step runs.
+  mutable std::mutex last_soil_mu_;
+  mutable CacheStats last_soil_;       // GUARDED_BY(last_soil_mu_)
 };
 
 }  // namespace vtim

@@ -102,6 +102,10 @@ struct CacheStats {
   uint64_t evictions_soil = 0;
   uint64_t checkpoints = 0;      // completed checkpoints (explicit, periodic, by eviction)
   uint64_t durable_step = 0;     // the last step a checkpoint made durable
+  uint64_t write_failures = 0;   // soil-state writes that failed
+  // Why steps are refused now (the last write failed, or the source cannot be
+  // written); empty while they are accepted.
+  std::string write_error;
 };
 
 // The soil's answer to one step of loads.
@@ -162,8 +166,11 @@ class Engine {
   // dt. Soil tiles are created on the first load from the class and RCI of the place.
   // Steps are applied one after the other, each whole, and numbered in that order.
   // A refused step (bad input, a region too large) changes nothing and takes no
-  // number; a store failure while creating a tile can leave the load groups stepped
-  // before it applied (docs/API.md, "Consistency model").
+  // number. Numbers go on from the source's durable step, so they name the same step
+  // across restarts. Steps are refused (with the write's status) while the soil
+  // state cannot be written: after a failed checkpoint until a write succeeds (one is
+  // tried at most every kWriteRetrySeconds by the steps themselves), and while the
+  // source says it cannot be written.
   virtual Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) = 0;
 
   // One step of wheels: tire contact against the deformed surface, the soil's
@@ -176,6 +183,7 @@ class Engine {
   // step and the tiles written). Evicting soil tiles is a checkpoint too, so after a
   // crash the source holds the state after the last checkpoint's step, whole.
   virtual Status Checkpoint(CheckpointResult* result = nullptr) = 0;
+  static constexpr double kWriteRetrySeconds = 1.0;
 
   // Snapshots of the soil state. CreateSnapshot checkpoints first, so it names every
   // step applied before it; ResetToSnapshot drops the engine's soil state of the

@@ -27,7 +27,8 @@ class MemoryTileSource : public TileSource {
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
-  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles) override;
+  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) override;
+  StatusOr<uint64_t> DurableStep() override;
   Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;
   Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
   Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
@@ -42,6 +43,7 @@ class MemoryTileSource : public TileSource {
   std::map<TileKey, SoilTile> soil_;
   std::map<std::pair<uint32_t, std::string>, std::map<TileKey, SoilTile>> snapshots_;  // full copies
   uint64_t tile_reads_ = 0;
+  uint64_t durable_step_ = 0;
 };
 
 }  // namespace vtim

@@ -8,8 +8,15 @@
 // transaction; a write method called outside such a pair is its own transaction.
 // Every failed write leaves the file as it was before the call (or, inside a
 // transaction, the transaction may be rolled back to leave it as before BeginWrite).
+//
+// A file that cannot be written (permissions, a read-only file system) opens for
+// reading: every write then fails with FailedPrecondition naming the file and the
+// cause, and the Store opens the file again for writing, at most every
+// kWritableRetryMs, until it can (CheckWritable).
 #pragma once
 
+#include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <mutex>
@@ -58,6 +65,10 @@ class Store : public TileSource {
 
   const std::string& path() const { return path_; }
   int schema_version() const { return schema_version_; }
+  // Ok when writes can be tried; FailedPrecondition (naming the file and why) while
+  // the file opened for writing could only be opened for reading. Cheap; from any thread.
+  Status CheckWritable() override;
+  static constexpr int kWritableRetryMs = 250;
 
   // --- Transactions --------------------------------------------------------------
   Status BeginWrite();
@@ -116,7 +127,10 @@ class Store : public TileSource {
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
-  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles) override;
+  // The tiles and the meta row `durable_step` in one transaction.
+  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) override;
+  // The meta row `durable_step` (0 when there is none).
+  StatusOr<uint64_t> DurableStep() override;
   Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;
 
   // Runs PRAGMA integrity_check; Corruption with its first lines when not "ok".
@@ -124,11 +138,14 @@ class Store : public TileSource {
 
  private:
   Store(sqlite3* db, std::string path, bool read_only) : db_(db), path_(std::move(path)), read_only_(read_only) {}
+  // Connection settings of every open: busy timeout, extended codes, foreign keys
+  // and, for writing, WAL and synchronous = FULL.
+  static Status Configure(sqlite3* db, bool write, int busy_timeout_ms);
   Status Migrate(int target);                           // REQUIRES: mu_ held
   Status ReadTerrainLocked(uint32_t id, TerrainInfo* info);  // REQUIRES: mu_ held
   Status WriteDefaultSoil(uint32_t terrain);            // REQUIRES: mu_ held
   std::string TileName(const TileKey& key);             // REQUIRES: mu_ held
-  Status CheckWritable() const;
+  Status CheckWritableLocked();                         // REQUIRES: mu_ held
   // Runs `body` inside a savepoint: released on success, rolled back on failure.
   template <typename F>
   Status Atomically(const char* name, F&& body);
@@ -137,6 +154,11 @@ class Store : public TileSource {
   sqlite3* db_;  // GUARDED_BY(mu_)
   std::string path_;
   bool read_only_;
+  int busy_timeout_ms_ = 5000;
+  // Opened for writing but the file could only be read; why, and when last retried.
+  std::atomic<bool> not_writable_{false};
+  std::string not_writable_reason_;                      // GUARDED_BY(mu_)
+  std::chrono::steady_clock::time_point writable_tried_; // GUARDED_BY(mu_)
   int schema_version_ = 0;
 };
 

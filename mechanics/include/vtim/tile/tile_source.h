@@ -49,9 +49,16 @@ class TileSource {
   // has been yet; Corruption when it fails its checks.
   virtual Status ReadSoilTile(const TileKey& key, SoilTile* out) = 0;
 
-  // Writes the tiles in one transaction: all of them are durable when it returns OK,
-  // none of them when it fails (the sink side of the cache's write-back).
-  virtual Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles) = 0;
+  // Writes the tiles in one transaction, with `durable_step`, the step whose state
+  // they complete: all of it is durable when it returns OK, none of it when it fails
+  // (the sink side of the cache's write-back and checkpoints).
+  virtual Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) = 0;
+  // The durable_step of the last write (0 before the first): a restarted engine
+  // numbers its steps on from it.
+  virtual StatusOr<uint64_t> DurableStep() = 0;
+  // Ok when a write can be tried now; the reason (FailedPrecondition) when it is
+  // known to fail, e.g. a file that can only be read. Cheap; called before each step.
+  virtual Status CheckWritable() { return Status::Ok(); }
 
   // The soil parameters of a terrain, indexed by Uscs code (kUscsCount entries).
   virtual Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) = 0;
