@@ -79,18 +79,24 @@ StatusOr<TerrainInfo> CpuEngine::TerrainById(uint32_t id) {
 }
 
 Status CpuEngine::LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* out) {
-  Status read = source_->ReadSurfaceTile(key, &out->tile);
+  VTIM_RETURN_IF_ERROR(quarantine_.Check(TileQuarantine::Kind::kSurface, key));
+  Status s = source_->ReadSurfaceTile(key, &out->tile);
   // Every tile of a terrain's extent is written at import: a missing one is lost data.
-  if (read.code() == Status::Code::kNotFound) return Status::Corruption(read.message());
-  VTIM_RETURN_IF_ERROR(read);
-  if (out->tile.cells != grid.tile_cells) {
-    return Status::Corruption("tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ") has " +
-                              std::to_string(out->tile.cells) + " cells, its terrain " +
-                              std::to_string(grid.tile_cells));
+  if (s.code() == Status::Code::kNotFound) s = Status::Corruption(s.message());
+  if (s.ok() && out->tile.cells != grid.tile_cells) {
+    s = Status::Corruption("tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ") has " +
+                           std::to_string(out->tile.cells) + " cells, its terrain " + std::to_string(grid.tile_cells));
   }
-  const double size = grid.tile_size();
-  const LocalBox box{key.tx * size, key.ty * size, (key.tx + 1) * size, (key.ty + 1) * size};
-  return source_->FindPatches(key.terrain, box, &out->patches);
+  if (s.ok()) {
+    const double size = grid.tile_size();
+    const LocalBox box{key.tx * size, key.ty * size, (key.tx + 1) * size, (key.ty + 1) * size};
+    s = source_->FindPatches(key.terrain, box, &out->patches);
+  }
+  if (s.code() == Status::Code::kCorruption) {
+    StatusOr<TerrainInfo> t = TerrainById(key.terrain);
+    return quarantine_.Add(TileQuarantine::Kind::kSurface, key, t.ok() ? t->name : "#" + std::to_string(key.terrain), s);
+  }
+  return s;
 }
 
 StatusOr<uint32_t> CpuEngine::TakeSlot() {
@@ -373,6 +379,7 @@ CacheStats CpuEngine::stats() const {
   s.write_error = soil.write_error;
   s.soil_tiles = soil.soil_tiles;
   s.dirty_soil_tiles = soil.dirty_soil_tiles;
+  s.quarantined = quarantine_.List();
   return s;
 }
 

@@ -68,17 +68,21 @@ StatusOr<CpuEngine::SoilEntry*> CpuEngine::SoilEntryFor(const TerrainInfo& terra
   const uint64_t packed = PackTileKey(key);
   auto it = soil_.find(packed);
   if (it == soil_.end()) {
+    // A tile that failed its checks is neither read again nor overwritten.
+    VTIM_RETURN_IF_ERROR(quarantine_.Check(TileQuarantine::Kind::kSoil, key));
     SoilEntry e;
     Status read = source_->ReadSoilTile(key, &e.tile);
     if (read.ok()) {
       e.exists = true;
       if (e.tile.layers != int32_t(terrain.layer_thickness.size()) || e.tile.columns != terrain.soil_columns_per_tile) {
-        return Status::Corruption("soil tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) +
+        read = Status::Corruption("soil tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) +
                                   ") of terrain '" + terrain.name + "' does not match its soil grid");
       }
-    } else if (read.code() != Status::Code::kNotFound) {
-      return read;
     }
+    if (read.code() == Status::Code::kCorruption) {
+      return quarantine_.Add(TileQuarantine::Kind::kSoil, key, terrain.name, read);
+    }
+    if (!read.ok() && read.code() != Status::Code::kNotFound) return read;
     it = soil_.emplace(packed, std::move(e)).first;
   }
   SoilEntry& e = it->second;
@@ -271,6 +275,7 @@ Status CpuEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   // Not a checkpoint: this terrain's changes are not written, so the durable step stays.
   VTIM_RETURN_IF_ERROR(WriteBack(others, written_step_));
   VTIM_RETURN_IF_ERROR(source_->ResetToSnapshot(terrain, name));
+  quarantine_.ReleaseSoil(terrain);
   presence_.erase(terrain);
   for (auto it = soil_.begin(); it != soil_.end();) {
     it = (it->second.tile.key.terrain == terrain || !it->second.exists) ? soil_.erase(it) : std::next(it);

@@ -183,6 +183,7 @@ class CpuEngine : public Engine {
   std::chrono::steady_clock::time_point write_failed_at_;
   uint64_t written_step_ = 0;
   Status start_error_;                 // reading the source's durable step failed
+  TileQuarantine quarantine_;
   // The soil counters as stats() last read them, for a call while a step runs.
   mutable std::mutex last_soil_mu_;
   mutable CacheStats last_soil_;       // GUARDED_BY(last_soil_mu_)

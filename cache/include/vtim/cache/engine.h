@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "vtim/base/status.h"
+#include "vtim/cache/tile_quarantine.h"
 #include "vtim/mechanics/soil_step.h"
 #include "vtim/mechanics/tire.h"
 #include "vtim/tile/terrain_info.h"
@@ -106,6 +107,7 @@ struct CacheStats {
   // Why steps are refused now (the last write failed, or the source cannot be
   // written); empty while they are accepted.
   std::string write_error;
+  std::vector<TileQuarantine::Entry> quarantined;  // tiles that failed their checks
 };
 
 // The soil's answer to one step of loads.
@@ -170,7 +172,8 @@ class Engine {
   // across restarts. Steps are refused (with the write's status) while the soil
   // state cannot be written: after a failed checkpoint until a write succeeds (one is
   // tried at most every kWriteRetrySeconds by the steps themselves), and while the
-  // source says it cannot be written.
+  // source says it cannot be written. A tile that fails its checks is quarantined
+  // (TileQuarantine): steps and queries that need it fail with Corruption.
   virtual Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) = 0;
 
   // One step of wheels: tire contact against the deformed surface, the soil's
