@@ -19,6 +19,7 @@ const char* kUsage =
     "usage: vtim-server --db FILE [--listen HOST:PORT] [--backend auto|cpu|cuda] [--cache-tiles N]\n"
     "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--step-threads N]\n"
     "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
+    "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S]\n"
     "  --db FILE        terrain database made by vtim-import\n"
     "  --listen ADDR    address to serve (default 127.0.0.1:50051; port 0 picks one); other than\n"
     "                   loopback it needs --tls-cert, --tls-key and --tokens\n"
@@ -31,7 +32,10 @@ const char* kUsage =
     "  --tls-key FILE           PEM private key of that certificate, unencrypted\n"
     "  --tls-client-ca FILE     PEM CA certificates: clients must present a certificate they signed\n"
     "  --tokens FILE            lines 'read TOKEN' or 'write TOKEN': every call needs\n"
-    "                           'authorization: Bearer TOKEN' with the method's role (needs TLS)\n";
+    "                           'authorization: Bearer TOKEN' with the method's role (needs TLS)\n"
+    "  --max-sessions N         open sessions at most (default 256)\n"
+    "  --max-inflight-steps N   steps running or waiting at most; more are refused at once (default 64)\n"
+    "  --shutdown-grace S       seconds a shutdown waits for calls in progress (default 5)\n";
 
 int Fail(const std::string& m) {
   std::cerr << "vtim-server: " << m << "\n" << kUsage;
@@ -86,6 +90,20 @@ int main(int argc, char** argv) {
       const double s = v ? std::strtod(v, &end) : -1;
       if (!v || *end != '\0' || !(s >= 0 && s <= 3600)) return Fail("--checkpoint-interval must be in [0, 3600] s");
       options.checkpoint_interval_s = s;
+    } else if (a == "--max-sessions" || a == "--max-inflight-steps") {
+      const char* v = value(a.c_str());
+      char* end = nullptr;
+      const long n = v ? std::strtol(v, &end, 10) : -1;
+      const long top = a == "--max-sessions" ? 65536 : 4096;
+      if (!v || *end != '\0' || n < 1 || n > top) return Fail(a + " must be in [1, " + std::to_string(top) + "]");
+      if (a == "--max-sessions") options.max_sessions = uint32_t(n);
+      else options.max_inflight_steps = uint32_t(n);
+    } else if (a == "--shutdown-grace") {
+      const char* v = value("--shutdown-grace");
+      char* end = nullptr;
+      const double s = v ? std::strtod(v, &end) : -1;
+      if (!v || *end != '\0' || !(s >= 0 && s <= 600)) return Fail("--shutdown-grace must be in [0, 600] s");
+      options.shutdown_grace_s = s;
     } else if (a == "--soil-cache-tiles" || a == "--step-threads") {
       const char* v = value(a.c_str());
       char* end = nullptr;
@@ -98,6 +116,10 @@ int main(int argc, char** argv) {
     }
   }
 
+  // A file-size limit or a closed pipe is an error of the call that met it, not the
+  // end of the server: SQLite reports EFBIG as a failed write (docs/RELIABILITY.md).
+  std::signal(SIGXFSZ, SIG_IGN);
+  std::signal(SIGPIPE, SIG_IGN);
   // Signals go to a waiting thread, not to gRPC's threads.
   sigset_t signals;
   sigemptyset(&signals);

@@ -77,6 +77,13 @@ Status ServerOptions::Validate() const {
   if (!(std::isfinite(checkpoint_interval_s) && checkpoint_interval_s >= 0 && checkpoint_interval_s <= 3600)) {
     return Status::InvalidArgument("--checkpoint-interval must be in [0, 3600] s");
   }
+  if (max_sessions < 1 || max_sessions > 65536) return Status::InvalidArgument("--max-sessions must be in [1, 65536]");
+  if (max_inflight_steps < 1 || max_inflight_steps > 4096) {
+    return Status::InvalidArgument("--max-inflight-steps must be in [1, 4096]");
+  }
+  if (!(std::isfinite(shutdown_grace_s) && shutdown_grace_s >= 0 && shutdown_grace_s <= 600)) {
+    return Status::InvalidArgument("--shutdown-grace must be in [0, 600] s");
+  }
   return engine.Validate();
 }
 
@@ -95,6 +102,7 @@ struct Server::Impl {
   std::string host;
   std::string backend_note;  // why auto chose the CPU, if it did
   std::string security;      // TransportSecurity::description
+  double shutdown_grace_s = 5.0;
 };
 
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -102,7 +110,7 @@ Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 Server::~Server() {
   if (!impl_) return;
   if (impl_->server) {
-    impl_->server->Shutdown();
+    Shutdown();
     impl_->server->Wait();
   }
   {
@@ -154,8 +162,14 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   Store* store_ptr = impl->store.get();
   impl->sessions = std::make_unique<SessionTable>(
       [store_ptr](const std::vector<SessionRecord>& records) { return store_ptr->RecordSessions(records); });
-  impl->service =
-      std::make_unique<TerrainService>(impl->engine.get(), impl->sessions.get(), options.engine.max_query_points);
+  impl->sessions->SetMaxSessions(options.max_sessions);
+  impl->service = std::make_unique<TerrainService>(impl->engine.get(), impl->sessions.get(),
+                                                   options.engine.max_query_points, options.max_inflight_steps);
+  impl->shutdown_grace_s = options.shutdown_grace_s;
+  if (Status w = impl->store->CheckWritable(); !w.ok()) {
+    std::cerr << "vtim-server: " << w.message()
+              << "; serving reads only (Query, ReadRegion, ...): steps and checkpoints are refused" << std::endl;
+  }
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -196,7 +210,12 @@ std::string Server::security() const { return impl_->security; }
 
 void Server::Shutdown() {
   impl_->server->GetHealthCheckService()->SetServingStatus(false);
-  impl_->server->Shutdown();
+  impl_->service->BeginShutdown();
+  // Calls in progress may finish; a stream a client keeps open would hold the
+  // shutdown for ever, so what still runs after the grace period is cancelled.
+  const auto grace = std::chrono::duration_cast<std::chrono::milliseconds>(
+      std::chrono::duration<double>(impl_->shutdown_grace_s));
+  impl_->server->Shutdown(std::chrono::system_clock::now() + grace);
 }
 
 void Server::Wait() { impl_->server->Wait(); }

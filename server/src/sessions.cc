@@ -42,9 +42,9 @@ StatusOr<std::shared_ptr<Session>> SessionTable::Open(std::string name, uint32_t
   s->idle_timeout = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
       std::chrono::duration<double>(idle_timeout_s));
   std::lock_guard<std::mutex> lock(mu_);
-  if (sessions_.size() >= kMaxSessions) {
-    return Status::ResourceExhausted("the server holds " + std::to_string(kMaxSessions) +
-                                     " sessions, its limit; close one first");
+  if (sessions_.size() >= max_sessions_) {
+    return Status::ResourceExhausted("the server holds " + std::to_string(max_sessions_) +
+                                     " sessions, its limit (--max-sessions); close one first");
   }
   static std::mt19937_64 rng{std::random_device{}()};
   std::ostringstream id;

@@ -44,14 +44,18 @@ using SessionSink = std::function<Status(const std::vector<SessionRecord>&)>;
 
 class SessionTable {
  public:
-  static constexpr size_t kMaxSessions = 256;
+  static constexpr size_t kDefaultMaxSessions = 256;
   static constexpr size_t kMaxWheels = 64;
+  // Tire elements of a session's wheels together (each wheel at most 200,000).
+  static constexpr int64_t kMaxElements = 1000000;
 
   // `sink` may be empty: nothing is recorded.
   explicit SessionTable(SessionSink sink = nullptr);
   ~SessionTable();  // stops the reaper; call CloseAll() and Persist() before to keep the records
 
-  // Opens a session; ResourceExhausted beyond kMaxSessions.
+  // REQUIRES: before the first Open(); max >= 1.
+  void SetMaxSessions(size_t max) { max_sessions_ = max; }
+  // Opens a session; ResourceExhausted beyond the session limit.
   // origin_x, origin_y, z_reference: the terrain's local frame.
   StatusOr<std::shared_ptr<Session>> Open(std::string name, uint32_t terrain, double origin_x, double origin_y,
                                           double z_reference, std::vector<TireParameters> tires, double idle_timeout_s);
@@ -82,6 +86,7 @@ class SessionTable {
   std::map<std::string, std::shared_ptr<Session>> sessions_;  // GUARDED_BY(mu_)
   std::vector<std::shared_ptr<Session>> closed_;  // closed, record not yet written; GUARDED_BY(mu_)
   uint64_t counter_ = 0;
+  size_t max_sessions_ = kDefaultMaxSessions;
   std::thread reaper_;
 };
 

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iostream>
+#include <sstream>
 
 namespace vtim {
 namespace {
@@ -118,8 +120,11 @@ bool Finite(std::initializer_list<double> values) {
 }
 
 grpc::Status CheckDt(double dt) {
-  if (!(std::isfinite(dt) && dt > 0 && dt <= TerrainService::kMaxDt)) {
-    return Invalid("dt = " + std::to_string(dt) + " s is outside (0, 1] s");
+  // float(dt) > 0: the engine steps in float32, where a dt below 1.4e-45 s is 0.
+  if (!(std::isfinite(dt) && dt > 0 && float(dt) > 0 && dt <= TerrainService::kMaxDt)) {
+    std::ostringstream m;
+    m << "dt = " << dt << " s is outside (0, 1] s";
+    return Invalid(m.str());
   }
   return grpc::Status::OK;
 }
@@ -141,11 +146,17 @@ grpc::Status TerrainService::OpenSession(grpc::ServerContext*, const v1::OpenSes
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
   std::vector<TireParameters> tires;
+  int64_t elements = 0;
   for (int i = 0; i < request->wheels_size(); ++i) {
     TireParameters p;
     Status s = TireFromSpec(request->wheels(i).tire(), &p);
     if (!s.ok()) return Invalid("wheels[" + std::to_string(i) + "].tire: " + s.message());
     tires.push_back(p);
+    elements += p.element_count();
+  }
+  if (elements > SessionTable::kMaxElements) {
+    return Invalid("wheels: the tires have " + std::to_string(elements) + " elements in all, over the limit of " +
+                   std::to_string(SessionTable::kMaxElements) + " per session");
   }
   StatusOr<std::shared_ptr<Session>> s = sessions_->Open(request->name(), t->grid.terrain, t->grid.origin_x,
                                                          t->grid.origin_y, t->grid.z_reference, tires, timeout);
@@ -160,7 +171,15 @@ grpc::Status TerrainService::CloseSession(grpc::ServerContext*, const v1::CloseS
   return ToGrpcStatus(sessions_->Close(request->session()));
 }
 
+grpc::Status TerrainService::Busy() const {
+  return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                      "the server has " + std::to_string(admission_.limit()) +
+                          " steps in flight, its limit (--max-inflight-steps); retry when one has completed");
+}
+
 grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response) {
+  const StepAdmission::Ticket ticket = admission_.Enter();
+  if (!ticket.admitted()) return Busy();
   grpc::Status dt = CheckDt(request.dt());
   if (!dt.ok()) return dt;
   StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request.session());
@@ -246,6 +265,10 @@ grpc::Status TerrainService::StreamWheels(
     grpc::ServerContext*, grpc::ServerReaderWriter<v1::StepWheelsResponse, v1::StepWheelsRequest>* stream) {
   v1::StepWheelsRequest request;
   while (stream->Read(&request)) {
+    if (shutting_down_.load(std::memory_order_acquire)) {
+      return grpc::Status(grpc::StatusCode::UNAVAILABLE,
+                          "the server is shutting down; this message was not applied (reconnect, open a session and send it again)");
+    }
     v1::StepWheelsResponse response;
     grpc::Status s = Step(request, &response);
     if (!s.ok()) return s;
@@ -256,6 +279,8 @@ grpc::Status TerrainService::StreamWheels(
 
 grpc::Status TerrainService::ApplyLoads(grpc::ServerContext*, const v1::ApplyLoadsRequest* request,
                                         v1::ApplyLoadsResponse* response) {
+  const StepAdmission::Ticket ticket = admission_.Enter();
+  if (!ticket.admitted()) return Busy();
   grpc::Status dt = CheckDt(request->dt());
   if (!dt.ok()) return dt;
   if (request->loads_size() > kMaxLoads) {
@@ -312,7 +337,10 @@ grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::Checkpoi
                                         v1::CheckpointResponse* response) {
   CheckpointResult r;
   Status s = engine_->Checkpoint(&r);
-  if (!s.ok()) return ToGrpcStatus(s);
+  if (!s.ok()) {
+    std::cerr << "vtim-server: Checkpoint call failed: " << s.ToString() << std::endl;
+    return ToGrpcStatus(s);
+  }
   s = sessions_->Persist();  // the sessions' records go with every checkpoint
   if (!s.ok()) return ToGrpcStatus(s.WithContext("recording sessions"));
   response->set_step(r.durable_step);
@@ -406,6 +434,20 @@ grpc::Status TerrainService::GetStats(grpc::ServerContext*, const v1::GetStatsRe
   response->set_soil_tiles_created(s.soil_tiles_created);
   response->set_soil_tiles_written(s.soil_tiles_written);
   response->set_sessions(uint32_t(sessions_->size()));
+  response->set_durable_step(s.durable_step);
+  response->set_checkpoints(s.checkpoints);
+  response->set_write_error(s.write_error);
+  response->set_write_failures(s.write_failures);
+  for (const TileQuarantine::Entry& e : s.quarantined) {
+    v1::QuarantinedTile* q = response->add_quarantined_tiles();
+    q->set_terrain(e.terrain);
+    q->set_kind(TileQuarantine::KindName(e.kind));
+    q->set_tx(e.key.tx);
+    q->set_ty(e.key.ty);
+    q->set_reason(e.reason);
+  }
+  response->set_steps_refused_busy(admission_.refused());
+  response->set_steps_in_flight(admission_.in_flight());
   return grpc::Status::OK;
 }
 

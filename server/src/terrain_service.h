@@ -3,7 +3,10 @@
 // Thread-safe (the engine is); gRPC calls it from its own threads.
 #pragma once
 
+#include <atomic>
+
 #include "sessions.h"
+#include "step_admission.h"
 #include "vtim/cache/engine.h"
 #include "vtim/v1/terrain.grpc.pb.h"
 
@@ -11,8 +14,9 @@ namespace vtim {
 
 class TerrainService final : public v1::Terrain::Service {
  public:
-  TerrainService(Engine* engine, SessionTable* sessions, uint32_t max_query_points)
-      : engine_(engine), sessions_(sessions), max_query_points_(max_query_points) {}
+  // REQUIRES: max_inflight_steps >= 1.
+  TerrainService(Engine* engine, SessionTable* sessions, uint32_t max_query_points, uint32_t max_inflight_steps)
+      : engine_(engine), sessions_(sessions), max_query_points_(max_query_points), admission_(max_inflight_steps) {}
 
   grpc::Status ListTerrains(grpc::ServerContext*, const v1::ListTerrainsRequest*, v1::ListTerrainsResponse*) override;
   grpc::Status GetTerrainInfo(grpc::ServerContext*, const v1::GetTerrainInfoRequest*, v1::TerrainInfo*) override;
@@ -33,6 +37,11 @@ class TerrainService final : public v1::Terrain::Service {
   grpc::Status ReadRegion(grpc::ServerContext*, const v1::ReadRegionRequest*,
                           grpc::ServerWriter<v1::RegionTile>*) override;
 
+  // From now on each StreamWheels stream ends before its next message, with
+  // UNAVAILABLE ("the server is shutting down"): every message it applied has had its
+  // response written, so a client knows exactly which steps were applied.
+  void BeginShutdown() { shutting_down_.store(true, std::memory_order_release); }
+
   static constexpr int kMaxLoads = 100000;
   static constexpr double kMaxDt = 1.0;  // s
 
@@ -40,9 +49,14 @@ class TerrainService final : public v1::Terrain::Service {
   // StepWheels and each message of StreamWheels.
   grpc::Status Step(const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response);
 
+  // RESOURCE_EXHAUSTED when the ticket was refused.
+  grpc::Status Busy() const;
+
   Engine* engine_;
   SessionTable* sessions_;
   uint32_t max_query_points_;
+  StepAdmission admission_;
+  std::atomic<bool> shutting_down_{false};
 };
 
 }  // namespace vtim

@@ -94,7 +94,8 @@ class Fixture {
     Store* st = store_.get();
     sessions_ = std::make_unique<SessionTable>(
         [st](const std::vector<SessionRecord>& records) { return st->RecordSessions(records); });
-    service_ = std::make_unique<TerrainService>(engine_.get(), sessions_.get(), eo.max_query_points);
+    service_ = std::make_unique<TerrainService>(engine_.get(), sessions_.get(), eo.max_query_points,
+                                                64);  // --max-inflight-steps' default
     grpc::ServerBuilder builder;
     builder.RegisterService(service_.get());
     server_ = builder.BuildAndStart();

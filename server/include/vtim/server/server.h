@@ -20,12 +20,24 @@ struct ServerOptions {
   std::string listen = "127.0.0.1:50051"; // host:port; port 0 picks a free one
   Backend backend = Backend::kAuto;      // auto: CUDA where built and present, else CPU
   EngineOptions engine;                  // cache size, query limits
-  // Largest request and response the server accepts and sends, bytes.
   // Seconds between automatic checkpoints (changed soil tiles written to the
   // database); 0 = only on Checkpoint calls, eviction and shutdown.
   double checkpoint_interval_s = 1.0;
+  // Largest request and response the server accepts and sends, bytes.
   int max_receive_bytes = 8 << 20;
   int max_send_bytes = 32 << 20;
+  // Open sessions at most (--max-sessions, 1 to 65536); OpenSession beyond it is
+  // RESOURCE_EXHAUSTED. A session costs its tires' element memory, 20 bytes an element.
+  uint32_t max_sessions = 256;
+  // Steps in flight at most (--max-inflight-steps, 1 to 4096): StepWheels calls,
+  // StreamWheels messages and ApplyLoads calls running or waiting for the step lock.
+  // Steps run one at a time, so a step past the bound is refused at once
+  // (RESOURCE_EXHAUSTED) rather than queued; raise it for more simulators than 64
+  // at the price of a longer wait per step.
+  uint32_t max_inflight_steps = 64;
+  // Seconds a shutdown (SIGTERM, SIGINT) waits for calls in progress, streams
+  // included, before it cancels them (0 to 600); then the last checkpoint runs.
+  double shutdown_grace_s = 5.0;
 
   // Transport security (docs/API.md, "Security"). All empty: plaintext, no tokens,
   // allowed on loopback addresses only. Any other address needs tls_cert_path,
