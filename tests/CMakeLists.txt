@@ -46,6 +46,17 @@ if(NOT VTIM_DEVICE_ONLY)
   vtim_test(security_test SOURCES server/security_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(security_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
   add_dependencies(security_test vtim-server)
+
+  # Faults on a real server process: the crash harness (50 kills), disk trouble, clients
+  # that fail, restarts. A simulator process of its own for the test that kills one.
+  add_executable(vtim_test_stream_client server/stream_client_main.cc)
+  target_include_directories(vtim_test_stream_client PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(vtim_test_stream_client PRIVATE vtim_import_lib vtim_proto)
+  vtim_test(fault_test SOURCES server/crash_harness_test.cc server/disk_fault_test.cc server/client_fault_test.cc
+            LIBS vtim_server_lib vtim_import_lib vtim_proto SQLite::SQLite3)
+  target_compile_definitions(fault_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
+                                                VTIM_STREAM_CLIENT_BIN="$<TARGET_FILE:vtim_test_stream_client>")
+  add_dependencies(fault_test vtim-server vtim_test_stream_client)
 endif()
 
 if(NOT VTIM_DEVICE_ONLY)
