@@ -24,7 +24,9 @@ if(NOT VTIM_DEVICE_ONLY)
             LIBS vtim_import_lib vtim_cache)
   target_compile_definitions(import_test PRIVATE VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
   add_dependencies(import_test vtim-import)
-  vtim_test(server_test SOURCES server/server_test.cc server/session_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
+  vtim_test(server_test SOURCES server/server_test.cc server/session_test.cc server/bad_request_test.cc
+                                    server/admission_test.cc
+            LIBS vtim_server_lib vtim_import_lib vtim_proto)
 
   add_test(NAME python_query_line_example
            COMMAND ${VTIM_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/query_line_test.py
