@@ -11,6 +11,17 @@ if(NOT VTIM_DEVICE_ONLY AND benchmark_FOUND)
   set_target_properties(step_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()
 
+# The soak: a real server process under 16 simulators and query clients for minutes,
+# its RSS over time, and every step number once (docs/RELIABILITY.md). Not a CI test.
+if(NOT VTIM_DEVICE_ONLY)
+  add_executable(soak_bench soak_bench.cc)
+  target_include_directories(soak_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(soak_bench PRIVATE vtim_import_lib vtim_proto)
+  target_compile_definitions(soak_bench PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
+  add_dependencies(soak_bench vtim-server)
+  set_target_properties(soak_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endif()
+
 # A client of the public API alone (gRPC, no engine), so it runs beside a server on
 # another machine: steps over gRPC against any backend, and step-by-step traces.
 if(NOT VTIM_DEVICE_ONLY)
