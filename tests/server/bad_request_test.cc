@@ -270,7 +270,7 @@ TEST_F(BadRequestTest, BadLoadsAreRefusedNamingTheFieldAndChangeNothing) {
            }
          }
        }),
-       grpc::StatusCode::RESOURCE_EXHAUSTED, {"soil columns", "at most 5e7 soil nodes"}},
+       grpc::StatusCode::RESOURCE_EXHAUSTED, {"the loads span 2072 x 2072 soil columns", "at most 5e7 soil nodes"}},
   });
 }
 
