@@ -188,12 +188,19 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
     const auto interval = std::chrono::duration<double>(options.checkpoint_interval_s);
     impl->checkpointer = std::thread([p, interval] {
       std::unique_lock<std::mutex> lock(p->mu);
+      // The last failures said, so that a full disk is not a line a second.
+      std::string failing, failing_records;
       while (!p->cv.wait_for(lock, interval, [p] { return p->stopping; })) {
         lock.unlock();
         Status s = p->engine->Checkpoint();
-        if (!s.ok()) std::cerr << "vtim-server: checkpoint failed: " << s.ToString() << std::endl;
+        if (!s.ok() && s.ToString() != failing) std::cerr << "vtim-server: checkpoint failed: " << s.ToString() << std::endl;
+        if (s.ok() && !failing.empty()) std::cerr << "vtim-server: checkpoints succeed again" << std::endl;
+        failing = s.ok() ? std::string() : s.ToString();
         s = p->sessions->Persist();
-        if (!s.ok()) std::cerr << "vtim-server: recording sessions failed: " << s.ToString() << std::endl;
+        if (!s.ok() && s.ToString() != failing_records) {
+          std::cerr << "vtim-server: recording sessions failed: " << s.ToString() << std::endl;
+        }
+        failing_records = s.ok() ? std::string() : s.ToString();
         lock.lock();
       }
     });

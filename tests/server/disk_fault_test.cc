@@ -158,12 +158,21 @@ TEST(DiskFault, ADatabaseThatCannotBeWrittenServesReadsRefusesWritesAndRecoversW
   ASSERT_TRUE(testing::GetStats(stub.get(), &stats).ok());
   EXPECT_NE(stats.write_error().find("Permission denied"), std::string::npos) << stats.write_error();
   EXPECT_EQ(stats.steps(), 10u);
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));  // a few periodic checkpoints fail
   // Writable again: the server opens the file again for writing and goes on.
   ASSERT_EQ(chmod(db.c_str(), 0644), 0);
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   v1::CheckpointResponse cp;
   ASSERT_TRUE(testing::Checkpoint(stub.get(), &cp).ok());
   EXPECT_NE(server.WaitForLog("can be written again", std::chrono::seconds(5)), "") << server.log();
+  EXPECT_NE(server.WaitForLog("checkpoints succeed again", std::chrono::seconds(5)), "") << server.log();
+  const std::string log = server.log();
+  size_t said = 0;
+  for (size_t at = log.find("vtim-server: checkpoint failed"); at != std::string::npos;
+       at = log.find("vtim-server: checkpoint failed", at + 1)) {
+    ++said;
+  }
+  EXPECT_EQ(said, 1u) << "the periodic checkpoint says a failure once, not every 0.2 s:\n" << log;
   v1::StepWheelsResponse last;
   ASSERT_TRUE(Roll(stub.get(), session, kBX, kBY, 3, &last).ok());
   EXPECT_EQ(last.step(), 13u);
