@@ -183,7 +183,8 @@ int Run(const Options& o) {
   stop = true;
   for (std::thread& t : threads) t.join();
   const double elapsed = since();
-  testing::GetStats(control.get(), &stats);
+  const grpc::Status final_stats = testing::GetStats(control.get(), &stats);
+  if (!final_stats.ok()) std::printf("GetStats: %s\n", final_stats.error_message().c_str());
 
   std::lock_guard<std::mutex> lock(shared.mu);
   std::vector<double> step_ms;
