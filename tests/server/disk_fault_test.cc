@@ -3,10 +3,15 @@
 // database file that cannot be written, and a soil tile damaged by hand in the file.
 // Writes fail with a status that names the cause, the log says it, reads go on,
 // nothing acknowledged is lost, and a bad tile is quarantined while the rest serves.
+#include <grp.h>
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 
 #include "support/demo_database.h"
@@ -52,6 +57,18 @@ testing::Surface MakeDurableTrack(const std::string& db, int steps) {
   const testing::Surface a = TrackA(stub.get());
   EXPECT_EQ(server.Stop(SIGTERM), 0) << server.log();
   return a;
+}
+
+// Whether user `uid` may run `binary` (its folders open to others): 0, or the errno.
+int RunnableAs(uid_t uid, gid_t gid, const char* binary) {
+  const pid_t child = fork();
+  if (child == 0) {
+    if (setgroups(0, nullptr) != 0 || setgid(gid) != 0 || setuid(uid) != 0) _exit(EPERM);
+    _exit(access(binary, X_OK) == 0 ? 0 : errno);
+  }
+  int status = 0;
+  waitpid(child, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : EINVAL;
 }
 
 void ExpectRefused(const grpc::Status& s, grpc::StatusCode code, const std::vector<std::string>& words) {
@@ -128,6 +145,11 @@ TEST(DiskFault, ADatabaseThatCannotBeWrittenServesReadsRefusesWritesAndRecoversW
   testing::ServerProcessOptions o;
   o.args = {"--checkpoint-interval", "0.2"};
   if (geteuid() == 0) {
+    if (const int e = RunnableAs(65534, 65534, VTIM_SERVER_BIN); e != 0) {
+      GTEST_SKIP() << "as root the server must run as user nobody (65534) to meet a file it cannot write, and "
+                   << "nobody cannot run " << VTIM_SERVER_BIN << ": " << std::strerror(e)
+                   << " (give its folders o+x, or run the test as another user)";
+    }
     o.uid = o.gid = 65534;
     for (const auto& p : {dir.path(), std::filesystem::path(db)}) ASSERT_EQ(chown(p.c_str(), 65534, 65534), 0);
   }
