@@ -343,7 +343,7 @@ TEST(Store, MigratesAVersionThreeFileForwardWithAnEmptySessionTable) {
     ASSERT_EQ(store->schema_version(), 3);
     id = WriteTerrain(store.get(), "v3").grid.terrain;
     const SoilTile a = Soil(id, 0, 1320);
-    ASSERT_TRUE(store->WriteSoilTiles({&a}).ok());
+    ASSERT_TRUE(store->WriteSoilTiles({&a}, 1).ok());
     EXPECT_EQ(store->RecordSessions({SessionRecord{}}).code(), Status::Code::kFailedPrecondition);
   }
   EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "3");
@@ -402,10 +402,10 @@ TEST(Store, SoilTilesAreReadAtASnapshotsVersion) {
   auto store = Create(dir.File("t.sqlite"));
   const uint32_t id = WriteTerrain(store.get()).grid.terrain;
   const SoilTile a1 = Soil(id, 0, 1300);
-  ASSERT_TRUE(store->WriteSoilTiles({&a1}).ok());
+  ASSERT_TRUE(store->WriteSoilTiles({&a1}, 1).ok());
   ASSERT_TRUE(store->CreateSnapshot(id, "one").ok());
   const SoilTile a2 = Soil(id, 0, 1400), b2 = Soil(id, 1, 1410);
-  ASSERT_TRUE(store->WriteSoilTiles({&a2, &b2}).ok());
+  ASSERT_TRUE(store->WriteSoilTiles({&a2, &b2}, 2).ok());
   const int64_t one = *store->SoilVersion(id, "one"), now = *store->SoilVersion(id, kCurrentState);
   EXPECT_EQ(*store->SoilVersion(id, kPristineSnapshot), 0);
   EXPECT_LT(one, now);
