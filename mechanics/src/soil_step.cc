@@ -16,6 +16,10 @@ namespace {
 bool Finite(float v) { return std::isfinite(v); }
 
 constexpr float kMaxLoadDisplacement = 1e3f;  // m, |shear|, |slip| and |bulldoze| of a load
+// m^2, the smallest contact area: fz / area (fz <= 1e7 N) stays far inside float's
+// range. A denormal area of 6e-41 m^2 (> 0, so accepted) made the pressure infinite
+// and the load's outputs NaN. A tire element is about 1e-4 m^2.
+constexpr float kMinLoadArea = 1e-12f;
 
 Status CheckLoad(const SurfaceLoad& L, size_t i) {
   const std::string at = "loads[" + std::to_string(i) + "].";
@@ -26,7 +30,7 @@ Status CheckLoad(const SurfaceLoad& L, size_t i) {
   for (size_t k = 0; k < std::size(fields); ++k) {
     if (!Finite(fields[k])) return Status::InvalidArgument(at + names[k] + " is not finite");
   }
-  if (!(L.area > 0 && L.area <= 1.0f)) return Status::InvalidArgument(at + "area must be in (0, 1] m^2");
+  if (!(L.area >= kMinLoadArea && L.area <= 1.0f)) return Status::InvalidArgument(at + "area must be in [1e-12, 1] m^2");
   if (L.fz < 0) return Status::InvalidArgument(at + "fz must be >= 0 N (a load presses down)");
   if (L.fz > 1e7f || std::fabs(L.fx) > 1e7f || std::fabs(L.fy) > 1e7f) {
     return Status::InvalidArgument(at + "forces must be below 1e7 N");

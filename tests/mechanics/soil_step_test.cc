@@ -297,6 +297,28 @@ TEST(SoilStep, DisplacementsBeyondAKilometreAreRefused) {
   for (size_t n = 0; n < before.size(); ++n) ASSERT_EQ(b.nodes[n].density, before[n].density);
 }
 
+// server_request_fuzzer's input regressions/server_request_fuzzer/apply_loads_area_denormal:
+// an area of 5.9e-41 m^2 is above 0 in float, and 3 kN on it made the outputs NaN.
+TEST(SoilStep, AContactAreaBelowAPicoSquareMetreIsRefused) {
+  Block b(10, 10, 0.05f);
+  const std::vector<SoilNode> before = b.nodes;
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  std::vector<SurfaceLoad> loads = Patch(0.25f, 0.25f);
+  loads[1].area = 5.877471754111438e-41f;
+  Status s = StepSoilRegion(b.view, loads, 0.01f, {}, &scratch, &per_load, &totals);
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("loads[1].area must be in [1e-12, 1] m^2"), std::string::npos) << s.message();
+  for (size_t n = 0; n < before.size(); ++n) ASSERT_EQ(b.nodes[n].density, before[n].density);
+  loads[1].area = 1e-12f;  // the smallest area allowed: finite answers
+  ASSERT_TRUE(StepSoilRegion(b.view, loads, 0.01f, {}, &scratch, &per_load, &totals).ok());
+  for (const LoadResponse& r : per_load) {
+    EXPECT_TRUE(std::isfinite(r.sinkage) && std::isfinite(r.vertical_energy) && std::isfinite(r.horizontal_energy) &&
+                std::isfinite(r.shear_force) && std::isfinite(r.bulldozing_force));
+  }
+}
+
 }  // namespace
 }  // namespace vtim
 

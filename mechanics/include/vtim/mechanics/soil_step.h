@@ -165,7 +165,7 @@ struct SoilStepScratch {
   int64_t pairs = -1;              // load-node pairs the superposition summed (-1: not counted)
 };
 
-// Checks the loads (finite, area in (0, 1] m^2, fz >= 0, forces below 1e7 N) and
+// Checks the loads (finite, area in [1e-12, 1] m^2, fz >= 0, forces below 1e7 N) and
 // dt in (0, 10] s; InvalidArgument naming the load and field.
 Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt);
 
