@@ -357,17 +357,27 @@ struct DeviceSurfaceCache::Impl {
     const NurbsPatchHeader** hp = nullptr;
     const float** dp = nullptr;
     float* f = nullptr;
-    VTIM_RETURN_IF_ERROR(DeviceAlloc(&h, new_entries));
-    VTIM_RETURN_IF_ERROR(DeviceAlloc(&hp, new_entries));
-    VTIM_RETURN_IF_ERROR(DeviceAlloc(&dp, new_entries));
-    VTIM_RETURN_IF_ERROR(DeviceAlloc(&f, new_floats));
+    // On any failure the new arrays go and the old arena stays as it was.
+    auto release = [&](Status st) {
+      cudaFree(h);
+      cudaFree(hp);
+      cudaFree(dp);
+      cudaFree(f);
+      return st;
+    };
+    Status st = DeviceAlloc(&h, new_entries);
+    if (st.ok()) st = DeviceAlloc(&hp, new_entries);
+    if (st.ok()) st = DeviceAlloc(&dp, new_entries);
+    if (st.ok()) st = DeviceAlloc(&f, new_floats);
+    if (!st.ok()) return release(st);
     if (entry_capacity > 0) {
-      VTIM_CUDA_OK(cudaMemcpyAsync(h, headers, entry_capacity * sizeof(NurbsPatchHeader), cudaMemcpyDeviceToDevice, stream),
-                   "copy patch headers");
+      const cudaError_t e = cudaMemcpyAsync(h, headers, entry_capacity * sizeof(NurbsPatchHeader),
+                                            cudaMemcpyDeviceToDevice, stream);
+      if (e != cudaSuccess) return release(CudaError(e, "copy patch headers"));
     }
     if (float_capacity > 0) {
-      VTIM_CUDA_OK(cudaMemcpyAsync(f, floats, float_capacity * sizeof(float), cudaMemcpyDeviceToDevice, stream),
-                   "copy patch data");
+      const cudaError_t e = cudaMemcpyAsync(f, floats, float_capacity * sizeof(float), cudaMemcpyDeviceToDevice, stream);
+      if (e != cudaSuccess) return release(CudaError(e, "copy patch data"));
     }
     // Every entry's pointers into the new arrays.
     std::vector<const NurbsPatchHeader*> hps(new_entries);
@@ -381,11 +391,10 @@ struct DeviceSurfaceCache::Impl {
         for (uint64_t k = 0; k < ready; ++k) dps[s.entry_first + k] = f + s.floats[k].first;
       }
     }
-    VTIM_CUDA_OK(cudaMemcpyAsync(hp, hps.data(), new_entries * sizeof(void*), cudaMemcpyHostToDevice, stream),
-                 "upload patch pointers");
-    VTIM_CUDA_OK(cudaMemcpyAsync(dp, dps.data(), new_entries * sizeof(void*), cudaMemcpyHostToDevice, stream),
-                 "upload patch pointers");
-    VTIM_CUDA_OK(cudaStreamSynchronize(stream), "synchronize");
+    cudaError_t e = cudaMemcpyAsync(hp, hps.data(), new_entries * sizeof(void*), cudaMemcpyHostToDevice, stream);
+    if (e == cudaSuccess) e = cudaMemcpyAsync(dp, dps.data(), new_entries * sizeof(void*), cudaMemcpyHostToDevice, stream);
+    if (e == cudaSuccess) e = cudaStreamSynchronize(stream);
+    if (e != cudaSuccess) return release(CudaError(e, "upload patch pointers"));
     cudaFree(headers);
     cudaFree(header_ptr);
     cudaFree(data_ptr);
