@@ -60,7 +60,10 @@ run() {
   export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
   echo "vtim fuzz: $t for ${s} s over ${dirs[*]#$root/}"
   # shellcheck disable=SC2086
-  "$bin" -max_total_time="$s" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
+  # A fixed seed (VTIM_FUZZ_SEED, default 1): a bounded run in CI walks the same
+  # mutations each time, so it fails only for a change, not by luck; longer runs by
+  # hand should set another seed (or 0 for a random one).
+  "$bin" -max_total_time="$s" -seed="${VTIM_FUZZ_SEED:-1}" -timeout=10 -rss_limit_mb=2048 -print_final_stats=1 \
     -artifact_prefix="$crashes/" "${dict[@]}" ${VTIM_FUZZ_ARGS:-} "${dirs[@]}"
 }
 

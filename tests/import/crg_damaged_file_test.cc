@@ -286,3 +286,29 @@ TEST(ImportCrgDamage, ALongSectionNumberedBeyondIntIsRefused) {
 
 }  // namespace
 }  // namespace vtim
+
+namespace vtim {
+namespace {
+
+using testing::CommandResult;
+using testing::Import;
+using testing::TempDir;
+
+// Found by opencrg_fuzzer (tests/fuzz/regressions/opencrg_fuzzer/binary_infinite_height.crg):
+// a binary (KRBI) value of +infinity among the heights passed the reader, which
+// treats only NaN as missing; it is now refused naming the cross section.
+TEST(ImportCrgDamage, AnInfiniteBinaryHeightIsRefusedNamingItsCrossSection) {
+  const std::string bad = (std::filesystem::path(__FILE__).parent_path() /
+                           "../fuzz/regressions/opencrg_fuzzer/binary_infinite_height.crg").string();
+  ASSERT_TRUE(std::filesystem::exists(bad)) << bad;
+  TempDir dir;
+  const std::string db = dir.File("t.sqlite");
+  CommandResult r = Import("crg --db " + db + " --terrain inf --file " + bad);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("an infinite height at v = "), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("cross section"), std::string::npos) << r.output;
+  EXPECT_FALSE(std::filesystem::exists(db)) << "a failed import removes the file it created";
+}
+
+}  // namespace
+}  // namespace vtim

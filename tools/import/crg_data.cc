@@ -216,6 +216,11 @@ Status FillEdgeNaNs(CrgRoad* road, const std::string& where_row, int row) {
   if (a == nv) return Status::InvalidArgument(where_row + ": every value is NaN (OpenCRG needs one valid value)");
   size_t b = nv - 1;
   while (std::isnan(z[b])) --b;
+  for (size_t k = 0; k < nv; ++k) {
+    if (std::isinf(z[k])) {  // binary data only: the text reader refuses it on its line
+      return Status::InvalidArgument(where_row + ": an infinite height at v = " + std::to_string(road->v[k]) + " m");
+    }
+  }
   for (size_t k = a; k <= b; ++k) {
     if (std::isnan(z[k])) {
       return Status::InvalidArgument(where_row + ": NaN at v = " + std::to_string(road->v[k]) +
@@ -292,7 +297,9 @@ Status ReadCrgData(const std::string& file, const CrgParsedHeader& h, const CrgR
       double v = values[size_t(row) * channels + k];
       if (row == 0 && c.kind == K::kPhi) v = r.start_phi;
       if (row == 0 && c.kind == K::kSlope) v = 0;
-      if (std::isnan(v)) return Status::InvalidArgument(where(row) + ": channel '" + c.name + "' is NaN");
+      if (!std::isfinite(v)) {
+        return Status::InvalidArgument(where(row) + ": channel '" + c.name + "' is " + (std::isnan(v) ? "NaN" : "infinite"));
+      }
       out->push_back(v);
     }
   }
