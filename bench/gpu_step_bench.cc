@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <string>
 #include <thread>
 
 #include "cuda_engine.h"
@@ -48,12 +49,23 @@ struct Timing {
   double mean_ms = 0, best_ms = 1e30;
   double energy = 0, fz = 0;
   int loads = 0;
+  StepPhaseTimes phases;  // per timed step, ms
 };
+
+// "surface 1.2, tire 3.4, ..." ms per step.
+std::string Phases(const StepPhaseTimes& p) {
+  char b[256];
+  std::snprintf(b, sizeof b, "surface %.1f, tire %.1f, plan %.1f, gather %.1f, vertical %.1f, finish %.1f, scatter %.1f",
+                p.surface, p.tire, p.plan, p.gather, p.vertical, p.finish, p.scatter);
+  return b;
+}
 
 bool Drive(Engine* e, uint32_t terrain, int steps, Timing* t) {
   Vehicle v;
   double total = 0;
+  StepPhaseTimes before;
   for (int s = 0; s < steps; ++s) {
+    if (s == 1) before = e->stats().phases;
     std::vector<WheelInput> w = v.Wheels(5.0);
     std::vector<WheelResult> out;
     ApplyResult soil;
@@ -78,6 +90,12 @@ bool Drive(Engine* e, uint32_t terrain, int steps, Timing* t) {
     v.x += 5.0 * 1e-3;
   }
   t->mean_ms = steps > 1 ? total / (steps - 1) : 0;
+  const StepPhaseTimes after = e->stats().phases;
+  const double k = steps > 1 ? 1e3 / (steps - 1) : 0;  // s in all -> ms a step
+  t->phases = StepPhaseTimes{(after.surface - before.surface) * k, (after.tire - before.tire) * k,
+                             (after.plan - before.plan) * k,       (after.gather - before.gather) * k,
+                             (after.vertical - before.vertical) * k, (after.finish - before.finish) * k,
+                             (after.scatter - before.scatter) * k};
   return true;
 }
 
@@ -114,6 +132,7 @@ int main(int argc, char** argv) {
     std::printf("8 paper wheels (%d contact loads), dt 1 ms: cpu %.1f ms per step (best %.1f, %d steps, %u threads); "
                 "total Fz %.0f N, soil energy %.4g J\n",
                 c.loads, c.mean_ms, c.best_ms, cpu_steps - 1, std::thread::hardware_concurrency(), c.fz, c.energy);
+    std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());
     return 0;
   }
   auto gpu = MakeCudaEngine(&gpu_source, o);
@@ -131,5 +150,7 @@ int main(int argc, char** argv) {
               g.mean_ms / 1.0);
   std::printf("  last step: total Fz %.0f N (cuda) vs %.0f N (cpu), soil energy %.4g J vs %.4g J\n", g.fz, c.fz,
               g.energy, c.energy);
+  std::printf("  cuda phases, ms a step: %s\n", Phases(g.phases).c_str());
+  std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());
   return 0;
 }

@@ -380,6 +380,7 @@ CacheStats CpuEngine::stats() const {
   s.soil_tiles = soil.soil_tiles;
   s.dirty_soil_tiles = soil.dirty_soil_tiles;
   s.quarantined = quarantine_.List();
+  s.phases = soil.phases;
   return s;
 }
 

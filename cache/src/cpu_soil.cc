@@ -2,6 +2,7 @@
 // memory, written back on checkpoint and eviction; the soil steps of ApplyLoads and
 // StepWheels.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <functional>
 #include <iostream>
@@ -367,6 +368,9 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   }
   // Loads farther apart than twice the margin are stepped in separate regions: the
   // stress one group puts on the other's region is neglected (docs/MODEL.md).
+  using Clock = std::chrono::steady_clock;
+  const auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  const Clock::time_point t_plan = Clock::now();
   const double margin = std::min(options_.region_margin, t.soil_depth());
   std::vector<std::vector<size_t>> groups = GroupLoads(loads, margin);
   std::vector<StepPlan> plans;
@@ -393,12 +397,16 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
       }
     }
   }
+  const double planned = since(t_plan);
   std::lock_guard<std::mutex> lock(soil_mu_);
+  soil_stats_.phases.plan += planned;
   out->loads.assign(loads.size(), LoadResponse());
   // A step is whole: every region is gathered and stepped on copies first; only when
   // all of them succeeded are they written back into their tiles.
   std::vector<RegionBuffers> regions(plans.size());
+  const Clock::time_point t_gather = Clock::now();
   for (size_t r = 0; r < plans.size(); ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, plans[r], &regions[r]));
+  soil_stats_.phases.gather += since(t_gather);
   std::vector<std::vector<LoadResponse>> responses(plans.size());
   std::vector<StepTotals> region_totals(plans.size());
   for (size_t r = 0; r < plans.size(); ++r) {
@@ -406,7 +414,9 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
     for (size_t i : plans[r].loads) part.push_back(loads[i]);
     VTIM_RETURN_IF_ERROR(StepRegion(t, &regions[r], part, dt, &responses[r], &region_totals[r]));
   }
+  const Clock::time_point t_scatter = Clock::now();
   for (RegionBuffers& region : regions) ScatterRegion(region);
+  soil_stats_.phases.scatter += since(t_scatter);
   for (size_t r = 0; r < plans.size(); ++r) {
     const StepPlan& plan = plans[r];
     const StepTotals& totals = region_totals[r];
@@ -551,8 +561,12 @@ Status CpuEngine::StepRegion(const TerrainInfo& t, RegionBuffers* b, const std::
   SoilStepScratch scratch;
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   VTIM_RETURN_IF_ERROR(CheckRegion(region));
+  const auto t0 = std::chrono::steady_clock::now();
   VTIM_RETURN_IF_ERROR(StepVertical(region, loads, dt, options, &scratch, responses));
+  const auto t1 = std::chrono::steady_clock::now();
   FinishSoilStep(region, loads, dt, options, &scratch, responses, totals);
+  soil_stats_.phases.vertical += std::chrono::duration<double>(t1 - t0).count();  // soil_mu_ is held
+  soil_stats_.phases.finish += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   return Status::Ok();
 }
 

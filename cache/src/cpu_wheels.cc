@@ -3,6 +3,7 @@
 // soil step for all wheels' loads, and the spindle forces with the soil's
 // bulldozing resistance.
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 
 #include "vtim/cache/cpu_engine.h"
@@ -29,6 +30,7 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
   }
   std::lock_guard<std::mutex> step(step_mu_);
   VTIM_RETURN_IF_ERROR(StepsAllowed());
+  const auto t_surface = std::chrono::steady_clock::now();
   out->assign(wheels.size(), WheelResult());
   // 1. The activity array: a height bound under each wheel from one query at its
   //    centre (deformed surface, plus a third of the radius for relief under the tire).
@@ -56,6 +58,7 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
   // 2. The deformed surface under every candidate of every wheel, in one query.
   QueryResult under;
   if (!qx.empty()) VTIM_RETURN_IF_ERROR(QueryLocal(t, qx.data(), qy.data(), qx.size(), kQueryHeight | kQueryNormal, true, &under));
+  const auto t_tire = std::chrono::steady_clock::now();
   // 3. Tire forces and the soil loads of all wheels.
   const SoilModel* model = nullptr;
   {
@@ -86,6 +89,12 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
       loads.push_back(L);
       owner.push_back(w);
     }
+  }
+  {
+    const auto t_done = std::chrono::steady_clock::now();
+    std::lock_guard<std::mutex> lock(soil_mu_);
+    soil_stats_.phases.surface += std::chrono::duration<double>(t_tire - t_surface).count();
+    soil_stats_.phases.tire += std::chrono::duration<double>(t_done - t_tire).count();
   }
   // 4. One soil step for all of them.
   VTIM_RETURN_IF_ERROR(ApplyLoadsLocked(t, loads, dt, soil));

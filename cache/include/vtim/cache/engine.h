@@ -85,6 +85,18 @@ struct EngineOptions {
   }
 };
 
+// Wall time the engine's steps spent in each phase since it started, s (host clock;
+// a phase run on the device counts with its copies and waits).
+struct StepPhaseTimes {
+  double surface = 0;   // StepWheels' activity arrays and queries of the deformed surface
+  double tire = 0;      // the tire model of every wheel (TireForces)
+  double plan = 0;      // grouping the loads into regions
+  double gather = 0;    // copying the regions' columns out of their soil tiles
+  double vertical = 0;  // stress superposition, compaction and energy (StepVertical)
+  double finish = 0;    // shear, bulldozing and totals (FinishSoilStep)
+  double scatter = 0;   // copying the regions back into their tiles
+};
+
 // Counters since the engine started.
 struct CacheStats {
   uint64_t queries = 0;
@@ -108,6 +120,7 @@ struct CacheStats {
   // written); empty while they are accepted.
   std::string write_error;
   std::vector<TileQuarantine::Entry> quarantined;  // tiles that failed their checks
+  StepPhaseTimes phases;
 };
 
 // The soil's answer to one step of loads.
