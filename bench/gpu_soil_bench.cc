@@ -63,8 +63,8 @@ int main(int argc, char** argv) {
       best_kernel = std::min(best_kernel, t.kernel_ms);
       best_total = std::min(best_total, t.total_ms);
     }
-    // The pairs summed: every patch's clusters times its columns, per layer.
-    const double pairs = double(ClusteredPairs(region, BuildClusterHierarchy(loads, ratio), ratio));
+    // The pairs summed, as the kernel counted them (every block's clusters times its columns).
+    const double pairs = double(t.pairs);
     std::printf("cluster ratio %.2f (%s): %.3g pairs, kernel (best of %d) %.3f ms = %.3g pairs/s, with copies %.3f ms; "
                 "8 wheels %.2f ms (target 1.0 ms)\n",
                 ratio, walk ? "tree walk" : "scan", pairs, repeat, best_kernel, pairs / (best_kernel * 1e-3), best_total,

@@ -300,24 +300,6 @@ std::vector<float> LayerMidDepths(const SoilRegionView& r) {
   return z;
 }
 
-int64_t ClusteredPairs(const SoilRegionView& r, const ClusterHierarchy& h, float ratio) {
-  const std::vector<float> z = LayerMidDepths(r);
-  int64_t pairs = 0;
-  for (int32_t py = 0; py < SoilPatchesY(r); ++py) {
-    for (int32_t px = 0; px < SoilPatchesX(r); ++px) {
-      const PatchBox box = SoilPatchBox(r, px, py);
-      const int64_t columns = int64_t(std::min(kSoilPatch, r.nx - px * kSoilPatch)) *
-                              int64_t(std::min(kSoilPatch, r.ny - py * kSoilPatch));
-      for (int k = 0; k < r.layers; ++k) {
-        int64_t used = 0;
-        for (int32_t i = 0; i < int32_t(h.cells.size()); ++i) used += ClusterUsed(h.cells.data(), i, box, z[size_t(k)], ratio);
-        pairs += used * columns;
-      }
-    }
-  }
-  return pairs;
-}
-
 void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, const std::vector<SurfaceLoad>& loads,
                         std::vector<double>* per_load) {
   if (energy == 0) return;

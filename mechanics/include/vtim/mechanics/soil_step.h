@@ -149,8 +149,6 @@ VTIM_HOSTDEV VTIM_INLINE bool ClusterUsed(const ClusterCell* cells, int32_t i, c
 
 // Each layer's initial mid-depth, m (the depth the choice of clusters uses).
 std::vector<float> LayerMidDepths(const SoilRegionView& region);
-// The load-node pairs a step of the region sums with this hierarchy.
-int64_t ClusteredPairs(const SoilRegionView& region, const ClusterHierarchy& h, float ratio);
 
 // Adds a cluster's share of node energy (J) to its member loads, by their normal
 // force (equally where they have none); for the direct sum (no members) to the load.
