@@ -1,5 +1,9 @@
 #include "cuda_engine.h"
 
+#include <algorithm>
+#include <mutex>
+#include <unordered_map>
+
 #include "device_surface_cache.h"
 #include "soil_step_cuda.h"
 
@@ -24,6 +28,11 @@ class CudaEngine : public CpuEngine {
         });
     if (!cache.ok()) return cache.status();
     surface_ = std::move(cache).value();
+    StatusOr<std::unique_ptr<DeviceSoilState>> soil = DeviceSoilState::Create();
+    if (!soil.ok()) return soil.status();
+    soil_ = std::move(soil).value();
+    // The host keeps up to soil_cache_tiles (and, within a step, what it touches).
+    capacity_ = options.device_soil_tiles ? size_t(options.device_soil_tiles) : 2 * size_t(options.soil_cache_tiles);
     return Status::Ok();
   }
 
@@ -37,6 +46,11 @@ class CudaEngine : public CpuEngine {
     s.bytes_paged_in += d.bytes_paged_in;
     s.resident_tiles = d.resident_tiles;
     s.capacity_tiles = d.capacity_tiles;
+    std::lock_guard<std::mutex> lock(device_stats_mu_);
+    s.device_soil_tiles = device_stats_.device_soil_tiles;
+    s.device_soil_bytes = device_stats_.device_soil_bytes;
+    s.device_soil_fetches = device_stats_.device_soil_fetches;
+    s.device_soil_evictions = device_stats_.device_soil_evictions;
     return s;
   }
 
@@ -52,22 +66,166 @@ class CudaEngine : public CpuEngine {
     return s;
   }
 
-  Status StepVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
-                      const SoilStepOptions& options, SoilStepScratch* scratch,
-                      std::vector<LoadResponse>* per_load) override {
-    std::vector<double> shares;
-    CudaStepTiming done;
-    VTIM_RETURN_IF_ERROR(StepSoilRegionVerticalCuda(region, loads, dt, &scratch->stress, &shares, &done,
-                                                    &scratch->compression, &scratch->energy, options.cluster_ratio));
-    scratch->pairs = done.pairs;
-    per_load->assign(loads.size(), LoadResponse());
-    for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(shares[i]);
+  // --- the soil nodes, resident on the device (REQUIRES: soil_mu_ held) ---
+
+  Status GatherNodes(const TerrainInfo&, RegionBuffers* b) override {
+    b->nodes.clear();  // they stay on the device
+    for (SoilEntry* e : b->tiles) {
+      auto it = resident_.find(e);
+      if (it == resident_.end()) {
+        // Uploaded from the host's copy, which is current for a tile not resident.
+        const size_t n = e->tile.nodes.size();
+        StatusOr<int32_t> slot = AllocateSlot(n);
+        if (!slot.ok()) return slot.status();
+        Status up = soil_->Upload(*slot, e->tile.nodes.data(), n);
+        if (!up.ok()) {
+          soil_->Release(*slot);
+          return up;
+        }
+        it = resident_.emplace(e, Resident{*slot, n, 0}).first;
+      }
+      it->second.last_use = ++clock_;
+    }
     return Status::Ok();
   }
 
+  Status StepVerticalRegions(std::vector<RegionBuffers>& regions, std::vector<SoilRegionView>& views,
+                             const std::vector<std::vector<SurfaceLoad>>& loads, float dt,
+                             const SoilStepOptions& options, std::vector<SoilStepScratch>* scratch,
+                             std::vector<std::vector<LoadResponse>>* per_load) override {
+    std::vector<DeviceSoilState::Region> device(regions.size());
+    for (size_t r = 0; r < regions.size(); ++r) {
+      const RegionBuffers& b = regions[r];
+      DeviceSoilState::Region& g = device[r];
+      g.view = views[r];
+      g.view.nodes = nullptr;
+      g.I0 = b.plan.I0;
+      g.J0 = b.plan.J0;
+      g.C = b.C;
+      g.tile_x0 = b.plan.I0 / b.C;
+      g.tile_y0 = b.plan.J0 / b.C;
+      g.tiles_x = b.plan.I1 / b.C - g.tile_x0 + 1;
+      g.tiles_y = b.plan.J1 / b.C - g.tile_y0 + 1;
+      for (SoilEntry* e : b.tiles) g.slots.push_back(resident_.at(e).slot);
+    }
+    std::vector<DeviceSoilState::RegionResult> done;
+    DeviceSoilState::Timing timing;
+    VTIM_RETURN_IF_ERROR(soil_->StepRegions(device, loads, dt, options.cluster_ratio, kWalkClusterTree, &done, &timing));
+    for (size_t r = 0; r < regions.size(); ++r) {
+      DeviceSoilState::RegionResult& d = done[r];
+      regions[r].sinkage = std::move(d.sinkage);
+      SoilStepScratch& s = (*scratch)[r];
+      s.has_node_sums = true;
+      s.compacted_volume = d.compacted_volume;
+      s.vertical_energy = d.vertical_energy;
+      s.max_stress = d.max_stress;
+      s.pairs = d.pairs;
+      (*per_load)[r].assign(loads[r].size(), LoadResponse());
+      for (size_t i = 0; i < loads[r].size(); ++i) (*per_load)[r][i].vertical_energy = float(d.per_load_energy[i]);
+    }
+    return Status::Ok();
+  }
+
+  Status CommitNodes(std::vector<RegionBuffers>& regions) override {
+    VTIM_RETURN_IF_ERROR(soil_->Commit());
+    for (RegionBuffers& b : regions) {
+      for (SoilEntry* e : b.tiles) {
+        if (e->nodes_elsewhere) continue;
+        // From now on the device's nodes are the present ones; the host keeps each
+        // column's sinkage for its queries, from its copy where the step did not reach
+        // (kept from before where the tile was only fetched since: the same nodes).
+        e->nodes_elsewhere = true;
+        const size_t columns = e->tile.column.size();
+        if (e->sinkage.size() == columns) continue;
+        e->sinkage.resize(columns);
+        for (size_t c = 0; c < columns; ++c) {
+          e->sinkage[c] = ColumnSinkage(e->tile.nodes.data() + c * size_t(b.layers), b.thickness.data(), b.layers);
+        }
+      }
+      b.ForEachEntry([&](size_t r, SoilEntry* e, size_t c) { e->sinkage[c] = b.sinkage[r]; });
+    }
+    epoch_ = clock_;
+    PublishStats();
+    return Status::Ok();
+  }
+
+  Status FetchNodes(const std::vector<SoilEntry*>& entries) override {
+    for (SoilEntry* e : entries) {
+      if (!e->nodes_elsewhere) continue;
+      const Resident& at = resident_.at(e);
+      VTIM_RETURN_IF_ERROR(soil_->Download(at.slot, e->tile.nodes.data(), at.nodes));
+      e->nodes_elsewhere = false;  // the sinkage stays: it is the nodes' own
+      ++fetched_;
+    }
+    PublishStats();
+    return Status::Ok();
+  }
+
+  void DropNodes(SoilEntry* e) override {
+    auto it = resident_.find(e);
+    if (it == resident_.end()) return;
+    soil_->Release(it->second.slot);
+    resident_.erase(it);
+    PublishStats();
+  }
+
  private:
+  // Walk the cluster tree instead of scanning every cluster (the same clusters).
+  static constexpr bool kWalkClusterTree = false;
+
+  struct Resident {
+    int32_t slot;
+    size_t nodes;
+    uint64_t last_use;
+  };
+
+  // A device slot for a tile of n nodes: beyond the engine's soil tiles, or where the
+  // device is full, the least recently used tiles not in this step go back to the
+  // host first.
+  StatusOr<int32_t> AllocateSlot(size_t n) {
+    if (resident_.size() >= capacity_) VTIM_RETURN_IF_ERROR(EvictResident(resident_.size() - capacity_ + 1));
+    StatusOr<int32_t> slot = soil_->Allocate(n);
+    if (!slot.ok() && slot.status().code() == Status::Code::kResourceExhausted && !resident_.empty()) {
+      VTIM_RETURN_IF_ERROR(EvictResident(std::max<size_t>(1, resident_.size() / 4)));
+      slot = soil_->Allocate(n);
+    }
+    return slot;
+  }
+
+  Status EvictResident(size_t count) {
+    std::vector<std::pair<uint64_t, SoilEntry*>> by_age;
+    for (const auto& [e, r] : resident_) {
+      if (r.last_use <= epoch_) by_age.emplace_back(r.last_use, e);  // not touched by the step under way
+    }
+    std::sort(by_age.begin(), by_age.end());
+    if (by_age.empty()) return Status::ResourceExhausted("every device soil tile is in use by this step");
+    for (size_t k = 0; k < count && k < by_age.size(); ++k) {
+      SoilEntry* e = by_age[k].second;
+      VTIM_RETURN_IF_ERROR(FetchNodes({e}));
+      DropNodes(e);
+      ++evicted_;
+    }
+    return Status::Ok();
+  }
+
   std::string device_;
   std::unique_ptr<DeviceSurfaceCache> surface_;
+  std::unique_ptr<DeviceSoilState> soil_;
+  std::unordered_map<SoilEntry*, Resident> resident_;  // entries are stable until DropNodes
+  size_t capacity_ = 0;   // resident soil tiles at most
+  uint64_t clock_ = 0;    // last uses of resident tiles
+  uint64_t epoch_ = 0;    // the clock when the last step was committed
+  uint64_t fetched_ = 0, evicted_ = 0;
+  // The device soil's counters as of the last change, for stats() without soil_mu_.
+  void PublishStats() {
+    std::lock_guard<std::mutex> lock(device_stats_mu_);
+    device_stats_.device_soil_tiles = uint32_t(resident_.size());
+    device_stats_.device_soil_bytes = soil_->resident_bytes();
+    device_stats_.device_soil_fetches = fetched_;
+    device_stats_.device_soil_evictions = evicted_;
+  }
+  mutable std::mutex device_stats_mu_;
+  CacheStats device_stats_;  // GUARDED_BY(device_stats_mu_)
 };
 
 }  // namespace

@@ -1,7 +1,10 @@
-// CudaEngine: the engine with the soil's vertical step (stress superposition,
-// compaction, energy) on the GPU; the tile cache, the tire and the horizontal step
-// are the CPU engine's for now (the resident device cache is issue 5's next part).
-// Same interface, same results within float tolerance. Thread safety: as CpuEngine.
+// CudaEngine: the engine with the surface tiles and the soil's nodes resident on the
+// GPU: queries are answered by the device tile cache, and the soil's vertical step
+// (gathering the regions from their tiles, stress superposition, compaction, energy)
+// runs there on nodes that stay between steps (they come back to the host for
+// checkpoints, ReadRegion and when the device's soil slots are full). The tire, shear
+// and bulldozing run on the host. Same interface, same results within float
+// tolerance. Thread safety: as CpuEngine.
 #pragma once
 
 #include <memory>

@@ -2,7 +2,9 @@
 
 #include <cuda_runtime.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/subsoil_stress.h"
@@ -34,6 +36,37 @@ __global__ void NodeDepths(DeviceRegion r, float* depth) {
   float d = 0;
   for (int m = 0; m < k; ++m) d += LayerThickness(col[m], r.layer_thickness[m]);
   depth[node] = d + 0.5f * LayerThickness(col[k], r.layer_thickness[k]);
+}
+
+// Where a region's nodes lie in the resident tiles: column (i, j) of the region is
+// column (I0 + i, J0 + j) of the terrain, in tile (I / C, J / C).
+struct RegionTiles {
+  int32_t nx, ny, layers, I0, J0, C, tile_x0, tile_y0, tiles_x;
+  SoilNode* const* tiles;  // [tiles_y * tiles_x] slot pointers
+  __device__ SoilNode* At(size_t node) const {
+    const size_t column = node / size_t(layers);
+    const int32_t k = int32_t(node % size_t(layers));
+    const int32_t I = I0 + int32_t(column % size_t(nx)), J = J0 + int32_t(column / size_t(nx));
+    SoilNode* tile = tiles[(J / C - tile_y0) * tiles_x + (I / C - tile_x0)];
+    return tile + (size_t(J % C) * size_t(C) + size_t(I % C)) * size_t(layers) + size_t(k);
+  }
+};
+
+__global__ void GatherRegionNodes(RegionTiles t, SoilNode* out) {
+  const size_t node = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
+  if (node < size_t(t.nx) * t.ny * t.layers) out[node] = *t.At(node);
+}
+
+__global__ void ScatterRegionNodes(RegionTiles t, const SoilNode* in) {
+  const size_t node = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
+  if (node < size_t(t.nx) * t.ny * t.layers) *t.At(node) = in[node];
+}
+
+// Each column's compaction sinkage after the step, as the host sums it.
+__global__ void RegionSinkage(DeviceRegion r, float* sinkage) {
+  const size_t column = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
+  if (column >= size_t(r.nx) * r.ny) return;
+  sinkage[column] = ColumnSinkage(r.nodes + column * size_t(r.layers), r.layer_thickness, r.layers);
 }
 
 // The clusters a patch's nodes in one layer sum, handed to `consume` in chunks of at
@@ -200,14 +233,23 @@ __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z,
   __syncthreads();
 }
 
+// The sums over a step's nodes (FinishSoilStep's totals), by atomics per warp.
+struct NodeSums {
+  double compacted_volume;   // m^3
+  double vertical_energy;    // J
+  unsigned int max_stress;   // bits of the largest stress, clamped at 0 (ordered as unsigned)
+  unsigned int pad;
+};
+
 // One block per patch of kSoilPatch x kSoilPatch columns and layer (blockIdx.y), one
 // thread per node: the patch's clusters (ClusterUsed, as on the CPU) staged as lists
 // of indices in shared memory; stress, compaction, and the energy shared among the
-// clusters (reduced over the warp before the atomics).
+// clusters (reduced over the warp before the atomics);
+// the sums over the nodes, and where given, each node's stress, compression and energy.
 __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
                                     int total, float ratio, const float* layer_z, float dt, float* stress,
                                     float* compression, float* energy_out, double* share, int* error,
-                                    unsigned long long* pairs) {
+                                    unsigned long long* pairs, NodeSums* sums) {
   __shared__ int list[kList];
   __shared__ int used_here;  // the clusters this block summed (for the pair count)
   __shared__ int count;
@@ -255,13 +297,27 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     }
   });
   float energy = 0;
+  double compacted = 0;
+  const float area = r.spacing * r.spacing;
   if (live) {
-    stress[node] = sigma;
-    const float area = r.spacing * r.spacing;
+    if (stress) stress[node] = sigma;
     const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[node]);
     energy = step.energy;
-    compression[node] = step.compression;
-    energy_out[node] = step.energy;
+    compacted = double(step.compression) * double(area);
+    if (compression) compression[node] = step.compression;
+    if (energy_out) energy_out[node] = step.energy;
+  }
+  double energy_sum = energy;
+  float peak = live ? fmaxf(sigma, 0.0f) : 0.0f;
+  for (int offset = 16; offset > 0; offset >>= 1) {
+    compacted += __shfl_down_sync(0xffffffffu, compacted, offset);
+    energy_sum += __shfl_down_sync(0xffffffffu, energy_sum, offset);
+    peak = fmaxf(peak, __shfl_down_sync(0xffffffffu, peak, offset));
+  }
+  if ((threadIdx.x & 31) == 0) {
+    if (compacted != 0) atomicAdd(&sums->compacted_volume, compacted);
+    if (energy_sum != 0) atomicAdd(&sums->vertical_energy, energy_sum);
+    if (peak > 0.0f) atomicMax(&sums->max_stress, __float_as_uint(peak));
   }
   const int live_columns = __syncthreads_count(live);
   if (threadIdx.x == 0) atomicAdd(pairs, (unsigned long long)used_here * (unsigned long long)live_columns);
@@ -298,7 +354,7 @@ struct Workspace {
     void* p = nullptr;
     size_t bytes = 0;
   };
-  Buffer buffers[16];
+  Buffer buffers[24];
   ~Workspace() {
     for (Buffer& b : buffers) cudaFree(b.p);
     for (cudaEvent_t e : ev) {
@@ -328,6 +384,36 @@ struct Workspace {
     return Status::Ok();
   }
 };
+
+// The clusters' frontier capacity for the walk (0: scan every cluster), and the
+// dynamic shared memory it needs.
+int WalkCapacity(const SoilRegionView& r, const ClusterHierarchy& h, float ratio, bool walk) {
+  int cap = walk ? FrontierBound(r, h, ratio) : 0;
+  if (size_t(cap) * 3 * sizeof(int) > kMaxFrontierBytes) cap = 0;  // falls back to the scan: the same set
+  return cap;
+}
+
+// The vertical step's kernels for one region on `stream`: the nodes' depths, then
+// stress, compaction and energy. stress, compression and energy may be null.
+Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_depth, const SurfaceLoad* d_loads,
+                      const ClusterTree& tree, int total, float ratio, const float* d_layer_z, float dt,
+                      float* d_stress, float* d_compression, float* d_energy, double* d_share, int* d_error,
+                      unsigned long long* d_pairs, NodeSums* d_sums) {
+  const size_t nodes = size_t(dr.nx) * dr.ny * dr.layers;
+  NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
+  const unsigned patches = unsigned(((dr.nx + kSoilPatch - 1) / kSoilPatch) * ((dr.ny + kSoilPatch - 1) / kSoilPatch));
+  const dim3 grid(patches, unsigned(dr.layers));
+  const size_t dynamic = size_t(tree.cap) * 3 * sizeof(int);
+  if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
+    VTIM_CUDA_OK(cudaFuncSetAttribute(StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
+                 "shared memory attribute");
+  }
+  StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
+                                                           d_stress, d_compression, d_energy, d_share, d_error,
+                                                           d_pairs, d_sums);
+  VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
+  return Status::Ok();
+}
 
 Workspace& ThreadWorkspace() {
   thread_local Workspace w;
@@ -391,16 +477,18 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_RETURN_IF_ERROR(w.Get(14, &d_error, 1));
     unsigned long long* d_pairs;
     VTIM_RETURN_IF_ERROR(w.Get(15, &d_pairs, 1));
+    NodeSums* d_sums;
+    VTIM_RETURN_IF_ERROR(w.Get(16, &d_sums, 1));
     // The walk's frontier in dynamic shared memory; a bound too large for it falls
     // back to scanning every cluster (the same set, more tests).
-    int cap = walk_cluster_tree ? FrontierBound(r, h, cluster_ratio) : 0;
-    if (size_t(cap) * 3 * sizeof(int) > kMaxFrontierBytes) cap = 0;
+    const int cap = WalkCapacity(r, h, cluster_ratio, walk_cluster_tree);
     if (!all.empty()) {
       VTIM_CUDA_OK(cudaMemcpyAsync(d_child_first, h.child_first.data(), all.size() * sizeof(int), cudaMemcpyHostToDevice,
                                    stream), "copy children");
       VTIM_CUDA_OK(cudaMemcpyAsync(d_child_count, h.child_count.data(), all.size() * sizeof(int), cudaMemcpyHostToDevice,
                                    stream), "copy children");
     }
+    VTIM_CUDA_OK(cudaMemsetAsync(d_sums, 0, sizeof(NodeSums), stream), "memset");
     VTIM_CUDA_OK(cudaMemsetAsync(d_error, 0, sizeof(int), stream), "memset");
     VTIM_CUDA_OK(cudaMemsetAsync(d_pairs, 0, sizeof(unsigned long long), stream), "memset");
     cudaEventRecord(e0, stream);
@@ -423,18 +511,9 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, all.size()) * sizeof(double), stream), "memset");
     cudaEventRecord(e1, stream);
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
-    NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
-    const dim3 grid(unsigned(SoilPatchesX(r) * SoilPatchesY(r)), unsigned(r.layers));
-    const size_t dynamic = size_t(cap) * 3 * sizeof(int);
-    if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
-      VTIM_CUDA_OK(cudaFuncSetAttribute(StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
-                   "shared memory attribute");
-    }
     const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap};
-    StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio,
-                                                             d_layer_z, dt, d_stress, d_compression, d_energy, d_share,
-                                                             d_error, d_pairs);
-    VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
+    VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio, d_layer_z, dt,
+                                        d_stress, d_compression, d_energy, d_share, d_error, d_pairs, d_sums));
     cudaEventRecord(e2, stream);
     // The walk's flag before anything comes back: a failed step leaves the region as it was.
     int error = 0;
@@ -482,6 +561,289 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     }
   }
   return Status::Ok();
+}
+
+
+// --- DeviceSoilState ---
+
+namespace {
+
+// Pinned host memory, grown as needed (a step's inputs are packed into it and sent
+// in one copy; its small results come back into it).
+struct PinnedBuffer {
+  void* p = nullptr;
+  size_t bytes = 0;
+  ~PinnedBuffer() { cudaFreeHost(p); }
+  Status Reserve(size_t need) {
+    if (bytes >= need) return Status::Ok();
+    cudaFreeHost(p);
+    p = nullptr;
+    bytes = 0;
+    VTIM_CUDA_OK(cudaMallocHost(&p, need + need / 4), "cudaMallocHost");
+    bytes = need + need / 4;
+    return Status::Ok();
+  }
+};
+
+// Packs arrays one after another at 16-byte boundaries; the same offsets address the
+// device copy.
+class Packer {
+ public:
+  template <typename T>
+  size_t Add(const T* data, size_t count) {
+    const size_t at = (size_ + 15) & ~size_t(15);
+    pieces_.push_back(Piece{at, static_cast<const void*>(data), count * sizeof(T)});
+    size_ = at + count * sizeof(T);
+    return at;
+  }
+  size_t size() const { return std::max<size_t>(size_, 16); }
+  void CopyTo(char* out) const {
+    for (const Piece& p : pieces_) {
+      if (p.bytes) std::memcpy(out + p.at, p.data, p.bytes);
+    }
+  }
+
+ private:
+  struct Piece {
+    size_t at;
+    const void* data;
+    size_t bytes;
+  };
+  std::vector<Piece> pieces_;
+  size_t size_ = 0;
+};
+
+// What comes back of one region, ahead of its sinkage and shares in pinned memory.
+struct RegionHead {
+  int error;
+  int pad;
+  unsigned long long pairs;
+  NodeSums sums;
+};
+
+}  // namespace
+
+struct DeviceSoilState::Impl {
+  std::vector<SoilNode*> slot_ptr;
+  std::vector<size_t> slot_nodes;
+  std::vector<int32_t> free_slots;  // released slots, kept allocated for reuse
+  cudaStream_t copy_stream = nullptr;
+  // Per region of a step: a stream, device buffers, pinned staging.
+  struct Work {
+    Workspace w;          // stream, events, buffers
+    PinnedBuffer in, out;
+    RegionTiles tiles{};
+    SoilNode* d_nodes = nullptr;
+    ClusterHierarchy h;
+    size_t columns = 0;
+  };
+  std::vector<std::unique_ptr<Work>> work;
+  size_t pending = 0;  // regions stepped and not yet committed
+  ~Impl() {
+    work.clear();
+    for (SoilNode* p : slot_ptr) cudaFree(p);
+    if (copy_stream) cudaStreamDestroy(copy_stream);
+  }
+};
+
+StatusOr<std::unique_ptr<DeviceSoilState>> DeviceSoilState::Create() {
+  if (!CudaDeviceAvailable(nullptr)) return Status::FailedPrecondition("no CUDA device is present");
+  std::unique_ptr<DeviceSoilState> s(new DeviceSoilState());
+  s->impl_ = std::make_unique<Impl>();
+  VTIM_CUDA_OK(cudaStreamCreateWithFlags(&s->impl_->copy_stream, cudaStreamNonBlocking), "cudaStreamCreate");
+  return std::move(s);
+}
+
+DeviceSoilState::~DeviceSoilState() = default;
+
+StatusOr<int32_t> DeviceSoilState::Allocate(size_t nodes) {
+  Impl& m = *impl_;
+  for (size_t k = 0; k < m.free_slots.size(); ++k) {
+    const int32_t slot = m.free_slots[k];
+    if (m.slot_nodes[size_t(slot)] != nodes) continue;
+    m.free_slots.erase(m.free_slots.begin() + std::ptrdiff_t(k));
+    return slot;
+  }
+  void* p = nullptr;
+  cudaError_t e = cudaMalloc(&p, std::max<size_t>(1, nodes) * sizeof(SoilNode));
+  if (e == cudaErrorMemoryAllocation && !m.free_slots.empty()) {
+    cudaGetLastError();
+    for (int32_t slot : m.free_slots) {  // released slots of other sizes make room
+      cudaFree(m.slot_ptr[size_t(slot)]);
+      resident_bytes_ -= m.slot_nodes[size_t(slot)] * sizeof(SoilNode);
+      m.slot_ptr[size_t(slot)] = nullptr;
+      m.slot_nodes[size_t(slot)] = size_t(-1);  // never matches again
+    }
+    m.free_slots.clear();
+    e = cudaMalloc(&p, std::max<size_t>(1, nodes) * sizeof(SoilNode));
+  }
+  if (e == cudaErrorMemoryAllocation) {
+    cudaGetLastError();
+    return Status::ResourceExhausted("the device has no room for another soil tile (" +
+                                     std::to_string(nodes * sizeof(SoilNode)) + " bytes)");
+  }
+  VTIM_CUDA_OK(e, "cudaMalloc");
+  resident_bytes_ += nodes * sizeof(SoilNode);
+  m.slot_ptr.push_back(static_cast<SoilNode*>(p));
+  m.slot_nodes.push_back(nodes);
+  return int32_t(m.slot_ptr.size() - 1);
+}
+
+void DeviceSoilState::Release(int32_t slot) { impl_->free_slots.push_back(slot); }
+
+Status DeviceSoilState::Upload(int32_t slot, const SoilNode* nodes, size_t count) {
+  Impl& m = *impl_;
+  if (count != m.slot_nodes[size_t(slot)]) return Status::Internal("soil slot size mismatch");
+  VTIM_CUDA_OK(cudaMemcpyAsync(m.slot_ptr[size_t(slot)], nodes, count * sizeof(SoilNode), cudaMemcpyHostToDevice,
+                               m.copy_stream), "copy a soil tile in");
+  VTIM_CUDA_OK(cudaStreamSynchronize(m.copy_stream), "synchronize");
+  return Status::Ok();
+}
+
+Status DeviceSoilState::Download(int32_t slot, SoilNode* nodes, size_t count) {
+  Impl& m = *impl_;
+  if (count != m.slot_nodes[size_t(slot)]) return Status::Internal("soil slot size mismatch");
+  VTIM_CUDA_OK(cudaMemcpyAsync(nodes, m.slot_ptr[size_t(slot)], count * sizeof(SoilNode), cudaMemcpyDeviceToHost,
+                               m.copy_stream), "copy a soil tile out");
+  VTIM_CUDA_OK(cudaStreamSynchronize(m.copy_stream), "synchronize");
+  return Status::Ok();
+}
+
+Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
+                                    const std::vector<std::vector<SurfaceLoad>>& loads, float dt, float cluster_ratio,
+                                    bool walk_cluster_tree, std::vector<RegionResult>* out, Timing* timing) {
+  Impl& m = *impl_;
+  m.pending = 0;
+  while (m.work.size() < regions.size()) {
+    m.work.push_back(std::make_unique<Impl::Work>());
+    VTIM_RETURN_IF_ERROR(m.work.back()->w.Init());
+  }
+  out->assign(regions.size(), RegionResult());
+  // Every region's inputs in one copy, its kernels, and its results back, each on
+  // its own stream; one wait for all of them at the end.
+  for (size_t r = 0; r < regions.size(); ++r) {
+    const Region& g = regions[r];
+    const SoilRegionView& v = g.view;
+    Impl::Work& k = *m.work[r];
+    Workspace& w = k.w;
+    const size_t nodes = v.node_count(), columns = v.column_count();
+    k.columns = columns;
+    k.h = BuildClusterHierarchy(loads[r], cluster_ratio);
+    const ClusterHierarchy& h = k.h;
+    const std::vector<float> layer_z = LayerMidDepths(v);
+    std::vector<SoilNode*> tile_ptr(g.slots.size());
+    for (size_t t = 0; t < g.slots.size(); ++t) tile_ptr[t] = m.slot_ptr[size_t(g.slots[t])];
+    Packer pack;
+    const size_t at_loads = pack.Add(h.loads.data(), h.loads.size());
+    const size_t at_cells = pack.Add(h.cells.data(), h.cells.size());
+    const size_t at_first = pack.Add(h.child_first.data(), h.child_first.size());
+    const size_t at_count = pack.Add(h.child_count.data(), h.child_count.size());
+    const size_t at_z = pack.Add(layer_z.data(), layer_z.size());
+    const size_t at_thick = pack.Add(v.layer_thickness, size_t(v.layers));
+    const size_t at_class = pack.Add(v.soil_class, columns);
+    const size_t at_const = pack.Add(v.constants, size_t(kUscsCount));
+    const size_t at_tiles = pack.Add(tile_ptr.data(), tile_ptr.size());
+    VTIM_RETURN_IF_ERROR(k.in.Reserve(pack.size()));
+    pack.CopyTo(static_cast<char*>(k.in.p));
+    char* d_in;
+    float *d_depth, *d_sinkage;
+    double* d_share;
+    RegionHead* d_head;
+    VTIM_RETURN_IF_ERROR(w.Get(0, &k.d_nodes, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(1, &d_in, pack.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(2, &d_depth, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
+    VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
+    const size_t out_bytes = sizeof(RegionHead) + columns * sizeof(float) + 8 + h.loads.size() * sizeof(double);
+    VTIM_RETURN_IF_ERROR(k.out.Reserve(out_bytes));
+    cudaStream_t stream = w.stream;
+    VTIM_CUDA_OK(cudaEventRecord(w.ev[0], stream), "event");
+    VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
+    VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
+    VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
+    auto in = [&](size_t at) { return static_cast<void*>(d_in + at); };
+    k.tiles = RegionTiles{v.nx, v.ny, v.layers, g.I0, g.J0, g.C, g.tile_x0, g.tile_y0, g.tiles_x,
+                          static_cast<SoilNode* const*>(in(at_tiles))};
+    const unsigned node_blocks = unsigned((nodes + kDepthThreads - 1) / kDepthThreads);
+    GatherRegionNodes<<<node_blocks, kDepthThreads, 0, stream>>>(k.tiles, k.d_nodes);
+    const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
+                          k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
+                          static_cast<const SoilConstants*>(in(at_const))};
+    const ClusterTree tree{static_cast<const ClusterCell*>(in(at_cells)), static_cast<const int*>(in(at_first)),
+                           static_cast<const int*>(in(at_count)), h.top_first, h.top_count,
+                           WalkCapacity(v, h, cluster_ratio, walk_cluster_tree)};
+    VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, static_cast<const SurfaceLoad*>(in(at_loads)), tree,
+                                        int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
+                                        nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,
+                                        &d_head->sums));
+    RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
+    VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
+    char* host = static_cast<char*>(k.out.p);
+    const size_t at_share = (sizeof(RegionHead) + columns * sizeof(float) + 7) & ~size_t(7);
+    VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
+    VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
+                                 stream), "copy sinkage");
+    if (!h.loads.empty()) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(host + at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
+                                   stream), "copy shares");
+    }
+    VTIM_CUDA_OK(cudaEventRecord(w.ev[1], stream), "event");
+  }
+  Status failed = Status::Ok();
+  for (size_t r = 0; r < regions.size(); ++r) {
+    const cudaError_t e = cudaStreamSynchronize(m.work[r]->w.stream);
+    if (e != cudaSuccess && failed.ok()) failed = CudaError(e, "synchronize");
+  }
+  VTIM_RETURN_IF_ERROR(failed);
+  double device_ms = 0;
+  for (size_t r = 0; r < regions.size(); ++r) {
+    Impl::Work& k = *m.work[r];
+    float ms = 0;
+    if (cudaEventElapsedTime(&ms, m.work[0]->w.ev[0], k.w.ev[1]) == cudaSuccess) device_ms = std::max(device_ms, double(ms));
+    const char* host = static_cast<const char*>(k.out.p);
+    RegionHead head;
+    std::memcpy(&head, host, sizeof head);
+    if (head.error != 0) return Status::Internal("the cluster walk's frontier passed its bound (FrontierBound)");
+    RegionResult& res = (*out)[r];
+    res.sinkage.resize(k.columns);
+    std::memcpy(res.sinkage.data(), host + sizeof(RegionHead), k.columns * sizeof(float));
+    const size_t at_share = (sizeof(RegionHead) + k.columns * sizeof(float) + 7) & ~size_t(7);
+    std::vector<double> shares(k.h.loads.size());
+    if (!shares.empty()) std::memcpy(shares.data(), host + at_share, shares.size() * sizeof(double));
+    res.per_load_energy.assign(loads[r].size(), 0.0);
+    for (size_t l = 0; l < k.h.levels.size(); ++l) {
+      for (size_t j = 0; j < k.h.levels[l].loads.size(); ++j) {
+        ShareClusterEnergy(k.h.levels[l], j, shares[size_t(k.h.level_offset[l]) + j], loads[r], &res.per_load_energy);
+      }
+    }
+    res.compacted_volume = head.sums.compacted_volume;
+    res.vertical_energy = head.sums.vertical_energy;
+    unsigned bits = head.sums.max_stress;
+    std::memcpy(&res.max_stress, &bits, sizeof bits);
+    res.pairs = int64_t(head.pairs);
+  }
+  if (timing) timing->device_ms = device_ms;
+  m.pending = regions.size();
+  return Status::Ok();
+}
+
+Status DeviceSoilState::Commit() {
+  Impl& m = *impl_;
+  for (size_t r = 0; r < m.pending; ++r) {
+    Impl::Work& k = *m.work[r];
+    const size_t nodes = size_t(k.tiles.nx) * k.tiles.ny * k.tiles.layers;
+    ScatterRegionNodes<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, k.w.stream>>>(
+        k.tiles, k.d_nodes);
+    VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
+  }
+  Status failed = Status::Ok();
+  for (size_t r = 0; r < m.pending; ++r) {
+    const cudaError_t e = cudaStreamSynchronize(m.work[r]->w.stream);
+    if (e != cudaSuccess && failed.ok()) failed = CudaError(e, "synchronize");
+  }
+  m.pending = 0;
+  return failed;
 }
 
 }  // namespace vtim

@@ -4,12 +4,15 @@
 // host/device functions as StepSoilRegion. Host API without CUDA types, so that the
 // engine and the tests include it from plain C++.
 //
-// This device path copies the region in and out around the kernels, through device
-// buffers kept per thread; keeping the soil resident on the device is the next step.
-// Thread safety: one call at a time per thread; calls on different threads are
-// independent (each uses its own stream and buffers).
+// StepSoilRegionVerticalCuda copies a region in and out around the kernels (tests
+// and benchmarks); DeviceSoilState keeps the nodes of the engine's soil tiles on the
+// device and steps regions gathered from them there.
+// Thread safety: StepSoilRegionVerticalCuda: one call at a time per thread; calls on
+// different threads are independent (each uses its own stream and buffers).
+// DeviceSoilState: one call at a time (the engine's soil lock).
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -43,5 +46,62 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vecto
                                   CudaStepTiming* timing, std::vector<float>* compression = nullptr,
                                   std::vector<float>* energy = nullptr, float cluster_ratio = 0.0f,
                                   bool walk_cluster_tree = false);
+
+// The nodes of soil tiles resident on the device, and the vertical step of regions
+// gathered from them. A tile's nodes live in a slot (one allocation of its node
+// count, reused for tiles of the same size); a step gathers each region's nodes from
+// its tiles' slots into a buffer of the region's own, steps every region (one stream
+// each, no host round trip between kernels), and brings back only what the host
+// needs: each column's compaction sinkage, the loads' energy and the sums over the
+// nodes. Commit then scatters the stepped regions into the slots: a step that fails
+// before it leaves every slot as it was.
+class DeviceSoilState {
+ public:
+  static StatusOr<std::unique_ptr<DeviceSoilState>> Create();
+  ~DeviceSoilState();
+  DeviceSoilState(const DeviceSoilState&) = delete;
+  DeviceSoilState& operator=(const DeviceSoilState&) = delete;
+
+  // A slot for `nodes` nodes (ResourceExhausted when the device has no room).
+  StatusOr<int32_t> Allocate(size_t nodes);
+  void Release(int32_t slot);
+  Status Upload(int32_t slot, const SoilNode* nodes, size_t count);
+  Status Download(int32_t slot, SoilNode* nodes, size_t count);
+  size_t resident_bytes() const { return resident_bytes_; }
+
+  // A region of one step, columns [I0, I0 + view.nx) x [J0, J0 + view.ny) of the
+  // terrain, over the tiles of C x C columns from (tile_x0, tile_y0), tiles_x wide:
+  // slots[row * tiles_x + col] holds tile (tile_x0 + col, tile_y0 + row). The view's
+  // columns, classes, constants and layers are the host's; its nodes are not used.
+  struct Region {
+    SoilRegionView view;
+    int32_t I0 = 0, J0 = 0, C = 1;
+    int32_t tile_x0 = 0, tile_y0 = 0, tiles_x = 0, tiles_y = 0;
+    std::vector<int32_t> slots;
+  };
+  struct RegionResult {
+    std::vector<float> sinkage;           // per column of the region after the step, m
+    std::vector<double> per_load_energy;  // J, by the region's loads
+    double compacted_volume = 0;          // m^3
+    double vertical_energy = 0;           // J
+    float max_stress = 0;                 // Pa (>= 0)
+    int64_t pairs = 0;
+  };
+  struct Timing {
+    double device_ms = 0;  // from the first copy in to the last result out, all regions (CUDA events)
+  };
+  // Steps every region by dt under its loads (REQUIRES: ValidateLoads ok), on
+  // buffers of its own; the slots are unchanged until Commit.
+  Status StepRegions(const std::vector<Region>& regions, const std::vector<std::vector<SurfaceLoad>>& loads, float dt,
+                     float cluster_ratio, bool walk_cluster_tree, std::vector<RegionResult>* out, Timing* timing);
+  // Writes the regions of the last StepRegions into their slots.
+  Status Commit();
+
+ private:
+  DeviceSoilState() = default;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  size_t resident_bytes_ = 0;
+};
 
 }  // namespace vtim

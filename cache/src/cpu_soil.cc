@@ -28,15 +28,15 @@ int32_t ClampIndex(double index, int32_t hi) {
   return int32_t(index);
 }
 
-float ColumnChange(const TerrainInfo& t, const SoilTile& tile, size_t column) {
-  const SoilNode* n = tile.nodes.data() + column * size_t(tile.layers);
-  float sinkage = 0;
-  for (int k = 0; k < tile.layers; ++k) {
-    const float h0 = float(t.layer_thickness[size_t(k)]);
-    sinkage += h0 - LayerThickness(n[k], h0);
-  }
-  return tile.column[column].berm - tile.column[column].removed - sinkage;
+// The column's change in height; its compaction sinkage from `sinkage` where the
+// tile's nodes are elsewhere, else from the nodes.
+float ColumnChange(const std::vector<float>& h0, const SoilTile& tile, const float* sinkage, size_t column) {
+  const float sunk = sinkage ? sinkage[column] : ColumnSinkage(tile.nodes.data() + column * size_t(tile.layers), h0.data(),
+                                                               tile.layers);
+  return tile.column[column].berm - tile.column[column].removed - sunk;
 }
+
+std::vector<float> Thickness(const TerrainInfo& t) { return {t.layer_thickness.begin(), t.layer_thickness.end()}; }
 
 std::string Where(size_t i, const SurfaceLoad& L) {
   std::ostringstream m;
@@ -153,7 +153,10 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
         e = memo->entry[slot] = *found;
         memo->key[slot] = packed;
       }
-      h[b][a] = e->exists ? ColumnChange(terrain, e->tile, size_t(J % C) * C + size_t(I % C)) : 0.0f;
+      if (memo->thickness.empty()) memo->thickness = Thickness(terrain);
+      h[b][a] = e->exists ? ColumnChange(memo->thickness, e->tile, e->nodes_elsewhere ? e->sinkage.data() : nullptr,
+                                         size_t(J % C) * C + size_t(I % C))
+                          : 0.0f;
     }
   }
   *change = (1 - fv) * ((1 - fu) * h[0][0] + fu * h[0][1]) + fv * ((1 - fu) * h[1][0] + fu * h[1][1]);
@@ -163,6 +166,7 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
 }
 
 Status CpuEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step) {
+  VTIM_RETURN_IF_ERROR(FetchNodes(entries));
   std::vector<const SoilTile*> tiles;
   for (SoilEntry* e : entries) tiles.push_back(&e->tile);
   if (tiles.empty() && durable_step == written_step_ && write_error_.ok()) return Status::Ok();
@@ -232,7 +236,11 @@ Status CpuEngine::EvictSoil() {
   // A failed write keeps everything in memory; WriteBack said so, and steps are
   // refused until a write succeeds (StepsAllowed).
   if (!WriteAllDirty().ok()) return Status::Ok();
-  for (size_t k = 0; k < drop; ++k) soil_.erase(by_age[k].second);
+  for (size_t k = 0; k < drop; ++k) {
+    auto it = soil_.find(by_age[k].second);
+    DropNodes(&it->second);
+    soil_.erase(it);
+  }
   soil_stats_.evictions_soil += drop;
   return Status::Ok();
 }
@@ -279,7 +287,12 @@ Status CpuEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   quarantine_.ReleaseSoil(terrain);
   presence_.erase(terrain);
   for (auto it = soil_.begin(); it != soil_.end();) {
-    it = (it->second.tile.key.terrain == terrain || !it->second.exists) ? soil_.erase(it) : std::next(it);
+    if (it->second.tile.key.terrain != terrain && it->second.exists) {
+      ++it;
+      continue;
+    }
+    DropNodes(&it->second);
+    it = soil_.erase(it);
   }
   return Status::Ok();
 }
@@ -303,12 +316,14 @@ Status CpuEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<
   if (double(I1 / C - I0 / C + 1) * double(J1 / C - J0 / C + 1) > 4096) {
     return Status::ResourceExhausted("the box covers more than 4096 soil tiles; read it in parts");
   }
+  const std::vector<float> thickness = Thickness(t);
   std::lock_guard<std::mutex> lock(soil_mu_);
   for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
     for (int32_t tx = I0 / C; tx <= I1 / C; ++tx) {
       StatusOr<SoilEntry*> e = SoilEntryFor(t, TileKey{t.grid.terrain, tx, ty}, false);
       if (!e.ok()) return e.status();
       if (!(*e)->exists) continue;
+      VTIM_RETURN_IF_ERROR(FetchNodes({*e}));
       const SoilTile& tile = (*e)->tile;
       const int32_t i0 = std::max(I0, tx * C), i1 = std::min(I1, tx * C + C - 1);
       const int32_t j0 = std::max(J0, ty * C), j1 = std::min(J1, ty * C + C - 1);
@@ -323,7 +338,7 @@ Status CpuEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<
       for (int32_t J = j0; J <= j1; ++J) {
         for (int32_t I = i0; I <= i1; ++I) {
           const size_t c = size_t(J - ty * C) * C + size_t(I - tx * C);
-          r.height_change.push_back(ColumnChange(t, tile, c));
+          r.height_change.push_back(ColumnChange(thickness, tile, nullptr, c));
           r.berm.push_back(tile.column[c].berm);
           float energy = tile.column[c].horizontal_energy;
           for (int32_t k = 0; k < L; ++k) {
@@ -339,12 +354,38 @@ Status CpuEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<
   return Status::Ok();
 }
 
-Status CpuEngine::StepVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
-                               const SoilStepOptions& options, SoilStepScratch* scratch,
-                               std::vector<LoadResponse>* per_load) {
-  StepSoilVertical(region, loads, dt, options, scratch, per_load);
+Status CpuEngine::GatherNodes(const TerrainInfo&, RegionBuffers* b) {
+  const int32_t L = b->layers;
+  b->nodes.resize(size_t(b->nx) * b->ny * L);
+  b->ForEach([&](size_t r, SoilTile& tile, size_t c) {
+    std::copy_n(tile.nodes.begin() + std::ptrdiff_t(c * L), L, b->nodes.begin() + std::ptrdiff_t(r * L));
+  });
   return Status::Ok();
 }
+
+Status CpuEngine::StepVerticalRegions(std::vector<RegionBuffers>&, std::vector<SoilRegionView>& views,
+                                      const std::vector<std::vector<SurfaceLoad>>& loads, float dt,
+                                      const SoilStepOptions& options, std::vector<SoilStepScratch>* scratch,
+                                      std::vector<std::vector<LoadResponse>>* per_load) {
+  for (size_t r = 0; r < views.size(); ++r) {
+    StepSoilVertical(views[r], loads[r], dt, options, &(*scratch)[r], &(*per_load)[r]);
+  }
+  return Status::Ok();
+}
+
+Status CpuEngine::CommitNodes(std::vector<RegionBuffers>& regions) {
+  for (RegionBuffers& b : regions) {
+    const int32_t L = b.layers;
+    b.ForEach([&](size_t r, SoilTile& tile, size_t c) {
+      std::copy_n(b.nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));
+    });
+  }
+  return Status::Ok();
+}
+
+Status CpuEngine::FetchNodes(const std::vector<SoilEntry*>&) { return Status::Ok(); }
+
+void CpuEngine::DropNodes(SoilEntry*) {}
 
 Status CpuEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) {
   StatusOr<TerrainInfo> info = TerrainById(terrain);
@@ -407,14 +448,42 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   const Clock::time_point t_gather = Clock::now();
   for (size_t r = 0; r < plans.size(); ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, plans[r], &regions[r]));
   soil_stats_.phases.gather += since(t_gather);
+  // Every region's vertical step (on the device where the engine has one), then
+  // each one's shear, bulldozing and totals; the regions share no column.
+  StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
+  if (!model.ok()) return model.status();
+  const std::vector<float> thickness(t.layer_thickness.begin(), t.layer_thickness.end());
+  std::vector<std::vector<SurfaceLoad>> parts(plans.size());
+  std::vector<SoilRegionView> views(plans.size());
+  for (size_t r = 0; r < plans.size(); ++r) {
+    for (size_t i : plans[r].loads) parts[r].push_back(loads[i]);
+    RegionBuffers& b = regions[r];
+    const double s = t.soil_grid_spacing;
+    views[r] = SoilRegionView{b.nx, b.ny, b.layers, float(s), float((b.plan.I0 + 0.5) * s), float((b.plan.J0 + 0.5) * s),
+                              thickness.data(), b.nodes.empty() ? nullptr : b.nodes.data(), b.columns.data(),
+                              b.classes.data(), (*model)->constants.data()};
+  }
+  SoilStepOptions options;
+  options.threads = options_.step_threads;
+  options.cluster_ratio = options_.cluster_ratio;
+  for (size_t r = 0; r < plans.size(); ++r) {
+    if (regions[r].nodes.empty()) continue;  // on the device: checked there
+    VTIM_RETURN_IF_ERROR(CheckRegion(views[r]));
+  }
+  std::vector<SoilStepScratch> scratch(plans.size());
   std::vector<std::vector<LoadResponse>> responses(plans.size());
   std::vector<StepTotals> region_totals(plans.size());
+  const Clock::time_point t_vertical = Clock::now();
+  VTIM_RETURN_IF_ERROR(StepVerticalRegions(regions, views, parts, dt, options, &scratch, &responses));
+  const Clock::time_point t_finish = Clock::now();
+  soil_stats_.phases.vertical += std::chrono::duration<double>(t_finish - t_vertical).count();
   for (size_t r = 0; r < plans.size(); ++r) {
-    std::vector<SurfaceLoad> part;
-    for (size_t i : plans[r].loads) part.push_back(loads[i]);
-    VTIM_RETURN_IF_ERROR(StepRegion(t, &regions[r], part, dt, &responses[r], &region_totals[r]));
+    if (!regions[r].sinkage.empty()) views[r].column_sinkage = regions[r].sinkage.data();
+    FinishSoilStep(views[r], parts[r], dt, options, &scratch[r], &responses[r], &region_totals[r]);
   }
+  soil_stats_.phases.finish += since(t_finish);
   const Clock::time_point t_scatter = Clock::now();
+  VTIM_RETURN_IF_ERROR(CommitNodes(regions));
   for (RegionBuffers& region : regions) ScatterRegion(region);
   soil_stats_.phases.scatter += since(t_scatter);
   for (size_t r = 0; r < plans.size(); ++r) {
@@ -516,7 +585,8 @@ Status CpuEngine::GatherRegion(const TerrainInfo& t, const StepPlan& p, RegionBu
   out->ny = J1 - J0 + 1;
   out->layers = int32_t(t.layer_thickness.size());
   out->C = t.soil_columns_per_tile;
-  const int32_t C = out->C, L = out->layers;
+  out->thickness = Thickness(t);
+  const int32_t C = out->C;
   // The region's tiles (created on the first load); entries stay put in the map.
   out->tiles.clear();
   for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
@@ -526,48 +596,18 @@ Status CpuEngine::GatherRegion(const TerrainInfo& t, const StepPlan& p, RegionBu
       out->tiles.push_back(*e);
     }
   }
-  out->nodes.resize(size_t(out->nx) * out->ny * L);
   out->columns.resize(size_t(out->nx) * out->ny);
   out->classes.resize(size_t(out->nx) * out->ny);
   out->ForEach([&](size_t r, SoilTile& tile, size_t c) {
     out->columns[r] = tile.column[c];
     out->classes[r] = tile.soil_class[c];
-    std::copy_n(tile.nodes.begin() + std::ptrdiff_t(c * L), L, out->nodes.begin() + std::ptrdiff_t(r * L));
   });
-  return Status::Ok();
+  return GatherNodes(t, out);
 }
 
 void CpuEngine::ScatterRegion(RegionBuffers& b) {
-  const int32_t L = b.layers;
-  b.ForEach([&](size_t r, SoilTile& tile, size_t c) {
-    tile.column[c] = b.columns[r];
-    std::copy_n(b.nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));
-  });
+  b.ForEach([&](size_t r, SoilTile& tile, size_t c) { tile.column[c] = b.columns[r]; });
   for (SoilEntry* e : b.tiles) e->dirty = true;
-}
-
-Status CpuEngine::StepRegion(const TerrainInfo& t, RegionBuffers* b, const std::vector<SurfaceLoad>& loads, float dt,
-                             std::vector<LoadResponse>* responses, StepTotals* totals) {
-  const double s = t.soil_grid_spacing;
-  StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
-  if (!model.ok()) return model.status();
-  std::vector<float> thickness(t.layer_thickness.begin(), t.layer_thickness.end());
-  SoilRegionView region{b->nx, b->ny, b->layers, float(s), float((b->plan.I0 + 0.5) * s), float((b->plan.J0 + 0.5) * s),
-                        thickness.data(), b->nodes.data(), b->columns.data(), b->classes.data(),
-                        (*model)->constants.data()};
-  SoilStepOptions options;
-  options.threads = options_.step_threads;
-  options.cluster_ratio = options_.cluster_ratio;
-  SoilStepScratch scratch;
-  VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
-  VTIM_RETURN_IF_ERROR(CheckRegion(region));
-  const auto t0 = std::chrono::steady_clock::now();
-  VTIM_RETURN_IF_ERROR(StepVertical(region, loads, dt, options, &scratch, responses));
-  const auto t1 = std::chrono::steady_clock::now();
-  FinishSoilStep(region, loads, dt, options, &scratch, responses, totals);
-  soil_stats_.phases.vertical += std::chrono::duration<double>(t1 - t0).count();  // soil_mu_ is held
-  soil_stats_.phases.finish += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
-  return Status::Ok();
 }
 
 }  // namespace vtim

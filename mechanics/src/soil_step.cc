@@ -6,6 +6,7 @@
 #include <functional>
 #include <map>
 #include <thread>
+#include <unordered_map>
 
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/shear.h"
@@ -111,10 +112,8 @@ void NodeDepths(const SoilRegionView& r, size_t column, float* depth) {
 }
 
 float CompactionSinkage(const SoilRegionView& r, size_t column) {
-  const SoilNode* n = r.nodes + column * size_t(r.layers);
-  float s = 0;
-  for (int k = 0; k < r.layers; ++k) s += r.layer_thickness[k] - LayerThickness(n[k], r.layer_thickness[k]);
-  return s;
+  if (r.column_sinkage) return r.column_sinkage[column];
+  return ColumnSinkage(r.nodes + column * size_t(r.layers), r.layer_thickness, r.layers);
 }
 
 float HeightChange(const SoilRegionView& r, size_t column) {
@@ -129,7 +128,8 @@ Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt) {
 }
 
 Status CheckRegion(const SoilRegionView& r) {
-  if (r.nx <= 0 || r.ny <= 0 || r.layers <= 0 || !(r.spacing > 0) || !r.nodes || !r.columns || !r.soil_class ||
+  if (r.nx <= 0 || r.ny <= 0 || r.layers <= 0 || !(r.spacing > 0) || !(r.nodes || r.column_sinkage) || !r.columns ||
+      !r.soil_class ||
       !r.constants || !r.layer_thickness) {
     return Status::InvalidArgument("the soil region is empty or incomplete");
   }
@@ -146,6 +146,14 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   return Status::Ok();
 }
 
+namespace {
+struct CellHash {
+  size_t operator()(const std::pair<long, long>& k) const {
+    return std::hash<uint64_t>()(uint64_t(k.first) * 0x9E3779B97F4A7C15ull ^ uint64_t(k.second));
+  }
+};
+}  // namespace
+
 std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, int max_levels) {
   std::vector<LoadLevel> levels(1);
   levels[0].loads = loads;
@@ -156,7 +164,8 @@ std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, in
   for (int l = 1; l < max_levels && levels.back().loads.size() > 1; ++l) {
     LoadLevel next;
     next.cell = side * float(1 << l);
-    std::map<std::pair<long, long>, uint32_t> cell_of;
+    std::unordered_map<std::pair<long, long>, uint32_t, CellHash> cell_of;  // clusters in order of first member
+    cell_of.reserve(loads.size());
     struct Sum { double fz = 0, fx = 0, fy = 0, area = 0, wx = 0, wy = 0, x = 0, y = 0; };
     std::vector<Sum> sums;
     for (uint32_t i = 0; i < loads.size(); ++i) {
@@ -455,10 +464,16 @@ void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loa
   }
 
   // 4. Totals and the sinkage under each load after the step.
-  for (size_t n = 0; n < nodes; ++n) {
-    totals->compacted_volume += double(scratch->compression[n]) * area;
-    totals->vertical_energy += scratch->energy[n];
-    totals->max_stress = std::max(totals->max_stress, scratch->stress[n]);
+  if (scratch->has_node_sums) {
+    totals->compacted_volume = scratch->compacted_volume;
+    totals->vertical_energy = scratch->vertical_energy;
+    totals->max_stress = scratch->max_stress;
+  } else {
+    for (size_t n = 0; n < nodes; ++n) {
+      totals->compacted_volume += double(scratch->compression[n]) * area;
+      totals->vertical_energy += scratch->energy[n];
+      totals->max_stress = std::max(totals->max_stress, scratch->stress[n]);
+    }
   }
   for (size_t c = 0; c < columns; ++c) totals->max_sinkage = std::max(totals->max_sinkage, -HeightChange(r, c));
   for (size_t i = 0; i < loads.size(); ++i) {

@@ -17,7 +17,8 @@ namespace {
 
 const char* kUsage =
     "usage: vtim-server --db FILE [--listen HOST:PORT] [--backend auto|cpu|cuda] [--cache-tiles N]\n"
-    "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--step-threads N]\n"
+    "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--device-soil-tiles N]\n"
+    "                   [--step-threads N]\n"
     "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
     "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S]\n"
     "  --db FILE        terrain database made by vtim-import\n"
@@ -27,6 +28,7 @@ const char* kUsage =
     "  --cache-tiles N  tile slots in the cache (default 1024)\n"
     "  --checkpoint-interval S  seconds between automatic checkpoints (default 1; 0: none)\n"
     "  --soil-cache-tiles N     soil state tiles kept in memory (default 256)\n"
+    "  --device-soil-tiles N    cuda: soil tiles kept on the GPU (default 0: twice --soil-cache-tiles)\n"
     "  --step-threads N         threads of a soil step (default 0: all cores)\n"
     "  --tls-cert FILE          PEM certificate (chain) of the server: serve TLS\n"
     "  --tls-key FILE           PEM private key of that certificate, unencrypted\n"
@@ -104,12 +106,13 @@ int main(int argc, char** argv) {
       const double s = v ? std::strtod(v, &end) : -1;
       if (!v || *end != '\0' || !(s >= 0 && s <= 600)) return Fail("--shutdown-grace must be in [0, 600] s");
       options.shutdown_grace_s = s;
-    } else if (a == "--soil-cache-tiles" || a == "--step-threads") {
+    } else if (a == "--soil-cache-tiles" || a == "--step-threads" || a == "--device-soil-tiles") {
       const char* v = value(a.c_str());
       char* end = nullptr;
       const long n = v ? std::strtol(v, &end, 10) : -1;
       if (!v || *end != '\0' || n < 0 || n > 1000000) return Fail(a + " needs a non-negative integer");
       if (a == "--soil-cache-tiles") options.engine.soil_cache_tiles = uint32_t(n);
+      else if (a == "--device-soil-tiles") options.engine.device_soil_tiles = uint32_t(n);
       else options.engine.step_threads = int(n);
     } else {
       return Fail("unknown argument '" + a + "'");

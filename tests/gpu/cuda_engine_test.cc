@@ -47,6 +47,14 @@ class CudaEngineTest : public ::testing::Test {
     return q.height_change;
   }
 
+  // Both engines anew with these options (before any step).
+  void Recreate(const EngineOptions& o) {
+    cpu_ = std::make_unique<CpuEngine>(&cpu_source_, o);
+    auto gpu = MakeCudaEngine(&gpu_source_, o);
+    ASSERT_TRUE(gpu.ok()) << gpu.status().ToString();
+    gpu_ = std::move(gpu).value();
+  }
+
   MemoryTileSource cpu_source_, gpu_source_;
   uint32_t cpu_source_terrain_ = 0, gpu_source_terrain_ = 0;
   double origin_x_ = 0, origin_y_ = 0;
@@ -91,6 +99,95 @@ TEST_F(CudaEngineTest, WheelsMakeTheSameRutsAndForcesAsOnTheCpu) {
   EXPECT_LT(worst, 1e-3f * std::fabs(deepest)) << "ruts differ by " << worst << " m of " << deepest;
   std::printf("30 wheel steps: largest force difference %.3g N of %.3g N, rut difference %.3g m of %.3g m\n",
               worst_force, force_scale, worst, deepest);
+}
+
+// The soil stays on the device between steps: a wheel crossing many soil tiles with
+// room for only a few (8 on the host, which writes back and drops tiles; 5 on the
+// device, which sends its least recently used back), checkpoints between steps (the
+// device's nodes come back to the host), then ReadRegion over the track. Every path by which
+// nodes leave or return to the device is taken, and the state matches the CPU's.
+TEST_F(CudaEngineTest, ResidentSoilSurvivesEvictionCheckpointsAndReadsLikeTheCpu) {
+  EngineOptions o;
+  o.soil_cache_tiles = 8;
+  o.device_soil_tiles = 5;
+  Recreate(o);
+  TireParameters tire = PaperTire();
+  tire.rings = 12;
+  tire.elements = 72;
+  tire.radial_stiffness = 5000;
+  std::vector<TireElementState> cpu_elements(size_t(tire.element_count())), gpu_elements = cpu_elements;
+  double worst_energy = 0, energy_scale = 0;
+  for (int k = 0; k < 60; ++k) {
+    WheelInput w;
+    w.tire = &tire;
+    w.state.center[0] = 17 + 0.1 * k;  // 6 m: across four tiles of 1.6 m
+    w.state.center[1] = 20;
+    w.state.center[2] = 0.3 * std::sin(0.2 * w.state.center[0]) * std::cos(0.15 * 20) + tire.radius - 0.03;
+    w.state.velocity[0] = 10.0f;
+    w.state.angular_velocity[1] = 10.0f / 0.43f;
+    std::vector<WheelInput> a = {w}, b = {w};
+    a[0].elements = &cpu_elements;
+    b[0].elements = &gpu_elements;
+    std::vector<WheelResult> ra, rb;
+    ApplyResult sa, sb;
+    ASSERT_TRUE(cpu_->StepWheels(cpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
+    const Status st = gpu_->StepWheels(gpu_source_terrain_, b, 0.01f, &rb, &sb);
+    ASSERT_TRUE(st.ok()) << "step " << k << ": " << st.ToString();
+    worst_energy = std::max(worst_energy, std::fabs(sa.totals.vertical_energy - sb.totals.vertical_energy));
+    energy_scale = std::max(energy_scale, sa.totals.vertical_energy);
+    EXPECT_NEAR(sb.totals.compacted_volume, sa.totals.compacted_volume, 2e-3 * std::fabs(sa.totals.compacted_volume) + 1e-12)
+        << "step " << k;
+    EXPECT_NEAR(sb.totals.max_stress, sa.totals.max_stress, 1e-3 * sa.totals.max_stress) << "step " << k;
+    EXPECT_NEAR(double(sb.totals.stress_pairs), double(sa.totals.stress_pairs), 1e-3 * double(sa.totals.stress_pairs))
+        << "step " << k;
+    if (k % 7 == 6) {
+      CheckpointResult ca, cb;
+      ASSERT_TRUE(cpu_->Checkpoint(&ca).ok());
+      ASSERT_TRUE(gpu_->Checkpoint(&cb).ok());
+      EXPECT_NEAR(double(cb.tiles_written), double(ca.tiles_written), 1.0) << "step " << k;
+    }
+  }
+  EXPECT_GT(energy_scale, 0.0);
+  EXPECT_LT(worst_energy, 2e-3 * energy_scale) << "vertical energy differs by " << worst_energy << " J";
+  const CacheStats st = gpu_->stats();
+  EXPECT_GT(st.evictions_soil, 0u);
+  EXPECT_GT(st.device_soil_evictions, 0u);
+  EXPECT_GT(st.device_soil_fetches, 0u);
+  EXPECT_LE(st.device_soil_tiles, 5u);
+  // The whole track, as the host reads it (the device's nodes fetched where newer).
+  const LocalBox box{16.5, 19.0, 23.5, 21.0};
+  std::vector<RegionTile> tc, tg;
+  ASSERT_TRUE(cpu_->ReadRegion(cpu_source_terrain_, box, &tc).ok());
+  ASSERT_TRUE(gpu_->ReadRegion(gpu_source_terrain_, box, &tg).ok());
+  ASSERT_GT(tc.size(), 4u);
+  EXPECT_NEAR(double(tg.size()), double(tc.size()), 1.0);
+  float worst_density = 0, worst_change = 0, deepest = 0;
+  size_t compared = 0;
+  for (const RegionTile& a : tc) {
+    for (const RegionTile& b : tg) {
+      if (a.tx != b.tx || a.ty != b.ty) continue;
+      ASSERT_EQ(a.density.size(), b.density.size());
+      ++compared;
+      for (size_t n = 0; n < a.density.size(); ++n) worst_density = std::max(worst_density, std::fabs(a.density[n] - b.density[n]));
+      for (size_t c = 0; c < a.height_change.size(); ++c) {
+        worst_change = std::max(worst_change, std::fabs(a.height_change[c] - b.height_change[c]));
+        deepest = std::min(deepest, a.height_change[c]);
+      }
+    }
+  }
+  EXPECT_GE(compared + 1, tc.size());
+  EXPECT_LT(deepest, -1e-4f);
+  EXPECT_LT(worst_density, 0.5f) << "kg/m^3";
+  EXPECT_LT(worst_change, 1e-3f * std::fabs(deepest)) << "m of " << deepest;
+  // Queries see the same ruts (their sinkage from the device's step, not the nodes).
+  const std::vector<float> hc = Changes(cpu_.get(), cpu_source_terrain_), hg = Changes(gpu_.get(), gpu_source_terrain_);
+  float worst_query = 0;
+  for (size_t i = 0; i < hc.size(); ++i) worst_query = std::max(worst_query, std::fabs(hc[i] - hg[i]));
+  EXPECT_LT(worst_query, 1e-3f * std::fabs(deepest));
+  std::printf("resident soil, 60 steps over %zu tiles with room for 8 (host) and 5 (device): density within %.3g kg/m^3, ruts within %.3g m "
+              "of %.3g m, vertical energy within %.3g J of %.3g J, %llu host and device evictions\n",
+              tc.size(), worst_density, worst_change, deepest, worst_energy, energy_scale,
+              (unsigned long long)(st.evictions_soil + st.device_soil_evictions));
 }
 
 }  // namespace

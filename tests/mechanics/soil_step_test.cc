@@ -169,6 +169,70 @@ TEST(SoilStep, BulldozingMovesRutSoilIntoBermsConservingVolume) {
   EXPECT_NEAR(horizontal, totals.horizontal_energy, 1e-6);
 }
 
+// The device's seam: FinishSoilStep on a region without nodes, from each column's
+// sinkage and the sums over the nodes (as the GPU hands them back), does what it does
+// with the nodes: the same shear and bulldozing, columns and totals.
+TEST(SoilStep, FinishingFromColumnSinkageAndNodeSumsIsFinishingFromTheNodes) {
+  Block a(40, 40, 0.025f, Uscs::kSM), b(40, 40, 0.025f, Uscs::kSM);
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  for (int step = 0; step < 10; ++step) {  // the same rut in both
+    ASSERT_TRUE(StepSoilRegion(a.view, Patch(0.5f, 0.5f, 400e3f), 0.02f, {}, &scratch, &per_load, &totals).ok());
+    ASSERT_TRUE(StepSoilRegion(b.view, Patch(0.5f, 0.5f, 400e3f), 0.02f, {}, &scratch, &per_load, &totals).ok());
+  }
+  std::vector<SurfaceLoad> loads = Patch(0.5f, 0.5f, 400e3f);
+  for (SurfaceLoad& L : loads) {
+    L.bulldoze_x = 0.005f;
+    L.shear_x = 0.05f;
+    L.slip_x = 0.002f;
+  }
+  SoilStepOptions options;
+  options.keep_stress = true;
+  // a: the host's whole step.
+  SoilStepScratch sa;
+  std::vector<LoadResponse> ra;
+  StepTotals ta;
+  ASSERT_TRUE(StepSoilRegion(a.view, loads, 0.02f, options, &sa, &ra, &ta).ok());
+  // b: the vertical half, then the sums and sinkage handed over, nodes hidden.
+  SoilStepScratch sb;
+  std::vector<LoadResponse> rb;
+  StepSoilVertical(b.view, loads, 0.02f, options, &sb, &rb);
+  std::vector<float> sinkage(b.columns.size());
+  for (size_t c = 0; c < sinkage.size(); ++c) sinkage[c] = CompactionSinkage(b.view, c);
+  SoilStepScratch handed;
+  handed.has_node_sums = true;
+  handed.pairs = sb.pairs;
+  for (size_t n = 0; n < sb.stress.size(); ++n) {
+    handed.compacted_volume += double(sb.compression[n]) * (0.025f * 0.025f);
+    handed.vertical_energy += sb.energy[n];
+    handed.max_stress = std::max(handed.max_stress, sb.stress[n]);
+  }
+  SoilRegionView hidden = b.view;
+  hidden.nodes = nullptr;
+  hidden.column_sinkage = sinkage.data();
+  ASSERT_TRUE(CheckRegion(hidden).ok());
+  StepTotals tb;
+  FinishSoilStep(hidden, loads, 0.02f, options, &handed, &rb, &tb);
+  EXPECT_GT(ta.bulldozed_volume, 0.0);
+  EXPECT_DOUBLE_EQ(tb.bulldozed_volume, ta.bulldozed_volume);
+  EXPECT_DOUBLE_EQ(tb.compacted_volume, ta.compacted_volume);
+  EXPECT_DOUBLE_EQ(tb.vertical_energy, ta.vertical_energy);
+  EXPECT_DOUBLE_EQ(tb.horizontal_energy, ta.horizontal_energy);
+  EXPECT_EQ(tb.max_stress, ta.max_stress);
+  EXPECT_EQ(tb.max_sinkage, ta.max_sinkage);
+  EXPECT_EQ(tb.stress_pairs, ta.stress_pairs);
+  for (size_t i = 0; i < loads.size(); ++i) {
+    EXPECT_EQ(rb[i].sinkage, ra[i].sinkage) << i;
+    EXPECT_EQ(rb[i].bulldozing_force, ra[i].bulldozing_force) << i;
+    EXPECT_EQ(rb[i].horizontal_energy, ra[i].horizontal_energy) << i;
+  }
+  for (size_t c = 0; c < a.columns.size(); ++c) {
+    ASSERT_EQ(b.columns[c].berm, a.columns[c].berm) << c;
+    ASSERT_EQ(b.columns[c].removed, a.columns[c].removed) << c;
+  }
+}
+
 TEST(SoilStep, JanosiShearEnergyIsForceTimesSlip) {
   Block b(10, 10, 0.05f, Uscs::kSM);
   SurfaceLoad L;

@@ -43,12 +43,71 @@ class CpuEngine : public Engine {
   Status ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) override;
 
  protected:
-  // The vertical half of a soil step (stress, compaction, energy of every node): the
-  // CPU's StepSoilVertical here; the CUDA engine runs it on the device.
-  // REQUIRES: soil_mu_ held; the region and loads are valid.
-  virtual Status StepVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
-                              const SoilStepOptions& options, SoilStepScratch* scratch,
-                              std::vector<LoadResponse>* per_load);
+  // --- where a step's soil nodes live (REQUIRES: soil_mu_ held) ---
+  struct SoilEntry {
+    SoilTile tile;
+    bool exists = false;  // false: no soil state there (not in the source either)
+    bool dirty = false;   // changed since it was last written to the source
+    // The nodes' present values are elsewhere (the CUDA engine's device copy);
+    // tile.nodes is older, and `sinkage` holds each column's compaction sinkage.
+    // FetchNodes brings them back before anything reads them on the host.
+    bool nodes_elsewhere = false;
+    std::vector<float> sinkage;  // [columns^2]: always where nodes_elsewhere; where not,
+                                 // empty or the sinkage of tile.nodes
+    uint64_t last_use = 0;
+  };
+  // A soil region of one step: whole soil columns [I0, I1] x [J0, J1] and the loads in it.
+  struct StepPlan {
+    std::vector<size_t> loads;
+    int32_t I0 = 0, I1 = 0, J0 = 0, J1 = 0;
+  };
+  // One region's columns copied out of their tiles, stepped, and copied back.
+  struct RegionBuffers {
+    StepPlan plan;
+    int32_t nx = 0, ny = 0, layers = 0, C = 1;
+    std::vector<float> thickness;   // [layers] initial thickness H0, m
+    std::vector<SoilEntry*> tiles;  // row by row of tiles over the plan
+    std::vector<SoilNode> nodes;      // empty where the nodes stay on the device
+    std::vector<float> sinkage;       // per column after the vertical step, where nodes is empty
+    std::vector<SoilColumn> columns;
+    std::vector<uint8_t> classes;
+    // Calls f(region index, entry, index in the tile) for every column of the region.
+    template <typename F>
+    void ForEachEntry(F&& f) {
+      const int32_t tiles_x = plan.I1 / C - plan.I0 / C + 1;
+      for (int32_t j = 0; j < ny; ++j) {
+        for (int32_t i = 0; i < nx; ++i) {
+          const int32_t I = plan.I0 + i, J = plan.J0 + j;
+          SoilEntry* e = tiles[size_t(J / C - plan.J0 / C) * size_t(tiles_x) + size_t(I / C - plan.I0 / C)];
+          f(size_t(j) * size_t(nx) + size_t(i), e, size_t(J % C) * size_t(C) + size_t(I % C));
+        }
+      }
+    }
+    // Calls f(region index, tile, index in the tile) for every column of the region.
+    template <typename F>
+    void ForEach(F&& f) {
+      ForEachEntry([&](size_t r, SoilEntry* e, size_t c) { f(r, e->tile, c); });
+    }
+  };
+  // The nodes of a region's tiles into its buffers (after GatherRegion has the
+  // entries, columns and classes): the CPU engine copies them into b->nodes.
+  virtual Status GatherNodes(const TerrainInfo& t, RegionBuffers* b);
+  // The vertical half of a step (stress, compaction, energy of every node) for every
+  // region, each on its own buffers: views[r] is region r, loads[r] its loads. Fills
+  // scratch[r] and per_load[r] (vertical_energy) as StepSoilVertical does, and for a
+  // region without host nodes regions[r].sinkage. The CPU runs StepSoilVertical.
+  virtual Status StepVerticalRegions(std::vector<RegionBuffers>& regions, std::vector<SoilRegionView>& views,
+                                     const std::vector<std::vector<SurfaceLoad>>& loads, float dt,
+                                     const SoilStepOptions& options, std::vector<SoilStepScratch>* scratch,
+                                     std::vector<std::vector<LoadResponse>>* per_load);
+  // The stepped nodes back into their tiles, once every region of the step succeeded
+  // (before the columns are). The CPU copies b.nodes back.
+  virtual Status CommitNodes(std::vector<RegionBuffers>& regions);
+  // Makes the entries' tile.nodes current (nodes_elsewhere false) before the host
+  // reads or writes them. Nothing to do on the CPU.
+  virtual Status FetchNodes(const std::vector<SoilEntry*>& entries);
+  // The entry is about to be forgotten (eviction, reset): drop any copy elsewhere.
+  virtual void DropNodes(SoilEntry* entry);
 
   // The undisturbed surface at local points (REQUIRES: inside the grid's extent):
   // where base is given, z_reference + height and the slopes; where rci or uscs is
@@ -76,12 +135,6 @@ class CpuEngine : public Engine {
     std::vector<const NurbsPatchHeader*> patch_headers;
     std::vector<const float*> patch_data;
   };
-  struct SoilEntry {
-    SoilTile tile;
-    bool exists = false;  // false: no soil state there (not in the source either)
-    bool dirty = false;   // changed since it was last written to the source
-    uint64_t last_use = 0;
-  };
   struct SoilModel {      // per terrain
     std::array<SoilConstants, kUscsCount> constants;
     std::vector<SoilParameters> params;
@@ -100,6 +153,7 @@ class CpuEngine : public Engine {
     SoilEntry* entry[8] = {};
     std::vector<uint8_t>* presence = nullptr;  // the terrain's presence map, found once
     int32_t tiles_x = 0, tiles_y = 0;
+    std::vector<float> thickness;  // the terrain's layers' initial thickness
   };
   Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change, float* dx,
                             float* dy);
@@ -113,40 +167,12 @@ class CpuEngine : public Engine {
   // Ok when a step may be applied now; else why not (see Engine::ApplyLoads). May
   // retry the failed write. REQUIRES: step_mu_ held, soil_mu_ not held.
   Status StepsAllowed();
-  // A soil region of one step: whole soil columns [I0, I1] x [J0, J1] and the loads in it.
-  struct StepPlan {
-    std::vector<size_t> loads;
-    int32_t I0 = 0, I1 = 0, J0 = 0, J1 = 0;
-  };
   static std::vector<std::vector<size_t>> GroupLoads(const std::vector<SurfaceLoad>& loads, double margin);
   static StatusOr<StepPlan> PlanRegion(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads,
                                        const std::vector<size_t>& group, double margin);
-  // One region's columns copied out of their tiles, stepped, and copied back.
-  struct RegionBuffers {
-    StepPlan plan;
-    int32_t nx = 0, ny = 0, layers = 0, C = 1;
-    std::vector<SoilEntry*> tiles;  // row by row of tiles over the plan
-    std::vector<SoilNode> nodes;
-    std::vector<SoilColumn> columns;
-    std::vector<uint8_t> classes;
-    // Calls f(region index, tile, index in the tile) for every column of the region.
-    template <typename F>
-    void ForEach(F&& f) {
-      const int32_t tiles_x = plan.I1 / C - plan.I0 / C + 1;
-      for (int32_t j = 0; j < ny; ++j) {
-        for (int32_t i = 0; i < nx; ++i) {
-          const int32_t I = plan.I0 + i, J = plan.J0 + j;
-          SoilEntry* e = tiles[size_t(J / C - plan.J0 / C) * size_t(tiles_x) + size_t(I / C - plan.I0 / C)];
-          f(size_t(j) * size_t(nx) + size_t(i), e->tile, size_t(J % C) * size_t(C) + size_t(I % C));
-        }
-      }
-    }
-  };
   // REQUIRES: soil_mu_ held.
   Status GatherRegion(const TerrainInfo& t, const StepPlan& plan, RegionBuffers* out);
   void ScatterRegion(RegionBuffers& buffers);
-  Status StepRegion(const TerrainInfo& t, RegionBuffers* buffers, const std::vector<SurfaceLoad>& loads, float dt,
-                    std::vector<LoadResponse>* responses, StepTotals* totals);
   // REQUIRES: step_mu_ held.
   Status ApplyLoadsLocked(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out);
   // Pins the slots of keys[first, last) into slot_of[first, last), paging in what is

@@ -62,6 +62,9 @@ struct EngineOptions {
   // Soil state tiles kept in memory; beyond it the least recently used are written
   // back (if changed) and dropped. A tile of 64 x 64 columns and 24 layers is 3.2 MB.
   uint32_t soil_cache_tiles = 256;
+  // The CUDA engine: soil tiles whose nodes stay on the device between steps; beyond
+  // it the least recently used go back to the host (0: twice soil_cache_tiles).
+  uint32_t device_soil_tiles = 0;
   // Threads for the soil step's node loops (0: all hardware threads).
   int step_threads = 0;
   // Soil columns a step updates around its loads: the loads' box widened by this
@@ -79,6 +82,9 @@ struct EngineOptions {
     if (cache_tiles < 4 || cache_tiles > (1u << 22)) return Status::InvalidArgument("cache_tiles must be in [4, 4194304]");
     if (max_query_points < 1) return Status::InvalidArgument("max_query_points must be >= 1");
     if (soil_cache_tiles < 4) return Status::InvalidArgument("soil_cache_tiles must be >= 4");
+    if (device_soil_tiles != 0 && device_soil_tiles < 4) {
+      return Status::InvalidArgument("device_soil_tiles must be 0 (twice soil_cache_tiles) or >= 4");
+    }
     if (!(region_margin >= 0.05 && region_margin <= 2.0)) return Status::InvalidArgument("region_margin must be in [0.05, 2] m");
     if (!(cluster_ratio >= 0 && cluster_ratio <= 1)) return Status::InvalidArgument("cluster_ratio must be in [0, 1]");
     return Status::Ok();
@@ -113,6 +119,12 @@ struct CacheStats {
   uint64_t soil_tiles_created = 0;
   uint64_t soil_tiles_written = 0;
   uint64_t evictions_soil = 0;
+  // The CUDA engine's soil tiles resident on the device: how many, their bytes, and
+  // how often their nodes came back to the host (checkpoints, reads) or went back for room.
+  uint32_t device_soil_tiles = 0;
+  uint64_t device_soil_bytes = 0;
+  uint64_t device_soil_fetches = 0;
+  uint64_t device_soil_evictions = 0;
   uint64_t checkpoints = 0;      // completed checkpoints (explicit, periodic, by eviction)
   uint64_t durable_step = 0;     // the last step a checkpoint made durable
   uint64_t write_failures = 0;   // soil-state writes that failed

@@ -58,4 +58,12 @@ VTIM_HOSTDEV VTIM_INLINE float LayerThickness(const SoilNode& n, float h0) {
   return h0 * n.initial_density / n.density;
 }
 
+// Compaction sinkage of a column of `layers` nodes, sum over its layers of H0 - H
+// (Eq. 8), m: top down, as both backends sum it.
+VTIM_HOSTDEV VTIM_INLINE float ColumnSinkage(const SoilNode* column, const float* h0, int layers) {
+  float s = 0;
+  for (int k = 0; k < layers; ++k) s += h0[k] - LayerThickness(column[k], h0[k]);
+  return s;
+}
+
 }  // namespace vtim

@@ -31,6 +31,9 @@ struct SoilRegionView {
   SoilColumn* columns = nullptr;         // [nx * ny]
   const uint8_t* soil_class = nullptr;   // [nx * ny] Uscs codes
   const SoilConstants* constants = nullptr;  // [kUscsCount], indexed by the code
+  // Where the nodes are elsewhere (on the device): each column's compaction sinkage
+  // (m), which HeightChange then uses; nodes may be null. nullptr: from the nodes.
+  const float* column_sinkage = nullptr;    // [nx * ny]
 
   size_t column_count() const { return size_t(nx) * size_t(ny); }
   size_t node_count() const { return column_count() * size_t(layers); }
@@ -161,6 +164,12 @@ struct SoilStepScratch {
   std::vector<float> compression;  // per node, m
   std::vector<float> energy;       // per node, J
   int64_t pairs = -1;              // load-node pairs the superposition summed (-1: not counted)
+  // Where the vertical step ran elsewhere (the GPU) and left the per-node vectors
+  // above empty: its sums over the nodes, which FinishSoilStep then takes.
+  bool has_node_sums = false;
+  double compacted_volume = 0;     // m^3, sum of compression x column area
+  double vertical_energy = 0;      // J, sum of node energy
+  float max_stress = 0;            // Pa, largest node stress (>= 0)
 };
 
 // Checks the loads (finite, area in [1e-12, 1] m^2, fz >= 0, forces below 1e7 N) and
@@ -180,6 +189,8 @@ Status StepSoilRegion(const SoilRegionView& region, const std::vector<SurfaceLoa
 // (stress, compression, energy per node) and each load's vertical_energy.
 // FinishSoilStep: shear and bulldozing per contact, per-load sinkage and power, and
 // the totals, from `scratch` and `per_load` as StepSoilVertical leaves them.
+// CheckRegion accepts a region without nodes where it has column_sinkage (its
+// vertical step runs on the device).
 Status CheckRegion(const SoilRegionView& region);
 void StepSoilVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load);
@@ -191,7 +202,8 @@ void FinishSoilStep(const SoilRegionView& region, const std::vector<SurfaceLoad>
 // the node's mid-depth), into depth[0..layers).
 void NodeDepths(const SoilRegionView& region, size_t column, float* depth);
 
-// Compaction sinkage of a column, sum over layers of H0 - H (Eq. 8), m.
+// Compaction sinkage of a column, sum over layers of H0 - H (Eq. 8), m; the region's
+// column_sinkage where it has one.
 float CompactionSinkage(const SoilRegionView& region, size_t column);
 
 // Change in height of the column's surface: berm - removed - compaction sinkage, m.
