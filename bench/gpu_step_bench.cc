@@ -152,5 +152,9 @@ int main(int argc, char** argv) {
               g.energy, c.energy);
   std::printf("  cuda phases, ms a step: %s\n", Phases(g.phases).c_str());
   std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());
+  const CacheStats st = (*gpu)->stats();
+  std::printf("  cuda soil on the device: %u tiles, %.1f MB; %llu fetches, %llu evictions\n", st.device_soil_tiles,
+              double(st.device_soil_bytes) / 1e6, (unsigned long long)st.device_soil_fetches,
+              (unsigned long long)st.device_soil_evictions);
   return 0;
 }

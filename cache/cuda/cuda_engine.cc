@@ -70,21 +70,23 @@ class CudaEngine : public CpuEngine {
 
   Status GatherNodes(const TerrainInfo&, RegionBuffers* b) override {
     b->nodes.clear();  // they stay on the device
+    // The step's tiles first, so that making room never sends one of them back.
     for (SoilEntry* e : b->tiles) {
       auto it = resident_.find(e);
-      if (it == resident_.end()) {
-        // Uploaded from the host's copy, which is current for a tile not resident.
-        const size_t n = e->tile.nodes.size();
-        StatusOr<int32_t> slot = AllocateSlot(n);
-        if (!slot.ok()) return slot.status();
-        Status up = soil_->Upload(*slot, e->tile.nodes.data(), n);
-        if (!up.ok()) {
-          soil_->Release(*slot);
-          return up;
-        }
-        it = resident_.emplace(e, Resident{*slot, n, 0}).first;
+      if (it != resident_.end()) it->second.step = step_attempt_;
+    }
+    for (SoilEntry* e : b->tiles) {
+      if (resident_.count(e)) continue;
+      // Uploaded from the host's copy, which is current for a tile not resident.
+      const size_t n = e->tile.nodes.size();
+      StatusOr<int32_t> slot = AllocateSlot(n);
+      if (!slot.ok()) return slot.status();
+      Status up = soil_->Upload(*slot, e->tile.nodes.data(), n);
+      if (!up.ok()) {
+        soil_->Release(*slot);
+        return up;
       }
-      it->second.last_use = ++clock_;
+      resident_.emplace(e, Resident{*slot, n, step_attempt_});
     }
     return Status::Ok();
   }
@@ -144,7 +146,6 @@ class CudaEngine : public CpuEngine {
       }
       b.ForEachEntry([&](size_t r, SoilEntry* e, size_t c) { e->sinkage[c] = b.sinkage[r]; });
     }
-    epoch_ = clock_;
     PublishStats();
     return Status::Ok();
   }
@@ -176,29 +177,31 @@ class CudaEngine : public CpuEngine {
   struct Resident {
     int32_t slot;
     size_t nodes;
-    uint64_t last_use;
+    uint64_t step;  // the last step attempt that used it
   };
 
-  // A device slot for a tile of n nodes: beyond the engine's soil tiles, or where the
-  // device is full, the least recently used tiles not in this step go back to the
-  // host first.
+  // A device slot for a tile of n nodes. Beyond the engine's device soil tiles, or
+  // where the device is full, the least recently used tiles not in this step go back
+  // to the host first; a step that needs more than that many tiles gets them anyway
+  // where the device has room.
   StatusOr<int32_t> AllocateSlot(size_t n) {
     if (resident_.size() >= capacity_) VTIM_RETURN_IF_ERROR(EvictResident(resident_.size() - capacity_ + 1));
     StatusOr<int32_t> slot = soil_->Allocate(n);
-    if (!slot.ok() && slot.status().code() == Status::Code::kResourceExhausted && !resident_.empty()) {
+    if (!slot.ok() && slot.status().code() == Status::Code::kResourceExhausted) {
       VTIM_RETURN_IF_ERROR(EvictResident(std::max<size_t>(1, resident_.size() / 4)));
       slot = soil_->Allocate(n);
     }
     return slot;
   }
 
+  // Sends up to `count` of the least recently used tiles not in the step under way
+  // back to the host.
   Status EvictResident(size_t count) {
     std::vector<std::pair<uint64_t, SoilEntry*>> by_age;
     for (const auto& [e, r] : resident_) {
-      if (r.last_use <= epoch_) by_age.emplace_back(r.last_use, e);  // not touched by the step under way
+      if (r.step < step_attempt_) by_age.emplace_back(r.step, e);
     }
     std::sort(by_age.begin(), by_age.end());
-    if (by_age.empty()) return Status::ResourceExhausted("every device soil tile is in use by this step");
     for (size_t k = 0; k < count && k < by_age.size(); ++k) {
       SoilEntry* e = by_age[k].second;
       VTIM_RETURN_IF_ERROR(FetchNodes({e}));
@@ -213,8 +216,6 @@ class CudaEngine : public CpuEngine {
   std::unique_ptr<DeviceSoilState> soil_;
   std::unordered_map<SoilEntry*, Resident> resident_;  // entries are stable until DropNodes
   size_t capacity_ = 0;   // resident soil tiles at most
-  uint64_t clock_ = 0;    // last uses of resident tiles
-  uint64_t epoch_ = 0;    // the clock when the last step was committed
   uint64_t fetched_ = 0, evicted_ = 0;
   // The device soil's counters as of the last change, for stats() without soil_mu_.
   void PublishStats() {

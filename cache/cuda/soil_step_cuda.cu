@@ -377,7 +377,12 @@ struct Workspace {
       cudaFree(b.p);
       b.p = nullptr;
       b.bytes = 0;
-      VTIM_CUDA_OK(cudaMalloc(&b.p, need + need / 4), "cudaMalloc");
+      const cudaError_t e = cudaMalloc(&b.p, need + need / 4);
+      if (e != cudaSuccess) {
+        cudaGetLastError();  // not sticky: a later launch must not report it
+        b.p = nullptr;
+        return CudaError(e, "cudaMalloc");
+      }
       b.bytes = need + need / 4;
     }
     *out = static_cast<T*>(b.p);
@@ -720,77 +725,81 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
   }
   out->assign(regions.size(), RegionResult());
   // Every region's inputs in one copy, its kernels, and its results back, each on
-  // its own stream; one wait for all of them at the end.
-  for (size_t r = 0; r < regions.size(); ++r) {
-    const Region& g = regions[r];
-    const SoilRegionView& v = g.view;
-    Impl::Work& k = *m.work[r];
-    Workspace& w = k.w;
-    const size_t nodes = v.node_count(), columns = v.column_count();
-    k.columns = columns;
-    k.h = BuildClusterHierarchy(loads[r], cluster_ratio);
-    const ClusterHierarchy& h = k.h;
-    const std::vector<float> layer_z = LayerMidDepths(v);
-    std::vector<SoilNode*> tile_ptr(g.slots.size());
-    for (size_t t = 0; t < g.slots.size(); ++t) tile_ptr[t] = m.slot_ptr[size_t(g.slots[t])];
-    Packer pack;
-    const size_t at_loads = pack.Add(h.loads.data(), h.loads.size());
-    const size_t at_cells = pack.Add(h.cells.data(), h.cells.size());
-    const size_t at_first = pack.Add(h.child_first.data(), h.child_first.size());
-    const size_t at_count = pack.Add(h.child_count.data(), h.child_count.size());
-    const size_t at_z = pack.Add(layer_z.data(), layer_z.size());
-    const size_t at_thick = pack.Add(v.layer_thickness, size_t(v.layers));
-    const size_t at_class = pack.Add(v.soil_class, columns);
-    const size_t at_const = pack.Add(v.constants, size_t(kUscsCount));
-    const size_t at_tiles = pack.Add(tile_ptr.data(), tile_ptr.size());
-    VTIM_RETURN_IF_ERROR(k.in.Reserve(pack.size()));
-    pack.CopyTo(static_cast<char*>(k.in.p));
-    char* d_in;
-    float *d_depth, *d_sinkage;
-    double* d_share;
-    RegionHead* d_head;
-    VTIM_RETURN_IF_ERROR(w.Get(0, &k.d_nodes, nodes));
-    VTIM_RETURN_IF_ERROR(w.Get(1, &d_in, pack.size()));
-    VTIM_RETURN_IF_ERROR(w.Get(2, &d_depth, nodes));
-    VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
-    VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
-    VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
-    const size_t out_bytes = sizeof(RegionHead) + columns * sizeof(float) + 8 + h.loads.size() * sizeof(double);
-    VTIM_RETURN_IF_ERROR(k.out.Reserve(out_bytes));
-    cudaStream_t stream = w.stream;
-    VTIM_CUDA_OK(cudaEventRecord(w.ev[0], stream), "event");
-    VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
-    VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
-    VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
-    auto in = [&](size_t at) { return static_cast<void*>(d_in + at); };
-    k.tiles = RegionTiles{v.nx, v.ny, v.layers, g.I0, g.J0, g.C, g.tile_x0, g.tile_y0, g.tiles_x,
-                          static_cast<SoilNode* const*>(in(at_tiles))};
-    const unsigned node_blocks = unsigned((nodes + kDepthThreads - 1) / kDepthThreads);
-    GatherRegionNodes<<<node_blocks, kDepthThreads, 0, stream>>>(k.tiles, k.d_nodes);
-    const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
-                          k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
-                          static_cast<const SoilConstants*>(in(at_const))};
-    const ClusterTree tree{static_cast<const ClusterCell*>(in(at_cells)), static_cast<const int*>(in(at_first)),
-                           static_cast<const int*>(in(at_count)), h.top_first, h.top_count,
-                           WalkCapacity(v, h, cluster_ratio, walk_cluster_tree)};
-    VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, static_cast<const SurfaceLoad*>(in(at_loads)), tree,
-                                        int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
-                                        nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,
-                                        &d_head->sums));
-    RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
-    VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
-    char* host = static_cast<char*>(k.out.p);
-    const size_t at_share = (sizeof(RegionHead) + columns * sizeof(float) + 7) & ~size_t(7);
-    VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
-    VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
-                                 stream), "copy sinkage");
-    if (!h.loads.empty()) {
-      VTIM_CUDA_OK(cudaMemcpyAsync(host + at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
-                                   stream), "copy shares");
+  // its own stream; one wait for all of them at the end (also when a launch failed:
+  // nothing may still run on the buffers when this returns).
+  Status launched = [&]() -> Status {
+    for (size_t r = 0; r < regions.size(); ++r) {
+      const Region& g = regions[r];
+      const SoilRegionView& v = g.view;
+      Impl::Work& k = *m.work[r];
+      Workspace& w = k.w;
+      const size_t nodes = v.node_count(), columns = v.column_count();
+      k.columns = columns;
+      k.h = BuildClusterHierarchy(loads[r], cluster_ratio);
+      const ClusterHierarchy& h = k.h;
+      const std::vector<float> layer_z = LayerMidDepths(v);
+      std::vector<SoilNode*> tile_ptr(g.slots.size());
+      for (size_t t = 0; t < g.slots.size(); ++t) tile_ptr[t] = m.slot_ptr[size_t(g.slots[t])];
+      Packer pack;
+      const size_t at_loads = pack.Add(h.loads.data(), h.loads.size());
+      const size_t at_cells = pack.Add(h.cells.data(), h.cells.size());
+      const size_t at_first = pack.Add(h.child_first.data(), h.child_first.size());
+      const size_t at_count = pack.Add(h.child_count.data(), h.child_count.size());
+      const size_t at_z = pack.Add(layer_z.data(), layer_z.size());
+      const size_t at_thick = pack.Add(v.layer_thickness, size_t(v.layers));
+      const size_t at_class = pack.Add(v.soil_class, columns);
+      const size_t at_const = pack.Add(v.constants, size_t(kUscsCount));
+      const size_t at_tiles = pack.Add(tile_ptr.data(), tile_ptr.size());
+      VTIM_RETURN_IF_ERROR(k.in.Reserve(pack.size()));
+      pack.CopyTo(static_cast<char*>(k.in.p));
+      char* d_in;
+      float *d_depth, *d_sinkage;
+      double* d_share;
+      RegionHead* d_head;
+      VTIM_RETURN_IF_ERROR(w.Get(0, &k.d_nodes, nodes));
+      VTIM_RETURN_IF_ERROR(w.Get(1, &d_in, pack.size()));
+      VTIM_RETURN_IF_ERROR(w.Get(2, &d_depth, nodes));
+      VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
+      VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
+      VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
+      const size_t out_bytes = sizeof(RegionHead) + columns * sizeof(float) + 8 + h.loads.size() * sizeof(double);
+      VTIM_RETURN_IF_ERROR(k.out.Reserve(out_bytes));
+      cudaStream_t stream = w.stream;
+      VTIM_CUDA_OK(cudaEventRecord(w.ev[0], stream), "event");
+      VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
+      VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
+      VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
+      auto in = [&](size_t at) { return static_cast<void*>(d_in + at); };
+      k.tiles = RegionTiles{v.nx, v.ny, v.layers, g.I0, g.J0, g.C, g.tile_x0, g.tile_y0, g.tiles_x,
+                            static_cast<SoilNode* const*>(in(at_tiles))};
+      const unsigned node_blocks = unsigned((nodes + kDepthThreads - 1) / kDepthThreads);
+      GatherRegionNodes<<<node_blocks, kDepthThreads, 0, stream>>>(k.tiles, k.d_nodes);
+      const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
+                            k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
+                            static_cast<const SoilConstants*>(in(at_const))};
+      const ClusterTree tree{static_cast<const ClusterCell*>(in(at_cells)), static_cast<const int*>(in(at_first)),
+                             static_cast<const int*>(in(at_count)), h.top_first, h.top_count,
+                             WalkCapacity(v, h, cluster_ratio, walk_cluster_tree)};
+      VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, static_cast<const SurfaceLoad*>(in(at_loads)), tree,
+                                          int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
+                                          nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,
+                                          &d_head->sums));
+      RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
+      VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
+      char* host = static_cast<char*>(k.out.p);
+      const size_t at_share = (sizeof(RegionHead) + columns * sizeof(float) + 7) & ~size_t(7);
+      VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
+      VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
+                                   stream), "copy sinkage");
+      if (!h.loads.empty()) {
+        VTIM_CUDA_OK(cudaMemcpyAsync(host + at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
+                                     stream), "copy shares");
+      }
+      VTIM_CUDA_OK(cudaEventRecord(w.ev[1], stream), "event");
     }
-    VTIM_CUDA_OK(cudaEventRecord(w.ev[1], stream), "event");
-  }
-  Status failed = Status::Ok();
+    return Status::Ok();
+  }();
+  Status failed = launched;
   for (size_t r = 0; r < regions.size(); ++r) {
     const cudaError_t e = cudaStreamSynchronize(m.work[r]->w.stream);
     if (e != cudaSuccess && failed.ok()) failed = CudaError(e, "synchronize");

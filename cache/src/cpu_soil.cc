@@ -445,6 +445,7 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   // A step is whole: every region is gathered and stepped on copies first; only when
   // all of them succeeded are they written back into their tiles.
   std::vector<RegionBuffers> regions(plans.size());
+  ++step_attempt_;
   const Clock::time_point t_gather = Clock::now();
   for (size_t r = 0; r < plans.size(); ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, plans[r], &regions[r]));
   soil_stats_.phases.gather += since(t_gather);

@@ -448,6 +448,11 @@ grpc::Status TerrainService::GetStats(grpc::ServerContext*, const v1::GetStatsRe
   }
   response->set_steps_refused_busy(admission_.refused());
   response->set_steps_in_flight(admission_.in_flight());
+  response->set_device_soil_tiles(s.device_soil_tiles);
+  response->set_device_soil_bytes(s.device_soil_bytes);
+  response->set_device_soil_fetches(s.device_soil_fetches);
+  response->set_device_soil_evictions(s.device_soil_evictions);
+  response->set_soil_evictions(s.evictions_soil);
   return grpc::Status::OK;
 }
 

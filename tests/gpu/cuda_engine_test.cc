@@ -102,14 +102,14 @@ TEST_F(CudaEngineTest, WheelsMakeTheSameRutsAndForcesAsOnTheCpu) {
 }
 
 // The soil stays on the device between steps: a wheel crossing many soil tiles with
-// room for only a few (8 on the host, which writes back and drops tiles; 5 on the
+// room for only a few (4 on the host, which writes back and drops tiles; 4 on the
 // device, which sends its least recently used back), checkpoints between steps (the
 // device's nodes come back to the host), then ReadRegion over the track. Every path by which
 // nodes leave or return to the device is taken, and the state matches the CPU's.
 TEST_F(CudaEngineTest, ResidentSoilSurvivesEvictionCheckpointsAndReadsLikeTheCpu) {
   EngineOptions o;
-  o.soil_cache_tiles = 8;
-  o.device_soil_tiles = 5;
+  o.soil_cache_tiles = 4;
+  o.device_soil_tiles = 4;
   Recreate(o);
   TireParameters tire = PaperTire();
   tire.rings = 12;
@@ -120,11 +120,11 @@ TEST_F(CudaEngineTest, ResidentSoilSurvivesEvictionCheckpointsAndReadsLikeTheCpu
   for (int k = 0; k < 60; ++k) {
     WheelInput w;
     w.tire = &tire;
-    w.state.center[0] = 17 + 0.1 * k;  // 6 m: across four tiles of 1.6 m
+    w.state.center[0] = 17 + 0.2 * k;  // 12 m: across eight tiles of 1.6 m
     w.state.center[1] = 20;
     w.state.center[2] = 0.3 * std::sin(0.2 * w.state.center[0]) * std::cos(0.15 * 20) + tire.radius - 0.03;
-    w.state.velocity[0] = 10.0f;
-    w.state.angular_velocity[1] = 10.0f / 0.43f;
+    w.state.velocity[0] = 20.0f;
+    w.state.angular_velocity[1] = 20.0f / 0.43f;
     std::vector<WheelInput> a = {w}, b = {w};
     a[0].elements = &cpu_elements;
     b[0].elements = &gpu_elements;
@@ -153,9 +153,9 @@ TEST_F(CudaEngineTest, ResidentSoilSurvivesEvictionCheckpointsAndReadsLikeTheCpu
   EXPECT_GT(st.evictions_soil, 0u);
   EXPECT_GT(st.device_soil_evictions, 0u);
   EXPECT_GT(st.device_soil_fetches, 0u);
-  EXPECT_LE(st.device_soil_tiles, 5u);
+  EXPECT_LE(st.device_soil_tiles, 4u);
   // The whole track, as the host reads it (the device's nodes fetched where newer).
-  const LocalBox box{16.5, 19.0, 23.5, 21.0};
+  const LocalBox box{16.5, 19.0, 29.5, 21.0};
   std::vector<RegionTile> tc, tg;
   ASSERT_TRUE(cpu_->ReadRegion(cpu_source_terrain_, box, &tc).ok());
   ASSERT_TRUE(gpu_->ReadRegion(gpu_source_terrain_, box, &tg).ok());
@@ -184,7 +184,7 @@ TEST_F(CudaEngineTest, ResidentSoilSurvivesEvictionCheckpointsAndReadsLikeTheCpu
   float worst_query = 0;
   for (size_t i = 0; i < hc.size(); ++i) worst_query = std::max(worst_query, std::fabs(hc[i] - hg[i]));
   EXPECT_LT(worst_query, 1e-3f * std::fabs(deepest));
-  std::printf("resident soil, 60 steps over %zu tiles with room for 8 (host) and 5 (device): density within %.3g kg/m^3, ruts within %.3g m "
+  std::printf("resident soil, 60 steps over %zu tiles with room for 4 (host) and 4 (device): density within %.3g kg/m^3, ruts within %.3g m "
               "of %.3g m, vertical energy within %.3g J of %.3g J, %llu host and device evictions\n",
               tc.size(), worst_density, worst_change, deepest, worst_energy, energy_scale,
               (unsigned long long)(st.evictions_soil + st.device_soil_evictions));

@@ -89,6 +89,8 @@ class CpuEngine : public Engine {
       ForEachEntry([&](size_t r, SoilEntry* e, size_t c) { f(r, e->tile, c); });
     }
   };
+  // Counts the steps begun (applied or not): which tiles a step under way uses.
+  uint64_t step_attempt_ = 0;  // GUARDED_BY(soil_mu_)
   // The nodes of a region's tiles into its buffers (after GatherRegion has the
   // entries, columns and classes): the CPU engine copies them into b->nodes.
   virtual Status GatherNodes(const TerrainInfo& t, RegionBuffers* b);
