@@ -444,7 +444,8 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   out->loads.assign(loads.size(), LoadResponse());
   // A step is whole: every region is gathered and stepped on copies first; only when
   // all of them succeeded are they written back into their tiles.
-  std::vector<RegionBuffers> regions(plans.size());
+  std::vector<RegionBuffers>& regions = step_regions_;  // their vectors keep their room
+  regions.resize(plans.size());
   ++step_attempt_;
   const Clock::time_point t_gather = Clock::now();
   for (size_t r = 0; r < plans.size(); ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, plans[r], &regions[r]));
@@ -471,7 +472,12 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
     if (regions[r].nodes.empty()) continue;  // on the device: checked there
     VTIM_RETURN_IF_ERROR(CheckRegion(views[r]));
   }
-  std::vector<SoilStepScratch> scratch(plans.size());
+  std::vector<SoilStepScratch>& scratch = step_scratch_;
+  scratch.resize(plans.size());
+  for (SoilStepScratch& s : scratch) {
+    s.pairs = -1;
+    s.has_node_sums = false;
+  }
   std::vector<std::vector<LoadResponse>> responses(plans.size());
   std::vector<StepTotals> region_totals(plans.size());
   const Clock::time_point t_vertical = Clock::now();
@@ -590,6 +596,7 @@ Status CpuEngine::GatherRegion(const TerrainInfo& t, const StepPlan& p, RegionBu
   const int32_t C = out->C;
   // The region's tiles (created on the first load); entries stay put in the map.
   out->tiles.clear();
+  out->sinkage.clear();
   for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
     for (int32_t tx = I0 / C; tx <= I1 / C; ++tx) {
       StatusOr<SoilEntry*> e = SoilEntryFor(t, TileKey{t.grid.terrain, tx, ty}, true);

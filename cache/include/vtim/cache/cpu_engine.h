@@ -204,6 +204,10 @@ class CpuEngine : public Engine {
   std::map<uint32_t, std::vector<uint8_t>> presence_;
   uint8_t* Presence(const TerrainInfo& terrain, const TileKey& key);  // REQUIRES: soil_mu_ held
   uint64_t soil_clock_ = 0;
+  // A step's region buffers and scratch, kept for the next step (GUARDED_BY(soil_mu_)):
+  // a step of the paper's 8 wheels would otherwise fault in 85 MB of fresh pages.
+  std::vector<RegionBuffers> step_regions_;
+  std::vector<SoilStepScratch> step_scratch_;
   CacheStats soil_stats_;              // steps, soil tiles created and written
   // The soil-state writes (GUARDED_BY(soil_mu_)): the last failure, when it happened,
   // and the durable step of the last write that succeeded.
