@@ -136,14 +136,21 @@ int main(int argc, char** argv) {
     return 0;
   }
   auto gpu = MakeCudaEngine(&gpu_source, o);
-  if (!gpu.ok()) {
-    std::printf("gpu_step_bench: %s\n", gpu.status().ToString().c_str());
+  EngineOptions walking = o;
+  walking.device_walk_cluster_tree = true;
+  MemoryTileSource walk_source;
+  const uint32_t wid = walk_source.AddTerrain(info, rasters);
+  auto walker = MakeCudaEngine(&walk_source, walking);
+  if (!gpu.ok() || !walker.ok()) {
+    std::printf("gpu_step_bench: %s\n", (gpu.ok() ? walker.status() : gpu.status()).ToString().c_str());
     return 1;
   }
   CpuEngine cpu(&cpu_source, o);
   std::printf("device: %s; host: %u hardware threads\n", device.c_str(), std::thread::hardware_concurrency());
-  Timing g, c;
-  if (!Drive(gpu->get(), gid, steps, &g) || !Drive(&cpu, cid, cpu_steps, &c)) return 1;
+  Timing g, w, c;
+  if (!Drive(gpu->get(), gid, steps, &g) || !Drive(walker->get(), wid, steps, &w) || !Drive(&cpu, cid, cpu_steps, &c)) {
+    return 1;
+  }
   std::printf("8 paper wheels (%d contact loads), dt 1 ms: cuda %.2f ms per step (best %.2f, %d steps), cpu %.1f ms "
               "(best %.1f, %d steps, all cores): %.1fx; target 1.0 ms: %.1fx away\n",
               g.loads, g.mean_ms, g.best_ms, steps - 1, c.mean_ms, c.best_ms, cpu_steps - 1, c.mean_ms / g.mean_ms,
@@ -151,6 +158,8 @@ int main(int argc, char** argv) {
   std::printf("  last step: total Fz %.0f N (cuda) vs %.0f N (cpu), soil energy %.4g J vs %.4g J\n", g.fz, c.fz,
               g.energy, c.energy);
   std::printf("  cuda phases, ms a step: %s\n", Phases(g.phases).c_str());
+  std::printf("  cuda walking the cluster tree: %.2f ms per step (best %.2f), Fz %.0f N, soil energy %.4g J; phases: %s\n",
+              w.mean_ms, w.best_ms, w.fz, w.energy, Phases(w.phases).c_str());
   std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());
   const CacheStats st = (*gpu)->stats();
   std::printf("  cuda soil on the device: %u tiles, %.1f MB; %llu fetches, %llu evictions\n", st.device_soil_tiles,

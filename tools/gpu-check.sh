@@ -30,7 +30,7 @@ if [ "${GPU_CHECK_QUICK:-0}" = 1 ]; then
   exit 0
 fi
 echo "== compute-sanitizer"
-filter='*OneStep*:*ResidentSoil*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
+filter='*OneStep*:*ResidentSoil*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
 echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
 compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1

@@ -32,6 +32,7 @@ class CudaEngine : public CpuEngine {
     if (!soil.ok()) return soil.status();
     soil_ = std::move(soil).value();
     // The host keeps up to soil_cache_tiles (and, within a step, what it touches).
+    walk_ = options.device_walk_cluster_tree;
     capacity_ = options.device_soil_tiles ? size_t(options.device_soil_tiles) : 2 * size_t(options.soil_cache_tiles);
     return Status::Ok();
   }
@@ -112,7 +113,7 @@ class CudaEngine : public CpuEngine {
     }
     std::vector<DeviceSoilState::RegionResult> done;
     DeviceSoilState::Timing timing;
-    VTIM_RETURN_IF_ERROR(soil_->StepRegions(device, loads, dt, options.cluster_ratio, kWalkClusterTree, &done, &timing));
+    VTIM_RETURN_IF_ERROR(soil_->StepRegions(device, loads, dt, options.cluster_ratio, walk_, &done, &timing));
     for (size_t r = 0; r < regions.size(); ++r) {
       DeviceSoilState::RegionResult& d = done[r];
       regions[r].sinkage = std::move(d.sinkage);
@@ -171,9 +172,6 @@ class CudaEngine : public CpuEngine {
   }
 
  private:
-  // Walk the cluster tree instead of scanning every cluster (the same clusters).
-  static constexpr bool kWalkClusterTree = false;
-
   struct Resident {
     int32_t slot;
     size_t nodes;
@@ -216,6 +214,7 @@ class CudaEngine : public CpuEngine {
   std::unique_ptr<DeviceSoilState> soil_;
   std::unordered_map<SoilEntry*, Resident> resident_;  // entries are stable until DropNodes
   size_t capacity_ = 0;   // resident soil tiles at most
+  bool walk_ = false;     // walk the cluster tree (EngineOptions::device_walk_cluster_tree)
   uint64_t fetched_ = 0, evicted_ = 0;
   // The device soil's counters as of the last change, for stats() without soil_mu_.
   void PublishStats() {

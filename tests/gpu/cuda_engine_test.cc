@@ -190,5 +190,51 @@ TEST_F(CudaEngineTest, ResidentSoilSurvivesEvictionCheckpointsAndReadsLikeTheCpu
               (unsigned long long)(st.evictions_soil + st.device_soil_evictions));
 }
 
+// The tree walk (EngineOptions::device_walk_cluster_tree) chooses the scan's clusters:
+// the same pairs in the first step, the same forces and energy within float
+// tolerance over ten.
+TEST_F(CudaEngineTest, WalkingTheClusterTreeStepsAsTheScanDoes) {
+  EngineOptions walking;
+  walking.device_walk_cluster_tree = true;
+  MemoryTileSource walk_source;
+  TerrainInfo info = testing::MakeInfo("hills", 81, 81, 0.5, 16);
+  info.soil_grid_spacing = 0.05;
+  info.soil_columns_per_tile = 32;
+  info.layer_thickness.assign(12, 0.05);
+  TerrainRasters r = testing::MakeRasters(info.grid, [](double x, double y) { return 0.3 * std::sin(0.2 * x) * std::cos(0.15 * y); });
+  for (size_t c = 0; c < r.uscs.size(); ++c) r.uscs[c] = uint8_t(c % 3 == 0 ? Uscs::kSM : Uscs::kCL);
+  for (auto& v : r.rci) v = 45.0f;
+  const uint32_t walk_terrain = walk_source.AddTerrain(info, r);
+  auto walker = MakeCudaEngine(&walk_source, walking);
+  ASSERT_TRUE(walker.ok()) << walker.status().ToString();
+  TireParameters tire = PaperTire();
+  tire.rings = 12;
+  tire.elements = 72;
+  tire.radial_stiffness = 5000;
+  std::vector<TireElementState> scan_elements(size_t(tire.element_count())), walk_elements = scan_elements;
+  for (int k = 0; k < 10; ++k) {
+    WheelInput w;
+    w.tire = &tire;
+    w.state.center[0] = 19 + 0.02 * k;
+    w.state.center[1] = 20;
+    w.state.center[2] = 0.3 * std::sin(0.2 * w.state.center[0]) * std::cos(0.15 * 20) + tire.radius - 0.03;
+    w.state.velocity[0] = 2.0f;
+    w.state.angular_velocity[1] = 2.0f / 0.43f;
+    std::vector<WheelInput> a = {w}, b = {w};
+    a[0].elements = &scan_elements;
+    b[0].elements = &walk_elements;
+    std::vector<WheelResult> ra, rb;
+    ApplyResult sa, sb;
+    ASSERT_TRUE(gpu_->StepWheels(gpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
+    const Status st = (*walker)->StepWheels(walk_terrain, b, 0.01f, &rb, &sb);
+    ASSERT_TRUE(st.ok()) << st.ToString();
+    if (k == 0) EXPECT_EQ(sb.totals.stress_pairs, sa.totals.stress_pairs);
+    EXPECT_NEAR(double(sb.totals.stress_pairs), double(sa.totals.stress_pairs), 1e-3 * double(sa.totals.stress_pairs));
+    EXPECT_NEAR(rb[0].forces.force[2], ra[0].forces.force[2], 1e-3 * std::fabs(ra[0].forces.force[2])) << "step " << k;
+    EXPECT_NEAR(sb.totals.vertical_energy, sa.totals.vertical_energy, 1e-3 * sa.totals.vertical_energy + 1e-12)
+        << "step " << k;
+  }
+}
+
 }  // namespace
 }  // namespace vtim

@@ -65,6 +65,9 @@ struct EngineOptions {
   // The CUDA engine: soil tiles whose nodes stay on the device between steps; beyond
   // it the least recently used go back to the host (0: twice soil_cache_tiles).
   uint32_t device_soil_tiles = 0;
+  // The CUDA engine: each block finds its clusters by walking the cluster tree from
+  // the top instead of testing every cluster (the same clusters, fewer tests).
+  bool device_walk_cluster_tree = false;
   // Threads for the soil step's node loops (0: all hardware threads).
   int step_threads = 0;
   // Soil columns a step updates around its loads: the loads' box widened by this
@@ -122,6 +125,9 @@ struct CacheStats {
   // The CUDA engine's soil tiles resident on the device: how many, their bytes, and
   // how often their nodes came back to the host (checkpoints, reads) or went back for room.
   uint32_t device_soil_tiles = 0;
+  // The CUDA engine: each block finds its clusters by walking the cluster tree from
+  // the top instead of testing every cluster (the same clusters, fewer tests).
+  bool device_walk_cluster_tree = false;
   uint64_t device_soil_bytes = 0;
   uint64_t device_soil_fetches = 0;
   uint64_t device_soil_evictions = 0;
