@@ -228,7 +228,9 @@ TEST_F(CudaEngineTest, WalkingTheClusterTreeStepsAsTheScanDoes) {
     ASSERT_TRUE(gpu_->StepWheels(gpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
     const Status st = (*walker)->StepWheels(walk_terrain, b, 0.01f, &rb, &sb);
     ASSERT_TRUE(st.ok()) << st.ToString();
-    if (k == 0) EXPECT_EQ(sb.totals.stress_pairs, sa.totals.stress_pairs);
+    if (k == 0) {
+      EXPECT_EQ(sb.totals.stress_pairs, sa.totals.stress_pairs);
+    }
     EXPECT_NEAR(double(sb.totals.stress_pairs), double(sa.totals.stress_pairs), 1e-3 * double(sa.totals.stress_pairs));
     EXPECT_NEAR(rb[0].forces.force[2], ra[0].forces.force[2], 1e-3 * std::fabs(ra[0].forces.force[2])) << "step " << k;
     EXPECT_NEAR(sb.totals.vertical_energy, sa.totals.vertical_energy, 1e-3 * sa.totals.vertical_energy + 1e-12)
