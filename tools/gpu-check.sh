@@ -5,14 +5,14 @@
 # serves the demo with vtim-server --backend cuda and --backend cpu, drives the same
 # steps on both and compares them, and times StepWheels over gRPC on loopback.
 # GoogleTest's sources come from .gtest-src (a copy of /usr/src/googletest made on
-# the development machine). Logs are packed into $OUT/gpu-check-logs.tar.gz.
+# the development machine). Logs are written into $OUT/gpu-check-logs/ as they come
+# (a run stopped at its time limit still brings back what it logged).
 # GPU_CHECK_QUICK=1: only the build, the GPU tests and the soil-step benchmark.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out="${OUT:-$PWD/gpu-check-output}"
-logs=/tmp/gpu-check-logs
+logs="$out/gpu-check-logs"
 mkdir -p "$out" "$logs"
-trap 'tar -C /tmp -czf "$out/gpu-check-logs.tar.gz" gpu-check-logs' EXIT
 build=/tmp/vtim-gpu-build
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$logs/gpu.txt"
 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVTIM_DEVICE_ONLY=ON -DVTIM_CUDA=ON \
