@@ -19,9 +19,6 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVTIM_DEVICE_
   -DVTIM_GTEST_SOURCE_DIR="$PWD/.gtest-src" -DCMAKE_DISABLE_FIND_PACKAGE_GTest=ON \
   -DCMAKE_DISABLE_FIND_PACKAGE_benchmark=ON >"$logs/configure.log" 2>&1 || { tail -30 "$logs/configure.log"; exit 1; }
 cmake --build "$build" -j"$(nproc)" >"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
-echo "== CPU tests"
-"$build/tests/mechanics_test" >"$logs/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -1 "$logs/mechanics_test.log"
-"$build/tests/cache_test" >"$logs/cache_test.log" 2>&1; echo "cache_test rc=$?"; tail -1 "$logs/cache_test.log"
 echo "== GPU tests"
 "$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
 grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|resident soil|clustered r|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
@@ -29,6 +26,8 @@ if [ "${GPU_CHECK_QUICK:-0}" = 1 ]; then
   "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
   exit 0
 fi
+echo "== the paper's step through the engines"
+"$build/bin/gpu_step_bench" --steps 20 --cpu-steps 3 2>&1 | tee "$logs/gpu_step_bench.log"
 echo "== compute-sanitizer"
 filter='*OneStep*:*ResidentSoil*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
@@ -38,7 +37,6 @@ echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" 
 echo "== GPU benchmarks"
 "$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
 "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
-"$build/bin/gpu_step_bench" --steps 20 --cpu-steps 3 2>&1 | tee "$logs/gpu_step_bench.log"
 if [ -d .device-bundle ]; then
   echo "== vtim-server over gRPC (bundle built on the development machine)"
   export LD_LIBRARY_PATH="$PWD/.device-bundle/lib"
@@ -58,4 +56,15 @@ if [ -d .device-bundle ]; then
   done
   python3 .device-bundle/compare_traces.py "$logs/trace-cpu.csv" "$logs/trace-cuda.csv"
   echo "trace comparison rc=$?"
+fi
+echo "== CPU tests"
+"$build/tests/mechanics_test" >"$logs/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -1 "$logs/mechanics_test.log"
+"$build/tests/cache_test" >"$logs/cache_test.log" 2>&1; echo "cache_test rc=$?"; tail -1 "$logs/cache_test.log"
+if command -v nsys >/dev/null; then
+  echo "== nsys: the paper's step, kernels and copies"
+  timeout 180 nsys profile -o "$logs/step" -t cuda --force-overwrite true "$build/bin/gpu_step_bench" --steps 6 --cpu-steps 2 \
+    >"$logs/nsys.log" 2>&1
+  nsys stats -r cuda_gpu_kern_sum,cuda_gpu_mem_time_sum "$logs/step.nsys-rep" 2>&1 | cut -c1-180 | head -60 \
+    | tee "$logs/nsys-stats.txt"
+  rm -f "$logs/step.nsys-rep" "$logs/step.sqlite"
 fi
