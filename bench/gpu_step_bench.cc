@@ -49,6 +49,7 @@ struct Timing {
   double mean_ms = 0, best_ms = 1e30;
   double energy = 0, fz = 0;
   int loads = 0;
+  int queried = 0;        // tire elements whose ground was queried, all wheels
   StepPhaseTimes phases;  // per timed step, ms
 };
 
@@ -87,6 +88,8 @@ bool Drive(Engine* e, uint32_t terrain, int steps, Timing* t) {
       t->fz += r.forces.force[2];
     }
     t->loads = int(soil.loads.size());
+    t->queried = 0;
+    for (const WheelResult& r : out) t->queried += r.queried;
     v.x += 5.0 * 1e-3;
   }
   t->mean_ms = steps > 1 ? total / (steps - 1) : 0;
@@ -132,7 +135,7 @@ int main(int argc, char** argv) {
     std::printf("8 paper wheels (%d contact loads), dt 1 ms: cpu %.1f ms per step (best %.1f, %d steps, %u threads); "
                 "total Fz %.0f N, soil energy %.4g J\n",
                 c.loads, c.mean_ms, c.best_ms, cpu_steps - 1, std::thread::hardware_concurrency(), c.fz, c.energy);
-    std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());
+    std::printf("  cpu phases, ms a step: %s; %d tire elements queried\n", Phases(c.phases).c_str(), c.queried);
     return 0;
   }
   auto gpu = MakeCudaEngine(&gpu_source, o);
@@ -157,7 +160,7 @@ int main(int argc, char** argv) {
               g.mean_ms / 1.0);
   std::printf("  last step: total Fz %.0f N (cuda) vs %.0f N (cpu), soil energy %.4g J vs %.4g J\n", g.fz, c.fz,
               g.energy, c.energy);
-  std::printf("  cuda phases, ms a step: %s\n", Phases(g.phases).c_str());
+  std::printf("  cuda phases, ms a step: %s; %d tire elements queried\n", Phases(g.phases).c_str(), g.queried);
   std::printf("  cuda walking the cluster tree: %.2f ms per step (best %.2f), Fz %.0f N, soil energy %.4g J; phases: %s\n",
               w.mean_ms, w.best_ms, w.fz, w.energy, Phases(w.phases).c_str());
   std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());
