@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <thread>
 
 #include "vtim/cache/cpu_engine.h"
 
@@ -67,9 +68,10 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
     if (!m.ok()) return m.status();
     model = *m;
   }
-  std::vector<SurfaceLoad> loads;
-  std::vector<size_t> owner;
-  for (size_t w = 0; w < wheels.size(); ++w) {
+  // Each wheel's tire on a thread of its own where the wheels are large (the paper's
+  // 10,800 elements); they share nothing but the inputs.
+  std::vector<std::vector<SurfaceLoad>> wheel_loads(wheels.size());
+  auto tire = [&](size_t w) {
     std::vector<TerrainSample> samples(candidates[w].size());
     for (size_t k = 0; k < samples.size(); ++k) {
       const size_t q = first[w] + k;
@@ -79,11 +81,22 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
       samples[k].normal[2] = under.normal_z[q];
     }
     const SoilConstants& soil_here = model->constants[centre.uscs[w] < kUscsCount ? centre.uscs[w] : 0];
-    std::vector<SurfaceLoad> wheel_loads;
     std::vector<int32_t> element;
     TireForces(*wheels[w].tire, wheels[w].state, soil_here, dt, candidates[w], samples, wheels[w].elements->data(),
-               &wheel_loads, &element, &(*out)[w].forces);
-    for (SurfaceLoad& L : wheel_loads) {
+               &wheel_loads[w], &element, &(*out)[w].forces);
+  };
+  if (wheels.size() > 1 && qx.size() >= 8192) {
+    std::vector<std::thread> pool;
+    for (size_t w = 1; w < wheels.size(); ++w) pool.emplace_back(tire, w);
+    tire(0);
+    for (std::thread& th : pool) th.join();
+  } else {
+    for (size_t w = 0; w < wheels.size(); ++w) tire(w);
+  }
+  std::vector<SurfaceLoad> loads;
+  std::vector<size_t> owner;
+  for (size_t w = 0; w < wheels.size(); ++w) {
+    for (SurfaceLoad& L : wheel_loads[w]) {
       L.x = std::clamp(L.x, 0.0f, float(t.grid.width()));
       L.y = std::clamp(L.y, 0.0f, float(t.grid.height()));
       loads.push_back(L);
