@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# On the GPU machine (CUDA and CMake only): builds the device-side parts, runs the
-# CPU and GPU tests, compute-sanitizer memcheck and racecheck on GPU tests, and the
-# GPU benchmarks; then, where .device-bundle/ came along (tools/device-bundle.sh),
-# serves the demo with vtim-server --backend cuda and --backend cpu, drives the same
-# steps on both and compares them, and times StepWheels over gRPC on loopback.
+# On the GPU machine (CUDA and CMake only), most telling first: builds the GPU tests
+# and benchmarks, runs the GPU tests and the paper's step through both engines; then,
+# where .device-bundle/ came along (tools/device-bundle.sh), serves the demo with
+# vtim-server --backend cuda and --backend cpu, drives the same steps on both and
+# compares them, and times StepWheels over gRPC on loopback; then compute-sanitizer
+# memcheck and racecheck on GPU tests, the other GPU benchmarks, the CPU tests, and an
+# nsys summary of the step where nsys is installed.
 # GoogleTest's sources come from .gtest-src (a copy of /usr/src/googletest made on
 # the development machine). Logs are written into $OUT/gpu-check-logs/ as they come
 # (a run stopped at its time limit still brings back what it logged).
@@ -18,7 +20,9 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | 
 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVTIM_DEVICE_ONLY=ON -DVTIM_CUDA=ON \
   -DVTIM_GTEST_SOURCE_DIR="$PWD/.gtest-src" -DCMAKE_DISABLE_FIND_PACKAGE_GTest=ON \
   -DCMAKE_DISABLE_FIND_PACKAGE_benchmark=ON >"$logs/configure.log" 2>&1 || { tail -30 "$logs/configure.log"; exit 1; }
-cmake --build "$build" -j"$(nproc)" >"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
+# The GPU tests and benchmarks first; the CPU tests are built and run last.
+cmake --build "$build" -j"$(nproc)" --target gpu_test gpu_step_bench gpu_soil_bench gpu_query_bench \
+  >"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 echo "== GPU tests"
 "$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
 grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|resident soil|clustered r|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
@@ -28,15 +32,6 @@ if [ "${GPU_CHECK_QUICK:-0}" = 1 ]; then
 fi
 echo "== the paper's step through the engines"
 "$build/bin/gpu_step_bench" --steps 20 --cpu-steps 3 2>&1 | tee "$logs/gpu_step_bench.log"
-echo "== compute-sanitizer"
-filter='*OneStep*:*ResidentSoil*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
-compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
-echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
-compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
-echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" "$logs/racecheck.log" | tail -3
-echo "== GPU benchmarks"
-"$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
-"$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
 if [ -d .device-bundle ]; then
   echo "== vtim-server over gRPC (bundle built on the development machine)"
   export LD_LIBRARY_PATH="$PWD/.device-bundle/lib"
@@ -57,7 +52,17 @@ if [ -d .device-bundle ]; then
   python3 .device-bundle/compare_traces.py "$logs/trace-cpu.csv" "$logs/trace-cuda.csv"
   echo "trace comparison rc=$?"
 fi
+echo "== compute-sanitizer"
+filter='*OneStep*:*ResidentSoil*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
+compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
+echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
+compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
+echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" "$logs/racecheck.log" | tail -3
+echo "== GPU benchmarks"
+"$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
+"$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
 echo "== CPU tests"
+cmake --build "$build" -j"$(nproc)" >>"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 "$build/tests/mechanics_test" >"$logs/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -1 "$logs/mechanics_test.log"
 "$build/tests/cache_test" >"$logs/cache_test.log" 2>&1; echo "cache_test rc=$?"; tail -1 "$logs/cache_test.log"
 if command -v nsys >/dev/null; then
