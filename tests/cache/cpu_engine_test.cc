@@ -218,5 +218,17 @@ TEST_F(CpuEngineTest, UnknownTerrainIsNotFound) {
   EXPECT_TRUE(engine->FindTerrain("hills").ok());
 }
 
+TEST(EngineOptionsTest, DeviceSoilTilesIsZeroOrAtLeastFourAndTheErrorSaysSo) {
+  EngineOptions o;
+  EXPECT_TRUE(o.Validate().ok());  // 0: twice soil_cache_tiles
+  o.device_soil_tiles = 4;
+  EXPECT_TRUE(o.Validate().ok());
+  o.device_soil_tiles = 3;
+  const Status s = o.Validate();
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument);
+  EXPECT_NE(s.message().find("device_soil_tiles"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find(">= 4"), std::string::npos) << s.message();
+}
+
 }  // namespace
 }  // namespace vtim
