@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <thread>
 
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/subsoil_stress.h"
@@ -724,6 +725,15 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     VTIM_RETURN_IF_ERROR(m.work.back()->w.Init());
   }
   out->assign(regions.size(), RegionResult());
+  // The regions' cluster trees on the host, a thread each where there are several.
+  {
+    std::vector<std::thread> pool;
+    for (size_t r = 1; r < regions.size(); ++r) {
+      pool.emplace_back([&, r] { m.work[r]->h = BuildClusterHierarchy(loads[r], cluster_ratio); });
+    }
+    if (!regions.empty()) m.work[0]->h = BuildClusterHierarchy(loads[0], cluster_ratio);
+    for (std::thread& t : pool) t.join();
+  }
   // Every region's inputs in one copy, its kernels, and its results back, each on
   // its own stream; one wait for all of them at the end (also when a launch failed:
   // nothing may still run on the buffers when this returns).
@@ -735,7 +745,6 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       Workspace& w = k.w;
       const size_t nodes = v.node_count(), columns = v.column_count();
       k.columns = columns;
-      k.h = BuildClusterHierarchy(loads[r], cluster_ratio);
       const ClusterHierarchy& h = k.h;
       const std::vector<float> layer_z = LayerMidDepths(v);
       std::vector<SoilNode*> tile_ptr(g.slots.size());
