@@ -144,14 +144,21 @@ int main(int argc, char** argv) {
   MemoryTileSource walk_source;
   const uint32_t wid = walk_source.AddTerrain(info, rasters);
   auto walker = MakeCudaEngine(&walk_source, walking);
-  if (!gpu.ok() || !walker.ok()) {
-    std::printf("gpu_step_bench: %s\n", (gpu.ok() ? walker.status() : gpu.status()).ToString().c_str());
+  EngineOptions copying = o;
+  copying.device_resident_soil = false;
+  MemoryTileSource copy_source;
+  const uint32_t pid = copy_source.AddTerrain(info, rasters);
+  auto copier = MakeCudaEngine(&copy_source, copying);
+  if (!gpu.ok() || !walker.ok() || !copier.ok()) {
+    std::printf("gpu_step_bench: %s\n",
+                (!gpu.ok() ? gpu.status() : !walker.ok() ? walker.status() : copier.status()).ToString().c_str());
     return 1;
   }
   CpuEngine cpu(&cpu_source, o);
   std::printf("device: %s; host: %u hardware threads\n", device.c_str(), std::thread::hardware_concurrency());
-  Timing g, w, c;
-  if (!Drive(gpu->get(), gid, steps, &g) || !Drive(walker->get(), wid, steps, &w) || !Drive(&cpu, cid, cpu_steps, &c)) {
+  Timing g, w, p, c;
+  if (!Drive(gpu->get(), gid, steps, &g) || !Drive(walker->get(), wid, steps, &w) ||
+      !Drive(copier->get(), pid, steps, &p) || !Drive(&cpu, cid, cpu_steps, &c)) {
     return 1;
   }
   std::printf("8 paper wheels (%d contact loads), dt 1 ms: cuda %.2f ms per step (best %.2f, %d steps), cpu %.1f ms "
@@ -161,6 +168,8 @@ int main(int argc, char** argv) {
   std::printf("  last step: total Fz %.0f N (cuda) vs %.0f N (cpu), soil energy %.4g J vs %.4g J\n", g.fz, c.fz,
               g.energy, c.energy);
   std::printf("  cuda phases, ms a step: %s; %d tire elements queried\n", Phases(g.phases).c_str(), g.queried);
+  std::printf("  cuda copying each region in and out (not resident): %.2f ms per step (best %.2f); phases: %s\n",
+              p.mean_ms, p.best_ms, Phases(p.phases).c_str());
   std::printf("  cuda walking the cluster tree: %.2f ms per step (best %.2f), Fz %.0f N, soil energy %.4g J; phases: %s\n",
               w.mean_ms, w.best_ms, w.fz, w.energy, Phases(w.phases).c_str());
   std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());

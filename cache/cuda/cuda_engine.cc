@@ -33,6 +33,7 @@ class CudaEngine : public CpuEngine {
     soil_ = std::move(soil).value();
     // The host keeps up to soil_cache_tiles (and, within a step, what it touches).
     walk_ = options.device_walk_cluster_tree;
+    keep_on_device_ = options.device_resident_soil;
     capacity_ = options.device_soil_tiles ? size_t(options.device_soil_tiles) : 2 * size_t(options.soil_cache_tiles);
     return Status::Ok();
   }
@@ -69,7 +70,8 @@ class CudaEngine : public CpuEngine {
 
   // --- the soil nodes, resident on the device (REQUIRES: soil_mu_ held) ---
 
-  Status GatherNodes(const TerrainInfo&, RegionBuffers* b) override {
+  Status GatherNodes(const TerrainInfo& t, RegionBuffers* b) override {
+    if (!keep_on_device_) return CpuEngine::GatherNodes(t, b);
     b->nodes.clear();  // they stay on the device
     // The step's tiles first, so that making room never sends one of them back.
     for (SoilEntry* e : b->tiles) {
@@ -96,6 +98,7 @@ class CudaEngine : public CpuEngine {
                              const std::vector<std::vector<SurfaceLoad>>& loads, float dt,
                              const SoilStepOptions& options, std::vector<SoilStepScratch>* scratch,
                              std::vector<std::vector<LoadResponse>>* per_load) override {
+    if (!keep_on_device_) return CopyVerticalRegions(views, loads, dt, options, scratch, per_load);
     std::vector<DeviceSoilState::Region> device(regions.size());
     for (size_t r = 0; r < regions.size(); ++r) {
       const RegionBuffers& b = regions[r];
@@ -130,6 +133,7 @@ class CudaEngine : public CpuEngine {
   }
 
   Status CommitNodes(std::vector<RegionBuffers>& regions) override {
+    if (!keep_on_device_) return CpuEngine::CommitNodes(regions);
     VTIM_RETURN_IF_ERROR(soil_->Commit());
     for (RegionBuffers& b : regions) {
       for (SoilEntry* e : b.tiles) {
@@ -172,6 +176,24 @@ class CudaEngine : public CpuEngine {
   }
 
  private:
+  // Without the resident soil: each region's nodes copied to the device and back
+  // around its vertical step.
+  Status CopyVerticalRegions(std::vector<SoilRegionView>& views, const std::vector<std::vector<SurfaceLoad>>& loads,
+                             float dt, const SoilStepOptions& options, std::vector<SoilStepScratch>* scratch,
+                             std::vector<std::vector<LoadResponse>>* per_load) {
+    for (size_t r = 0; r < views.size(); ++r) {
+      SoilStepScratch& s = (*scratch)[r];
+      std::vector<double> shares;
+      CudaStepTiming done;
+      VTIM_RETURN_IF_ERROR(StepSoilRegionVerticalCuda(views[r], loads[r], dt, &s.stress, &shares, &done, &s.compression,
+                                                      &s.energy, options.cluster_ratio, walk_));
+      s.pairs = done.pairs;
+      (*per_load)[r].assign(loads[r].size(), LoadResponse());
+      for (size_t i = 0; i < loads[r].size(); ++i) (*per_load)[r][i].vertical_energy = float(shares[i]);
+    }
+    return Status::Ok();
+  }
+
   struct Resident {
     int32_t slot;
     size_t nodes;
@@ -215,6 +237,7 @@ class CudaEngine : public CpuEngine {
   std::unordered_map<SoilEntry*, Resident> resident_;  // entries are stable until DropNodes
   size_t capacity_ = 0;   // resident soil tiles at most
   bool walk_ = false;     // walk the cluster tree (EngineOptions::device_walk_cluster_tree)
+  bool keep_on_device_ = true;  // EngineOptions::device_resident_soil
   uint64_t fetched_ = 0, evicted_ = 0;
   // The device soil's counters as of the last change, for stats() without soil_mu_.
   void PublishStats() {
