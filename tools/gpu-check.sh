@@ -7,14 +7,17 @@
 # memcheck and racecheck on GPU tests, the other GPU benchmarks, the CPU tests, and an
 # nsys summary of the step where nsys is installed.
 # GoogleTest's sources come from .gtest-src (a copy of /usr/src/googletest made on
-# the development machine). Logs are written into $OUT/gpu-check-logs/ as they come
-# (a run stopped at its time limit still brings back what it logged).
+# the development machine). The logs are packed into $OUT/gpu-check-logs.tar.gz after
+# every section (one file comes back; a run stopped at its limit brings back what it
+# had logged).
 # GPU_CHECK_QUICK=1: only the build, the GPU tests and the soil-step benchmark.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out="${OUT:-$PWD/gpu-check-output}"
-logs="$out/gpu-check-logs"
+logs=/tmp/gpu-check-logs
 mkdir -p "$out" "$logs"
+pack() { tar -C /tmp -czf "$out/gpu-check-logs.tar.gz" gpu-check-logs; }
+trap pack EXIT
 build=/tmp/vtim-gpu-build
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader | tee "$logs/gpu.txt"
 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVTIM_DEVICE_ONLY=ON -DVTIM_CUDA=ON \
@@ -30,8 +33,10 @@ if [ "${GPU_CHECK_QUICK:-0}" = 1 ]; then
   "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
   exit 0
 fi
+pack
 echo "== the paper's step through the engines"
 "$build/bin/gpu_step_bench" --steps 20 --cpu-steps 3 2>&1 | tee "$logs/gpu_step_bench.log"
+pack
 if [ -d .device-bundle ]; then
   echo "== vtim-server over gRPC (bundle built on the development machine)"
   export LD_LIBRARY_PATH="$PWD/.device-bundle/lib"
@@ -52,19 +57,23 @@ if [ -d .device-bundle ]; then
   python3 .device-bundle/compare_traces.py "$logs/trace-cpu.csv" "$logs/trace-cuda.csv"
   echo "trace comparison rc=$?"
 fi
+pack
 echo "== compute-sanitizer"
 filter='*OneStep*:*ResidentSoil*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
 echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
 compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
 echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" "$logs/racecheck.log" | tail -3
+pack
 echo "== GPU benchmarks"
 "$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
 "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
+pack
 echo "== CPU tests"
 cmake --build "$build" -j"$(nproc)" >>"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 "$build/tests/mechanics_test" >"$logs/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -1 "$logs/mechanics_test.log"
 "$build/tests/cache_test" >"$logs/cache_test.log" 2>&1; echo "cache_test rc=$?"; tail -1 "$logs/cache_test.log"
+pack
 if command -v nsys >/dev/null; then
   echo "== nsys: the paper's step, kernels and copies"
   timeout 180 nsys profile -o "$logs/step" -t cuda --force-overwrite true "$build/bin/gpu_step_bench" --steps 6 --cpu-steps 2 \
