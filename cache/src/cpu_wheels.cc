@@ -10,6 +10,26 @@
 #include "vtim/cache/cpu_engine.h"
 
 namespace vtim {
+namespace {
+
+// Tires of this many elements in all (the paper's 8 x 10,800) get a thread per wheel
+// for their activity arrays and forces; small ones (a car's 4 x 864) stay on one.
+constexpr size_t kThreadedElements = 16384;
+
+// f(w) for every wheel: on a thread each when `threaded`; wheels share only inputs.
+template <typename F>
+void ForEachWheel(size_t wheels, bool threaded, F&& f) {
+  if (!threaded || wheels < 2) {
+    for (size_t w = 0; w < wheels; ++w) f(w);
+    return;
+  }
+  std::vector<std::thread> pool;
+  for (size_t w = 1; w < wheels; ++w) pool.emplace_back([&f, w] { f(w); });
+  f(0);
+  for (std::thread& th : pool) th.join();
+}
+
+}  // namespace
 
 Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt,
                              std::vector<WheelResult>* out, ApplyResult* soil) {
@@ -43,18 +63,22 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
   QueryResult centre;
   VTIM_RETURN_IF_ERROR(QueryLocal(t, cx.data(), cy.data(), cx.size(), kQueryHeight | kQueryUscs, true, &centre));
   std::vector<std::vector<int32_t>> candidates(wheels.size());
+  std::vector<std::vector<double>> cand_x(wheels.size()), cand_y(wheels.size());
+  size_t elements = 0;
+  for (const WheelInput& in : wheels) elements += size_t(in.tire->element_count());
+  ForEachWheel(wheels.size(), elements >= kThreadedElements, [&](size_t w) {
+    const double highest = centre.height[w] - t.grid.z_reference + wheels[w].tire->radius / 3.0;
+    TireCandidates(*wheels[w].tire, wheels[w].state, highest, &candidates[w], &cand_x[w], &cand_y[w]);
+  });
   std::vector<double> qx, qy;
   std::vector<size_t> first(wheels.size());
   for (size_t w = 0; w < wheels.size(); ++w) {
-    const double highest = centre.height[w] - t.grid.z_reference + wheels[w].tire->radius / 3.0;
-    std::vector<double> x, y;
-    TireCandidates(*wheels[w].tire, wheels[w].state, highest, &candidates[w], &x, &y);
     first[w] = qx.size();
-    for (size_t k = 0; k < x.size(); ++k) {
-      qx.push_back(std::clamp(x[k], 0.0, t.grid.width()));
-      qy.push_back(std::clamp(y[k], 0.0, t.grid.height()));
+    for (size_t k = 0; k < cand_x[w].size(); ++k) {
+      qx.push_back(std::clamp(cand_x[w][k], 0.0, t.grid.width()));
+      qy.push_back(std::clamp(cand_y[w][k], 0.0, t.grid.height()));
     }
-    (*out)[w].queried = int32_t(x.size());
+    (*out)[w].queried = int32_t(cand_x[w].size());
   }
   // 2. The deformed surface under every candidate of every wheel, in one query.
   QueryResult under;
@@ -68,8 +92,7 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
     if (!m.ok()) return m.status();
     model = *m;
   }
-  // Each wheel's tire on a thread of its own where the wheels are large (the paper's
-  // 10,800 elements); they share nothing but the inputs.
+  // Each wheel's tire on a thread of its own where the tires are large.
   std::vector<std::vector<SurfaceLoad>> wheel_loads(wheels.size());
   auto tire = [&](size_t w) {
     std::vector<TerrainSample> samples(candidates[w].size());
@@ -85,14 +108,7 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
     TireForces(*wheels[w].tire, wheels[w].state, soil_here, dt, candidates[w], samples, wheels[w].elements->data(),
                &wheel_loads[w], &element, &(*out)[w].forces);
   };
-  if (wheels.size() > 1 && qx.size() >= 8192) {
-    std::vector<std::thread> pool;
-    for (size_t w = 1; w < wheels.size(); ++w) pool.emplace_back(tire, w);
-    tire(0);
-    for (std::thread& th : pool) th.join();
-  } else {
-    for (size_t w = 0; w < wheels.size(); ++w) tire(w);
-  }
+  ForEachWheel(wheels.size(), elements >= kThreadedElements, tire);
   std::vector<SurfaceLoad> loads;
   std::vector<size_t> owner;
   for (size_t w = 0; w < wheels.size(); ++w) {
