@@ -166,11 +166,12 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
 }
 
 Status CpuEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step) {
-  VTIM_RETURN_IF_ERROR(FetchNodes(entries));
   std::vector<const SoilTile*> tiles;
   for (SoilEntry* e : entries) tiles.push_back(&e->tile);
   if (tiles.empty() && durable_step == written_step_ && write_error_.ok()) return Status::Ok();
-  Status written = source_->WriteSoilTiles(tiles, durable_step);
+  // Nodes kept elsewhere (the device) come back first; failing that is a failed write.
+  Status written = FetchNodes(entries);
+  if (written.ok()) written = source_->WriteSoilTiles(tiles, durable_step);
   if (!written.ok()) {
     ++soil_stats_.write_failures;
     if (write_error_.ok()) {
