@@ -64,6 +64,8 @@ compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --g
 echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
 compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
 echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" "$logs/racecheck.log" | tail -3
+# Where any hazards are: the pairs of accesses, most frequent first.
+grep -E "access at" "$logs/racecheck.log" | sed -E 's/0x[0-9a-f]+//g' | cut -c1-200 | sort | uniq -c | sort -rn | head -12
 pack
 echo "== GPU benchmarks"
 "$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"

@@ -102,6 +102,9 @@ __device__ void ForUsedClusters(const ClusterCell* cells, int total, const Patch
       __syncthreads();
     }
   }
+  // The last reads of *count before the caller's next use of it: a plain barrier
+  // (the kernel's next ones are __syncthreads_count and _or), as at the walk's end.
+  __syncthreads();
 }
 
 // The cluster tree on the device: each level's clusters in their parents' order, so

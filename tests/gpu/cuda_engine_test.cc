@@ -12,20 +12,52 @@
 namespace vtim {
 namespace {
 
+double Hills(double x, double y) { return 0.3 * std::sin(0.2 * x) * std::cos(0.15 * y); }
+
+// The tests' terrain (40 m of hills, soil of 5 cm x 12 layers, tiles of 32 columns)
+// into a source; its id.
+uint32_t AddHills(MemoryTileSource* source, TerrainInfo* out = nullptr) {
+  TerrainInfo info = testing::MakeInfo("hills", 81, 81, 0.5, 16);
+  info.soil_grid_spacing = 0.05;
+  info.soil_columns_per_tile = 32;
+  info.layer_thickness.assign(12, 0.05);
+  TerrainRasters r = testing::MakeRasters(info.grid, Hills);
+  for (size_t c = 0; c < r.uscs.size(); ++c) r.uscs[c] = uint8_t(c % 3 == 0 ? Uscs::kSM : Uscs::kCL);
+  for (auto& v : r.rci) v = 45.0f;
+  if (out) *out = info;
+  return source->AddTerrain(info, r);
+}
+
+// A soft paper-size tire on a coarse grid (12 x 72 elements).
+TireParameters SmallTire() {
+  TireParameters tire = PaperTire();
+  tire.rings = 12;
+  tire.elements = 72;
+  tire.radial_stiffness = 5000;
+  return tire;
+}
+
+// The wheel at x along y = 20 m, pressed 3 cm into the hills, rolling at `speed`.
+WheelInput WheelAt(const TireParameters& tire, double x, float speed, std::vector<TireElementState>* elements) {
+  WheelInput w;
+  w.tire = &tire;
+  w.elements = elements;
+  w.state.center[0] = x;
+  w.state.center[1] = 20;
+  w.state.center[2] = Hills(x, 20) + tire.radius - 0.03;
+  w.state.velocity[0] = speed;
+  w.state.angular_velocity[1] = speed / 0.43f;
+  return w;
+}
+
 class CudaEngineTest : public ::testing::Test {
  protected:
   void SetUp() override {
     std::string name;
     if (!CudaEngineAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
-    TerrainInfo info = testing::MakeInfo("hills", 81, 81, 0.5, 16);
-    info.soil_grid_spacing = 0.05;
-    info.soil_columns_per_tile = 32;
-    info.layer_thickness.assign(12, 0.05);
-    TerrainRasters r = testing::MakeRasters(info.grid, [](double x, double y) { return 0.3 * std::sin(0.2 * x) * std::cos(0.15 * y); });
-    for (size_t c = 0; c < r.uscs.size(); ++c) r.uscs[c] = uint8_t(c % 3 == 0 ? Uscs::kSM : Uscs::kCL);
-    for (auto& v : r.rci) v = 45.0f;
-    cpu_source_terrain_ = cpu_source_.AddTerrain(info, r);
-    gpu_source_terrain_ = gpu_source_.AddTerrain(info, r);
+    TerrainInfo info;
+    cpu_source_terrain_ = AddHills(&cpu_source_, &info);
+    gpu_source_terrain_ = AddHills(&gpu_source_);
     origin_x_ = info.grid.origin_x;
     origin_y_ = info.grid.origin_y;
     cpu_ = std::make_unique<CpuEngine>(&cpu_source_, EngineOptions{});
@@ -62,23 +94,12 @@ class CudaEngineTest : public ::testing::Test {
 };
 
 TEST_F(CudaEngineTest, WheelsMakeTheSameRutsAndForcesAsOnTheCpu) {
-  TireParameters tire = PaperTire();
-  tire.rings = 12;
-  tire.elements = 72;
-  tire.radial_stiffness = 5000;
+  const TireParameters tire = SmallTire();
   std::vector<TireElementState> cpu_elements(size_t(tire.element_count())), gpu_elements = cpu_elements;
   double worst_force = 0, force_scale = 0;
   for (int k = 0; k < 30; ++k) {
-    WheelInput w;
-    w.tire = &tire;
-    w.state.center[0] = 19 + 0.02 * k;
-    w.state.center[1] = 20;
-    w.state.center[2] = 0.3 * std::sin(0.2 * w.state.center[0]) * std::cos(0.15 * 20) + tire.radius - 0.03;
-    w.state.velocity[0] = 2.0f;
-    w.state.angular_velocity[1] = 2.0f / 0.43f;
-    std::vector<WheelInput> a = {w}, b = {w};
-    a[0].elements = &cpu_elements;
-    b[0].elements = &gpu_elements;
+    std::vector<WheelInput> a = {WheelAt(tire, 19 + 0.02 * k, 2.0f, &cpu_elements)};
+    std::vector<WheelInput> b = {WheelAt(tire, 19 + 0.02 * k, 2.0f, &gpu_elements)};
     std::vector<WheelResult> ra, rb;
     ApplyResult sa, sb;
     ASSERT_TRUE(cpu_->StepWheels(cpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
@@ -111,23 +132,13 @@ TEST_F(CudaEngineTest, ResidentSoilSurvivesEvictionCheckpointsAndReadsLikeTheCpu
   o.soil_cache_tiles = 4;
   o.device_soil_tiles = 4;
   Recreate(o);
-  TireParameters tire = PaperTire();
-  tire.rings = 12;
-  tire.elements = 72;
-  tire.radial_stiffness = 5000;
+  const TireParameters tire = SmallTire();
   std::vector<TireElementState> cpu_elements(size_t(tire.element_count())), gpu_elements = cpu_elements;
   double worst_energy = 0, energy_scale = 0;
   for (int k = 0; k < 60; ++k) {
-    WheelInput w;
-    w.tire = &tire;
-    w.state.center[0] = 17 + 0.2 * k;  // 12 m: across eight tiles of 1.6 m
-    w.state.center[1] = 20;
-    w.state.center[2] = 0.3 * std::sin(0.2 * w.state.center[0]) * std::cos(0.15 * 20) + tire.radius - 0.03;
-    w.state.velocity[0] = 20.0f;
-    w.state.angular_velocity[1] = 20.0f / 0.43f;
-    std::vector<WheelInput> a = {w}, b = {w};
-    a[0].elements = &cpu_elements;
-    b[0].elements = &gpu_elements;
+    // 12 m: across eight tiles of 1.6 m.
+    std::vector<WheelInput> a = {WheelAt(tire, 17 + 0.2 * k, 20.0f, &cpu_elements)};
+    std::vector<WheelInput> b = {WheelAt(tire, 17 + 0.2 * k, 20.0f, &gpu_elements)};
     std::vector<WheelResult> ra, rb;
     ApplyResult sa, sb;
     ASSERT_TRUE(cpu_->StepWheels(cpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
@@ -197,32 +208,14 @@ TEST_F(CudaEngineTest, WalkingTheClusterTreeStepsAsTheScanDoes) {
   EngineOptions walking;
   walking.device_walk_cluster_tree = true;
   MemoryTileSource walk_source;
-  TerrainInfo info = testing::MakeInfo("hills", 81, 81, 0.5, 16);
-  info.soil_grid_spacing = 0.05;
-  info.soil_columns_per_tile = 32;
-  info.layer_thickness.assign(12, 0.05);
-  TerrainRasters r = testing::MakeRasters(info.grid, [](double x, double y) { return 0.3 * std::sin(0.2 * x) * std::cos(0.15 * y); });
-  for (size_t c = 0; c < r.uscs.size(); ++c) r.uscs[c] = uint8_t(c % 3 == 0 ? Uscs::kSM : Uscs::kCL);
-  for (auto& v : r.rci) v = 45.0f;
-  const uint32_t walk_terrain = walk_source.AddTerrain(info, r);
+  const uint32_t walk_terrain = AddHills(&walk_source);
   auto walker = MakeCudaEngine(&walk_source, walking);
   ASSERT_TRUE(walker.ok()) << walker.status().ToString();
-  TireParameters tire = PaperTire();
-  tire.rings = 12;
-  tire.elements = 72;
-  tire.radial_stiffness = 5000;
+  const TireParameters tire = SmallTire();
   std::vector<TireElementState> scan_elements(size_t(tire.element_count())), walk_elements = scan_elements;
   for (int k = 0; k < 10; ++k) {
-    WheelInput w;
-    w.tire = &tire;
-    w.state.center[0] = 19 + 0.02 * k;
-    w.state.center[1] = 20;
-    w.state.center[2] = 0.3 * std::sin(0.2 * w.state.center[0]) * std::cos(0.15 * 20) + tire.radius - 0.03;
-    w.state.velocity[0] = 2.0f;
-    w.state.angular_velocity[1] = 2.0f / 0.43f;
-    std::vector<WheelInput> a = {w}, b = {w};
-    a[0].elements = &scan_elements;
-    b[0].elements = &walk_elements;
+    std::vector<WheelInput> a = {WheelAt(tire, 19 + 0.02 * k, 2.0f, &scan_elements)};
+    std::vector<WheelInput> b = {WheelAt(tire, 19 + 0.02 * k, 2.0f, &walk_elements)};
     std::vector<WheelResult> ra, rb;
     ApplyResult sa, sb;
     ASSERT_TRUE(gpu_->StepWheels(gpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
