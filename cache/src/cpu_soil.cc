@@ -154,8 +154,16 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
         memo->key[slot] = packed;
       }
       if (memo->thickness.empty()) memo->thickness = Thickness(terrain);
-      h[b][a] = e->exists ? ColumnChange(memo->thickness, e->tile, e->nodes_elsewhere ? e->sinkage.data() : nullptr,
-                                         size_t(J % C) * C + size_t(I % C))
+      if (e->exists && e->sinkage.size() != e->tile.column.size()) {
+        // Each column's sinkage, once per tile (steps keep it current): a query reads
+        // four columns a point, and each would sum all its layers again.
+        e->sinkage.resize(e->tile.column.size());
+        for (size_t c = 0; c < e->sinkage.size(); ++c) {
+          e->sinkage[c] = ColumnSinkage(e->tile.nodes.data() + c * size_t(e->tile.layers), memo->thickness.data(),
+                                        e->tile.layers);
+        }
+      }
+      h[b][a] = e->exists ? ColumnChange(memo->thickness, e->tile, e->sinkage.data(), size_t(J % C) * C + size_t(I % C))
                           : 0.0f;
     }
   }
@@ -377,8 +385,12 @@ Status CpuEngine::StepVerticalRegions(std::vector<RegionBuffers>&, std::vector<S
 Status CpuEngine::CommitNodes(std::vector<RegionBuffers>& regions) {
   for (RegionBuffers& b : regions) {
     const int32_t L = b.layers;
-    b.ForEach([&](size_t r, SoilTile& tile, size_t c) {
-      std::copy_n(b.nodes.begin() + std::ptrdiff_t(r * L), L, tile.nodes.begin() + std::ptrdiff_t(c * L));
+    b.ForEachEntry([&](size_t r, SoilEntry* e, size_t c) {
+      std::copy_n(b.nodes.begin() + std::ptrdiff_t(r * L), L, e->tile.nodes.begin() + std::ptrdiff_t(c * L));
+      // A kept sinkage follows the nodes (queries fill it where it is missing).
+      if (e->sinkage.size() == e->tile.column.size()) {
+        e->sinkage[c] = ColumnSinkage(b.nodes.data() + r * size_t(L), b.thickness.data(), L);
+      }
     });
   }
   return Status::Ok();

@@ -53,7 +53,7 @@ class CpuEngine : public Engine {
     // FetchNodes brings them back before anything reads them on the host.
     bool nodes_elsewhere = false;
     std::vector<float> sinkage;  // [columns^2]: always where nodes_elsewhere; where not,
-                                 // empty or the sinkage of tile.nodes
+                                 // empty or the sinkage of tile.nodes (kept for queries)
     uint64_t last_use = 0;
   };
   // A soil region of one step: whole soil columns [I0, I1] x [J0, J1] and the loads in it.
