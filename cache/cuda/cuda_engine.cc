@@ -31,9 +31,9 @@ class CudaEngine : public CpuEngine {
     StatusOr<std::unique_ptr<DeviceSoilState>> soil = DeviceSoilState::Create();
     if (!soil.ok()) return soil.status();
     soil_ = std::move(soil).value();
-    // The host keeps up to soil_cache_tiles (and, within a step, what it touches).
     walk_ = options.device_walk_cluster_tree;
     keep_on_device_ = options.device_resident_soil;
+    // The host keeps up to soil_cache_tiles (and, within a step, what it touches).
     capacity_ = options.device_soil_tiles ? size_t(options.device_soil_tiles) : 2 * size_t(options.soil_cache_tiles);
     return Status::Ok();
   }
@@ -115,8 +115,7 @@ class CudaEngine : public CpuEngine {
       for (SoilEntry* e : b.tiles) g.slots.push_back(resident_.at(e).slot);
     }
     std::vector<DeviceSoilState::RegionResult> done;
-    DeviceSoilState::Timing timing;
-    VTIM_RETURN_IF_ERROR(soil_->StepRegions(device, loads, dt, options.cluster_ratio, walk_, &done, &timing));
+    VTIM_RETURN_IF_ERROR(soil_->StepRegions(device, loads, dt, options.cluster_ratio, walk_, &done));
     for (size_t r = 0; r < regions.size(); ++r) {
       DeviceSoilState::RegionResult& d = done[r];
       regions[r].sinkage = std::move(d.sinkage);
@@ -137,17 +136,10 @@ class CudaEngine : public CpuEngine {
     VTIM_RETURN_IF_ERROR(soil_->Commit());
     for (RegionBuffers& b : regions) {
       for (SoilEntry* e : b.tiles) {
-        if (e->nodes_elsewhere) continue;
         // From now on the device's nodes are the present ones; the host keeps each
-        // column's sinkage for its queries, from its copy where the step did not reach
-        // (kept from before where the tile was only fetched since: the same nodes).
+        // column's sinkage for its queries, from its copy where the step did not reach.
+        if (!e->nodes_elsewhere) KeepSinkage(e, b.thickness.data());
         e->nodes_elsewhere = true;
-        const size_t columns = e->tile.column.size();
-        if (e->sinkage.size() == columns) continue;
-        e->sinkage.resize(columns);
-        for (size_t c = 0; c < columns; ++c) {
-          e->sinkage[c] = ColumnSinkage(e->tile.nodes.data() + c * size_t(b.layers), b.thickness.data(), b.layers);
-        }
       }
       b.ForEachEntry([&](size_t r, SoilEntry* e, size_t c) { e->sinkage[c] = b.sinkage[r]; });
     }

@@ -645,6 +645,7 @@ struct DeviceSoilState::Impl {
     SoilNode* d_nodes = nullptr;
     ClusterHierarchy h;
     size_t columns = 0;
+    size_t at_share = 0;  // where the clusters' energy lies in `out`, after the head and sinkage
   };
   std::vector<std::unique_ptr<Work>> work;
   size_t pending = 0;  // regions stepped and not yet committed
@@ -720,7 +721,7 @@ Status DeviceSoilState::Download(int32_t slot, SoilNode* nodes, size_t count) {
 
 Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
                                     const std::vector<std::vector<SurfaceLoad>>& loads, float dt, float cluster_ratio,
-                                    bool walk_cluster_tree, std::vector<RegionResult>* out, Timing* timing) {
+                                    bool walk_cluster_tree, std::vector<RegionResult>* out) {
   Impl& m = *impl_;
   m.pending = 0;
   while (m.work.size() < regions.size()) {
@@ -748,6 +749,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       Workspace& w = k.w;
       const size_t nodes = v.node_count(), columns = v.column_count();
       k.columns = columns;
+      k.at_share = (sizeof(RegionHead) + columns * sizeof(float) + 7) & ~size_t(7);
       const ClusterHierarchy& h = k.h;
       const std::vector<float> layer_z = LayerMidDepths(v);
       std::vector<SoilNode*> tile_ptr(g.slots.size());
@@ -774,10 +776,8 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
       VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
       VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
-      const size_t out_bytes = sizeof(RegionHead) + columns * sizeof(float) + 8 + h.loads.size() * sizeof(double);
-      VTIM_RETURN_IF_ERROR(k.out.Reserve(out_bytes));
+      VTIM_RETURN_IF_ERROR(k.out.Reserve(k.at_share + h.loads.size() * sizeof(double)));
       cudaStream_t stream = w.stream;
-      VTIM_CUDA_OK(cudaEventRecord(w.ev[0], stream), "event");
       VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
       VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
       VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
@@ -799,15 +799,13 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
       VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
       char* host = static_cast<char*>(k.out.p);
-      const size_t at_share = (sizeof(RegionHead) + columns * sizeof(float) + 7) & ~size_t(7);
       VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
       VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
                                    stream), "copy sinkage");
       if (!h.loads.empty()) {
-        VTIM_CUDA_OK(cudaMemcpyAsync(host + at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
+        VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
                                      stream), "copy shares");
       }
-      VTIM_CUDA_OK(cudaEventRecord(w.ev[1], stream), "event");
     }
     return Status::Ok();
   }();
@@ -817,11 +815,8 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     if (e != cudaSuccess && failed.ok()) failed = CudaError(e, "synchronize");
   }
   VTIM_RETURN_IF_ERROR(failed);
-  double device_ms = 0;
   for (size_t r = 0; r < regions.size(); ++r) {
     Impl::Work& k = *m.work[r];
-    float ms = 0;
-    if (cudaEventElapsedTime(&ms, m.work[0]->w.ev[0], k.w.ev[1]) == cudaSuccess) device_ms = std::max(device_ms, double(ms));
     const char* host = static_cast<const char*>(k.out.p);
     RegionHead head;
     std::memcpy(&head, host, sizeof head);
@@ -829,9 +824,8 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     RegionResult& res = (*out)[r];
     res.sinkage.resize(k.columns);
     std::memcpy(res.sinkage.data(), host + sizeof(RegionHead), k.columns * sizeof(float));
-    const size_t at_share = (sizeof(RegionHead) + k.columns * sizeof(float) + 7) & ~size_t(7);
     std::vector<double> shares(k.h.loads.size());
-    if (!shares.empty()) std::memcpy(shares.data(), host + at_share, shares.size() * sizeof(double));
+    if (!shares.empty()) std::memcpy(shares.data(), host + k.at_share, shares.size() * sizeof(double));
     res.per_load_energy.assign(loads[r].size(), 0.0);
     for (size_t l = 0; l < k.h.levels.size(); ++l) {
       for (size_t j = 0; j < k.h.levels[l].loads.size(); ++j) {
@@ -844,7 +838,6 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     std::memcpy(&res.max_stress, &bits, sizeof bits);
     res.pairs = int64_t(head.pairs);
   }
-  if (timing) timing->device_ms = device_ms;
   m.pending = regions.size();
   return Status::Ok();
 }

@@ -87,13 +87,10 @@ class DeviceSoilState {
     float max_stress = 0;                 // Pa (>= 0)
     int64_t pairs = 0;
   };
-  struct Timing {
-    double device_ms = 0;  // from the first copy in to the last result out, all regions (CUDA events)
-  };
   // Steps every region by dt under its loads (REQUIRES: ValidateLoads ok), on
   // buffers of its own; the slots are unchanged until Commit.
   Status StepRegions(const std::vector<Region>& regions, const std::vector<std::vector<SurfaceLoad>>& loads, float dt,
-                     float cluster_ratio, bool walk_cluster_tree, std::vector<RegionResult>* out, Timing* timing);
+                     float cluster_ratio, bool walk_cluster_tree, std::vector<RegionResult>* out);
   // Writes the regions of the last StepRegions into their slots.
   Status Commit();
 

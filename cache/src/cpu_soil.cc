@@ -28,8 +28,8 @@ int32_t ClampIndex(double index, int32_t hi) {
   return int32_t(index);
 }
 
-// The column's change in height; its compaction sinkage from `sinkage` where the
-// tile's nodes are elsewhere, else from the nodes.
+// The column's change in height; its compaction sinkage from `sinkage` where given
+// (the entry's kept sinkage), else from the nodes.
 float ColumnChange(const std::vector<float>& h0, const SoilTile& tile, const float* sinkage, size_t column) {
   const float sunk = sinkage ? sinkage[column] : ColumnSinkage(tile.nodes.data() + column * size_t(tile.layers), h0.data(),
                                                                tile.layers);
@@ -154,15 +154,8 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
         memo->key[slot] = packed;
       }
       if (memo->thickness.empty()) memo->thickness = Thickness(terrain);
-      if (e->exists && e->sinkage.size() != e->tile.column.size()) {
-        // Each column's sinkage, once per tile (steps keep it current): a query reads
-        // four columns a point, and each would sum all its layers again.
-        e->sinkage.resize(e->tile.column.size());
-        for (size_t c = 0; c < e->sinkage.size(); ++c) {
-          e->sinkage[c] = ColumnSinkage(e->tile.nodes.data() + c * size_t(e->tile.layers), memo->thickness.data(),
-                                        e->tile.layers);
-        }
-      }
+      // A query reads four columns a point; each would sum all its layers again.
+      if (e->exists) KeepSinkage(e, memo->thickness.data());
       h[b][a] = e->exists ? ColumnChange(memo->thickness, e->tile, e->sinkage.data(), size_t(J % C) * C + size_t(I % C))
                           : 0.0f;
     }
@@ -171,6 +164,14 @@ Status CpuEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, doub
   *dx = float(((1 - fv) * (h[0][1] - h[0][0]) + fv * (h[1][1] - h[1][0])) / s);
   *dy = float(((1 - fu) * (h[1][0] - h[0][0]) + fu * (h[1][1] - h[0][1])) / s);
   return Status::Ok();
+}
+
+void CpuEngine::KeepSinkage(SoilEntry* e, const float* h0) {
+  if (e->sinkage.size() == e->tile.column.size()) return;
+  e->sinkage.resize(e->tile.column.size());
+  for (size_t c = 0; c < e->sinkage.size(); ++c) {
+    e->sinkage[c] = ColumnSinkage(e->tile.nodes.data() + c * size_t(e->tile.layers), h0, e->tile.layers);
+  }
 }
 
 Status CpuEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step) {

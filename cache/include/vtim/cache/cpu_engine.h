@@ -89,6 +89,9 @@ class CpuEngine : public Engine {
       ForEachEntry([&](size_t r, SoilEntry* e, size_t c) { f(r, e->tile, c); });
     }
   };
+  // Fills the entry's sinkage from its host nodes where it has none (h0: the layers'
+  // initial thickness); steps keep it current after that.
+  static void KeepSinkage(SoilEntry* e, const float* h0);
   // Counts the steps begun (applied or not): which tiles a step under way uses.
   uint64_t step_attempt_ = 0;  // GUARDED_BY(soil_mu_)
   // The nodes of a region's tiles into its buffers (after GatherRegion has the

@@ -128,12 +128,6 @@ struct CacheStats {
   // The CUDA engine's soil tiles resident on the device: how many, their bytes, and
   // how often their nodes came back to the host (checkpoints, reads) or went back for room.
   uint32_t device_soil_tiles = 0;
-  // The CUDA engine: keep the soil's nodes on the device between steps (else each
-  // region is copied to the device and back around its vertical step).
-  bool device_resident_soil = true;
-  // The CUDA engine: each block finds its clusters by walking the cluster tree from
-  // the top instead of testing every cluster (the same clusters, fewer tests).
-  bool device_walk_cluster_tree = false;
   uint64_t device_soil_bytes = 0;
   uint64_t device_soil_fetches = 0;
   uint64_t device_soil_evictions = 0;
