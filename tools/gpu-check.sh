@@ -59,13 +59,16 @@ if [ -d .device-bundle ]; then
 fi
 pack
 echo "== compute-sanitizer"
-filter='*OneStep*:*ResidentSoil*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
+filter='*OneStep*:*ResidentSoil*:*SideSlip*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
 echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
 compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
 echo "racecheck rc=$?"; grep -E "RACECHECK SUMMARY|ERROR SUMMARY|PASSED|FAILED" "$logs/racecheck.log" | tail -3
-# Where any hazards are: the pairs of accesses, most frequent first.
-grep -E "access at" "$logs/racecheck.log" | sed -E 's/0x[0-9a-f]+//g' | cut -c1-200 | sort | uniq -c | sort -rn | head -12
+# Where any hazards are: the pairs of accesses, most frequent first (also in
+# $OUT/racecheck-hazards.txt, a small file of its own).
+grep -E -A1 "Race reported|access at|hazard" "$logs/racecheck.log" | sed -E 's/0x[0-9a-f]+//g; s/^=+ *//' \
+  | cut -c1-240 | sort | uniq -c | sort -rn | head -40 >"$out/racecheck-hazards.txt"
+head -16 "$out/racecheck-hazards.txt"
 pack
 echo "== GPU benchmarks"
 "$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"

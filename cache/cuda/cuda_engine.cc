@@ -125,8 +125,13 @@ class CudaEngine : public CpuEngine {
       s.vertical_energy = d.vertical_energy;
       s.max_stress = d.max_stress;
       s.pairs = d.pairs;
-      (*per_load)[r].assign(loads[r].size(), LoadResponse());
-      for (size_t i = 0; i < loads[r].size(); ++i) (*per_load)[r][i].vertical_energy = float(d.per_load_energy[i]);
+      // The contacts ran there too: their forces and energy; the columns came back
+      // into the region's buffers.
+      s.has_contacts = true;
+      s.bulldozed_volume = d.bulldozed_volume;
+      std::vector<LoadResponse>& out = (*per_load)[r];
+      out = std::move(d.contacts);
+      for (size_t i = 0; i < loads[r].size(); ++i) out[i].vertical_energy = float(d.per_load_energy[i]);
     }
     return Status::Ok();
   }

@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "vtim/mechanics/compaction.h"
+#include "vtim/mechanics/contact_step.h"
 #include "vtim/mechanics/subsoil_stress.h"
 
 namespace vtim {
@@ -68,6 +69,21 @@ __global__ void RegionSinkage(DeviceRegion r, float* sinkage) {
   const size_t column = size_t(blockIdx.x) * blockDim.x + threadIdx.x;
   if (column >= size_t(r.nx) * r.ny) return;
   sinkage[column] = ColumnSinkage(r.nodes + column * size_t(r.layers), r.layer_thickness, r.layers);
+}
+
+// Shear and bulldozing, a thread per contact: each one's move from the columns as the
+// compaction left them (ContactKernel), then the moves into the columns (atomics).
+__global__ void ContactKernel(SoilRegionView r, const SurfaceLoad* loads, int n, ContactMove* moves,
+                              LoadResponse* out) {
+  const int i = int(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i < n) moves[i] = ContactStep(r, loads[i], &out[i]);
+}
+
+__global__ void ApplyContactMoves(SoilRegionView r, const ContactMove* moves, int n, double* bulldozed) {
+  const int i = int(blockIdx.x * blockDim.x + threadIdx.x);
+  if (i >= n) return;
+  ApplyContactMove(r, moves[i]);
+  if (moves[i].volume > 0) atomicAdd(bulldozed, double(moves[i].volume));
 }
 
 // The clusters a patch's nodes in one layer sum, handed to `consume` in chunks of at
@@ -628,7 +644,10 @@ struct RegionHead {
   int pad;
   unsigned long long pairs;
   NodeSums sums;
+  double bulldozed_volume;
 };
+
+constexpr int kContactThreads = 128;
 
 }  // namespace
 
@@ -646,6 +665,7 @@ struct DeviceSoilState::Impl {
     ClusterHierarchy h;
     size_t columns = 0;
     size_t at_share = 0;  // where the clusters' energy lies in `out`, after the head and sinkage
+    size_t at_contacts = 0, at_columns = 0;  // then the contacts' responses, then the columns
   };
   std::vector<std::unique_ptr<Work>> work;
   size_t pending = 0;  // regions stepped and not yet committed
@@ -749,8 +769,12 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       Workspace& w = k.w;
       const size_t nodes = v.node_count(), columns = v.column_count();
       k.columns = columns;
-      k.at_share = (sizeof(RegionHead) + columns * sizeof(float) + 7) & ~size_t(7);
       const ClusterHierarchy& h = k.h;
+      const size_t contacts = loads[r].size();
+      auto align = [](size_t at) { return (at + 15) & ~size_t(15); };
+      k.at_share = align(sizeof(RegionHead) + columns * sizeof(float));
+      k.at_contacts = align(k.at_share + h.loads.size() * sizeof(double));
+      k.at_columns = align(k.at_contacts + contacts * sizeof(LoadResponse));
       const std::vector<float> layer_z = LayerMidDepths(v);
       std::vector<SoilNode*> tile_ptr(g.slots.size());
       for (size_t t = 0; t < g.slots.size(); ++t) tile_ptr[t] = m.slot_ptr[size_t(g.slots[t])];
@@ -764,6 +788,8 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       const size_t at_class = pack.Add(v.soil_class, columns);
       const size_t at_const = pack.Add(v.constants, size_t(kUscsCount));
       const size_t at_tiles = pack.Add(tile_ptr.data(), tile_ptr.size());
+      const size_t at_contact_loads = pack.Add(loads[r].data(), contacts);
+      const size_t at_columns = pack.Add(v.columns, columns);  // stepped in place there
       VTIM_RETURN_IF_ERROR(k.in.Reserve(pack.size()));
       pack.CopyTo(static_cast<char*>(k.in.p));
       char* d_in;
@@ -776,7 +802,11 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
       VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
       VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
-      VTIM_RETURN_IF_ERROR(k.out.Reserve(k.at_share + h.loads.size() * sizeof(double)));
+      ContactMove* d_moves;
+      LoadResponse* d_contacts;
+      VTIM_RETURN_IF_ERROR(w.Get(6, &d_moves, contacts));
+      VTIM_RETURN_IF_ERROR(w.Get(7, &d_contacts, contacts));
+      VTIM_RETURN_IF_ERROR(k.out.Reserve(k.at_columns + columns * sizeof(SoilColumn)));
       cudaStream_t stream = w.stream;
       VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
       VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
@@ -797,6 +827,20 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
                                           nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,
                                           &d_head->sums));
       RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
+      // Shear and bulldozing on the columns, with the sinkage the compaction left.
+      SoilRegionView cv = v;
+      cv.layer_thickness = dr.layer_thickness;
+      cv.nodes = nullptr;
+      cv.columns = static_cast<SoilColumn*>(in(at_columns));
+      cv.soil_class = dr.soil_class;
+      cv.constants = dr.constants;
+      cv.column_sinkage = d_sinkage;
+      const SurfaceLoad* d_contact_loads = static_cast<const SurfaceLoad*>(in(at_contact_loads));
+      if (contacts > 0) {
+        const unsigned blocks = unsigned((contacts + kContactThreads - 1) / kContactThreads);
+        ContactKernel<<<blocks, kContactThreads, 0, stream>>>(cv, d_contact_loads, int(contacts), d_moves, d_contacts);
+        ApplyContactMoves<<<blocks, kContactThreads, 0, stream>>>(cv, d_moves, int(contacts), &d_head->bulldozed_volume);
+      }
       VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
       char* host = static_cast<char*>(k.out.p);
       VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
@@ -806,6 +850,12 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
         VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
                                      stream), "copy shares");
       }
+      if (contacts > 0) {
+        VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_contacts, d_contacts, contacts * sizeof(LoadResponse),
+                                     cudaMemcpyDeviceToHost, stream), "copy contacts");
+      }
+      VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_columns, in(at_columns), columns * sizeof(SoilColumn),
+                                   cudaMemcpyDeviceToHost, stream), "copy columns");
     }
     return Status::Ok();
   }();
@@ -837,6 +887,17 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     unsigned bits = head.sums.max_stress;
     std::memcpy(&res.max_stress, &bits, sizeof bits);
     res.pairs = int64_t(head.pairs);
+    res.contacts.resize(loads[r].size());
+    if (!res.contacts.empty()) {
+      std::memcpy(res.contacts.data(), host + k.at_contacts, res.contacts.size() * sizeof(LoadResponse));
+    }
+    res.bulldozed_volume = head.bulldozed_volume;
+  }
+  // Every region succeeded: the stepped columns into the host's region buffers.
+  for (size_t r = 0; r < regions.size(); ++r) {
+    const Impl::Work& k = *m.work[r];
+    std::memcpy(regions[r].view.columns, static_cast<const char*>(k.out.p) + k.at_columns,
+                k.columns * sizeof(SoilColumn));
   }
   m.pending = regions.size();
   return Status::Ok();

@@ -37,8 +37,8 @@ struct CudaStepTiming {
 // tree from the top (the same set with about as many tests as clusters used; written
 // after the last device run, so not yet verified there: gpu_test and gpu_soil_bench
 // run both).
-// Advances the region's nodes by dt under the loads (compaction only: shear and
-// bulldozing are per contact and stay on the host). Writes the per-node stress
+// Advances the region's nodes by dt under the loads (compaction only: on this path,
+// for tests and the engine's copy mode, shear and bulldozing stay on the host). Writes the per-node stress
 // (Pa), per-load vertical energy (J), and where given the per-node compression (m)
 // and energy (J). REQUIRES ValidateLoads(loads, dt).ok().
 Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
@@ -47,13 +47,13 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vecto
                                   std::vector<float>* energy = nullptr, float cluster_ratio = 0.0f,
                                   bool walk_cluster_tree = false);
 
-// The nodes of soil tiles resident on the device, and the vertical step of regions
-// gathered from them. A tile's nodes live in a slot (one allocation of its node
+// The nodes of soil tiles resident on the device, and the step of regions gathered
+// from them (compaction, then shear and bulldozing). A tile's nodes live in a slot (one allocation of its node
 // count, reused for tiles of the same size); a step gathers each region's nodes from
 // its tiles' slots into a buffer of the region's own, steps every region (one stream
 // each, no host round trip between kernels), and brings back only what the host
-// needs: each column's compaction sinkage, the loads' energy and the sums over the
-// nodes. Commit then scatters the stepped regions into the slots: a step that fails
+// needs: each column's compaction sinkage and state, the loads' energy and contact
+// forces, and the sums over the nodes. Commit then scatters the stepped regions into the slots: a step that fails
 // before it leaves every slot as it was.
 class DeviceSoilState {
  public:
@@ -86,9 +86,15 @@ class DeviceSoilState {
     double vertical_energy = 0;           // J
     float max_stress = 0;                 // Pa (>= 0)
     int64_t pairs = 0;
+    // The contacts' shear and bulldozing (contact_step.h), by the region's loads:
+    // shear_force, bulldozing_force and horizontal_energy; and the volume moved.
+    std::vector<LoadResponse> contacts;
+    double bulldozed_volume = 0;  // m^3
   };
   // Steps every region by dt under its loads (REQUIRES: ValidateLoads ok), on
-  // buffers of its own; the slots are unchanged until Commit.
+  // buffers of its own: the compaction of its nodes, then the shear and bulldozing of
+  // its contacts on its columns, which come back into view.columns (the host's
+  // copies) when every region succeeded. The slots are unchanged until Commit.
   Status StepRegions(const std::vector<Region>& regions, const std::vector<std::vector<SurfaceLoad>>& loads, float dt,
                      float cluster_ratio, bool walk_cluster_tree, std::vector<RegionResult>* out);
   // Writes the regions of the last StepRegions into their slots.

@@ -491,6 +491,7 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   for (SoilStepScratch& s : scratch) {
     s.pairs = -1;
     s.has_node_sums = false;
+    s.has_contacts = false;
   }
   std::vector<std::vector<LoadResponse>> responses(plans.size());
   std::vector<StepTotals> region_totals(plans.size());

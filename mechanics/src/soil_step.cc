@@ -9,6 +9,7 @@
 #include <unordered_map>
 
 #include "vtim/mechanics/compaction.h"
+#include "vtim/mechanics/contact_step.h"
 #include "vtim/mechanics/shear.h"
 
 namespace vtim {
@@ -50,37 +51,6 @@ Status CheckLoad(const SurfaceLoad& L, size_t i) {
 float ColumnX(const SoilRegionView& r, size_t c) { return r.origin_x + float(c % size_t(r.nx)) * r.spacing; }
 float ColumnY(const SoilRegionView& r, size_t c) { return r.origin_y + float(c / size_t(r.nx)) * r.spacing; }
 
-// The column whose cell holds local (x, y), or -1 outside the region.
-long ColumnAt(const SoilRegionView& r, float x, float y) {
-  const long i = std::lround((x - r.origin_x) / r.spacing), j = std::lround((y - r.origin_y) / r.spacing);
-  if (i < 0 || j < 0 || i >= r.nx || j >= r.ny) return -1;
-  return j * r.nx + i;
-}
-
-// Columns whose centres lie in the rectangle centred at (cx, cy), `length` along the
-// unit direction (ux, uy) and `width` across it; the nearest column when none does.
-std::vector<size_t> ColumnsInRect(const SoilRegionView& r, float cx, float cy, float ux, float uy, float length,
-                                  float width) {
-  std::vector<size_t> out;
-  const float reach = 0.5f * std::sqrt(length * length + width * width) + r.spacing;
-  const long i0 = std::max(0L, long(std::floor((cx - reach - r.origin_x) / r.spacing)));
-  const long i1 = std::min(long(r.nx) - 1, long(std::ceil((cx + reach - r.origin_x) / r.spacing)));
-  const long j0 = std::max(0L, long(std::floor((cy - reach - r.origin_y) / r.spacing)));
-  const long j1 = std::min(long(r.ny) - 1, long(std::ceil((cy + reach - r.origin_y) / r.spacing)));
-  for (long j = j0; j <= j1; ++j) {
-    for (long i = i0; i <= i1; ++i) {
-      const float dx = r.origin_x + i * r.spacing - cx, dy = r.origin_y + j * r.spacing - cy;
-      const float along = dx * ux + dy * uy, across = -dx * uy + dy * ux;
-      if (std::fabs(along) <= 0.5f * length && std::fabs(across) <= 0.5f * width) out.push_back(size_t(j * r.nx + i));
-    }
-  }
-  if (out.empty()) {
-    const long c = ColumnAt(r, cx, cy);
-    if (c >= 0) out.push_back(size_t(c));
-  }
-  return out;
-}
-
 // Runs body(index, thread) for every index of [0, n), handed out one at a time to
 // `threads` threads (work of uneven size balances itself).
 void ParallelForEach(size_t n, int threads, const std::function<void(size_t, int)>& body) {
@@ -109,16 +79,6 @@ void NodeDepths(const SoilRegionView& r, size_t column, float* depth) {
     depth[k] = top + 0.5f * h;
     top += h;
   }
-}
-
-float CompactionSinkage(const SoilRegionView& r, size_t column) {
-  if (r.column_sinkage) return r.column_sinkage[column];
-  return ColumnSinkage(r.nodes + column * size_t(r.layers), r.layer_thickness, r.layers);
-}
-
-float HeightChange(const SoilRegionView& r, size_t column) {
-  const SoilColumn& c = r.columns[column];
-  return c.berm - c.removed - CompactionSinkage(r, column);
 }
 
 Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt) {
@@ -409,58 +369,17 @@ void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loa
   *totals = StepTotals();
   totals->stress_pairs = scratch->pairs >= 0 ? scratch->pairs : int64_t(nodes) * int64_t(loads.size());
 
-  // 3. Shear and bulldozing at each contact.
-  for (size_t i = 0; i < loads.size(); ++i) {
-    const SurfaceLoad& load = loads[i];
-    LoadResponse& out = (*per_load)[i];
-    const long c = ColumnAt(r, load.x, load.y);
-    const SoilConstants& s = r.constants[c >= 0 ? r.soil_class[size_t(c)] : 0];
-    const float j = std::hypot(load.shear_x, load.shear_y);
-    const float tau = JanosiShearStress(s.cohesion, s.tan_friction, load.fz / load.area, j, s.shear_modulus);
-    out.shear_force = tau * load.area;
-    const float slip = std::hypot(load.slip_x, load.slip_y);
-    out.horizontal_energy += out.shear_force * slip;
-    if (c >= 0) {
-      SoilColumn& col = r.columns[size_t(c)];
-      col.shear_displacement = std::max(col.shear_displacement, j);
-      col.horizontal_energy += out.shear_force * slip;
+  // 3. Shear and bulldozing at each contact: every contact from the columns as the
+  //    compaction left them, then their moves in load order (contact_step.h).
+  if (scratch->has_contacts) {
+    totals->bulldozed_volume = scratch->bulldozed_volume;
+  } else {
+    std::vector<ContactMove> moves(loads.size());
+    for (size_t i = 0; i < loads.size(); ++i) moves[i] = ContactStep(r, loads[i], &(*per_load)[i]);
+    for (const ContactMove& m : moves) {
+      ApplyContactMove(r, m);
+      totals->bulldozed_volume += m.volume;
     }
-    const float push = std::hypot(load.bulldoze_x, load.bulldoze_y);
-    if (push <= 0 || c < 0) continue;
-    // The rut wall the contact pushes: how much higher the soil one contact width
-    // ahead stands than the soil under it. Inside a uniformly sunk track there is
-    // none; at the track's edge it is the rut depth.
-    const float side = std::sqrt(load.area);
-    const float ux = load.bulldoze_x / push, uy = load.bulldoze_y / push;
-    const long ahead = ColumnAt(r, load.x + std::max(side, r.spacing) * ux, load.y + std::max(side, r.spacing) * uy);
-    if (ahead < 0) continue;
-    const float rut = std::max(0.0f, HeightChange(r, size_t(ahead)) - HeightChange(r, size_t(c)));
-    const float phi = std::atan(s.tan_friction);
-    out.bulldozing_force = BulldozingForce(side, rut, s.unit_weight, s.cohesion, s.n_phi, j, s.bulldozing_modulus);
-    out.horizontal_energy += out.bulldozing_force * push;
-    if (rut <= 0) continue;
-    // The contact sweeps side x rut x push of the rut wall ahead of it and heaps it
-    // on the failure wedge beyond: volume is conserved.
-    const float volume = side * rut * push;
-    const float wedge = BermWidth(rut, phi);
-    // Removal ahead of the contact, the heap beyond it: at least one column apart each,
-    // so that a push shorter than a column still moves soil from one column to the next.
-    const float a0 = std::max(0.5f * side + 0.5f * push, r.spacing);
-    const float a1 = std::max(0.5f * side + push + 0.5f * wedge, a0 + r.spacing);
-    std::vector<size_t> from = ColumnsInRect(r, load.x + a0 * ux, load.y + a0 * uy, ux, uy, push, side);
-    std::vector<size_t> to = ColumnsInRect(r, load.x + a1 * ux, load.y + a1 * uy, ux, uy, wedge, side);
-    if (from.empty() || to.empty()) continue;  // at the region's edge: nothing moves
-    // A push too small to reach past the contact's own column moves nothing.
-    bool degenerate = false;
-    for (size_t k : from) {
-      degenerate = degenerate || k == size_t(c);
-      for (size_t m : to) degenerate = degenerate || k == m;
-    }
-    if (degenerate) continue;
-    for (size_t k : from) r.columns[k].removed += volume / (area * float(from.size()));
-    for (size_t k : to) r.columns[k].berm += volume / (area * float(to.size()));
-    for (size_t k : from) r.columns[k].horizontal_energy += out.bulldozing_force * push / float(from.size());
-    totals->bulldozed_volume += volume;
   }
 
   // 4. Totals and the sinkage under each load after the step.
@@ -478,7 +397,7 @@ void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loa
   for (size_t c = 0; c < columns; ++c) totals->max_sinkage = std::max(totals->max_sinkage, -HeightChange(r, c));
   for (size_t i = 0; i < loads.size(); ++i) {
     LoadResponse& out = (*per_load)[i];
-    const long c = ColumnAt(r, loads[i].x, loads[i].y);
+    const int32_t c = ColumnAt(r, loads[i].x, loads[i].y);
     out.sinkage = c >= 0 ? std::max(0.0f, -HeightChange(r, size_t(c))) : 0.0f;
     out.power = (out.vertical_energy + out.horizontal_energy) / dt;
     totals->horizontal_energy += out.horizontal_energy;

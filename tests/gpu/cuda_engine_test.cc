@@ -122,6 +122,51 @@ TEST_F(CudaEngineTest, WheelsMakeTheSameRutsAndForcesAsOnTheCpu) {
               worst_force, force_scale, worst, deepest);
 }
 
+// A wheel crabbing sideways (its centre moving along the axle too) shears and
+// bulldozes: the device's contact kernels give the CPU's forces, bulldozed volume,
+// horizontal energy and berms.
+TEST_F(CudaEngineTest, SideSlipBulldozesAsOnTheCpu) {
+  const TireParameters tire = SmallTire();
+  std::vector<TireElementState> cpu_elements(size_t(tire.element_count())), gpu_elements = cpu_elements;
+  double bulldozed = 0, worst_volume = 0, worst_horizontal = 0, horizontal_scale = 0, worst_fy = 0, fy_scale = 0;
+  for (int k = 0; k < 25; ++k) {
+    std::vector<WheelInput> a = {WheelAt(tire, 19 + 0.01 * k, 1.0f, &cpu_elements)};
+    std::vector<WheelInput> b = {WheelAt(tire, 19 + 0.01 * k, 1.0f, &gpu_elements)};
+    for (WheelInput* w : {&a[0], &b[0]}) {
+      w->state.center[1] += 0.006 * k;
+      w->state.velocity[1] = 0.6f;
+    }
+    std::vector<WheelResult> ra, rb;
+    ApplyResult sa, sb;
+    ASSERT_TRUE(cpu_->StepWheels(cpu_source_terrain_, a, 0.01f, &ra, &sa).ok());
+    const Status st = gpu_->StepWheels(gpu_source_terrain_, b, 0.01f, &rb, &sb);
+    ASSERT_TRUE(st.ok()) << "step " << k << ": " << st.ToString();
+    bulldozed += sa.totals.bulldozed_volume;
+    worst_volume = std::max(worst_volume, std::fabs(sa.totals.bulldozed_volume - sb.totals.bulldozed_volume));
+    worst_horizontal = std::max(worst_horizontal, std::fabs(sa.totals.horizontal_energy - sb.totals.horizontal_energy));
+    horizontal_scale = std::max(horizontal_scale, sa.totals.horizontal_energy);
+    worst_fy = std::max(worst_fy, std::fabs(ra[0].forces.force[1] - rb[0].forces.force[1]));
+    fy_scale = std::max(fy_scale, std::fabs(ra[0].forces.force[1]));
+  }
+  ASSERT_GT(bulldozed, 0.0) << "the wheel must bulldoze for this test to mean anything";
+  EXPECT_LT(worst_volume, 2e-3 * bulldozed) << "m^3";
+  EXPECT_LT(worst_horizontal, 2e-3 * horizontal_scale) << "J";
+  EXPECT_GT(fy_scale, 1.0);
+  EXPECT_LT(worst_fy, 2e-3 * fy_scale) << "N";
+  const std::vector<float> hc = Changes(cpu_.get(), cpu_source_terrain_), hg = Changes(gpu_.get(), gpu_source_terrain_);
+  float worst = 0, highest = 0, deepest = 0;
+  for (size_t i = 0; i < hc.size(); ++i) {
+    worst = std::max(worst, std::fabs(hc[i] - hg[i]));
+    highest = std::max(highest, hc[i]);
+    deepest = std::min(deepest, hc[i]);
+  }
+  EXPECT_LT(deepest, -1e-4f);
+  EXPECT_LT(worst, 2e-3f * std::fabs(deepest)) << "m of " << deepest;
+  std::printf("side slip, 25 steps: %.3g m^3 bulldozed (within %.3g), horizontal energy within %.3g J of %.3g J, "
+              "fy within %.3g N of %.3g N, surface within %.3g m (rut %.3g m, berm %.3g m)\n",
+              bulldozed, worst_volume, worst_horizontal, horizontal_scale, worst_fy, fy_scale, worst, deepest, highest);
+}
+
 // The soil stays on the device between steps: a wheel crossing many soil tiles with
 // room for only a few (4 on the host, which writes back and drops tiles; 4 on the
 // device, which sends its least recently used back), checkpoints between steps (the

@@ -169,6 +169,52 @@ TEST(SoilStep, BulldozingMovesRutSoilIntoBermsConservingVolume) {
   EXPECT_NEAR(horizontal, totals.horizontal_energy, 1e-6);
 }
 
+// Every contact bulldozes from the ground as the compaction left it, not as the
+// contacts before it in the list left it: the loads in reverse order move the same
+// soil (the device runs the contacts a thread each), up to the order of the sums.
+TEST(SoilStep, BulldozingDoesNotDependOnTheOrderOfTheLoads) {
+  Block a(40, 40, 0.025f, Uscs::kSM), b(40, 40, 0.025f, Uscs::kSM);
+  SoilStepScratch scratch;
+  std::vector<LoadResponse> per_load;
+  StepTotals totals;
+  for (int step = 0; step < 10; ++step) {
+    ASSERT_TRUE(StepSoilRegion(a.view, Patch(0.5f, 0.5f, 400e3f), 0.02f, {}, &scratch, &per_load, &totals).ok());
+    ASSERT_TRUE(StepSoilRegion(b.view, Patch(0.5f, 0.5f, 400e3f), 0.02f, {}, &scratch, &per_load, &totals).ok());
+  }
+  // A row of small contacts a column apart across the rut's east wall, pushing east:
+  // each one's wall and berm are its neighbours' columns.
+  std::vector<SurfaceLoad> loads;
+  for (int k = 0; k < 6; ++k) {
+    SurfaceLoad L;
+    L.x = 0.525f + 0.025f * float(k);
+    L.y = 0.5f;
+    L.area = 1e-4f;
+    L.fz = 20.0f;
+    L.bulldoze_x = 0.004f;
+    L.shear_x = 0.05f;
+    loads.push_back(L);
+  }
+  std::vector<SurfaceLoad> reversed(loads.rbegin(), loads.rend());
+  std::vector<LoadResponse> ra, rb;
+  StepTotals ta, tb;
+  ASSERT_TRUE(StepSoilRegion(a.view, loads, 0.02f, {}, &scratch, &ra, &ta).ok());
+  ASSERT_TRUE(StepSoilRegion(b.view, reversed, 0.02f, {}, &scratch, &rb, &tb).ok());
+  ASSERT_GT(ta.bulldozed_volume, 0.0);
+  EXPECT_NEAR(tb.bulldozed_volume, ta.bulldozed_volume, 1e-6 * ta.bulldozed_volume);
+  for (size_t i = 0; i < loads.size(); ++i) {
+    EXPECT_EQ(rb[loads.size() - 1 - i].bulldozing_force, ra[i].bulldozing_force) << i;
+    EXPECT_EQ(rb[loads.size() - 1 - i].shear_force, ra[i].shear_force) << i;
+  }
+  float peak = 0;
+  for (const SoilColumn& c : a.columns) peak = std::max({peak, c.berm, c.removed});
+  ASSERT_GT(peak, 0.0f);
+  for (size_t c = 0; c < a.columns.size(); ++c) {
+    EXPECT_NEAR(b.columns[c].berm, a.columns[c].berm, 1e-5f * peak) << c;
+    EXPECT_NEAR(b.columns[c].removed, a.columns[c].removed, 1e-5f * peak) << c;
+    EXPECT_EQ(b.columns[c].shear_displacement, a.columns[c].shear_displacement) << c;
+  }
+}
+
 // The device's seam: FinishSoilStep on a region without nodes, from each column's
 // sinkage and the sums over the nodes (as the GPU hands them back), does what it does
 // with the nodes: the same shear and bulldozing, columns and totals.

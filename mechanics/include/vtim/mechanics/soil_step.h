@@ -9,6 +9,7 @@
 // at a time. It runs its node loops on `threads` threads of its own.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -170,6 +171,11 @@ struct SoilStepScratch {
   double compacted_volume = 0;     // m^3, sum of compression x column area
   double vertical_energy = 0;      // J, sum of node energy
   float max_stress = 0;            // Pa, largest node stress (>= 0)
+  // Where the contacts' shear and bulldozing ran elsewhere too (the GPU): the
+  // region's columns and the loads' shear_force, bulldozing_force and
+  // horizontal_energy hold their result, and this the volume they moved.
+  bool has_contacts = false;
+  double bulldozed_volume = 0;     // m^3
 };
 
 // Checks the loads (finite, area in [1e-12, 1] m^2, fz >= 0, forces below 1e7 N) and
@@ -187,8 +193,9 @@ Status StepSoilRegion(const SoilRegionView& region, const std::vector<SurfaceLoa
 // GPU). REQUIRES: the loads and the region passed ValidateLoads and CheckRegion.
 // StepSoilVertical: stress, compaction and energy of every node into `scratch`
 // (stress, compression, energy per node) and each load's vertical_energy.
-// FinishSoilStep: shear and bulldozing per contact, per-load sinkage and power, and
-// the totals, from `scratch` and `per_load` as StepSoilVertical leaves them.
+// FinishSoilStep: shear and bulldozing per contact (contact_step.h; skipped where
+// scratch->has_contacts), per-load sinkage and power, and the totals, from `scratch`
+// and `per_load` as StepSoilVertical leaves them.
 // CheckRegion accepts a region without nodes where it has column_sinkage (its
 // vertical step runs on the device).
 Status CheckRegion(const SoilRegionView& region);
@@ -204,9 +211,23 @@ void NodeDepths(const SoilRegionView& region, size_t column, float* depth);
 
 // Compaction sinkage of a column, sum over layers of H0 - H (Eq. 8), m; the region's
 // column_sinkage where it has one.
-float CompactionSinkage(const SoilRegionView& region, size_t column);
+VTIM_HOSTDEV VTIM_INLINE float CompactionSinkage(const SoilRegionView& r, size_t column) {
+  if (r.column_sinkage) return r.column_sinkage[column];
+  return ColumnSinkage(r.nodes + column * size_t(r.layers), r.layer_thickness, r.layers);
+}
 
 // Change in height of the column's surface: berm - removed - compaction sinkage, m.
-float HeightChange(const SoilRegionView& region, size_t column);
+VTIM_HOSTDEV VTIM_INLINE float HeightChange(const SoilRegionView& r, size_t column) {
+  const SoilColumn& c = r.columns[column];
+  return c.berm - c.removed - CompactionSinkage(r, column);
+}
+
+// The column whose cell holds local (x, y) (the nearest centre), or -1 outside the
+// region.
+VTIM_HOSTDEV VTIM_INLINE int32_t ColumnAt(const SoilRegionView& r, float x, float y) {
+  const float i = roundf((x - r.origin_x) / r.spacing), j = roundf((y - r.origin_y) / r.spacing);
+  if (!(i >= 0.0f && j >= 0.0f && i < float(r.nx) && j < float(r.ny))) return -1;
+  return int32_t(j) * r.nx + int32_t(i);
+}
 
 }  // namespace vtim
