@@ -6,6 +6,7 @@
 
 #include "device_surface_cache.h"
 #include "soil_step_cuda.h"
+#include "tire_cuda.h"
 
 namespace vtim {
 namespace {
@@ -31,6 +32,9 @@ class CudaEngine : public CpuEngine {
     StatusOr<std::unique_ptr<DeviceSoilState>> soil = DeviceSoilState::Create();
     if (!soil.ok()) return soil.status();
     soil_ = std::move(soil).value();
+    StatusOr<std::unique_ptr<DeviceTires>> tires = DeviceTires::Create();
+    if (!tires.ok()) return tires.status();
+    tires_ = std::move(tires).value();
     walk_ = options.device_walk_cluster_tree;
     keep_on_device_ = options.device_resident_soil;
     // The host keeps up to soil_cache_tiles (and, within a step, what it touches).
@@ -66,6 +70,17 @@ class CudaEngine : public CpuEngine {
       return CpuEngine::EvaluateSurface(grid, lx, ly, n, base, slope_x, slope_y, rci, uscs);
     }
     return s;
+  }
+
+  // Every wheel's contacts in one pair of kernels (REQUIRES: step_mu_ held).
+  Status ComputeTireContacts(const std::vector<TireJob>& jobs, float dt, bool,
+                             std::vector<std::vector<ElementContact>>* out) override {
+    std::vector<TireContactJob> device(jobs.size());
+    for (size_t w = 0; w < jobs.size(); ++w) {
+      const TireJob& j = jobs[w];
+      device[w] = TireContactJob{j.tire, j.state, j.soil, j.candidates, j.samples, j.elements};
+    }
+    return tires_->Contacts(device, dt, out);
   }
 
   // --- the soil nodes, resident on the device (REQUIRES: soil_mu_ held) ---
@@ -231,6 +246,7 @@ class CudaEngine : public CpuEngine {
   std::string device_;
   std::unique_ptr<DeviceSurfaceCache> surface_;
   std::unique_ptr<DeviceSoilState> soil_;
+  std::unique_ptr<DeviceTires> tires_;
   std::unordered_map<SoilEntry*, Resident> resident_;  // entries are stable until DropNodes
   size_t capacity_ = 0;   // resident soil tiles at most
   bool walk_ = false;     // walk the cluster tree (EngineOptions::device_walk_cluster_tree)

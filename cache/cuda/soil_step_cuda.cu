@@ -7,6 +7,7 @@
 #include <cstring>
 #include <thread>
 
+#include "cuda_support.h"
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/contact_step.h"
 #include "vtim/mechanics/subsoil_stress.h"
@@ -271,7 +272,6 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
                                     float* compression, float* energy_out, double* share, int* error,
                                     unsigned long long* pairs, NodeSums* sums) {
   __shared__ int list[kList];
-  __shared__ int used_here;  // the clusters this block summed (for the pair count)
   __shared__ int count;
   __shared__ int warp_counts[kThreads / 32];
   __shared__ int sizes[3];
@@ -296,7 +296,9 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   const float cx = AddRn(r.origin_x, MulRn(float(i), r.spacing));  // as the CPU's ColumnX, unfused
   const float cy = AddRn(r.origin_y, MulRn(float(j), r.spacing));
   const SoilConstants s = r.constants[live ? r.soil_class[column] : 0];
-  if (threadIdx.x == 0) used_here = 0;  // ordered by the walk's first barrier
+  // The clusters this block summed (for the pair count): every thread sees the same
+  // chunks, so each counts them in a register (no shared write inside the walk).
+  int used_here = 0;
   const float v = live ? ConcentrationFactor(s, r.nodes[node].density) : 3.0f;
   float sigma = 0, positive = 0;
   auto walk = [&](auto consume) {
@@ -307,7 +309,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     }
   };
   walk([&](const int* l, int n) {
-    if (threadIdx.x == 0) used_here += n;
+    used_here += n;
     if (!live) return;
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
@@ -354,61 +356,6 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     }
   });
 }
-
-Status CudaError(cudaError_t e, const char* what) {
-  return Status::Internal(std::string(what) + ": " + cudaGetErrorString(e));
-}
-
-#define VTIM_CUDA_OK(expr, what)                         \
-  do {                                                   \
-    cudaError_t vtim_e_ = (expr);                        \
-    if (vtim_e_ != cudaSuccess) return CudaError(vtim_e_, what); \
-  } while (0)
-
-// Per thread: device buffers grown as needed and kept between steps (a cudaMalloc
-// costs more than a small step), a stream and its events.
-struct Workspace {
-  cudaStream_t stream = nullptr;
-  cudaEvent_t ev[4] = {};
-  struct Buffer {
-    void* p = nullptr;
-    size_t bytes = 0;
-  };
-  Buffer buffers[24];
-  ~Workspace() {
-    for (Buffer& b : buffers) cudaFree(b.p);
-    for (cudaEvent_t e : ev) {
-      if (e) cudaEventDestroy(e);
-    }
-    if (stream) cudaStreamDestroy(stream);
-  }
-  Status Init() {
-    if (stream) return Status::Ok();
-    VTIM_CUDA_OK(cudaStreamCreateWithFlags(&stream, cudaStreamNonBlocking), "cudaStreamCreate");
-    for (cudaEvent_t& e : ev) VTIM_CUDA_OK(cudaEventCreate(&e), "cudaEventCreate");
-    return Status::Ok();
-  }
-  // Buffer `slot` with room for `count` T, grown by a quarter beyond the need.
-  template <typename T>
-  Status Get(int slot, T** out, size_t count) {
-    Buffer& b = buffers[slot];
-    const size_t need = std::max<size_t>(1, count) * sizeof(T);
-    if (b.bytes < need) {
-      cudaFree(b.p);
-      b.p = nullptr;
-      b.bytes = 0;
-      const cudaError_t e = cudaMalloc(&b.p, need + need / 4);
-      if (e != cudaSuccess) {
-        cudaGetLastError();  // not sticky: a later launch must not report it
-        b.p = nullptr;
-        return CudaError(e, "cudaMalloc");
-      }
-      b.bytes = need + need / 4;
-    }
-    *out = static_cast<T*>(b.p);
-    return Status::Ok();
-  }
-};
 
 // The clusters' frontier capacity for the walk (0: scan every cluster), and the
 // dynamic shared memory it needs.
@@ -592,51 +539,6 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
 // --- DeviceSoilState ---
 
 namespace {
-
-// Pinned host memory, grown as needed (a step's inputs are packed into it and sent
-// in one copy; its small results come back into it).
-struct PinnedBuffer {
-  void* p = nullptr;
-  size_t bytes = 0;
-  ~PinnedBuffer() { cudaFreeHost(p); }
-  Status Reserve(size_t need) {
-    if (bytes >= need) return Status::Ok();
-    cudaFreeHost(p);
-    p = nullptr;
-    bytes = 0;
-    VTIM_CUDA_OK(cudaMallocHost(&p, need + need / 4), "cudaMallocHost");
-    bytes = need + need / 4;
-    return Status::Ok();
-  }
-};
-
-// Packs arrays one after another at 16-byte boundaries; the same offsets address the
-// device copy.
-class Packer {
- public:
-  template <typename T>
-  size_t Add(const T* data, size_t count) {
-    const size_t at = (size_ + 15) & ~size_t(15);
-    pieces_.push_back(Piece{at, static_cast<const void*>(data), count * sizeof(T)});
-    size_ = at + count * sizeof(T);
-    return at;
-  }
-  size_t size() const { return std::max<size_t>(size_, 16); }
-  void CopyTo(char* out) const {
-    for (const Piece& p : pieces_) {
-      if (p.bytes) std::memcpy(out + p.at, p.data, p.bytes);
-    }
-  }
-
- private:
-  struct Piece {
-    size_t at;
-    const void* data;
-    size_t bytes;
-  };
-  std::vector<Piece> pieces_;
-  size_t size_ = 0;
-};
 
 // What comes back of one region, ahead of its sinkage and shares in pinned memory.
 struct RegionHead {

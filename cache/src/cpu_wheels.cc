@@ -92,23 +92,37 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
     if (!m.ok()) return m.status();
     model = *m;
   }
-  // Each wheel's tire on a thread of its own where the tires are large.
-  std::vector<std::vector<SurfaceLoad>> wheel_loads(wheels.size());
-  auto tire = [&](size_t w) {
-    std::vector<TerrainSample> samples(candidates[w].size());
-    for (size_t k = 0; k < samples.size(); ++k) {
+  // Each wheel's contacts (on the device where the engine has one), then its forces,
+  // loads and element state, on a thread per wheel where the tires are large.
+  const bool threaded = elements >= kThreadedElements;
+  std::vector<std::vector<TerrainSample>> samples(wheels.size());
+  std::vector<TireJob> jobs(wheels.size());
+  ForEachWheel(wheels.size(), threaded, [&](size_t w) {
+    samples[w].resize(candidates[w].size());
+    for (size_t k = 0; k < samples[w].size(); ++k) {
       const size_t q = first[w] + k;
-      samples[k].height = float(under.height[q] - t.grid.z_reference);
-      samples[k].normal[0] = under.normal_x[q];
-      samples[k].normal[1] = under.normal_y[q];
-      samples[k].normal[2] = under.normal_z[q];
+      TerrainSample& s = samples[w][k];
+      s.height = float(under.height[q] - t.grid.z_reference);
+      s.normal[0] = under.normal_x[q];
+      s.normal[1] = under.normal_y[q];
+      s.normal[2] = under.normal_z[q];
     }
-    const SoilConstants& soil_here = model->constants[centre.uscs[w] < kUscsCount ? centre.uscs[w] : 0];
+    TireJob& j = jobs[w];
+    j.tire = wheels[w].tire;
+    j.state = &wheels[w].state;
+    j.soil = model->constants[centre.uscs[w] < kUscsCount ? centre.uscs[w] : 0];
+    j.candidates = &candidates[w];
+    j.samples = &samples[w];
+    j.elements = wheels[w].elements->data();
+  });
+  std::vector<std::vector<ElementContact>> contacts;
+  VTIM_RETURN_IF_ERROR(ComputeTireContacts(jobs, dt, threaded, &contacts));
+  std::vector<std::vector<SurfaceLoad>> wheel_loads(wheels.size());
+  ForEachWheel(wheels.size(), threaded, [&](size_t w) {
     std::vector<int32_t> element;
-    TireForces(*wheels[w].tire, wheels[w].state, soil_here, dt, candidates[w], samples, wheels[w].elements->data(),
-               &wheel_loads[w], &element, &(*out)[w].forces);
-  };
-  ForEachWheel(wheels.size(), elements >= kThreadedElements, tire);
+    FinishTireForces(*wheels[w].tire, candidates[w], contacts[w], wheels[w].elements->data(), &wheel_loads[w], &element,
+                     &(*out)[w].forces);
+  });
   std::vector<SurfaceLoad> loads;
   std::vector<size_t> owner;
   for (size_t w = 0; w < wheels.size(); ++w) {
@@ -140,6 +154,16 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
     }
   }
   for (WheelResult& r : *out) r.power = r.energy / dt;
+  return Status::Ok();
+}
+
+Status CpuEngine::ComputeTireContacts(const std::vector<TireJob>& jobs, float dt, bool threaded,
+                                      std::vector<std::vector<ElementContact>>* out) {
+  out->resize(jobs.size());
+  ForEachWheel(jobs.size(), threaded, [&](size_t w) {
+    const TireJob& j = jobs[w];
+    TireContacts(*j.tire, *j.state, j.soil, dt, *j.candidates, *j.samples, j.elements, &(*out)[w]);
+  });
   return Status::Ok();
 }
 

@@ -20,6 +20,7 @@
 
 #include "vtim/base/hostdev.h"
 #include "vtim/base/status.h"
+#include "vtim/mechanics/shear.h"
 #include "vtim/mechanics/soil_state.h"
 #include "vtim/mechanics/subsoil_stress.h"
 
@@ -84,6 +85,139 @@ VTIM_HOSTDEV VTIM_INLINE void Rotate(const float q[4], const float v[3], float o
   out[2] = v[2] + w * tz + (x * ty - y * tx);
 }
 
+// An element's ring hub (from the wheel centre) and unit radial direction, in the
+// local frame. Element index = ring * elements + i; element i of a ring points
+// 2 pi (i + 1/2) / elements from straight down, turning towards the wheel's forward x.
+struct TireElementFrame {
+  float hub[3];
+  float dir[3];
+};
+
+VTIM_HOSTDEV VTIM_INLINE TireElementFrame ElementFrame(const TireParameters& t, const WheelState& w, int32_t index) {
+  const int32_t ring = index / t.elements, i = index % t.elements;
+  const float phi = float(6.283185307179586 * (i + 0.5) / t.elements);
+  const float lateral[3] = {0.0f, float(-0.5 * t.width + t.width * (ring + 0.5) / t.rings), 0.0f};
+  const float radial[3] = {sinf(phi), 0.0f, -cosf(phi)};
+  TireElementFrame f;
+  Rotate(w.orientation, lateral, f.hub);
+  Rotate(w.orientation, radial, f.dir);
+  return f;
+}
+
+// Eq. 1: the element's length from its hub to the terrain sample along its direction;
+// R where the terrain lies beyond its undeformed end (and never below 0.05 R).
+VTIM_HOSTDEV VTIM_INLINE float ElementLength(const TireParameters& t, const WheelState& w, const TireElementFrame& f,
+                                             const TerrainSample& s) {
+  const float R = float(t.radius);
+  const float hub_z = float(w.center[2]) + f.hub[2];
+  const float l = (s.height - hub_z) / f.dir[2];
+  return l < R ? fmaxf(l, 0.05f * R) : R;
+}
+
+// What one candidate element does in a step.
+struct ElementContact {
+  int32_t active = 0;        // 1: it presses the ground (one soil load), 0: passive
+  float tire[3] = {0, 0, 0}; // force of the ground on the tire at the contact, N
+  float rel[3] = {0, 0, 0};  // the contact point from the wheel centre, m
+  float pressing = 0;        // normal force, N
+  float slip_speed = 0;      // m/s of the contact over the ground
+  SurfaceLoad load;          // the soil's load
+  TireElementState next;     // the element's state after the step (where active)
+};
+
+// Eq. 2 and the contact of candidate element e, from this step's lengths of every
+// element (`length`, R for the passive ones), the terrain sample under it, and its
+// state before the step. Host and device.
+VTIM_HOSTDEV VTIM_INLINE ElementContact TireElementContact(const TireParameters& t, const WheelState& w,
+                                                           const SoilConstants& soil, float dt, int32_t e,
+                                                           const TireElementFrame& f, const float* length,
+                                                           const TerrainSample& s, const TireElementState& before) {
+  ElementContact c;
+  const float R = float(t.radius);
+  const float l = length[e];
+  if (!(l < R)) return c;
+  const float k_r = float(t.radial_stiffness), q = float(t.interradial_stiffness), damping = float(t.radial_damping);
+  const float area = float(t.width / t.rings * t.radius * 6.283185307179586 / t.elements);
+  const int32_t ring = e / t.elements, i = e % t.elements;
+  const float next = length[ring * t.elements + (i + 1) % t.elements];
+  const float prev = length[ring * t.elements + (i + t.elements - 1) % t.elements];
+  const float last = before.length > 0 ? before.length : R;
+  // Eq. 2; an element pushes but never pulls.
+  const float F = fmaxf(0.0f, k_r * (R - l) + q * (next - l) + q * (prev - l) - damping * (l - last) / dt);
+  // Force on the ground along the element, split with the terrain normal.
+  const float fg[3] = {F * f.dir[0], F * f.dir[1], F * f.dir[2]};
+  const float pressing = -(fg[0] * s.normal[0] + fg[1] * s.normal[1] + fg[2] * s.normal[2]);
+  if (!(pressing > 0)) return c;
+  c.active = 1;
+  c.pressing = pressing;
+  const float rel[3] = {f.hub[0] + l * f.dir[0], f.hub[1] + l * f.dir[1], f.hub[2] + l * f.dir[2]};
+  // Velocity of the tire at the contact point, and its slip over the ground.
+  const float* om = w.angular_velocity;
+  const float vc[3] = {w.velocity[0] + om[1] * rel[2] - om[2] * rel[1], w.velocity[1] + om[2] * rel[0] - om[0] * rel[2],
+                       w.velocity[2] + om[0] * rel[1] - om[1] * rel[0]};
+  const float vn = vc[0] * s.normal[0] + vc[1] * s.normal[1] + vc[2] * s.normal[2];
+  const float vs[2] = {vc[0] - vn * s.normal[0], vc[1] - vn * s.normal[1]};
+  const float vs_norm = hypotf(vs[0], vs[1]);
+  TireElementState st = before;
+  st.length = l;
+  st.shear_x += vs[0] * dt;
+  st.shear_y += vs[1] * dt;
+  // Eq. 13 under the element's normal pressure, along the slip.
+  const float j = hypotf(st.shear_x, st.shear_y);
+  const float strength = JanosiShearStress(soil.cohesion, soil.tan_friction, pressing / area, j, soil.shear_modulus) * area;
+  float shear[2] = {0, 0};
+  if (t.tread_tangential_stiffness > 0 || t.tread_lateral_stiffness > 0) {
+    // Tread masses: the springs' force, capped by the soil's strength (then sliding).
+    st.tread_x += vs[0] * dt;
+    st.tread_y += vs[1] * dt;
+    float sx = float(t.tread_tangential_stiffness) * st.tread_x, sy = float(t.tread_lateral_stiffness) * st.tread_y;
+    const float m = hypotf(sx, sy);
+    if (m > strength && m > 0) {
+      sx *= strength / m;
+      sy *= strength / m;
+      if (t.tread_tangential_stiffness > 0) st.tread_x = sx / float(t.tread_tangential_stiffness);
+      if (t.tread_lateral_stiffness > 0) st.tread_y = sy / float(t.tread_lateral_stiffness);
+    }
+    shear[0] = sx;
+    shear[1] = sy;
+  } else if (vs_norm > 1e-6f || j > 0) {
+    const float ux = vs_norm > 1e-6f ? vs[0] / vs_norm : st.shear_x / j, uy = vs_norm > 1e-6f ? vs[1] / vs_norm : st.shear_y / j;
+    shear[0] = strength * ux;
+    shear[1] = strength * uy;
+  }
+  c.next = st;
+  // The contact pushes the ground with fg and drags it along its slip; the tire feels the opposite.
+  const float ground[3] = {fg[0] + shear[0], fg[1] + shear[1], fg[2]};
+  for (int a = 0; a < 3; ++a) {
+    c.tire[a] = -ground[a];
+    c.rel[a] = rel[a];
+  }
+  c.slip_speed = vs_norm;
+  // The soil's load: the normal part, the horizontal part of the rest, the slip, and
+  // the sideways motion of the contact (along the horizontal axle).
+  SurfaceLoad& L = c.load;
+  L.x = float(w.center[0] + rel[0]);
+  L.y = float(w.center[1] + rel[1]);
+  L.fz = pressing;
+  L.fx = ground[0] + pressing * s.normal[0];
+  L.fy = ground[1] + pressing * s.normal[1];
+  L.area = area;
+  L.shear_x = st.shear_x;
+  L.shear_y = st.shear_y;
+  L.slip_x = vs[0] * dt;
+  L.slip_y = vs[1] * dt;
+  const float axle_w[3] = {0, 1, 0};
+  float axle[3];
+  Rotate(w.orientation, axle_w, axle);
+  const float ah = hypotf(axle[0], axle[1]);
+  if (ah > 1e-3f) {
+    const float ax = axle[0] / ah, ay = axle[1] / ah, lateral = (vc[0] * ax + vc[1] * ay) * dt;
+    L.bulldoze_x = lateral * ax;
+    L.bulldoze_y = lateral * ay;
+  }
+  return c;
+}
+
 // The activity array: which elements can touch the terrain this step, from the
 // wheel's pose and rotation. An element is a candidate when it points downward (its
 // direction within 80 degrees of straight down) and its undeformed end lies below
@@ -100,6 +234,17 @@ struct WheelForces {
   double contact_area = 0;       // m^2, sum over active elements
   double slip_velocity = 0;      // m/s, force-weighted mean slip speed of the contacts
 };
+
+// TireForces' two halves, for a backend that computes the contacts elsewhere (the
+// GPU): TireContacts gives each candidate's contact (contacts[k] of candidates[k]);
+// FinishTireForces sums them into the wheel's forces, writes the soil loads of the
+// active ones and the elements' state (every element not active starts again).
+void TireContacts(const TireParameters& tire, const WheelState& wheel, const SoilConstants& soil, float dt,
+                  const std::vector<int32_t>& candidates, const std::vector<TerrainSample>& samples,
+                  const TireElementState* state, std::vector<ElementContact>* contacts);
+void FinishTireForces(const TireParameters& tire, const std::vector<int32_t>& candidates,
+                      const std::vector<ElementContact>& contacts, TireElementState* state,
+                      std::vector<SurfaceLoad>* loads, std::vector<int32_t>* load_element, WheelForces* out);
 
 // Computes the element forces from the samples under the candidates, updates the
 // per-element state (length, shear displacement; reset when an element leaves
