@@ -49,24 +49,15 @@ int main(int argc, char** argv) {
   std::printf("device: %s\n", name.c_str());
   std::printf("one wheel: %zu nodes x %zu loads = %.3g direct pairs\n", nodes.size(), loads.size(),
               double(nodes.size()) * double(loads.size()));
-  // (ratio, walk, layers per block): the scan with each group's later layers derived
-  // from the one above (0: the default group), every layer scanned (1), the walk.
-  struct Case {
-    float ratio;
-    bool walk;
-    int group;
-  };
-  const Case cases[] = {{0.0f, false, 1},  {0.25f, false, 1}, {0.25f, false, 3}, {0.25f, false, 0},
-                        {0.25f, false, 12}, {0.25f, false, 24}, {0.25f, true, 1}, {0.5f, false, 1},
-                        {0.5f, false, 0},  {0.5f, true, 1}};
-  for (auto [ratio, walk, group] : cases) {
+  const std::pair<float, bool> cases[] = {{0.0f, false}, {0.25f, false}, {0.25f, true}, {0.5f, false}, {0.5f, true}};
+  for (auto [ratio, walk] : cases) {
     std::vector<float> stress;
     std::vector<double> energy;
     CudaStepTiming t;
     double best_kernel = 1e30, best_total = 1e30;
     for (int r = 0; r < repeat; ++r) {
       std::fill(nodes.begin(), nodes.end(), RestingNode(1250));
-      if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t, nullptr, nullptr, ratio, walk, group).ok()) {
+      if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t, nullptr, nullptr, ratio, walk).ok()) {
         return 1;
       }
       best_kernel = std::min(best_kernel, t.kernel_ms);
@@ -74,17 +65,10 @@ int main(int argc, char** argv) {
     }
     // The pairs summed, as the kernel counted them (every block's clusters times its columns).
     const double pairs = double(t.pairs);
-    char how[64];
-    if (walk) {
-      std::snprintf(how, sizeof how, "tree walk");
-    } else if (group == 1) {
-      std::snprintf(how, sizeof how, "scan every layer");
-    } else {
-      std::snprintf(how, sizeof how, "scan, derived in groups of %d layers%s", group ? group : 6, group ? "" : " (default)");
-    }
     std::printf("cluster ratio %.2f (%s): %.3g pairs, kernel (best of %d) %.3f ms = %.3g pairs/s, with copies %.3f ms; "
                 "8 wheels %.2f ms (target 1.0 ms)\n",
-                ratio, how, pairs, repeat, best_kernel, pairs / (best_kernel * 1e-3), best_total, 8 * best_kernel);
+                ratio, walk ? "tree walk" : "scan", pairs, repeat, best_kernel, pairs / (best_kernel * 1e-3), best_total,
+                8 * best_kernel);
   }
   return 0;
 }

@@ -17,10 +17,7 @@ namespace {
 
 constexpr int kThreads = kSoilPatch * kSoilPatch;  // per block: one patch of one layer
 constexpr int kDepthThreads = 256;
-constexpr size_t kMaxFrontierBytes = 96 * 1024;  // dynamic shared memory of the walk or the marks
-// Layers per block of the stress kernel: the first chooses its clusters by scanning
-// them all, the others derive theirs from the layer above (DeriveUsedClusters).
-constexpr int kLayerGroup = 6;
+constexpr size_t kMaxFrontierBytes = 96 * 1024;  // dynamic shared memory of the walk
 
 struct DeviceRegion {
   int32_t nx, ny, layers;
@@ -93,7 +90,7 @@ __global__ void ApplyContactMoves(SoilRegionView r, const ContactMove* moves, in
 // The clusters a patch's nodes in one layer sum, handed to `consume` in chunks of at
 // most kList indices (in increasing flat order, as on the CPU). Every thread of the
 // block calls it; consume(list, count) runs in all of them.
-constexpr int kList = 1024;
+constexpr int kList = 512;
 template <typename Consume>
 __device__ void ForUsedClusters(const ClusterCell* cells, int total, const PatchBox& box, float z, float ratio,
                                 int* list, int* count, int* warp_counts, Consume consume) {
@@ -265,98 +262,28 @@ struct NodeSums {
   unsigned int pad;
 };
 
-// The clusters a patch's nodes in one layer sum, all of them into list[0, *count) in
-// increasing flat order (ClusterUsed over every cluster, as ForUsedClusters); false,
-// with the list incomplete, where they are more than kList. Every thread calls it.
-__device__ bool ScanUsedClusters(const ClusterCell* cells, int total, const PatchBox& box, float z, float ratio,
-                                 int* list, int* count, int* warp_counts, int* overflow) {
-  if (threadIdx.x == 0) {
-    *count = 0;
-    *overflow = 0;
-  }
-  __syncthreads();
-  for (int base = 0; base < total; base += kThreads) {
-    const int i = base + int(threadIdx.x);
-    const bool used = i < total && ClusterUsed(cells, i, box, z, ratio);
-    AppendInOrder(used, i, list, count, kList, warp_counts, overflow);
-  }
-  return *overflow == 0;
-}
-
-// The next layer's clusters from this layer's complete list: a deeper layer is
-// farther from every cluster, so each cluster used here is far there too, and the
-// one used there for its loads is its highest ancestor still far enough (the far
-// ones of a chain are a run from the bottom: a cell inside a far one is far). The
-// ancestors are marked in a bitmap of every cluster (`marks`, `words` words, zero
-// on entry and on return) and read back in increasing flat order: the set and the
-// order ScanUsedClusters gives, from about as many tests as clusters used.
-__device__ void DeriveUsedClusters(const ClusterCell* cells, const PatchBox& box, float z, float ratio, int* list,
-                                   int* count, unsigned* marks, int words, int* warp_counts) {
-  const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
-  const int n = *count;
-  for (int m = int(threadIdx.x); m < n; m += kThreads) {
-    int c = list[m];
-    while (cells[c].parent >= 0 && ClusterFar(cells[cells[c].parent], box, z, ratio)) c = cells[c].parent;
-    atomicOr(&marks[c >> 5], 1u << (c & 31));
-  }
-  __syncthreads();
-  if (threadIdx.x == 0) *count = 0;
-  __syncthreads();
-  for (int base = 0; base < words; base += kThreads) {
-    const int w = base + int(threadIdx.x);
-    unsigned bits = w < words ? marks[w] : 0u;
-    // Where this thread's clusters go: the popcounts before it in the block.
-    const int mine = __popc(bits);
-    int before_in_warp = mine;
-    for (int offset = 1; offset < 32; offset <<= 1) {
-      const int up = __shfl_up_sync(0xffffffffu, before_in_warp, offset);
-      if (lane >= offset) before_in_warp += up;
-    }
-    if (lane == 31) warp_counts[warp] = before_in_warp;
-    __syncthreads();
-    int at = *count + before_in_warp - mine;
-    for (int u = 0; u < warp; ++u) at += warp_counts[u];
-    while (bits) {
-      list[at++] = w * 32 + __ffs(int(bits)) - 1;
-      bits &= bits - 1u;
-    }
-    if (w < words) marks[w] = 0u;
-    __syncthreads();
-    if (threadIdx.x == 0) {
-      for (int u = 0; u < kThreads / 32; ++u) *count += warp_counts[u];
-    }
-    __syncthreads();
-  }
-}
-
-// One block per patch of kSoilPatch x kSoilPatch columns and group of `group` layers
-// (blockIdx.y), one thread per column, the group's layers in turn: the patch's
-// clusters (ClusterUsed, as on the CPU) staged as lists of indices in shared memory
-// (by scanning every cluster for the group's first layer, derived from the layer
-// above for the others; chunk by chunk where there are too many; or by walking the
-// tree); stress, compaction, and the energy shared among the clusters (reduced over
-// the warp before the atomics); the sums over the nodes, and where given, each node's
-// stress, compression and energy.
+// One block per patch of kSoilPatch x kSoilPatch columns and layer (blockIdx.y), one
+// thread per node: the patch's clusters (ClusterUsed, as on the CPU) staged as lists
+// of indices in shared memory; stress, compaction, and the energy shared among the
+// clusters (reduced over the warp before the atomics);
+// the sums over the nodes, and where given, each node's stress, compression and energy.
 __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
-                                    int total, int group, float ratio, const float* layer_z, float dt, float* stress,
+                                    int total, float ratio, const float* layer_z, float dt, float* stress,
                                     float* compression, float* energy_out, double* share, int* error,
                                     unsigned long long* pairs, NodeSums* sums) {
   __shared__ int list[kList];
   __shared__ int count;
-  __shared__ int overflow;
   __shared__ int warp_counts[kThreads / 32];
   __shared__ int sizes[3];
-  // The walk's frontier (3 x tree.cap ints), or the derivation's marks (one bit per cluster).
-  extern __shared__ int dynamic_shared[];
-  unsigned* marks = reinterpret_cast<unsigned*>(dynamic_shared);
-  const int words = (total + 31) / 32;
-  const bool derive = tree.cap == 0 && group > 1;
+  extern __shared__ int frontier[];  // 3 x tree.cap ints
   const ClusterCell* cells = tree.cells;
+  const int k = int(blockIdx.y);
   const int patches_x = (r.nx + kSoilPatch - 1) / kSoilPatch;
   const int px = int(blockIdx.x) % patches_x, py = int(blockIdx.x) / patches_x;
   const int i = px * kSoilPatch + int(threadIdx.x) % kSoilPatch, j = py * kSoilPatch + int(threadIdx.x) / kSoilPatch;
   const bool live = i < r.nx && j < r.ny;
   const size_t column = live ? size_t(j) * size_t(r.nx) + size_t(i) : 0;
+  const size_t node = column * size_t(r.layers) + size_t(k);
   SoilRegionView view;
   view.nx = r.nx;
   view.ny = r.ny;
@@ -364,82 +291,46 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   view.origin_x = r.origin_x;
   view.origin_y = r.origin_y;
   const PatchBox box = SoilPatchBox(view, px, py);
+  const float z_choice = layer_z[k];
+  const float depth = live ? depths[node] : 1.0f;
   const float cx = AddRn(r.origin_x, MulRn(float(i), r.spacing));  // as the CPU's ColumnX, unfused
   const float cy = AddRn(r.origin_y, MulRn(float(j), r.spacing));
   const SoilConstants s = r.constants[live ? r.soil_class[column] : 0];
-  const float area = r.spacing * r.spacing;
-  const int live_columns = __syncthreads_count(live);
-  if (derive) {
-    for (int w = int(threadIdx.x); w < words; w += kThreads) marks[w] = 0u;
-  }
   // The clusters this block summed (for the pair count): every thread sees the same
-  // lists, so each counts them in a register (no shared write inside the walk).
-  long long used_here = 0;
-  double compacted = 0, energy_sum = 0;
-  float peak = 0;
-  bool complete = false;  // list holds the layer above's clusters, all of them
-  const int k0 = int(blockIdx.y) * group, k1 = min(r.layers, k0 + group);
-  for (int k = k0; k < k1; ++k) {
-    const size_t node = column * size_t(r.layers) + size_t(k);
-    const float z_choice = layer_z[k];
-    const float depth = live ? depths[node] : 1.0f;
-    const float v = live ? ConcentrationFactor(s, r.nodes[node].density) : 3.0f;
-    if (tree.cap == 0) {
-      if (derive && complete) {
-        DeriveUsedClusters(cells, box, z_choice, ratio, list, &count, marks, words, warp_counts);
-      } else {
-        complete = ScanUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, &overflow);
-      }
+  // chunks, so each counts them in a register (no shared write inside the walk).
+  int used_here = 0;
+  const float v = live ? ConcentrationFactor(s, r.nodes[node].density) : 3.0f;
+  float sigma = 0, positive = 0;
+  auto walk = [&](auto consume) {
+    if (tree.cap > 0) {
+      WalkClusters(tree, box, z_choice, ratio, list, &count, frontier, warp_counts, sizes, error, consume);
+    } else {
+      ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, consume);
     }
-    // Every thread calls it; consume(list, n) runs in all of them, for the whole list
-    // or chunk by chunk.
-    auto walk = [&](auto consume) {
-      if (tree.cap > 0) {
-        WalkClusters(tree, box, z_choice, ratio, list, &count, dynamic_shared, warp_counts, sizes, error, consume);
-      } else if (complete) {
-        consume(list, count);
-      } else {
-        ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, consume);
-      }
-    };
-    float sigma = 0, positive = 0;
-    walk([&](const int* l, int n) {
-      used_here += n;
-      if (!live) return;
-      for (int m = 0; m < n; ++m) {
-        const SurfaceLoad& L = loads[l[m]];
-        const float p = LoadStress(L, v, cx - L.x, cy - L.y, depth);
-        sigma += p;
-        positive += fmaxf(p, 0.0f);
-      }
-    });
-    float energy = 0;
-    if (live) {
-      if (stress) stress[node] = sigma;
-      const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[node]);
-      energy = step.energy;
-      compacted += double(step.compression) * double(area);
-      energy_sum += energy;
-      peak = fmaxf(peak, fmaxf(sigma, 0.0f));
-      if (compression) compression[node] = step.compression;
-      if (energy_out) energy_out[node] = step.energy;
+  };
+  walk([&](const int* l, int n) {
+    used_here += n;
+    if (!live) return;
+    for (int m = 0; m < n; ++m) {
+      const SurfaceLoad& L = loads[l[m]];
+      const float p = LoadStress(L, v, cx - L.x, cy - L.y, depth);
+      sigma += p;
+      positive += fmaxf(p, 0.0f);
     }
-    // The energy's shares: a second pass over the clusters, only in blocks with energy.
-    if (__syncthreads_or(energy > 0.0f)) {
-      const float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
-      walk([&](const int* l, int n) {
-        for (int m = 0; m < n; ++m) {
-          const SurfaceLoad& L = loads[l[m]];
-          float part = 0;
-          if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, cx - L.x, cy - L.y, depth), 0.0f);
-          for (int offset = 16; offset > 0; offset >>= 1) part += __shfl_down_sync(0xffffffffu, part, offset);
-          if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&share[l[m]], double(part));
-        }
-      });
-    }
-    // The list's last readers are done before the next layer rewrites it.
-    __syncthreads();
+  });
+  float energy = 0;
+  double compacted = 0;
+  const float area = r.spacing * r.spacing;
+  if (live) {
+    if (stress) stress[node] = sigma;
+    const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[node]);
+    energy = step.energy;
+    compacted = double(step.compression) * double(area);
+    if (compression) compression[node] = step.compression;
+    if (energy_out) energy_out[node] = step.energy;
   }
+  double energy_sum = energy;
+  float peak = live ? fmaxf(sigma, 0.0f) : 0.0f;
   for (int offset = 16; offset > 0; offset >>= 1) {
     compacted += __shfl_down_sync(0xffffffffu, compacted, offset);
     energy_sum += __shfl_down_sync(0xffffffffu, energy_sum, offset);
@@ -450,7 +341,20 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     if (energy_sum != 0) atomicAdd(&sums->vertical_energy, energy_sum);
     if (peak > 0.0f) atomicMax(&sums->max_stress, __float_as_uint(peak));
   }
+  const int live_columns = __syncthreads_count(live);
   if (threadIdx.x == 0) atomicAdd(pairs, (unsigned long long)used_here * (unsigned long long)live_columns);
+  // The energy's shares: a second pass over the clusters, only in blocks with energy.
+  if (!__syncthreads_or(energy > 0.0f)) return;
+  const float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
+  walk([&](const int* l, int n) {
+    for (int m = 0; m < n; ++m) {
+      const SurfaceLoad& L = loads[l[m]];
+      float part = 0;
+      if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, cx - L.x, cy - L.y, depth), 0.0f);
+      for (int offset = 16; offset > 0; offset >>= 1) part += __shfl_down_sync(0xffffffffu, part, offset);
+      if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&share[l[m]], double(part));
+    }
+  });
 }
 
 // The clusters' frontier capacity for the walk (0: scan every cluster), and the
@@ -463,24 +367,20 @@ int WalkCapacity(const SoilRegionView& r, const ClusterHierarchy& h, float ratio
 
 // The vertical step's kernels for one region on `stream`: the nodes' depths, then
 // stress, compaction and energy. stress, compression and energy may be null.
-// layer_group: layers per block (0: kLayerGroup), see StressAndCompaction.
 Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_depth, const SurfaceLoad* d_loads,
                       const ClusterTree& tree, int total, float ratio, const float* d_layer_z, float dt,
                       float* d_stress, float* d_compression, float* d_energy, double* d_share, int* d_error,
-                      unsigned long long* d_pairs, NodeSums* d_sums, int layer_group = 0) {
+                      unsigned long long* d_pairs, NodeSums* d_sums) {
   const size_t nodes = size_t(dr.nx) * dr.ny * dr.layers;
   NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
   const unsigned patches = unsigned(((dr.nx + kSoilPatch - 1) / kSoilPatch) * ((dr.ny + kSoilPatch - 1) / kSoilPatch));
-  int group = std::max(1, std::min(layer_group > 0 ? layer_group : kLayerGroup, int(dr.layers)));
-  const size_t marks = size_t((total + 31) / 32) * sizeof(unsigned);
-  if (tree.cap == 0 && marks > kMaxFrontierBytes) group = 1;  // no room for the marks: every layer scans
-  const dim3 grid(patches, unsigned((dr.layers + group - 1) / group));
-  const size_t dynamic = tree.cap > 0 ? size_t(tree.cap) * 3 * sizeof(int) : (group > 1 ? marks : 0);
+  const dim3 grid(patches, unsigned(dr.layers));
+  const size_t dynamic = size_t(tree.cap) * 3 * sizeof(int);
   if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
     VTIM_CUDA_OK(cudaFuncSetAttribute(StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
                  "shared memory attribute");
   }
-  StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, group, ratio, d_layer_z, dt,
+  StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
                                                            d_stress, d_compression, d_energy, d_share, d_error,
                                                            d_pairs, d_sums);
   VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
@@ -509,7 +409,7 @@ bool CudaDeviceAvailable(std::string* name) {
 Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy,
-                                  float cluster_ratio, bool walk_cluster_tree, int layer_group) {
+                                  float cluster_ratio, bool walk_cluster_tree) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   const size_t nodes = r.node_count(), columns = r.column_count();
   // The clusters of the superposition (host, the CPU's function), flat.
@@ -585,8 +485,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
     const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap};
     VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio, d_layer_z, dt,
-                                        d_stress, d_compression, d_energy, d_share, d_error, d_pairs, d_sums,
-                                        layer_group));
+                                        d_stress, d_compression, d_energy, d_share, d_error, d_pairs, d_sums));
     cudaEventRecord(e2, stream);
     // The walk's flag before anything comes back: a failed step leaves the region as it was.
     int error = 0;

@@ -33,11 +33,10 @@ struct CudaStepTiming {
 // cluster_ratio: as SoilStepOptions::cluster_ratio (0: the exact direct sum); the
 // clusters and their cells are built on the host by the CPU's function, and each
 // block chooses its clusters with the same ClusterUsed: by testing every cluster
-// (the default, verified on the device) for the first of each group of layer_group
-// layers (0: the default, 6) and deriving the others' from the layer above (the same
-// set: a deeper layer is farther from every cluster), or with walk_cluster_tree by
-// walking the tree from the top for every layer (the same set with about as many
-// tests as clusters used). layer_group 1: every layer scans.
+// (the default, verified on the device), or with walk_cluster_tree by walking the
+// tree from the top (the same set with about as many tests as clusters used; written
+// after the last device run, so not yet verified there: gpu_test and gpu_soil_bench
+// run both).
 // Advances the region's nodes by dt under the loads (compaction only: on this path,
 // for tests and the engine's copy mode, shear and bulldozing stay on the host). Writes the per-node stress
 // (Pa), per-load vertical energy (J), and where given the per-node compression (m)
@@ -46,7 +45,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vecto
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression = nullptr,
                                   std::vector<float>* energy = nullptr, float cluster_ratio = 0.0f,
-                                  bool walk_cluster_tree = false, int layer_group = 0);
+                                  bool walk_cluster_tree = false);
 
 // The nodes of soil tiles resident on the device, and the step of regions gathered
 // from them (compaction, then shear and bulldozing). A tile's nodes live in a slot (one allocation of its node

@@ -170,25 +170,6 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
   }
   std::printf("tree walk r = 0.25: stress vs CPU clusters %.3g Pa; kernel %.3f ms (scan %.3f ms)\n", walk_vs_cpu,
               walk_timing.kernel_ms, timing.kernel_ms);
-  // Every layer scanned, or all 12 derived from the top one: the default's clusters,
-  // in the same order, so the same sums to the bit.
-  for (int group : {1, 12}) {
-    RandomRegion again(40, 40, 12, 5);
-    again.thickness.assign(12, 0.05f);
-    again.view.spacing = 0.02f;
-    std::vector<float> grouped;
-    std::vector<double> grouped_energy;
-    CudaStepTiming grouped_timing;
-    ASSERT_TRUE(StepSoilRegionVerticalCuda(again.view, loads, 0.01f, &grouped, &grouped_energy, &grouped_timing,
-                                           nullptr, nullptr, 0.25f, false, group).ok());
-    EXPECT_EQ(grouped_timing.pairs, t1.stress_pairs) << "layers per block " << group;
-    ASSERT_EQ(grouped.size(), stress.size());
-    size_t differ = 0;
-    for (size_t n = 0; n < grouped.size(); ++n) differ += grouped[n] != stress[n];
-    EXPECT_EQ(differ, 0u) << "layers per block " << group;
-    std::printf("layers per block %d: the default's pairs and stresses; kernel %.3f ms (default %.3f ms)\n", group,
-                grouped_timing.kernel_ms, timing.kernel_ms);
-  }
 }
 
 TEST_F(GpuSoilStep, ManyStepsStayCloseToTheCpu) {
