@@ -28,7 +28,7 @@ cmake --build "$build" -j"$(nproc)" --target gpu_test gpu_step_bench gpu_soil_be
   >"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 echo "== GPU tests"
 "$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
-grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|resident soil|clustered r|side slip|tire contacts|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
+grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|resident soil|clustered r|side slip|tire contacts|tree walk r|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
 if [ "${GPU_CHECK_QUICK:-0}" = 1 ]; then
   "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
   exit 0
@@ -59,7 +59,7 @@ if [ -d .device-bundle ]; then
 fi
 pack
 echo "== compute-sanitizer"
-filter='*OneStep*:*ResidentSoil*:*SideSlip*:GpuTire.*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
+filter='*OneStep*:*ResidentSoil*:*SideSlip*:GpuTire.*:*ClusteredSums*:*WalkingTheClusterTreeSteps*:DeviceCacheTest.ARepeated*:DeviceCacheTest.ManyPatches*'
 compute-sanitizer --tool memcheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/memcheck.log" 2>&1
 echo "memcheck rc=$?"; grep -E "ERROR SUMMARY|PASSED|FAILED" "$logs/memcheck.log" | tail -3
 compute-sanitizer --tool racecheck --error-exitcode 9 "$build/tests/gpu_test" --gtest_filter="$filter" >"$logs/racecheck.log" 2>&1
