@@ -74,6 +74,16 @@ echo "== GPU benchmarks"
 "$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
 "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
 pack
+if command -v ncu >/dev/null; then
+  echo "== ncu: the stress kernel of the paper's wheel (r = 0.25, scan)"
+  timeout 150 ncu --kernel-name regex:StressAndCompaction --launch-skip 1 --launch-count 1 --section SpeedOfLight \
+    --section Occupancy --section LaunchStats --section WarpStateStats --section SchedulerStats \
+    "$build/bin/gpu_soil_bench" --repeat 1 >"$logs/ncu.txt" 2>&1
+  echo "ncu rc=$?"
+  cp "$logs/ncu.txt" "$out/ncu.txt" 2>/dev/null
+  grep -E "Duration|Registers Per|Achieved Occupancy|Theoretical Occupancy|Block Limit|Compute \(SM\) Throughput|Memory Throughput|Warp Cycles Per Issued|Issued Warp|No Eligible|Stall|One or More" "$logs/ncu.txt" | head -24
+  pack
+fi
 echo "== CPU tests"
 cmake --build "$build" -j"$(nproc)" >>"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 "$build/tests/mechanics_test" >"$logs/mechanics_test.log" 2>&1; echo "mechanics_test rc=$?"; tail -1 "$logs/mechanics_test.log"

@@ -267,7 +267,9 @@ struct NodeSums {
 // of indices in shared memory; stress, compaction, and the energy shared among the
 // clusters (reduced over the warp before the atomics);
 // the sums over the nodes, and where given, each node's stress, compression and energy.
-__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
+// kMinBlocks: blocks per SM the registers must allow (__launch_bounds__; 1: no bound).
+template <int kMinBlocks>
+__global__ void __launch_bounds__(kThreads, kMinBlocks) StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
                                     int total, float ratio, const float* layer_z, float dt, float* stress,
                                     float* compression, float* energy_out, double* share, int* error,
                                     unsigned long long* pairs, NodeSums* sums) {
@@ -370,17 +372,19 @@ int WalkCapacity(const SoilRegionView& r, const ClusterHierarchy& h, float ratio
 Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_depth, const SurfaceLoad* d_loads,
                       const ClusterTree& tree, int total, float ratio, const float* d_layer_z, float dt,
                       float* d_stress, float* d_compression, float* d_energy, double* d_share, int* d_error,
-                      unsigned long long* d_pairs, NodeSums* d_sums) {
+                      unsigned long long* d_pairs, NodeSums* d_sums, int min_blocks = 0) {
   const size_t nodes = size_t(dr.nx) * dr.ny * dr.layers;
   NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
   const unsigned patches = unsigned(((dr.nx + kSoilPatch - 1) / kSoilPatch) * ((dr.ny + kSoilPatch - 1) / kSoilPatch));
   const dim3 grid(patches, unsigned(dr.layers));
   const size_t dynamic = size_t(tree.cap) * 3 * sizeof(int);
+  // The kernel as built for min_blocks per SM (0: the default, no register bound).
+  const auto kernel = min_blocks >= 16 ? StressAndCompaction<16> : StressAndCompaction<1>;
   if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
-    VTIM_CUDA_OK(cudaFuncSetAttribute(StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
+    VTIM_CUDA_OK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
                  "shared memory attribute");
   }
-  StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
+  kernel<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
                                                            d_stress, d_compression, d_energy, d_share, d_error,
                                                            d_pairs, d_sums);
   VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
@@ -409,7 +413,7 @@ bool CudaDeviceAvailable(std::string* name) {
 Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy,
-                                  float cluster_ratio, bool walk_cluster_tree) {
+                                  float cluster_ratio, bool walk_cluster_tree, int min_blocks) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   const size_t nodes = r.node_count(), columns = r.column_count();
   // The clusters of the superposition (host, the CPU's function), flat.
@@ -485,7 +489,8 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
     const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap};
     VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio, d_layer_z, dt,
-                                        d_stress, d_compression, d_energy, d_share, d_error, d_pairs, d_sums));
+                                        d_stress, d_compression, d_energy, d_share, d_error, d_pairs, d_sums,
+                                        min_blocks));
     cudaEventRecord(e2, stream);
     // The walk's flag before anything comes back: a failed step leaves the region as it was.
     int error = 0;
