@@ -1,7 +1,8 @@
-// The vertical part of a soil step on the GPU: the superposed stress of every load on
-// every node (the CPU's tree code of clusters, or the exact direct sum) and each node's
-// compaction, energy and power, with the energy shared among the loads, from the same
-// host/device functions as StepSoilRegion. Host API without CUDA types, so that the
+// A soil step on the GPU: the superposed stress of every load on every node (the CPU's
+// tree code of clusters, or the exact direct sum) and each node's compaction, energy
+// and power, with the energy shared among the loads; in the engine's resident step
+// also each contact's shear and bulldozing; from the same host/device functions as
+// StepSoilRegion. Host API without CUDA types, so that the
 // engine and the tests include it from plain C++.
 //
 // StepSoilRegionVerticalCuda copies a region in and out around the kernels (tests
