@@ -49,22 +49,23 @@ int main(int argc, char** argv) {
   std::printf("device: %s\n", name.c_str());
   std::printf("one wheel: %zu nodes x %zu loads = %.3g direct pairs\n", nodes.size(), loads.size(),
               double(nodes.size()) * double(loads.size()));
-  // (ratio, walk, blocks per SM the kernel's registers must allow: 0 no bound).
+  // (ratio, walk, each patch's clusters with their layers found first; false: every
+  // block tests every cluster).
   struct Case {
     float ratio;
     bool walk;
-    int min_blocks;
+    bool ranges;
   };
-  const Case cases[] = {{0.0f, false, 0}, {0.25f, false, 0}, {0.25f, false, 16}, {0.25f, true, 0},
-                        {0.25f, true, 16}, {0.5f, false, 0}, {0.5f, true, 0}};
-  for (auto [ratio, walk, min_blocks] : cases) {
+  const Case cases[] = {{0.0f, false, true}, {0.25f, false, true}, {0.25f, false, false}, {0.25f, true, false},
+                        {0.5f, false, true},  {0.5f, false, false}, {0.5f, true, false}};
+  for (auto [ratio, walk, ranges] : cases) {
     std::vector<float> stress;
     std::vector<double> energy;
     CudaStepTiming t;
     double best_kernel = 1e30, best_total = 1e30;
     for (int r = 0; r < repeat; ++r) {
       std::fill(nodes.begin(), nodes.end(), RestingNode(1250));
-      if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t, nullptr, nullptr, ratio, walk, min_blocks).ok()) {
+      if (!StepSoilRegionVerticalCuda(region, loads, 1e-3f, &stress, &energy, &t, nullptr, nullptr, ratio, walk, ranges).ok()) {
         return 1;
       }
       best_kernel = std::min(best_kernel, t.kernel_ms);
@@ -74,7 +75,7 @@ int main(int argc, char** argv) {
     const double pairs = double(t.pairs);
     std::printf("cluster ratio %.2f (%s%s): %.3g pairs, kernel (best of %d) %.3f ms = %.3g pairs/s, with copies "
                 "%.3f ms; 8 wheels %.2f ms (target 1.0 ms)\n",
-                ratio, walk ? "tree walk" : "scan", min_blocks ? ", 64 registers" : "", pairs, repeat, best_kernel,
+                ratio, walk ? "tree walk" : "scan", walk ? "" : ranges ? " of each patch's clusters and layers" : " of every cluster", pairs, repeat, best_kernel,
                 pairs / (best_kernel * 1e-3), best_total, 8 * best_kernel);
   }
   return 0;

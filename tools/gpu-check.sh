@@ -28,7 +28,7 @@ cmake --build "$build" -j"$(nproc)" --target gpu_test gpu_step_bench gpu_soil_be
   >"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 echo "== GPU tests"
 "$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
-grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|resident soil|clustered r|side slip|tire contacts|tree walk r|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
+grep -E "device:|device cache:|1e5 points|one step|60 steps|30 wheel steps|resident soil|clustered r|side slip|tire contacts|tree walk r|clusters of each patch|^\[  (PASSED|FAILED|SKIPPED) |Failure" "$logs/gpu_test.log" | head -40
 if [ "${GPU_CHECK_QUICK:-0}" = 1 ]; then
   "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
   exit 0

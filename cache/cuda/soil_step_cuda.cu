@@ -91,21 +91,23 @@ __global__ void ApplyContactMoves(SoilRegionView r, const ContactMove* moves, in
 // most kList indices (in increasing flat order, as on the CPU). Every thread of the
 // block calls it; consume(list, count) runs in all of them.
 constexpr int kList = 512;
-template <typename Consume>
-__device__ void ForUsedClusters(const ClusterCell* cells, int total, const PatchBox& box, float z, float ratio,
-                                int* list, int* count, int* warp_counts, Consume consume) {
+// pick(m) for m in [0, total): the cluster entry m stands for where it is used, else
+// -1 (in increasing cluster order as m grows).
+template <typename Pick, typename Consume>
+__device__ void ForPickedClusters(int total, Pick pick, int* list, int* count, int* warp_counts, Consume consume) {
   const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
   if (threadIdx.x == 0) *count = 0;
   __syncthreads();
   for (int base = 0; base < total; base += kThreads) {
-    const int i = base + int(threadIdx.x);
-    const bool used = i < total && ClusterUsed(cells, i, box, z, ratio);
+    const int m = base + int(threadIdx.x);
+    const int c = m < total ? pick(m) : -1;
+    const bool used = c >= 0;
     const unsigned mask = __ballot_sync(0xffffffffu, used);
     if (lane == 0) warp_counts[warp] = __popc(mask);
     __syncthreads();
     int before = *count;
     for (int w = 0; w < warp; ++w) before += warp_counts[w];
-    if (used) list[before + __popc(mask & ((1u << lane) - 1u))] = i;
+    if (used) list[before + __popc(mask & ((1u << lane) - 1u))] = c;
     __syncthreads();
     if (threadIdx.x == 0) {
       for (int w = 0; w < kThreads / 32; ++w) *count += warp_counts[w];
@@ -124,6 +126,71 @@ __device__ void ForUsedClusters(const ClusterCell* cells, int total, const Patch
   __syncthreads();
 }
 
+// Every cluster tested (ClusterUsed over all of them, as the CPU's scan).
+template <typename Consume>
+__device__ void ForUsedClusters(const ClusterCell* cells, int total, const PatchBox& box, float z, float ratio,
+                                int* list, int* count, int* warp_counts, Consume consume) {
+  ForPickedClusters(
+      total, [&](int i) { return ClusterUsed(cells, i, box, z, ratio) ? i : -1; }, list, count, warp_counts, consume);
+}
+
+// The first layer at which cluster c is far enough for the patch (layers: none of
+// them): ClusterFar only grows with depth (z_k increases), so a bisection finds it.
+__device__ int FirstFarLayer(const ClusterCell& c, const PatchBox& box, const float* layer_z, int layers, float ratio) {
+  int lo = 0, hi = layers;
+  while (lo < hi) {
+    const int mid = (lo + hi) >> 1;
+    if (ClusterFar(c, box, layer_z[mid], ratio)) {
+      hi = mid;
+    } else {
+      lo = mid + 1;
+    }
+  }
+  return lo;
+}
+
+// Per patch (one block each): the clusters its nodes use in some layer, and in which.
+// ClusterUsed at layer k is far(c) and not far(parent), so c is used exactly in the
+// layers [FirstFarLayer(c), FirstFarLayer(parent)) (to the last layer where it has no
+// parent). Written in increasing cluster order to ranges[patch * total + m] as
+// (cluster, first | end << 16), their number to range_count[patch]; the stress
+// kernel's blocks then test these few entries, not every cluster.
+__global__ void PatchClusterRanges(SoilRegionView view, const ClusterCell* cells, int total, const float* layer_z,
+                                   float ratio, int2* ranges, int* range_count) {
+  __shared__ int count;
+  __shared__ int warp_counts[kThreads / 32];
+  const int patches_x = SoilPatchesX(view);
+  const int px = int(blockIdx.x) % patches_x, py = int(blockIdx.x) / patches_x;
+  const PatchBox box = SoilPatchBox(view, px, py);
+  const int layers = view.layers;
+  int2* out = ranges + size_t(blockIdx.x) * size_t(total);
+  if (threadIdx.x == 0) count = 0;
+  __syncthreads();
+  for (int base = 0; base < total; base += kThreads) {
+    const int c = base + int(threadIdx.x);
+    int first = layers, end = layers;
+    if (c < total) {
+      first = FirstFarLayer(cells[c], box, layer_z, layers, ratio);
+      if (first < layers && cells[c].parent >= 0) end = FirstFarLayer(cells[cells[c].parent], box, layer_z, layers, ratio);
+    }
+    // Appended in thread order; each thread writes its own entry after the barrier.
+    const bool used = first < end;
+    const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
+    const unsigned mask = __ballot_sync(0xffffffffu, used);
+    if (lane == 0) warp_counts[warp] = __popc(mask);
+    __syncthreads();
+    int at = count;
+    for (int w = 0; w < warp; ++w) at += warp_counts[w];
+    if (used) out[at + __popc(mask & ((1u << lane) - 1u))] = make_int2(c, first | (end << 16));
+    __syncthreads();
+    if (threadIdx.x == 0) {
+      for (int w = 0; w < kThreads / 32; ++w) count += warp_counts[w];
+    }
+    __syncthreads();
+  }
+  if (threadIdx.x == 0) range_count[blockIdx.x] = count;
+}
+
 // The cluster tree on the device: each level's clusters in their parents' order, so
 // a cluster's children are one run of the level below.
 struct ClusterTree {
@@ -132,6 +199,10 @@ struct ClusterTree {
   const int* child_count;
   int top_first, top_count;
   int cap;  // frontier capacity (FrontierBound); 0: walk by scanning every cluster
+  // Where cap is 0: each patch's clusters with their layers (PatchClusterRanges), or
+  // null to test every cluster in every block.
+  const int2* ranges;
+  const int* range_count;
 };
 
 // Appends the threads' flagged values to out[*size] in thread order (deterministic).
@@ -267,9 +338,7 @@ struct NodeSums {
 // of indices in shared memory; stress, compaction, and the energy shared among the
 // clusters (reduced over the warp before the atomics);
 // the sums over the nodes, and where given, each node's stress, compression and energy.
-// kMinBlocks: blocks per SM the registers must allow (__launch_bounds__; 1: no bound).
-template <int kMinBlocks>
-__global__ void __launch_bounds__(kThreads, kMinBlocks) StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
+__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
                                     int total, float ratio, const float* layer_z, float dt, float* stress,
                                     float* compression, float* energy_out, double* share, int* error,
                                     unsigned long long* pairs, NodeSums* sums) {
@@ -306,6 +375,15 @@ __global__ void __launch_bounds__(kThreads, kMinBlocks) StressAndCompaction(Devi
   auto walk = [&](auto consume) {
     if (tree.cap > 0) {
       WalkClusters(tree, box, z_choice, ratio, list, &count, frontier, warp_counts, sizes, error, consume);
+    } else if (tree.ranges) {
+      const int2* mine = tree.ranges + size_t(blockIdx.x) * size_t(total);
+      ForPickedClusters(
+          tree.range_count[blockIdx.x],
+          [&](int m) {
+            const int2 e = mine[m];
+            return k >= (e.y & 0xffff) && k < (e.y >> 16) ? e.x : -1;
+          },
+          list, &count, warp_counts, consume);
     } else {
       ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, consume);
     }
@@ -359,6 +437,14 @@ __global__ void __launch_bounds__(kThreads, kMinBlocks) StressAndCompaction(Devi
   });
 }
 
+// Entries of the patches' cluster ranges (PatchClusterRanges: patches x clusters), or
+// 0 where they would take more than 512 MiB (every block then tests every cluster).
+size_t RangeEntries(const SoilRegionView& r, size_t clusters) {
+  const size_t entries = size_t(SoilPatchesX(r)) * size_t(SoilPatchesY(r)) * clusters;
+  if (r.layers > 32767 || entries * sizeof(int2) > (size_t(512) << 20)) return 0;
+  return entries;
+}
+
 // The clusters' frontier capacity for the walk (0: scan every cluster), and the
 // dynamic shared memory it needs.
 int WalkCapacity(const SoilRegionView& r, const ClusterHierarchy& h, float ratio, bool walk) {
@@ -372,19 +458,29 @@ int WalkCapacity(const SoilRegionView& r, const ClusterHierarchy& h, float ratio
 Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_depth, const SurfaceLoad* d_loads,
                       const ClusterTree& tree, int total, float ratio, const float* d_layer_z, float dt,
                       float* d_stress, float* d_compression, float* d_energy, double* d_share, int* d_error,
-                      unsigned long long* d_pairs, NodeSums* d_sums, int min_blocks = 0) {
+                      unsigned long long* d_pairs, NodeSums* d_sums) {
   const size_t nodes = size_t(dr.nx) * dr.ny * dr.layers;
   NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
   const unsigned patches = unsigned(((dr.nx + kSoilPatch - 1) / kSoilPatch) * ((dr.ny + kSoilPatch - 1) / kSoilPatch));
+  if (tree.cap == 0 && tree.ranges && total > 0) {
+    SoilRegionView view;
+    view.nx = dr.nx;
+    view.ny = dr.ny;
+    view.layers = dr.layers;
+    view.spacing = dr.spacing;
+    view.origin_x = dr.origin_x;
+    view.origin_y = dr.origin_y;
+    PatchClusterRanges<<<patches, kThreads, 0, stream>>>(view, tree.cells, total, d_layer_z, ratio,
+                                                         const_cast<int2*>(tree.ranges),
+                                                         const_cast<int*>(tree.range_count));
+  }
   const dim3 grid(patches, unsigned(dr.layers));
   const size_t dynamic = size_t(tree.cap) * 3 * sizeof(int);
-  // The kernel as built for min_blocks per SM (0: the default, no register bound).
-  const auto kernel = min_blocks >= 16 ? StressAndCompaction<16> : StressAndCompaction<1>;
   if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
-    VTIM_CUDA_OK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
+    VTIM_CUDA_OK(cudaFuncSetAttribute(StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
                  "shared memory attribute");
   }
-  kernel<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
+  StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
                                                            d_stress, d_compression, d_energy, d_share, d_error,
                                                            d_pairs, d_sums);
   VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
@@ -413,7 +509,7 @@ bool CudaDeviceAvailable(std::string* name) {
 Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy,
-                                  float cluster_ratio, bool walk_cluster_tree, int min_blocks) {
+                                  float cluster_ratio, bool walk_cluster_tree, bool cluster_ranges) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   const size_t nodes = r.node_count(), columns = r.column_count();
   // The clusters of the superposition (host, the CPU's function), flat.
@@ -487,10 +583,17 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, all.size()) * sizeof(double), stream), "memset");
     cudaEventRecord(e1, stream);
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
-    const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap};
+    int2* d_ranges = nullptr;
+    int* d_range_count = nullptr;
+    const size_t range_entries = cluster_ranges ? RangeEntries(r, all.size()) : 0;
+    if (range_entries > 0) {
+      VTIM_RETURN_IF_ERROR(w.Get(17, &d_ranges, range_entries));
+      VTIM_RETURN_IF_ERROR(w.Get(18, &d_range_count, size_t(SoilPatchesX(r)) * size_t(SoilPatchesY(r))));
+    }
+    const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap, d_ranges,
+                           d_range_count};
     VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio, d_layer_z, dt,
-                                        d_stress, d_compression, d_energy, d_share, d_error, d_pairs, d_sums,
-                                        min_blocks));
+                                        d_stress, d_compression, d_energy, d_share, d_error, d_pairs, d_sums));
     cudaEventRecord(e2, stream);
     // The walk's flag before anything comes back: a failed step leaves the region as it was.
     int error = 0;
@@ -726,9 +829,16 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
                             k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
                             static_cast<const SoilConstants*>(in(at_const))};
+      int2* d_ranges = nullptr;
+      int* d_range_count = nullptr;
+      const size_t range_entries = RangeEntries(v, h.loads.size());
+      if (range_entries > 0) {
+        VTIM_RETURN_IF_ERROR(w.Get(8, &d_ranges, range_entries));
+        VTIM_RETURN_IF_ERROR(w.Get(9, &d_range_count, size_t(SoilPatchesX(v)) * size_t(SoilPatchesY(v))));
+      }
       const ClusterTree tree{static_cast<const ClusterCell*>(in(at_cells)), static_cast<const int*>(in(at_first)),
                              static_cast<const int*>(in(at_count)), h.top_first, h.top_count,
-                             WalkCapacity(v, h, cluster_ratio, walk_cluster_tree)};
+                             WalkCapacity(v, h, cluster_ratio, walk_cluster_tree), d_ranges, d_range_count};
       VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, static_cast<const SurfaceLoad*>(in(at_loads)), tree,
                                           int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
                                           nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,

@@ -38,8 +38,10 @@ struct CudaStepTiming {
 // tree from the top (the same set with about as many tests as clusters used; written
 // after the last device run, so not yet verified there: gpu_test and gpu_soil_bench
 // run both).
-// min_blocks 16: the stress kernel built for 16 blocks per SM (64 registers a thread;
-// for the benchmark's comparison), else without a register bound.
+// Without the walk, a first kernel finds for each patch the clusters its nodes use
+// in some layer and the layers in which (ClusterFar only grows with depth), so that
+// each block of the stress kernel tests those few; cluster_ranges false: every block
+// tests every cluster (the benchmark's comparison). The same set either way.
 // Advances the region's nodes by dt under the loads (compaction only: on this path,
 // for tests and the engine's copy mode, shear and bulldozing stay on the host). Writes the per-node stress
 // (Pa), per-load vertical energy (J), and where given the per-node compression (m)
@@ -48,7 +50,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& region, const std::vecto
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression = nullptr,
                                   std::vector<float>* energy = nullptr, float cluster_ratio = 0.0f,
-                                  bool walk_cluster_tree = false, int min_blocks = 0);
+                                  bool walk_cluster_tree = false, bool cluster_ranges = true);
 
 // The nodes of soil tiles resident on the device, and the step of regions gathered
 // from them (compaction, then shear and bulldozing). A tile's nodes live in a slot (one allocation of its node

@@ -170,6 +170,23 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
   }
   std::printf("tree walk r = 0.25: stress vs CPU clusters %.3g Pa; kernel %.3f ms (scan %.3f ms)\n", walk_vs_cpu,
               walk_timing.kernel_ms, timing.kernel_ms);
+  // Every block testing every cluster (no ranges per patch): the same clusters in the
+  // same order, so the same stresses to the bit.
+  RandomRegion every(40, 40, 12, 5);
+  every.thickness.assign(12, 0.05f);
+  every.view.spacing = 0.02f;
+  std::vector<float> scanned;
+  std::vector<double> scanned_energy;
+  CudaStepTiming scan_timing;
+  ASSERT_TRUE(StepSoilRegionVerticalCuda(every.view, loads, 0.01f, &scanned, &scanned_energy, &scan_timing, nullptr,
+                                         nullptr, 0.25f, false, false).ok());
+  EXPECT_EQ(scan_timing.pairs, t1.stress_pairs);
+  ASSERT_EQ(scanned.size(), stress.size());
+  size_t differ = 0;
+  for (size_t n = 0; n < scanned.size(); ++n) differ += scanned[n] != stress[n];
+  EXPECT_EQ(differ, 0u) << "of " << scanned.size() << " nodes";
+  std::printf("clusters of each patch and their layers: the scan's stresses to the bit; kernel %.3f ms (testing every "
+              "cluster %.3f ms)\n", timing.kernel_ms, scan_timing.kernel_ms);
 }
 
 TEST_F(GpuSoilStep, ManyStepsStayCloseToTheCpu) {
