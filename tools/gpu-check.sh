@@ -11,6 +11,8 @@
 # every section (one file comes back; a run stopped at its limit brings back what it
 # had logged).
 # GPU_CHECK_QUICK=1: only the build, the GPU tests and the soil-step benchmark.
+# GPU_CHECK_KERNELS=1: the build, the GPU tests, both step benchmarks and the
+# sanitizers (no gRPC, no CPU tests, no profiles).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 out="${OUT:-$PWD/gpu-check-output}"
@@ -37,7 +39,10 @@ pack
 echo "== the paper's step through the engines"
 "$build/bin/gpu_step_bench" --steps 20 --cpu-steps 3 2>&1 | tee "$logs/gpu_step_bench.log"
 pack
-if [ -d .device-bundle ]; then
+if [ "${GPU_CHECK_KERNELS:-0}" = 1 ]; then
+  "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
+fi
+if [ -d .device-bundle ] && [ "${GPU_CHECK_KERNELS:-0}" != 1 ]; then
   echo "== vtim-server over gRPC (bundle built on the development machine)"
   export LD_LIBRARY_PATH="$PWD/.device-bundle/lib"
   bin=.device-bundle/bin
@@ -70,6 +75,7 @@ grep -E -A1 "Race reported|access at|hazard" "$logs/racecheck.log" | sed -E 's/0
   | cut -c1-240 | sort | uniq -c | sort -rn | head -40 >"$out/racecheck-hazards.txt"
 head -16 "$out/racecheck-hazards.txt"
 pack
+if [ "${GPU_CHECK_KERNELS:-0}" = 1 ]; then exit 0; fi
 echo "== GPU benchmarks"
 "$build/bin/gpu_query_bench" --repeat 20 2>&1 | tee "$logs/gpu_query_bench.log"
 "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
