@@ -438,11 +438,28 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
 }
 
 // Entries of the patches' cluster ranges (PatchClusterRanges: patches x clusters), or
-// 0 where they would take more than 512 MiB (every block then tests every cluster).
+// 0 where they would take more than 64 MiB (8 MiB for a paper wheel's region; every
+// block then tests every cluster, the same set).
 size_t RangeEntries(const SoilRegionView& r, size_t clusters) {
   const size_t entries = size_t(SoilPatchesX(r)) * size_t(SoilPatchesY(r)) * clusters;
-  if (r.layers > 32767 || entries * sizeof(int2) > (size_t(512) << 20)) return 0;
+  if (r.layers > 32767 || entries * sizeof(int2) > (size_t(64) << 20)) return 0;
   return entries;
+}
+
+// The ranges' buffers (slots `slot` and `slot + 1` of w) where the scan uses them
+// (cap 0) and they fit; else null, and every block tests every cluster (the same set:
+// a failed allocation costs time, not the step).
+void RangeBuffers(Workspace& w, int slot, const SoilRegionView& r, size_t clusters, int cap, int2** ranges,
+                  int** count) {
+  *ranges = nullptr;
+  *count = nullptr;
+  const size_t entries = cap == 0 ? RangeEntries(r, clusters) : 0;
+  if (entries == 0) return;
+  if (!w.Get(slot, ranges, entries).ok() ||
+      !w.Get(slot + 1, count, size_t(SoilPatchesX(r)) * size_t(SoilPatchesY(r))).ok()) {
+    *ranges = nullptr;
+    *count = nullptr;
+  }
 }
 
 // The clusters' frontier capacity for the walk (0: scan every cluster), and the
@@ -585,11 +602,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
     DeviceRegion dr{r.nx, r.ny, r.layers, r.spacing, r.origin_x, r.origin_y, d_thickness, d_nodes, d_class, d_constants};
     int2* d_ranges = nullptr;
     int* d_range_count = nullptr;
-    const size_t range_entries = cluster_ranges ? RangeEntries(r, all.size()) : 0;
-    if (range_entries > 0) {
-      VTIM_RETURN_IF_ERROR(w.Get(17, &d_ranges, range_entries));
-      VTIM_RETURN_IF_ERROR(w.Get(18, &d_range_count, size_t(SoilPatchesX(r)) * size_t(SoilPatchesY(r))));
-    }
+    if (cluster_ranges) RangeBuffers(w, 17, r, all.size(), cap, &d_ranges, &d_range_count);
     const ClusterTree tree{d_cells, d_child_first, d_child_count, h.top_first, h.top_count, cap, d_ranges,
                            d_range_count};
     VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, d_loads, tree, int(all.size()), cluster_ratio, d_layer_z, dt,
@@ -820,6 +833,10 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       cudaStream_t stream = w.stream;
       VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
       VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
+      // ContactStep writes the contacts' forces and energy; the rest of each response
+      // is zero (the host fills in the vertical energy, sinkage and power).
+      VTIM_CUDA_OK(cudaMemsetAsync(d_contacts, 0, std::max<size_t>(1, contacts) * sizeof(LoadResponse), stream),
+                   "memset");
       VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
       auto in = [&](size_t at) { return static_cast<void*>(d_in + at); };
       k.tiles = RegionTiles{v.nx, v.ny, v.layers, g.I0, g.J0, g.C, g.tile_x0, g.tile_y0, g.tiles_x,
@@ -829,16 +846,13 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
                             k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
                             static_cast<const SoilConstants*>(in(at_const))};
-      int2* d_ranges = nullptr;
-      int* d_range_count = nullptr;
-      const size_t range_entries = RangeEntries(v, h.loads.size());
-      if (range_entries > 0) {
-        VTIM_RETURN_IF_ERROR(w.Get(8, &d_ranges, range_entries));
-        VTIM_RETURN_IF_ERROR(w.Get(9, &d_range_count, size_t(SoilPatchesX(v)) * size_t(SoilPatchesY(v))));
-      }
+      const int cap = WalkCapacity(v, h, cluster_ratio, walk_cluster_tree);
+      int2* d_ranges;
+      int* d_range_count;
+      RangeBuffers(w, 8, v, h.loads.size(), cap, &d_ranges, &d_range_count);
       const ClusterTree tree{static_cast<const ClusterCell*>(in(at_cells)), static_cast<const int*>(in(at_first)),
-                             static_cast<const int*>(in(at_count)), h.top_first, h.top_count,
-                             WalkCapacity(v, h, cluster_ratio, walk_cluster_tree), d_ranges, d_range_count};
+                             static_cast<const int*>(in(at_count)), h.top_first, h.top_count, cap, d_ranges,
+                             d_range_count};
       VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, static_cast<const SurfaceLoad*>(in(at_loads)), tree,
                                           int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
                                           nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,

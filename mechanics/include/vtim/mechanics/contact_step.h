@@ -20,8 +20,11 @@ namespace vtim {
 
 // The columns whose centres lie in the rectangle centred at (cx, cy), `length` along
 // the unit direction (ux, uy) and `width` across it; the nearest column where no
-// centre does. Its tests are rounded one operation at a time (MulRn, AddRn), so that
-// host and device take the same columns.
+// centre does. The test of a column is rounded one operation at a time (MulRn,
+// AddRn); the rectangle itself comes from ContactStep's plain float arithmetic and
+// math functions, which the device may fuse or round differently by an ulp, so at a
+// column's edge the two backends can take a neighbouring column (the GPU tests'
+// tolerances cover it).
 struct ColumnRect {
   float cx = 0, cy = 0, ux = 0, uy = 0, half_length = 0, half_width = 0;
   int32_t i0 = 0, i1 = -1, j0 = 0, j1 = -1;  // the columns' bounding range, in the region
