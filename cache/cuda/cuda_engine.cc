@@ -73,14 +73,9 @@ class CudaEngine : public CpuEngine {
   }
 
   // Every wheel's contacts in one pair of kernels (REQUIRES: step_mu_ held).
-  Status ComputeTireContacts(const std::vector<TireJob>& jobs, float dt, bool,
+  Status ComputeTireContacts(const std::vector<TireContactJob>& jobs, float dt, bool,
                              std::vector<std::vector<ElementContact>>* out) override {
-    std::vector<TireContactJob> device(jobs.size());
-    for (size_t w = 0; w < jobs.size(); ++w) {
-      const TireJob& j = jobs[w];
-      device[w] = TireContactJob{j.tire, j.state, j.soil, j.candidates, j.samples, j.elements};
-    }
-    return tires_->Contacts(device, dt, out);
+    return tires_->Contacts(jobs, dt, out);
   }
 
   // --- the soil nodes, resident on the device (REQUIRES: soil_mu_ held) ---

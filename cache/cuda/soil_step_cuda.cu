@@ -28,6 +28,19 @@ struct DeviceRegion {
   const SoilConstants* constants;
 };
 
+// The region's grid as a SoilRegionView (sizes, spacing, origin; no arrays): what
+// its patches' boxes are computed from.
+__host__ __device__ SoilRegionView GridOf(const DeviceRegion& r) {
+  SoilRegionView view;
+  view.nx = r.nx;
+  view.ny = r.ny;
+  view.layers = r.layers;
+  view.spacing = r.spacing;
+  view.origin_x = r.origin_x;
+  view.origin_y = r.origin_y;
+  return view;
+}
+
 // Each node's depth from its column's layers at the step's start (a pass of its own:
 // the next kernel moves the layers).
 __global__ void NodeDepths(DeviceRegion r, float* depth) {
@@ -199,10 +212,11 @@ struct ClusterTree {
   const int* child_count;
   int top_first, top_count;
   int cap;  // frontier capacity (FrontierBound); 0: walk by scanning every cluster
-  // Where cap is 0: each patch's clusters with their layers (PatchClusterRanges), or
-  // null to test every cluster in every block.
-  const int2* ranges;
-  const int* range_count;
+  // Where cap is 0: each patch's clusters with their layers (PatchClusterRanges
+  // writes them, the stress kernel reads them), or null to test every cluster in
+  // every block.
+  int2* ranges;
+  int* range_count;
 };
 
 // Appends the threads' flagged values to out[*size] in thread order (deterministic).
@@ -349,19 +363,14 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   extern __shared__ int frontier[];  // 3 x tree.cap ints
   const ClusterCell* cells = tree.cells;
   const int k = int(blockIdx.y);
-  const int patches_x = (r.nx + kSoilPatch - 1) / kSoilPatch;
+  const SoilRegionView grid = GridOf(r);
+  const int patches_x = SoilPatchesX(grid);
   const int px = int(blockIdx.x) % patches_x, py = int(blockIdx.x) / patches_x;
   const int i = px * kSoilPatch + int(threadIdx.x) % kSoilPatch, j = py * kSoilPatch + int(threadIdx.x) / kSoilPatch;
   const bool live = i < r.nx && j < r.ny;
   const size_t column = live ? size_t(j) * size_t(r.nx) + size_t(i) : 0;
   const size_t node = column * size_t(r.layers) + size_t(k);
-  SoilRegionView view;
-  view.nx = r.nx;
-  view.ny = r.ny;
-  view.spacing = r.spacing;
-  view.origin_x = r.origin_x;
-  view.origin_y = r.origin_y;
-  const PatchBox box = SoilPatchBox(view, px, py);
+  const PatchBox box = SoilPatchBox(grid, px, py);
   const float z_choice = layer_z[k];
   const float depth = live ? depths[node] : 1.0f;
   const float cx = AddRn(r.origin_x, MulRn(float(i), r.spacing));  // as the CPU's ColumnX, unfused
@@ -478,18 +487,11 @@ Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_dept
                       unsigned long long* d_pairs, NodeSums* d_sums) {
   const size_t nodes = size_t(dr.nx) * dr.ny * dr.layers;
   NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
-  const unsigned patches = unsigned(((dr.nx + kSoilPatch - 1) / kSoilPatch) * ((dr.ny + kSoilPatch - 1) / kSoilPatch));
+  const SoilRegionView grid_view = GridOf(dr);
+  const unsigned patches = unsigned(SoilPatchesX(grid_view) * SoilPatchesY(grid_view));
   if (tree.cap == 0 && tree.ranges && total > 0) {
-    SoilRegionView view;
-    view.nx = dr.nx;
-    view.ny = dr.ny;
-    view.layers = dr.layers;
-    view.spacing = dr.spacing;
-    view.origin_x = dr.origin_x;
-    view.origin_y = dr.origin_y;
-    PatchClusterRanges<<<patches, kThreads, 0, stream>>>(view, tree.cells, total, d_layer_z, ratio,
-                                                         const_cast<int2*>(tree.ranges),
-                                                         const_cast<int*>(tree.range_count));
+    PatchClusterRanges<<<patches, kThreads, 0, stream>>>(grid_view, tree.cells, total, d_layer_z, ratio, tree.ranges,
+                                                         tree.range_count);
   }
   const dim3 grid(patches, unsigned(dr.layers));
   const size_t dynamic = size_t(tree.cap) * 3 * sizeof(int);
@@ -648,11 +650,7 @@ Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<Sur
   VTIM_RETURN_IF_ERROR(status);
   // The clusters' shares go to their members by normal force, as on the CPU.
   per_load_energy->assign(loads.size(), 0.0);
-  for (size_t l = 0; l < h.levels.size(); ++l) {
-    for (size_t j = 0; j < h.levels[l].loads.size(); ++j) {
-      ShareClusterEnergy(h.levels[l], j, shares[size_t(h.level_offset[l]) + j], loads, per_load_energy);
-    }
-  }
+  ShareClusterEnergy(h, shares.data(), loads, per_load_energy);
   return Status::Ok();
 }
 
@@ -908,11 +906,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     std::vector<double> shares(k.h.loads.size());
     if (!shares.empty()) std::memcpy(shares.data(), host + k.at_share, shares.size() * sizeof(double));
     res.per_load_energy.assign(loads[r].size(), 0.0);
-    for (size_t l = 0; l < k.h.levels.size(); ++l) {
-      for (size_t j = 0; j < k.h.levels[l].loads.size(); ++j) {
-        ShareClusterEnergy(k.h.levels[l], j, shares[size_t(k.h.level_offset[l]) + j], loads[r], &res.per_load_energy);
-      }
-    }
+    ShareClusterEnergy(k.h, shares.data(), loads[r], &res.per_load_energy);
     res.compacted_volume = head.sums.compacted_volume;
     res.vertical_energy = head.sums.vertical_energy;
     unsigned bits = head.sums.max_stress;

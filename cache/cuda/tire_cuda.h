@@ -12,16 +12,6 @@
 
 namespace vtim {
 
-// One wheel: its tire, pose and soil, and its candidates with the terrain under them.
-struct TireContactJob {
-  const TireParameters* tire = nullptr;
-  const WheelState* state = nullptr;
-  SoilConstants soil{};
-  const std::vector<int32_t>* candidates = nullptr;
-  const std::vector<TerrainSample>* samples = nullptr;
-  const TireElementState* elements = nullptr;  // every element's state before the step
-};
-
 class DeviceTires {
  public:
   static StatusOr<std::unique_ptr<DeviceTires>> Create();

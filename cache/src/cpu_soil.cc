@@ -468,7 +468,6 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
   // each one's shear, bulldozing and totals; the regions share no column.
   StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
   if (!model.ok()) return model.status();
-  const std::vector<float> thickness(t.layer_thickness.begin(), t.layer_thickness.end());
   std::vector<std::vector<SurfaceLoad>> parts(plans.size());
   std::vector<SoilRegionView> views(plans.size());
   for (size_t r = 0; r < plans.size(); ++r) {
@@ -476,7 +475,7 @@ Status CpuEngine::ApplyLoadsLocked(const TerrainInfo& t, const std::vector<Surfa
     RegionBuffers& b = regions[r];
     const double s = t.soil_grid_spacing;
     views[r] = SoilRegionView{b.nx, b.ny, b.layers, float(s), float((b.plan.I0 + 0.5) * s), float((b.plan.J0 + 0.5) * s),
-                              thickness.data(), b.nodes.empty() ? nullptr : b.nodes.data(), b.columns.data(),
+                              b.thickness.data(), b.nodes.empty() ? nullptr : b.nodes.data(), b.columns.data(),
                               b.classes.data(), (*model)->constants.data()};
   }
   SoilStepOptions options;

@@ -96,7 +96,7 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
   // loads and element state, on a thread per wheel where the tires are large.
   const bool threaded = elements >= kThreadedElements;
   std::vector<std::vector<TerrainSample>> samples(wheels.size());
-  std::vector<TireJob> jobs(wheels.size());
+  std::vector<TireContactJob> jobs(wheels.size());
   ForEachWheel(wheels.size(), threaded, [&](size_t w) {
     samples[w].resize(candidates[w].size());
     for (size_t k = 0; k < samples[w].size(); ++k) {
@@ -107,7 +107,7 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
       s.normal[1] = under.normal_y[q];
       s.normal[2] = under.normal_z[q];
     }
-    TireJob& j = jobs[w];
+    TireContactJob& j = jobs[w];
     j.tire = wheels[w].tire;
     j.state = &wheels[w].state;
     j.soil = model->constants[centre.uscs[w] < kUscsCount ? centre.uscs[w] : 0];
@@ -157,11 +157,11 @@ Status CpuEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, 
   return Status::Ok();
 }
 
-Status CpuEngine::ComputeTireContacts(const std::vector<TireJob>& jobs, float dt, bool threaded,
+Status CpuEngine::ComputeTireContacts(const std::vector<TireContactJob>& jobs, float dt, bool threaded,
                                       std::vector<std::vector<ElementContact>>* out) {
   out->resize(jobs.size());
   ForEachWheel(jobs.size(), threaded, [&](size_t w) {
-    const TireJob& j = jobs[w];
+    const TireContactJob& j = jobs[w];
     TireContacts(*j.tire, *j.state, j.soil, dt, *j.candidates, *j.samples, j.elements, &(*out)[w]);
   });
   return Status::Ok();

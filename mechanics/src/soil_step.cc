@@ -269,17 +269,23 @@ std::vector<float> LayerMidDepths(const SoilRegionView& r) {
   return z;
 }
 
-void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, const std::vector<SurfaceLoad>& loads,
+void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const std::vector<SurfaceLoad>& loads,
                         std::vector<double>* per_load) {
-  if (energy == 0) return;
-  if (level.members.empty()) {
-    (*per_load)[cluster] += energy;
-    return;
+  for (size_t l = 0; l < h.levels.size(); ++l) {
+    const LoadLevel& level = h.levels[l];
+    for (size_t cluster = 0; cluster < level.loads.size(); ++cluster) {
+      const double energy = shares[size_t(h.level_offset[l]) + cluster];
+      if (energy == 0) continue;
+      if (level.members.empty()) {
+        (*per_load)[cluster] += energy;
+        continue;
+      }
+      const std::vector<uint32_t>& m = level.members[cluster];
+      double fz = 0;
+      for (uint32_t i : m) fz += loads[i].fz;
+      for (uint32_t i : m) (*per_load)[i] += fz > 0 ? energy * loads[i].fz / fz : energy / double(m.size());
+    }
   }
-  const std::vector<uint32_t>& m = level.members[cluster];
-  double fz = 0;
-  for (uint32_t i : m) fz += loads[i].fz;
-  for (uint32_t i : m) (*per_load)[i] += fz > 0 ? energy * loads[i].fz / fz : energy / double(m.size());
 }
 
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
@@ -348,13 +354,7 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
     }
   });
   std::vector<double> energy(loads.size(), 0.0);
-  for (const std::vector<double>& per_thread : share) {
-    for (size_t l = 0; l < h.levels.size(); ++l) {
-      for (size_t j = 0; j < h.levels[l].loads.size(); ++j) {
-        ShareClusterEnergy(h.levels[l], j, per_thread[size_t(h.level_offset[l]) + j], loads, &energy);
-      }
-    }
-  }
+  for (const std::vector<double>& per_thread : share) ShareClusterEnergy(h, per_thread.data(), loads, &energy);
   for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(energy[i]);
   int64_t total_pairs = 0;
   for (int64_t p : pairs) total_pairs += p;

@@ -114,19 +114,10 @@ class CpuEngine : public Engine {
   // The entry is about to be forgotten (eviction, reset): drop any copy elsewhere.
   virtual void DropNodes(SoilEntry* entry);
 
-  // One wheel's tire contacts to compute: its candidates and the terrain under them.
-  struct TireJob {
-    const TireParameters* tire = nullptr;
-    const WheelState* state = nullptr;
-    SoilConstants soil{};                           // under the wheel
-    const std::vector<int32_t>* candidates = nullptr;
-    const std::vector<TerrainSample>* samples = nullptr;
-    const TireElementState* elements = nullptr;     // before the step
-  };
   // Every wheel's contacts (TireContacts): out[w][k] for jobs[w]'s candidate k. The
   // CPU computes them on a thread per wheel where `threaded`; the CUDA engine in one
   // pair of kernels for all wheels.
-  virtual Status ComputeTireContacts(const std::vector<TireJob>& jobs, float dt, bool threaded,
+  virtual Status ComputeTireContacts(const std::vector<TireContactJob>& jobs, float dt, bool threaded,
                                      std::vector<std::vector<ElementContact>>* out);
 
   // The undisturbed surface at local points (REQUIRES: inside the grid's extent):

@@ -154,9 +154,10 @@ VTIM_HOSTDEV VTIM_INLINE bool ClusterUsed(const ClusterCell* cells, int32_t i, c
 // Each layer's initial mid-depth, m (the depth the choice of clusters uses).
 std::vector<float> LayerMidDepths(const SoilRegionView& region);
 
-// Adds a cluster's share of node energy (J) to its member loads, by their normal
-// force (equally where they have none); for the direct sum (no members) to the load.
-void ShareClusterEnergy(const LoadLevel& level, size_t cluster, double energy, const std::vector<SurfaceLoad>& loads,
+// Adds every cluster's share of node energy (J; shares[flat index]) to its member
+// loads, by their normal force (equally where they have none); for the direct sum
+// (no members) to the load itself.
+void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const std::vector<SurfaceLoad>& loads,
                         std::vector<double>* per_load);
 
 // Buffers a step needs, kept by the caller so that a loop of steps allocates nothing.

@@ -235,6 +235,17 @@ struct WheelForces {
   double slip_velocity = 0;      // m/s, force-weighted mean slip speed of the contacts
 };
 
+// One wheel's contacts to compute (TireContacts' inputs): its tire, pose and soil,
+// and its candidates with the terrain under them.
+struct TireContactJob {
+  const TireParameters* tire = nullptr;
+  const WheelState* state = nullptr;
+  SoilConstants soil{};                               // under the wheel
+  const std::vector<int32_t>* candidates = nullptr;
+  const std::vector<TerrainSample>* samples = nullptr;
+  const TireElementState* elements = nullptr;         // every element's state before the step
+};
+
 // TireForces' two halves, for a backend that computes the contacts elsewhere (the
 // GPU): TireContacts gives each candidate's contact (contacts[k] of candidates[k]);
 // FinishTireForces sums them into the wheel's forces, writes the soil loads of the
