@@ -12,7 +12,7 @@
 #include <random>
 #include <thread>
 
-#include "cuda_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "device_surface_cache.h"
 #include "support/synthetic.h"
 #include "vtim/cache/memory_tile_source.h"
@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--repeat") == 0) repeat = std::max(1, std::atoi(argv[i + 1]));
   }
   std::string device;
-  if (!CudaEngineAvailable(&device)) {
+  if (!CudaBackendAvailable(&device)) {
     std::printf("gpu_query_bench: no CUDA device\n");
     return 0;
   }
@@ -43,12 +43,12 @@ int main(int argc, char** argv) {
   const uint32_t id = source.AddTerrain(info, testing::MakeRasters(info.grid, Hills));
   info.grid.terrain = id;
   EngineOptions options;  // cache_tiles 1024, max_query_points 131072
-  auto gpu = MakeCudaEngine(&source, options);
+  auto gpu = MakeEngine(Backend::kCuda, &source, options);
   if (!gpu.ok()) {
     std::printf("gpu_query_bench: %s\n", gpu.status().ToString().c_str());
     return 1;
   }
-  CpuEngine cpu(&source, options);
+  TerrainEngine cpu(&source, options);
   const double upload_gbs = DeviceSurfaceCache::MeasureUploadBandwidth(64u << 20);
   std::printf("pinned host-to-device copy: %.1f GB/s (64 MiB)\n", upload_gbs);
 

@@ -14,7 +14,7 @@
 #include <string>
 #include <thread>
 
-#include "cuda_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "support/synthetic.h"
 #include "vtim/cache/memory_tile_source.h"
 
@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--cpu-only") == 0) cpu_only = std::atoi(argv[i + 1]) != 0;
   }
   std::string device;
-  if (!cpu_only && !CudaEngineAvailable(&device)) {
+  if (!cpu_only && !CudaBackendAvailable(&device)) {
     std::printf("gpu_step_bench: no CUDA device\n");
     return 0;
   }
@@ -129,7 +129,7 @@ int main(int argc, char** argv) {
   EngineOptions o;
   o.region_margin = 0.15;
   if (cpu_only) {  // the CPU half alone (machines without a device)
-    CpuEngine cpu(&cpu_source, o);
+    TerrainEngine cpu(&cpu_source, o);
     Timing c;
     if (!Drive(&cpu, cid, cpu_steps, &c)) return 1;
     std::printf("8 paper wheels (%d contact loads), dt 1 ms: cpu %.1f ms per step (best %.1f, %d steps, %u threads); "
@@ -138,23 +138,23 @@ int main(int argc, char** argv) {
     std::printf("  cpu phases, ms a step: %s; %d tire elements queried\n", Phases(c.phases).c_str(), c.queried);
     return 0;
   }
-  auto gpu = MakeCudaEngine(&gpu_source, o);
+  auto gpu = MakeEngine(Backend::kCuda, &gpu_source, o);
   EngineOptions walking = o;
   walking.device_walk_cluster_tree = true;
   MemoryTileSource walk_source;
   const uint32_t wid = walk_source.AddTerrain(info, rasters);
-  auto walker = MakeCudaEngine(&walk_source, walking);
+  auto walker = MakeEngine(Backend::kCuda, &walk_source, walking);
   EngineOptions copying = o;
   copying.device_resident_soil = false;
   MemoryTileSource copy_source;
   const uint32_t pid = copy_source.AddTerrain(info, rasters);
-  auto copier = MakeCudaEngine(&copy_source, copying);
+  auto copier = MakeEngine(Backend::kCuda, &copy_source, copying);
   if (!gpu.ok() || !walker.ok() || !copier.ok()) {
     std::printf("gpu_step_bench: %s\n",
                 (!gpu.ok() ? gpu.status() : !walker.ok() ? walker.status() : copier.status()).ToString().c_str());
     return 1;
   }
-  CpuEngine cpu(&cpu_source, o);
+  TerrainEngine cpu(&cpu_source, o);
   std::printf("device: %s; host: %u hardware threads\n", device.c_str(), std::thread::hardware_concurrency());
   Timing g, w, p, c;
   if (!Drive(gpu->get(), gid, steps, &g) || !Drive(walker->get(), wid, steps, &w) ||

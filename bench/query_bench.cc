@@ -1,5 +1,5 @@
 // Query throughput: points per second for batches of 1, 1e3 and 1e5 points on the
-// demo terrain, in-process (CpuEngine over the SQLite store, warm cache) and over
+// demo terrain, in-process (TerrainEngine over the SQLite store, warm cache) and over
 // gRPC on loopback (a real server). Page-in: tiles per second from SQLite into a
 // cold cache. Results and their floors are in docs/PERFORMANCE.md.
 #include <benchmark/benchmark.h>
@@ -9,7 +9,7 @@
 
 #include "demo_terrain.h"
 #include "support/temp_dir.h"
-#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "vtim/db/store.h"
 #include "vtim/server/server.h"
 #include "vtim/v1/terrain.grpc.pb.h"
@@ -51,7 +51,7 @@ void Points(size_t n, std::vector<double>* x, std::vector<double>* y) {
 
 void BM_QueryInProcess(benchmark::State& state) {
   Demo& demo = Demo::Get();
-  CpuEngine engine(demo.store.get(), EngineOptions{});
+  TerrainEngine engine(demo.store.get(), EngineOptions{});
   std::vector<double> x, y;
   Points(size_t(state.range(0)), &x, &y);
   QueryBatch batch{demo.terrain, x.data(), y.data(), x.size(), kQueryAll};
@@ -114,7 +114,7 @@ void BM_PageInFromSqlite(benchmark::State& state) {
   QueryBatch batch{demo.terrain, x.data(), y.data(), x.size(), kQueryAll};
   uint64_t bytes = 0;
   for (auto _ : state) {
-    CpuEngine engine(demo.store.get(), EngineOptions{});
+    TerrainEngine engine(demo.store.get(), EngineOptions{});
     QueryResult r;
     engine.Query(batch, &r);
     bytes += engine.stats().bytes_paged_in;

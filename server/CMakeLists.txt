@@ -4,12 +4,8 @@ add_library(vtim_server_lib STATIC src/server.cc src/terrain_service.cc src/stat
                                    src/transport_security.cc)
 target_include_directories(vtim_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include
                                            PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
-target_link_libraries(vtim_server_lib PUBLIC vtim_cache vtim_proto
+target_link_libraries(vtim_server_lib PUBLIC vtim_engine vtim_proto
                                       PRIVATE vtim_db gRPC::grpc++_reflection OpenSSL::Crypto)
-if(VTIM_HAVE_CUDA)
-  target_link_libraries(vtim_server_lib PRIVATE vtim_cuda)
-  target_compile_definitions(vtim_server_lib PRIVATE VTIM_WITH_CUDA=1)
-endif()
 
 add_executable(vtim-server src/main.cc)
 target_link_libraries(vtim-server PRIVATE vtim_server_lib)

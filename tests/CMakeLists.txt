@@ -77,7 +77,7 @@ endif()
 # GPU tests: built wherever nvcc is found, they skip with a message without a device.
 if(VTIM_HAVE_CUDA)
   vtim_test(gpu_test SOURCES gpu/soil_step_gpu_test.cc gpu/cuda_engine_test.cc gpu/device_cache_test.cc
-                     gpu/tire_gpu_test.cc LIBS vtim_cuda)
+                     gpu/tire_gpu_test.cc LIBS vtim_cuda vtim_engine)
 endif()
 
 if(NOT VTIM_DEVICE_ONLY)

@@ -72,7 +72,7 @@ class DeviceSurfaceCache {
   static StatusOr<std::unique_ptr<DeviceSurfaceCache>> Create(uint32_t slots, uint32_t max_points, Loader loader);
   ~DeviceSurfaceCache();
 
-  // As CpuEngine::EvaluateSurface: outputs given as non-null are filled, n entries
+  // As TerrainEngine::EvaluateSurface: outputs given as non-null are filled, n entries
   // each. REQUIRES: every point inside the grid's extent, n <= max_points.
   // ResourceExhausted (and nothing filled) when the batch touches more than half the
   // pool's slots: the caller answers it another way.

@@ -5,12 +5,14 @@
 #include <cmath>
 #include <functional>
 #include <map>
+#include <sstream>
 #include <thread>
 #include <unordered_map>
 
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/contact_step.h"
 #include "vtim/mechanics/shear.h"
+#include "vtim/mechanics/thread_pool.h"
 
 namespace vtim {
 namespace {
@@ -51,24 +53,6 @@ Status CheckLoad(const SurfaceLoad& L, size_t i) {
 float ColumnX(const SoilRegionView& r, size_t c) { return r.origin_x + float(c % size_t(r.nx)) * r.spacing; }
 float ColumnY(const SoilRegionView& r, size_t c) { return r.origin_y + float(c / size_t(r.nx)) * r.spacing; }
 
-// Runs body(index, thread) for every index of [0, n), handed out one at a time to
-// `threads` threads (work of uneven size balances itself).
-void ParallelForEach(size_t n, int threads, const std::function<void(size_t, int)>& body) {
-  if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
-  threads = int(std::min<size_t>(size_t(threads), std::max<size_t>(1, n)));
-  std::atomic<size_t> next{0};
-  auto run = [&](int t) {
-    for (size_t i = next++; i < n; i = next++) body(i, t);
-  };
-  if (threads <= 1) {
-    run(0);
-    return;
-  }
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(run, t);
-  for (std::thread& th : pool) th.join();
-}
-
 }  // namespace
 
 void NodeDepths(const SoilRegionView& r, size_t column, float* depth) {
@@ -81,8 +65,16 @@ void NodeDepths(const SoilRegionView& r, size_t column, float* depth) {
   }
 }
 
+Status ValidateDt(double dt, const char* field) {
+  // float(dt) > 0: the soil steps in float32, where a dt below 1.4e-45 s is 0.
+  if (std::isfinite(dt) && dt > 0 && float(dt) > 0 && dt <= double(kMaxStepDt)) return Status::Ok();
+  std::ostringstream m;
+  m << field << " = " << dt << " s is outside (0, " << kMaxStepDt << "] s";
+  return Status::InvalidArgument(m.str());
+}
+
 Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt) {
-  if (!(dt > 0 && dt <= 10.0f)) return Status::InvalidArgument("dt must be in (0, 10] s");
+  VTIM_RETURN_IF_ERROR(ValidateDt(dt));
   for (size_t i = 0; i < loads.size(); ++i) VTIM_RETURN_IF_ERROR(CheckLoad(loads[i], i));
   return Status::Ok();
 }
@@ -101,8 +93,12 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
                       StepTotals* totals) {
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   VTIM_RETURN_IF_ERROR(CheckRegion(r));
-  StepSoilVertical(r, loads, dt, options, scratch, per_load);
-  FinishSoilStep(r, loads, dt, options, scratch, per_load, totals);
+  VerticalResult vertical;
+  StepSoilVertical(r, loads, dt, options, scratch, per_load, &vertical);
+  SoilRegionView after = r;
+  after.column_sinkage = vertical.column_sinkage.data();
+  const double bulldozed = StepSoilContacts(after, loads, per_load);
+  FinishSoilStep(after, loads, dt, vertical, bulldozed, per_load, totals);
   return Status::Ok();
 }
 
@@ -288,8 +284,27 @@ void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const s
   }
 }
 
+void SumVertical(const SoilRegionView& r, const SoilStepScratch& s, VerticalResult* out) {
+  const float area = r.spacing * r.spacing;
+  out->compacted_volume = out->vertical_energy = 0;
+  out->max_stress = 0;
+  for (size_t n = 0; n < r.node_count(); ++n) {
+    out->compacted_volume += double(s.compression[n]) * area;
+    out->vertical_energy += s.energy[n];
+    out->max_stress = std::max(out->max_stress, s.stress[n]);
+  }
+}
+
+void ColumnSinkages(const SoilRegionView& r, VerticalResult* out) {
+  out->column_sinkage.resize(r.column_count());
+  for (size_t c = 0; c < r.column_count(); ++c) {
+    out->column_sinkage[c] = ColumnSinkage(r.nodes + c * size_t(r.layers), r.layer_thickness, r.layers);
+  }
+}
+
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
-                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load) {
+                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                      VerticalResult* out) {
   const size_t nodes = r.node_count();
   const int L = r.layers;
   const float area = r.spacing * r.spacing;
@@ -306,10 +321,12 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   //      the depths of the step's start), the node's compaction, and its energy shared
   //      among the clusters by their share of its stress (so per-load energies add up
   //      to the total). A patch's depths are all taken before any of its nodes moves.
-  const int threads = options.threads > 0 ? options.threads : int(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = options.pool ? options.pool->size()
+                      : options.threads > 0 ? options.threads
+                                            : int(std::max(1u, std::thread::hardware_concurrency()));
   std::vector<std::vector<double>> share(static_cast<size_t>(threads), std::vector<double>(h.loads.size(), 0.0));
   std::vector<int64_t> pairs(static_cast<size_t>(threads), 0);
-  ParallelForEach(size_t(patches), threads, [&](size_t patch, int t) {
+  ParallelFor(options.pool, threads, size_t(patches), [&](size_t patch, int t) {
     const int32_t px = int32_t(patch) % patches_x, py = int32_t(patch) / patches_x;
     const PatchBox box = SoilPatchBox(r, px, py);
     std::vector<size_t> cols;
@@ -358,43 +375,35 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(energy[i]);
   int64_t total_pairs = 0;
   for (int64_t p : pairs) total_pairs += p;
-  scratch->pairs = total_pairs;
+  out->pairs = total_pairs;
+  SumVertical(r, *scratch, out);
+  ColumnSinkages(r, out);
+  if (!options.keep_stress) scratch->stress.clear();
+}
+
+double StepSoilContacts(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads,
+                        std::vector<LoadResponse>* per_load) {
+  std::vector<ContactMove> moves(loads.size());
+  for (size_t i = 0; i < loads.size(); ++i) moves[i] = ContactStep(r, loads[i], &(*per_load)[i]);
+  double volume = 0;
+  for (const ContactMove& m : moves) {
+    ApplyContactMove(r, m);
+    volume += m.volume;
+  }
+  return volume;
 }
 
 void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
-                    const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                    const VerticalResult& vertical, double bulldozed_volume, std::vector<LoadResponse>* per_load,
                     StepTotals* totals) {
-  const size_t columns = r.column_count(), nodes = r.node_count();
-  const float area = r.spacing * r.spacing;
   *totals = StepTotals();
-  totals->stress_pairs = scratch->pairs >= 0 ? scratch->pairs : int64_t(nodes) * int64_t(loads.size());
-
-  // 3. Shear and bulldozing at each contact: every contact from the columns as the
-  //    compaction left them, then their moves in load order (contact_step.h).
-  if (scratch->has_contacts) {
-    totals->bulldozed_volume = scratch->bulldozed_volume;
-  } else {
-    std::vector<ContactMove> moves(loads.size());
-    for (size_t i = 0; i < loads.size(); ++i) moves[i] = ContactStep(r, loads[i], &(*per_load)[i]);
-    for (const ContactMove& m : moves) {
-      ApplyContactMove(r, m);
-      totals->bulldozed_volume += m.volume;
-    }
-  }
-
-  // 4. Totals and the sinkage under each load after the step.
-  if (scratch->has_node_sums) {
-    totals->compacted_volume = scratch->compacted_volume;
-    totals->vertical_energy = scratch->vertical_energy;
-    totals->max_stress = scratch->max_stress;
-  } else {
-    for (size_t n = 0; n < nodes; ++n) {
-      totals->compacted_volume += double(scratch->compression[n]) * area;
-      totals->vertical_energy += scratch->energy[n];
-      totals->max_stress = std::max(totals->max_stress, scratch->stress[n]);
-    }
-  }
-  for (size_t c = 0; c < columns; ++c) totals->max_sinkage = std::max(totals->max_sinkage, -HeightChange(r, c));
+  totals->stress_pairs = vertical.pairs >= 0 ? vertical.pairs : int64_t(r.node_count()) * int64_t(loads.size());
+  totals->bulldozed_volume = bulldozed_volume;
+  totals->compacted_volume = vertical.compacted_volume;
+  totals->vertical_energy = vertical.vertical_energy;
+  totals->max_stress = vertical.max_stress;
+  // The sinkage under each load after the step.
+  for (size_t c = 0; c < r.column_count(); ++c) totals->max_sinkage = std::max(totals->max_sinkage, -HeightChange(r, c));
   for (size_t i = 0; i < loads.size(); ++i) {
     LoadResponse& out = (*per_load)[i];
     const int32_t c = ColumnAt(r, loads[i].x, loads[i].y);
@@ -403,9 +412,6 @@ void FinishSoilStep(const SoilRegionView& r, const std::vector<SurfaceLoad>& loa
     totals->horizontal_energy += out.horizontal_energy;
   }
   totals->power = (totals->vertical_energy + totals->horizontal_energy) / dt;
-  if (!options.keep_stress) {
-    scratch->stress.clear();
-  }
 }
 
 }  // namespace vtim

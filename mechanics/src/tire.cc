@@ -109,6 +109,13 @@ void FinishTireForces(const TireParameters& t, const std::vector<int32_t>& candi
   if (slip_weight > 0) out->slip_velocity /= slip_weight;
 }
 
+void AddBulldozingResistance(const SurfaceLoad& L, float bulldozing_force, WheelForces* forces) {
+  const float push = std::hypot(L.bulldoze_x, L.bulldoze_y);
+  if (!(bulldozing_force > 0 && push > 0)) return;
+  forces->force[0] -= bulldozing_force * L.bulldoze_x / push;
+  forces->force[1] -= bulldozing_force * L.bulldoze_y / push;
+}
+
 void TireForces(const TireParameters& t, const WheelState& w, const SoilConstants& soil, float dt,
                 const std::vector<int32_t>& candidates, const std::vector<TerrainSample>& samples,
                 TireElementState* state, std::vector<SurfaceLoad>* loads, std::vector<int32_t>* load_element,

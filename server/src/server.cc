@@ -13,9 +13,6 @@
 #include "terrain_service.h"
 #include "transport_security.h"
 #include "vtim/db/store.h"
-#ifdef VTIM_WITH_CUDA
-#include "cuda_engine.h"
-#endif
 
 namespace vtim {
 
@@ -141,20 +138,9 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   StatusOr<std::unique_ptr<Store>> store = Store::Open(options.db_path);
   if (!store.ok()) return store.status();
   impl->store = std::move(store).value();
-  StatusOr<std::unique_ptr<Engine>> engine = Status::Unimplemented("");
-#ifdef VTIM_WITH_CUDA
-  if (options.backend != Backend::kCpu) {
-    engine = MakeCudaEngine(impl->store.get(), options.engine);
-    if (!engine.ok() && options.backend == Backend::kCuda) return engine.status().WithContext("--backend cuda");
-    if (!engine.ok()) impl->backend_note = "auto: " + engine.status().message() + ", so the CPU serves";
-  }
-#else
-  if (options.backend == Backend::kCuda) {
-    return Status::Unimplemented("--backend cuda: this build has no CUDA backend (nvcc was not found)");
-  }
-  if (options.backend == Backend::kAuto) impl->backend_note = "auto: this build has no CUDA backend";
-#endif
-  if (!engine.ok()) engine = MakeEngine(Backend::kCpu, impl->store.get(), options.engine);
+  StatusOr<std::unique_ptr<Engine>> engine =
+      MakeEngine(options.backend, impl->store.get(), options.engine, &impl->backend_note);
+  if (!engine.ok() && options.backend == Backend::kCuda) return engine.status().WithContext("--backend cuda");
   if (!engine.ok()) return engine.status();
   impl->engine = std::move(engine).value();
   std::vector<TerrainInfo> terrains;

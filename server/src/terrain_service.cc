@@ -119,14 +119,10 @@ bool Finite(std::initializer_list<double> values) {
   return true;
 }
 
+// The engine's one bound (kMaxStepDt), checked before any work.
 grpc::Status CheckDt(double dt) {
-  // float(dt) > 0: the engine steps in float32, where a dt below 1.4e-45 s is 0.
-  if (!(std::isfinite(dt) && dt > 0 && float(dt) > 0 && dt <= TerrainService::kMaxDt)) {
-    std::ostringstream m;
-    m << "dt = " << dt << " s is outside (0, 1] s";
-    return Invalid(m.str());
-  }
-  return grpc::Status::OK;
+  Status s = ValidateDt(dt);
+  return s.ok() ? grpc::Status::OK : Invalid(s.message());
 }
 
 }  // namespace
@@ -221,15 +217,12 @@ grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::Step
     in.state.angular_velocity[1] = float(w.wy());
     in.state.angular_velocity[2] = float(w.wz());
   }
-  // A refused step leaves the tires' memory as it was.
-  const std::vector<std::vector<TireElementState>> saved = s.elements;
+  // A refused step leaves the tires' memory as it was (the engine writes it only
+  // when the step succeeded).
   std::vector<WheelResult> out;
   ApplyResult soil;
   Status st = engine_->StepWheels(s.terrain, wheels, float(request.dt()), &out, &soil);
-  if (!st.ok()) {
-    s.elements = saved;
-    return ToGrpcStatus(st);
-  }
+  if (!st.ok()) return ToGrpcStatus(st);
   response->set_step(soil.step);
   response->set_sequence(request.sequence());
   double energy = 0;

@@ -43,7 +43,7 @@ class TerrainService final : public v1::Terrain::Service {
   void BeginShutdown() { shutting_down_.store(true, std::memory_order_release); }
 
   static constexpr int kMaxLoads = 100000;
-  static constexpr double kMaxDt = 1.0;  // s
+  static constexpr double kMaxDt = kMaxStepDt;  // s, the engine's bound
 
  private:
   // StepWheels and each message of StreamWheels.

@@ -1,4 +1,4 @@
-#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/terrain_engine.h"
 
 #include <gtest/gtest.h>
 
@@ -29,7 +29,7 @@ class CpuEngineTest : public ::testing::Test {
   std::unique_ptr<Engine> MakeEngineWith(uint32_t tiles) {
     EngineOptions o;
     o.cache_tiles = tiles;
-    return std::make_unique<CpuEngine>(&source_, o);
+    return std::make_unique<TerrainEngine>(&source_, o);
   }
   QueryResult Query(Engine* e, const std::vector<double>& x, const std::vector<double>& y,
                     uint32_t fields = kQueryAll, Status* status = nullptr) {

@@ -5,7 +5,7 @@
 #include <cmath>
 
 #include "support/synthetic.h"
-#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "vtim/cache/memory_tile_source.h"
 
 namespace vtim {
@@ -23,10 +23,10 @@ class SoilEngineTest : public ::testing::Test {
     for (auto& v : r.rci) v = 40.0f;
     terrain_ = source_.AddTerrain(info_, r);
   }
-  std::unique_ptr<CpuEngine> MakeCpu(uint32_t soil_tiles = 256) {
+  std::unique_ptr<TerrainEngine> MakeCpu(uint32_t soil_tiles = 256) {
     EngineOptions o;
     o.soil_cache_tiles = soil_tiles;
-    return std::make_unique<CpuEngine>(&source_, o);
+    return std::make_unique<TerrainEngine>(&source_, o);
   }
   // A 20 cm x 20 cm patch of 16 loads at `pressure`, centred at local (x, y).
   static std::vector<SurfaceLoad> Patch(float x, float y, float pressure = 300e3f) {

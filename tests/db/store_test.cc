@@ -8,7 +8,7 @@
 
 #include "support/synthetic.h"
 #include "support/temp_dir.h"
-#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "vtim/tile/tile_codec.h"
 
 namespace vtim {
@@ -159,7 +159,7 @@ TEST(Store, ACorruptTileIsReportedWithItsTerrainAndTileAndTheRestStillServes) {
   EXPECT_NE(s.message().find("checksum"), std::string::npos) << s.message();
 
   // Through the engine: a query touching the tile fails as corrupt; others are served.
-  CpuEngine engine(store.get(), EngineOptions{});
+  TerrainEngine engine(store.get(), EngineOptions{});
   const double bad_x = 1000 + 10.0, good_x = 1000 + 2.0, y = 2000 + 3.0;
   QueryResult r;
   EXPECT_EQ(engine.Query(QueryBatch{info.grid.terrain, &bad_x, &y, 1, kQueryAll}, &r).code(),

@@ -5,7 +5,7 @@
 
 #include <cmath>
 
-#include "cuda_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "support/synthetic.h"
 #include "vtim/cache/memory_tile_source.h"
 
@@ -54,14 +54,14 @@ class CudaEngineTest : public ::testing::Test {
  protected:
   void SetUp() override {
     std::string name;
-    if (!CudaEngineAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
+    if (!CudaBackendAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
     TerrainInfo info;
     cpu_source_terrain_ = AddHills(&cpu_source_, &info);
     gpu_source_terrain_ = AddHills(&gpu_source_);
     origin_x_ = info.grid.origin_x;
     origin_y_ = info.grid.origin_y;
-    cpu_ = std::make_unique<CpuEngine>(&cpu_source_, EngineOptions{});
-    auto gpu = MakeCudaEngine(&gpu_source_, EngineOptions{});
+    cpu_ = std::make_unique<TerrainEngine>(&cpu_source_, EngineOptions{});
+    auto gpu = MakeEngine(Backend::kCuda, &gpu_source_, EngineOptions{});
     ASSERT_TRUE(gpu.ok()) << gpu.status().ToString();
     gpu_ = std::move(gpu).value();
     EXPECT_EQ(gpu_->backend_name(), "cuda");
@@ -81,8 +81,8 @@ class CudaEngineTest : public ::testing::Test {
 
   // Both engines anew with these options (before any step).
   void Recreate(const EngineOptions& o) {
-    cpu_ = std::make_unique<CpuEngine>(&cpu_source_, o);
-    auto gpu = MakeCudaEngine(&gpu_source_, o);
+    cpu_ = std::make_unique<TerrainEngine>(&cpu_source_, o);
+    auto gpu = MakeEngine(Backend::kCuda, &gpu_source_, o);
     ASSERT_TRUE(gpu.ok()) << gpu.status().ToString();
     gpu_ = std::move(gpu).value();
   }
@@ -254,7 +254,7 @@ TEST_F(CudaEngineTest, WalkingTheClusterTreeStepsAsTheScanDoes) {
   walking.device_walk_cluster_tree = true;
   MemoryTileSource walk_source;
   const uint32_t walk_terrain = AddHills(&walk_source);
-  auto walker = MakeCudaEngine(&walk_source, walking);
+  auto walker = MakeEngine(Backend::kCuda, &walk_source, walking);
   ASSERT_TRUE(walker.ok()) << walker.status().ToString();
   const TireParameters tire = SmallTire();
   std::vector<TireElementState> scan_elements(size_t(tire.element_count())), walk_elements = scan_elements;

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <random>
 
-#include "cuda_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "device_surface_cache.h"
 #include "support/synthetic.h"
 #include "vtim/cache/memory_tile_source.h"
@@ -37,7 +37,7 @@ class DeviceCacheTest : public ::testing::Test {
  protected:
   void SetUp() override {
     std::string name;
-    if (!CudaEngineAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
+    if (!CudaBackendAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
     std::mt19937 rng(3);
     // Terrain 1: 10 x 8 tiles of 16 cells at 0.5 m; terrain 2: 32-cell tiles at 0.25 m.
     const struct { const char* name; int nx, ny; double h; int cells; } specs[] = {
@@ -61,8 +61,8 @@ class DeviceCacheTest : public ::testing::Test {
     }
     EngineOptions o;
     o.cache_tiles = 16;  // a small pool: batches of up to 8 tiles on the device
-    cpu_ = std::make_unique<CpuEngine>(&cpu_source_, o);
-    auto gpu = MakeCudaEngine(&gpu_source_, o);
+    cpu_ = std::make_unique<TerrainEngine>(&cpu_source_, o);
+    auto gpu = MakeEngine(Backend::kCuda, &gpu_source_, o);
     ASSERT_TRUE(gpu.ok()) << gpu.status().ToString();
     gpu_ = std::move(gpu).value();
   }
@@ -190,8 +190,8 @@ TEST_F(DeviceCacheTest, ManyPatchesGrowThePatchArena) {
   }
   EngineOptions o;
   o.cache_tiles = 16;
-  cpu_ = std::make_unique<CpuEngine>(&cpu_source_, o);
-  auto gpu = MakeCudaEngine(&gpu_source_, o);
+  cpu_ = std::make_unique<TerrainEngine>(&cpu_source_, o);
+  auto gpu = MakeEngine(Backend::kCuda, &gpu_source_, o);
   ASSERT_TRUE(gpu.ok()) << gpu.status().ToString();
   gpu_ = std::move(gpu).value();
   std::vector<double> x, y;
@@ -206,7 +206,7 @@ TEST_F(DeviceCacheTest, ManyPatchesGrowThePatchArena) {
 // (gpu_query_bench) is where the numbers are recorded.
 TEST(DeviceSurfaceCacheTest, PipelineTimingsArePlausible) {
   std::string name;
-  if (!CudaEngineAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
+  if (!CudaBackendAvailable(&name)) GTEST_SKIP() << "no CUDA device here: the GPU tests run on the device machine";
   MemoryTileSource source;
   TerrainInfo info = testing::MakeInfo("t", 257, 257, 1.0, 64);
   info.grid.terrain = source.AddTerrain(info, testing::MakeRasters(info.grid, Hills));

@@ -11,7 +11,7 @@
 #include "demo_terrain.h"
 #include "import/import_support.h"
 #include "support/temp_dir.h"
-#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "vtim/db/store.h"
 
 namespace vtim {
@@ -26,7 +26,7 @@ using testing::WriteAsc;
 
 QueryResult QueryPoints(Store* store, const std::string& terrain, const std::vector<double>& x,
                         const std::vector<double>& y, Status* status = nullptr) {
-  CpuEngine engine(store, EngineOptions{});
+  TerrainEngine engine(store, EngineOptions{});
   StatusOr<TerrainInfo> info = engine.FindTerrain(terrain);
   EXPECT_TRUE(info.ok()) << info.status().ToString();
   QueryResult r;

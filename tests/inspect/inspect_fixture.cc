@@ -3,7 +3,7 @@
 #include "raster.h"
 #include "support/demo_database.h"
 #include "terrain_import.h"
-#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/terrain_engine.h"
 #include "vtim/db/store.h"
 
 namespace vtim {
@@ -43,7 +43,7 @@ void InspectTest::SetUpTestSuite() {
   ASSERT_TRUE(tools::WriteNewTerrain(store, &gully, *rasters).ok());
   gully_ = new TerrainInfo(gully);
 
-  CpuEngine engine(store, EngineOptions{});
+  TerrainEngine engine(store, EngineOptions{});
   const uint32_t demo = engine.FindTerrain("demo")->grid.terrain;
   ApplyResult r;
   for (int k = 0; k < 20; ++k) {

@@ -1,5 +1,5 @@
 // The database vtim-inspect's tests read: the demo terrain and a terrain from a real
-// DEM (with its CRS), ruts made through the real engine (CpuEngine.ApplyLoads, a
+// DEM (with its CRS), ruts made through the real engine (TerrainEngine.ApplyLoads, a
 // snapshot between them, then a checkpoint), and what the engine reported for them.
 // Built once per test suite in a temporary folder.
 #pragma once

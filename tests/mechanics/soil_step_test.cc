@@ -215,9 +215,10 @@ TEST(SoilStep, BulldozingDoesNotDependOnTheOrderOfTheLoads) {
   }
 }
 
-// The device's seam: FinishSoilStep on a region without nodes, from each column's
-// sinkage and the sums over the nodes (as the GPU hands them back), does what it does
-// with the nodes: the same shear and bulldozing, columns and totals.
+// The device's seam: the contact and finish stages on a region without nodes, from
+// the vertical stage's result (each column's sinkage and the sums over the nodes, as
+// the GPU hands them back), do what they do with the nodes: the same shear and
+// bulldozing, columns and totals.
 TEST(SoilStep, FinishingFromColumnSinkageAndNodeSumsIsFinishingFromTheNodes) {
   Block a(40, 40, 0.025f, Uscs::kSM), b(40, 40, 0.025f, Uscs::kSM);
   SoilStepScratch scratch;
@@ -240,26 +241,25 @@ TEST(SoilStep, FinishingFromColumnSinkageAndNodeSumsIsFinishingFromTheNodes) {
   std::vector<LoadResponse> ra;
   StepTotals ta;
   ASSERT_TRUE(StepSoilRegion(a.view, loads, 0.02f, options, &sa, &ra, &ta).ok());
-  // b: the vertical half, then the sums and sinkage handed over, nodes hidden.
+  // b: the vertical stage, then the contacts and the finish from its result alone,
+  // the nodes hidden (as the GPU hands the result back).
   SoilStepScratch sb;
   std::vector<LoadResponse> rb;
-  StepSoilVertical(b.view, loads, 0.02f, options, &sb, &rb);
-  std::vector<float> sinkage(b.columns.size());
-  for (size_t c = 0; c < sinkage.size(); ++c) sinkage[c] = CompactionSinkage(b.view, c);
-  SoilStepScratch handed;
-  handed.has_node_sums = true;
-  handed.pairs = sb.pairs;
-  for (size_t n = 0; n < sb.stress.size(); ++n) {
-    handed.compacted_volume += double(sb.compression[n]) * (0.025f * 0.025f);
-    handed.vertical_energy += sb.energy[n];
-    handed.max_stress = std::max(handed.max_stress, sb.stress[n]);
-  }
+  VerticalResult vertical;
+  StepSoilVertical(b.view, loads, 0.02f, options, &sb, &rb, &vertical);
+  // The result is the nodes' own: sinkage per column and the sums over the nodes.
+  ASSERT_EQ(vertical.column_sinkage.size(), b.columns.size());
+  for (size_t c = 0; c < b.columns.size(); ++c) ASSERT_EQ(vertical.column_sinkage[c], CompactionSinkage(b.view, c)) << c;
+  double compacted = 0;
+  for (size_t n = 0; n < sb.compression.size(); ++n) compacted += double(sb.compression[n]) * (0.025f * 0.025f);
+  EXPECT_EQ(vertical.compacted_volume, compacted);
   SoilRegionView hidden = b.view;
   hidden.nodes = nullptr;
-  hidden.column_sinkage = sinkage.data();
+  hidden.column_sinkage = vertical.column_sinkage.data();
   ASSERT_TRUE(CheckRegion(hidden).ok());
   StepTotals tb;
-  FinishSoilStep(hidden, loads, 0.02f, options, &handed, &rb, &tb);
+  const double bulldozed = StepSoilContacts(hidden, loads, &rb);
+  FinishSoilStep(hidden, loads, 0.02f, vertical, bulldozed, &rb, &tb);
   EXPECT_GT(ta.bulldozed_volume, 0.0);
   EXPECT_DOUBLE_EQ(tb.bulldozed_volume, ta.bulldozed_volume);
   EXPECT_DOUBLE_EQ(tb.compacted_volume, ta.compacted_volume);

@@ -22,7 +22,7 @@ class SurfaceSampler {
   // Undisturbed height, world z (m), at local (x, y), clamped into the extent.
   StatusOr<double> Undisturbed(double lx, double ly);
   // The density (kg/m^3) a new column at local (x, y) gets: from the class and RCI of
-  // the cell under it, clamped into the extent, as CpuEngine creates soil tiles.
+  // the cell under it, clamped into the extent, as TerrainEngine creates soil tiles.
   StatusOr<float> InitialDensity(double lx, double ly);
 
  private:

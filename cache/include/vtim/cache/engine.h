@@ -101,12 +101,23 @@ struct EngineOptions {
 // a phase run on the device counts with its copies and waits).
 struct StepPhaseTimes {
   double surface = 0;   // StepWheels' activity arrays and queries of the deformed surface
-  double tire = 0;      // the tire model of every wheel (TireForces)
+  double tire = 0;      // the tire model of every wheel (contacts, forces, loads)
   double plan = 0;      // grouping the loads into regions
   double gather = 0;    // copying the regions' columns out of their soil tiles
   double vertical = 0;  // stress superposition, compaction and energy (StepVertical)
-  double finish = 0;    // shear, bulldozing and totals (FinishSoilStep)
+  double finish = 0;    // shear, bulldozing (the contact stage) and totals (FinishSoilStep)
   double scatter = 0;   // copying the regions back into their tiles
+
+  StepPhaseTimes& operator+=(const StepPhaseTimes& o) {
+    surface += o.surface;
+    tire += o.tire;
+    plan += o.plan;
+    gather += o.gather;
+    vertical += o.vertical;
+    finish += o.finish;
+    scatter += o.scatter;
+    return *this;
+  }
 };
 
 // Counters since the engine started.
@@ -208,7 +219,9 @@ class Engine {
   virtual Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) = 0;
 
   // One step of wheels: tire contact against the deformed surface, the soil's
-  // response to all wheels' loads in one soil step, and the spindle forces.
+  // response to all wheels' loads in one soil step, and the spindle forces. The
+  // wheels' element state is written only when the step succeeded (a refused step
+  // leaves it, and every soil tile, as it was).
   virtual Status StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt,
                             std::vector<WheelResult>* out, ApplyResult* soil) = 0;
 
@@ -232,8 +245,16 @@ class Engine {
   virtual Status ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) = 0;
 };
 
-// The engine for `backend` over `source` (not owned; it must outlive the engine).
-// kAuto picks CUDA where it is built and a device is present, else the CPU.
-StatusOr<std::unique_ptr<Engine>> MakeEngine(Backend backend, TileSource* source, const EngineOptions& options);
+// The engine for `backend` over `source` (not owned; it must outlive the engine):
+// one TerrainEngine whose stages run on the CPU backend or the CUDA one. kAuto picks
+// CUDA where this build has it and a device is present, else the CPU, and says why
+// in *note where given. kCuda fails (FailedPrecondition or Unimplemented, saying
+// which) where it cannot run. Defined in the vtim_engine library.
+StatusOr<std::unique_ptr<Engine>> MakeEngine(Backend backend, TileSource* source, const EngineOptions& options,
+                                             std::string* note = nullptr);
+
+// Whether this build has the CUDA backend and a device is present (its name into
+// *device where given).
+bool CudaBackendAvailable(std::string* device = nullptr);
 
 }  // namespace vtim

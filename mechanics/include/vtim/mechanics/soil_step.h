@@ -6,7 +6,8 @@
 // subsoil_stress.h, compaction.h and shear.h.
 //
 // Thread safety: a step writes the region's nodes and columns; one step per region
-// at a time. It runs its node loops on `threads` threads of its own.
+// at a time. It runs its node loops on the options' pool, or on `threads` threads
+// of its own.
 #pragma once
 
 #include <cmath>
@@ -19,6 +20,14 @@
 #include "vtim/tile/uscs.h"
 
 namespace vtim {
+
+class ThreadPool;
+
+// The longest step, s: every dt of the API, the engine and the soil step is in
+// (0, kMaxStepDt]. No contact moves a kilometre in one (the load bounds rely on it).
+constexpr float kMaxStepDt = 1.0f;
+// InvalidArgument naming `field` and the bound unless dt is in (0, kMaxStepDt] s.
+Status ValidateDt(double dt, const char* field = "dt");
 
 // A rectangular block of soil columns. Column (i, j) has its centre at local
 // (origin_x + i spacing, origin_y + j spacing); its nodes are
@@ -62,8 +71,10 @@ struct StepTotals {
 };
 
 struct SoilStepOptions {
-  // Threads for the node loops; 0 = all hardware threads.
+  // Threads for the node loops; 0 = all hardware threads. Unused where pool is given.
   int threads = 0;
+  // The pool that runs the node loops (not owned); nullptr: threads started per step.
+  ThreadPool* pool = nullptr;
   // Keep the per-node stress of the step in SoilStepScratch::stress (tests, lab).
   bool keep_stress = false;
   // Superposition. 0: exact direct summation of every load on every node (the
@@ -165,45 +176,59 @@ struct SoilStepScratch {
   std::vector<float> stress;       // per node, Pa
   std::vector<float> compression;  // per node, m
   std::vector<float> energy;       // per node, J
+};
+
+// What the vertical stage (stress, compaction, energy of every node) computed, on
+// whichever backend ran it: the sums over the region's nodes and each column's
+// compaction sinkage after it. The contact and finish stages take these and never
+// read the nodes.
+struct VerticalResult {
   int64_t pairs = -1;              // load-node pairs the superposition summed (-1: not counted)
-  // Where the vertical step ran elsewhere (the GPU) and left the per-node vectors
-  // above empty: its sums over the nodes, which FinishSoilStep then takes.
-  bool has_node_sums = false;
   double compacted_volume = 0;     // m^3, sum of compression x column area
   double vertical_energy = 0;      // J, sum of node energy
   float max_stress = 0;            // Pa, largest node stress (>= 0)
-  // Where the contacts' shear and bulldozing ran elsewhere too (the GPU): the
-  // region's columns and the loads' shear_force, bulldozing_force and
-  // horizontal_energy hold their result, and this the volume they moved.
-  bool has_contacts = false;
-  double bulldozed_volume = 0;     // m^3
+  std::vector<float> column_sinkage;  // [columns] compaction sinkage after the stage, m
 };
 
+// The sums of VerticalResult from per-node stress, compression and energy (in node
+// order, in double), for a backend that returns the nodes' values.
+void SumVertical(const SoilRegionView& region, const SoilStepScratch& nodes, VerticalResult* out);
+// Each column's compaction sinkage from the region's nodes into out->column_sinkage.
+void ColumnSinkages(const SoilRegionView& region, VerticalResult* out);
+
 // Checks the loads (finite, area in [1e-12, 1] m^2, fz >= 0, forces below 1e7 N) and
-// dt in (0, 10] s; InvalidArgument naming the load and field.
+// dt (ValidateDt); InvalidArgument naming the load and field.
 Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt);
 
-// Checks the region and the loads (finite, positive area, non-negative normal
-// force, dt in (0, 10] s) and advances the region by dt. InvalidArgument, naming the
-// load and field, and nothing changed, when an input is bad.
+// Checks the region and the loads (as ValidateLoads) and advances the region by
+// dt: the three stages below in order. InvalidArgument, naming the load and field,
+// and nothing changed, when an input is bad.
 Status StepSoilRegion(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
                       StepTotals* totals);
 
-// The two halves of StepSoilRegion, for backends that do the first elsewhere (the
+// The stages of StepSoilRegion, for backends that run some of them elsewhere (the
 // GPU). REQUIRES: the loads and the region passed ValidateLoads and CheckRegion.
-// StepSoilVertical: stress, compaction and energy of every node into `scratch`
-// (stress, compression, energy per node) and each load's vertical_energy.
-// FinishSoilStep: shear and bulldozing per contact (contact_step.h; skipped where
-// scratch->has_contacts), per-load sinkage and power, and the totals, from `scratch`
-// and `per_load` as StepSoilVertical leaves them.
-// CheckRegion accepts a region without nodes where it has column_sinkage (its
-// vertical step runs on the device).
+// 1. StepSoilVertical: stress, compaction and energy of every node (per node into
+//    `scratch`), each load's vertical_energy, and the stage's sums and column
+//    sinkage into `out`.
+// 2. StepSoilContacts: Janosi shear and bulldozing at every contact
+//    (contact_step.h: every contact from the columns as the compaction left them,
+//    then the moves in load order): the loads' shear_force, bulldozing_force and
+//    horizontal_energy, the columns' berms and ruts; returns the volume moved, m^3.
+// 3. FinishSoilStep: per-load sinkage and power and the totals, from the vertical
+//    stage's result and the volume the contacts moved.
+// The contact and finish stages read each column's sinkage from
+// region.column_sinkage (set it to the vertical result's) or, where null, from the
+// nodes. CheckRegion accepts a region without nodes where it has column_sinkage.
 Status CheckRegion(const SoilRegionView& region);
 void StepSoilVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
-                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load);
+                      const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                      VerticalResult* out);
+double StepSoilContacts(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads,
+                        std::vector<LoadResponse>* per_load);
 void FinishSoilStep(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
-                    const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
+                    const VerticalResult& vertical, double bulldozed_volume, std::vector<LoadResponse>* per_load,
                     StepTotals* totals);
 
 // The depth of each node of column c (m, from the column's present surface down to

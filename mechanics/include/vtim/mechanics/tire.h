@@ -226,6 +226,15 @@ VTIM_HOSTDEV VTIM_INLINE ElementContact TireElementContact(const TireParameters&
 void TireCandidates(const TireParameters& tire, const WheelState& wheel, double highest, std::vector<int32_t>* index,
                     std::vector<double>* x, std::vector<double>* y);
 
+// The activity array's bound on the terrain under the wheel, m: the deformed height
+// at the wheel centre plus this fraction of the radius, for relief and ruts that
+// rise under the tire's footprint (the project's choice, not the paper's: an
+// element whose end is above it cannot touch the ground this step; docs/MODEL.md).
+constexpr double kActivityReliefFraction = 1.0 / 3.0;
+inline double ActivityHeightBound(const TireParameters& tire, double centre_height) {
+  return centre_height + tire.radius * kActivityReliefFraction;
+}
+
 // The forces of one step.
 struct WheelForces {
   double force[3] = {0, 0, 0};   // spindle force on the wheel, local frame, N
@@ -256,6 +265,11 @@ void TireContacts(const TireParameters& tire, const WheelState& wheel, const Soi
 void FinishTireForces(const TireParameters& tire, const std::vector<int32_t>& candidates,
                       const std::vector<ElementContact>& contacts, TireElementState* state,
                       std::vector<SurfaceLoad>* loads, std::vector<int32_t>* load_element, WheelForces* out);
+
+// The soil's bulldozing resistance (Eq. 14, LoadResponse::bulldozing_force, N) at
+// one of the wheel's loads, on its spindle force: against the load's sideways push
+// (bulldoze_x, bulldoze_y), in the ground plane.
+void AddBulldozingResistance(const SurfaceLoad& load, float bulldozing_force, WheelForces* forces);
 
 // Computes the element forces from the samples under the candidates, updates the
 // per-element state (length, shear displacement; reset when an element leaves

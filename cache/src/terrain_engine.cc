@@ -1,4 +1,6 @@
-#include "vtim/cache/cpu_engine.h"
+#include "vtim/cache/terrain_engine.h"
+
+#include "vtim/cache/cpu_backend.h"
 
 #include <algorithm>
 #include <chrono>
@@ -25,8 +27,13 @@ size_t TileBytes(const SurfaceTile& t, const std::vector<NurbsPatch>& patches) {
 
 }  // namespace
 
-CpuEngine::CpuEngine(TileSource* source, const EngineOptions& options)
-    : source_(source), options_(options), resident_(options.cache_tiles), slots_(options.cache_tiles) {
+TerrainEngine::TerrainEngine(TileSource* source, const EngineOptions& options)
+    : source_(source),
+      options_(options),
+      resident_(options.cache_tiles),
+      slots_(options.cache_tiles),
+      pool_(std::make_unique<ThreadPool>(options.step_threads)),
+      backend_(std::make_unique<CpuBackend>(pool_.get())) {
   stats_.capacity_tiles = options.cache_tiles;
   StatusOr<uint64_t> durable = source_->DurableStep();
   if (durable.ok()) {
@@ -37,7 +44,21 @@ CpuEngine::CpuEngine(TileSource* source, const EngineOptions& options)
   }
 }
 
-Status CpuEngine::ListTerrains(std::vector<TerrainInfo>* out) {
+TerrainEngine::~TerrainEngine() = default;
+
+void TerrainEngine::UseBackend(std::unique_ptr<StepBackend> backend) { backend_ = std::move(backend); }
+
+SurfaceLoader TerrainEngine::surface_loader() {
+  return [this](const TerrainGrid& grid, const TileKey& key, SurfaceTile* tile, std::vector<NurbsPatch>* patches) {
+    Loaded loaded;
+    VTIM_RETURN_IF_ERROR(LoadTile(grid, key, &loaded));
+    *tile = std::move(loaded.tile);
+    *patches = std::move(loaded.patches);
+    return Status::Ok();
+  };
+}
+
+Status TerrainEngine::ListTerrains(std::vector<TerrainInfo>* out) {
   std::vector<TerrainInfo> list;
   VTIM_RETURN_IF_ERROR(source_->ListTerrains(&list));
   std::lock_guard<std::mutex> lock(mu_);
@@ -46,7 +67,7 @@ Status CpuEngine::ListTerrains(std::vector<TerrainInfo>* out) {
   return Status::Ok();
 }
 
-StatusOr<TerrainInfo> CpuEngine::FindTerrain(const std::string& name) {
+StatusOr<TerrainInfo> TerrainEngine::FindTerrain(const std::string& name) {
   for (int attempt = 0; attempt < 2; ++attempt) {
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -62,7 +83,7 @@ StatusOr<TerrainInfo> CpuEngine::FindTerrain(const std::string& name) {
   return Status::NotFound("no terrain named '" + name + "'");
 }
 
-StatusOr<TerrainInfo> CpuEngine::TerrainById(uint32_t id) {
+StatusOr<TerrainInfo> TerrainEngine::TerrainById(uint32_t id) {
   for (int attempt = 0; attempt < 2; ++attempt) {
     {
       std::lock_guard<std::mutex> lock(mu_);
@@ -78,7 +99,7 @@ StatusOr<TerrainInfo> CpuEngine::TerrainById(uint32_t id) {
   return Status::NotFound("no terrain with id " + std::to_string(id));
 }
 
-Status CpuEngine::LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* out) {
+Status TerrainEngine::LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* out) {
   VTIM_RETURN_IF_ERROR(quarantine_.Check(TileQuarantine::Kind::kSurface, key));
   Status s = source_->ReadSurfaceTile(key, &out->tile);
   // Every tile of a terrain's extent is written at import: a missing one is lost data.
@@ -99,7 +120,7 @@ Status CpuEngine::LoadTile(const TerrainGrid& grid, const TileKey& key, Loaded* 
   return s;
 }
 
-StatusOr<uint32_t> CpuEngine::TakeSlot() {
+StatusOr<uint32_t> TerrainEngine::TakeSlot() {
   uint32_t best = kTileHashMiss;
   for (uint32_t i = 0; i < slots_.size(); ++i) {
     const Slot& s = slots_[i];
@@ -119,7 +140,7 @@ StatusOr<uint32_t> CpuEngine::TakeSlot() {
   return best;
 }
 
-Status CpuEngine::Acquire(const TerrainGrid& grid, const std::vector<TileKey>& keys, size_t first, size_t last,
+Status TerrainEngine::Acquire(const TerrainGrid& grid, const std::vector<TileKey>& keys, size_t first, size_t last,
                           std::vector<uint32_t>* slot_of) {
   std::vector<size_t> missing;
   {
@@ -186,7 +207,7 @@ Status CpuEngine::Acquire(const TerrainGrid& grid, const std::vector<TileKey>& k
   return status;
 }
 
-void CpuEngine::Release(const std::vector<uint32_t>& slot_of, size_t first, size_t last) {
+void TerrainEngine::Release(const std::vector<uint32_t>& slot_of, size_t first, size_t last) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     for (size_t u = first; u < last; ++u) --slots_[slot_of[u]].pins;
@@ -194,7 +215,7 @@ void CpuEngine::Release(const std::vector<uint32_t>& slot_of, size_t first, size
   released_.notify_all();
 }
 
-Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
+Status TerrainEngine::Query(const QueryBatch& batch, QueryResult* result) {
   *result = QueryResult();
   if (batch.count > options_.max_query_points) {
     return Status::ResourceExhausted("a query holds " + std::to_string(batch.count) + " points; the limit is " +
@@ -232,8 +253,18 @@ Status CpuEngine::Query(const QueryBatch& batch, QueryResult* result) {
   return Status::Ok();
 }
 
-Status CpuEngine::EvaluateSurface(const TerrainGrid& grid, const double* lx, const double* ly, size_t n,
-                                  double* base, float* slope_x, float* slope_y, float* rci, uint8_t* uscs) {
+Status TerrainEngine::EvaluateSurface(const TerrainGrid& grid, const SurfacePoints& p) {
+  StatusOr<bool> answered = backend_->EvaluateSurface(grid, p);
+  if (!answered.ok()) return answered.status();
+  return *answered ? Status::Ok() : EvaluateOnHost(grid, p);
+}
+
+Status TerrainEngine::EvaluateOnHost(const TerrainGrid& grid, const SurfacePoints& p) {
+  const double *lx = p.lx, *ly = p.ly;
+  const size_t n = p.n;
+  double* base = p.base;
+  float *slope_x = p.slope_x, *slope_y = p.slope_y, *rci = p.rci;
+  uint8_t* uscs = p.uscs;
   // Map: each point to its tile key; reduce: the unique keys (spatial hash).
   std::vector<uint32_t> unique_of(n);
   std::vector<TileKey> unique;
@@ -291,7 +322,7 @@ Status CpuEngine::EvaluateSurface(const TerrainGrid& grid, const double* lx, con
   return Status::Ok();
 }
 
-Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, uint32_t fields,
+Status TerrainEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, uint32_t fields,
                              bool with_soil, QueryResult* result) {
   const TerrainGrid& grid = terrain.grid;
   const bool heights = fields & (kQueryHeight | kQueryUndisturbedHeight | kQueryHeightChange | kQueryNormal);
@@ -300,10 +331,16 @@ Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const
   if (fields & kQueryRci) result->rci.resize(n);
   if (fields & kQueryUscs) result->uscs.resize(n);
 
-  VTIM_RETURN_IF_ERROR(EvaluateSurface(grid, lx, ly, n, heights ? base.data() : nullptr,
-                                       heights ? slope_x.data() : nullptr, heights ? slope_y.data() : nullptr,
-                                       (fields & kQueryRci) ? result->rci.data() : nullptr,
-                                       (fields & kQueryUscs) ? result->uscs.data() : nullptr));
+  SurfacePoints points;
+  points.lx = lx;
+  points.ly = ly;
+  points.n = n;
+  points.base = heights ? base.data() : nullptr;
+  points.slope_x = heights ? slope_x.data() : nullptr;
+  points.slope_y = heights ? slope_y.data() : nullptr;
+  points.rci = (fields & kQueryRci) ? result->rci.data() : nullptr;
+  points.uscs = (fields & kQueryUscs) ? result->uscs.data() : nullptr;
+  VTIM_RETURN_IF_ERROR(EvaluateSurface(grid, points));
   if (!heights) return Status::Ok();
   // The soil state's change in height and its slopes, where loads have been.
   std::vector<float> change(n, 0.0f);
@@ -339,7 +376,7 @@ Status CpuEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, const
   return Status::Ok();
 }
 
-CacheStats CpuEngine::stats() const {
+CacheStats TerrainEngine::stats() const {
   CacheStats s;
   {
     std::lock_guard<std::mutex> lock(mu_);
@@ -381,6 +418,7 @@ CacheStats CpuEngine::stats() const {
   s.dirty_soil_tiles = soil.dirty_soil_tiles;
   s.quarantined = quarantine_.List();
   s.phases = soil.phases;
+  backend_->AddStats(&s);
   return s;
 }
 

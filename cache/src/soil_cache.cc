@@ -1,0 +1,347 @@
+// The engine's soil tiles: created on the first load, kept in memory, sampled by
+// queries, written back on checkpoint and eviction, reset to snapshots, read by
+// ReadRegion. The step that changes them is in soil_step_pipeline.cc.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <iostream>
+#include <map>
+#include <sstream>
+
+#include "soil_grid.h"
+#include "vtim/cache/terrain_engine.h"
+#include "vtim/mechanics/compaction.h"
+
+namespace vtim {
+namespace {
+
+// The column's change in height; its compaction sinkage from `sinkage` where given
+// (the entry's kept sinkage), else from the nodes.
+float ColumnChange(const std::vector<float>& h0, const SoilTile& tile, const float* sinkage, size_t column) {
+  const float sunk = sinkage ? sinkage[column] : ColumnSinkage(tile.nodes.data() + column * size_t(tile.layers), h0.data(),
+                                                               tile.layers);
+  return tile.column[column].berm - tile.column[column].removed - sunk;
+}
+
+}  // namespace
+
+StatusOr<const TerrainEngine::SoilModel*> TerrainEngine::ModelFor(uint32_t terrain) {
+  auto it = models_.find(terrain);
+  if (it != models_.end()) return &it->second;
+  SoilModel m;
+  VTIM_RETURN_IF_ERROR(source_->ReadSoilClasses(terrain, &m.params));
+  if (m.params.size() != size_t(kUscsCount)) return Status::Internal("the source gave no soil class table");
+  for (int c = 0; c < kUscsCount; ++c) m.constants[size_t(c)] = MakeSoilConstants(m.params[size_t(c)]);
+  return &models_.emplace(terrain, std::move(m)).first->second;
+}
+
+uint8_t* TerrainEngine::Presence(const TerrainInfo& terrain, const TileKey& key) {
+  const int32_t C = terrain.soil_columns_per_tile;
+  const int32_t tx = (SoilColumnsX(terrain) + C - 1) / C, ty = (SoilColumnsY(terrain) + C - 1) / C;
+  if (key.tx < 0 || key.ty < 0 || key.tx >= tx || key.ty >= ty) return nullptr;
+  std::vector<uint8_t>& map = presence_[terrain.grid.terrain];
+  if (map.size() != size_t(tx) * size_t(ty)) map.assign(size_t(tx) * size_t(ty), 0);
+  return &map[size_t(key.ty) * size_t(tx) + size_t(key.tx)];
+}
+
+StatusOr<SoilEntry*> TerrainEngine::SoilEntryFor(const TerrainInfo& terrain, const TileKey& key, bool create) {
+  const uint64_t packed = PackTileKey(key);
+  auto it = soil_.find(packed);
+  if (it == soil_.end()) {
+    // A tile that failed its checks is neither read again nor overwritten.
+    VTIM_RETURN_IF_ERROR(quarantine_.Check(TileQuarantine::Kind::kSoil, key));
+    SoilEntry e;
+    Status read = source_->ReadSoilTile(key, &e.tile);
+    if (read.ok()) {
+      e.exists = true;
+      if (e.tile.layers != int32_t(terrain.layer_thickness.size()) || e.tile.columns != terrain.soil_columns_per_tile) {
+        read = Status::Corruption("soil tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) +
+                                  ") of terrain '" + terrain.name + "' does not match its soil grid");
+      }
+    }
+    if (read.code() == Status::Code::kCorruption) {
+      return quarantine_.Add(TileQuarantine::Kind::kSoil, key, terrain.name, read);
+    }
+    if (!read.ok() && read.code() != Status::Code::kNotFound) return read;
+    it = soil_.emplace(packed, std::move(e)).first;
+  }
+  SoilEntry& e = it->second;
+  e.last_use = ++soil_clock_;
+  if (uint8_t* p = Presence(terrain, key)) *p = e.exists ? 2 : 1;
+  if (e.exists || !create) return &e;
+  // First load here: the columns start at rest, from the class and RCI of each place.
+  StatusOr<const SoilModel*> model = ModelFor(terrain.grid.terrain);
+  if (!model.ok()) return model.status();
+  const int32_t C = terrain.soil_columns_per_tile, L = int32_t(terrain.layer_thickness.size());
+  const double s = terrain.soil_grid_spacing;
+  std::vector<double> x(size_t(C) * C), y(size_t(C) * C);
+  for (int32_t j = 0; j < C; ++j) {
+    for (int32_t i = 0; i < C; ++i) {
+      x[size_t(j) * C + i] = std::clamp((key.tx * C + i + 0.5) * s, 0.0, terrain.grid.width());
+      y[size_t(j) * C + i] = std::clamp((key.ty * C + j + 0.5) * s, 0.0, terrain.grid.height());
+    }
+  }
+  QueryResult place;
+  VTIM_RETURN_IF_ERROR(QueryLocal(terrain, x.data(), y.data(), x.size(), kQueryRci | kQueryUscs, false, &place));
+  SoilTile tile;
+  tile.key = key;
+  tile.Resize(C, L);
+  for (size_t c = 0; c < size_t(C) * C; ++c) {
+    tile.soil_class[c] = place.uscs[c] < kUscsCount ? place.uscs[c] : uint8_t(Uscs::kNone);
+    const float rho0 = InitialDensity((*model)->params[tile.soil_class[c]], place.rci[c]);
+    for (int32_t k = 0; k < L; ++k) tile.nodes[c * size_t(L) + size_t(k)] = RestingNode(rho0);
+  }
+  e.tile = std::move(tile);
+  e.exists = true;
+  e.dirty = true;
+  if (uint8_t* p = Presence(terrain, key)) *p = 2;
+  ++soil_stats_.soil_tiles_created;
+  return &e;
+}
+
+Status TerrainEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change,
+                                     float* dx, float* dy) {
+  *change = *dx = *dy = 0;
+  const double s = terrain.soil_grid_spacing;
+  const int32_t C = terrain.soil_columns_per_tile, nx = SoilColumnsX(terrain), ny = SoilColumnsY(terrain);
+  // Bilinear between the four column centres around the point (edge columns held).
+  const double u = lx / s - 0.5, v = ly / s - 0.5;
+  const int32_t i0 = int32_t(std::floor(u)), j0 = int32_t(std::floor(v));
+  const float fu = float(u - i0), fv = float(v - j0);
+  float h[2][2];
+  for (int b = 0; b < 2; ++b) {
+    for (int a = 0; a < 2; ++a) {
+      const int32_t I = std::clamp(i0 + a, 0, nx - 1), J = std::clamp(j0 + b, 0, ny - 1);
+      const TileKey key{terrain.grid.terrain, I / C, J / C};
+      if (!memo->presence) {
+        Presence(terrain, key);  // sizes the map
+        memo->presence = &presence_[terrain.grid.terrain];
+        memo->tiles_x = (nx + C - 1) / C;
+        memo->tiles_y = (ny + C - 1) / C;
+      }
+      if ((*memo->presence)[size_t(key.ty) * size_t(memo->tiles_x) + size_t(key.tx)] == 1) {
+        h[b][a] = 0.0f;  // no load has been on this tile
+        continue;
+      }
+      const uint64_t packed = PackTileKey(key);
+      const size_t slot = size_t((I / C) & 3) * 2 + size_t((J / C) & 1);
+      SoilEntry* e = memo->entry[slot];
+      if (!e || memo->key[slot] != packed) {
+        StatusOr<SoilEntry*> found = SoilEntryFor(terrain, key, false);
+        if (!found.ok()) return found.status();
+        e = memo->entry[slot] = *found;
+        memo->key[slot] = packed;
+      }
+      if (memo->thickness.empty()) memo->thickness = Thickness(terrain);
+      // A query reads four columns a point; each would sum all its layers again.
+      if (e->exists) KeepSinkage(e, memo->thickness.data());
+      h[b][a] = e->exists ? ColumnChange(memo->thickness, e->tile, e->sinkage.data(), size_t(J % C) * C + size_t(I % C))
+                          : 0.0f;
+    }
+  }
+  *change = (1 - fv) * ((1 - fu) * h[0][0] + fu * h[0][1]) + fv * ((1 - fu) * h[1][0] + fu * h[1][1]);
+  *dx = float(((1 - fv) * (h[0][1] - h[0][0]) + fv * (h[1][1] - h[1][0])) / s);
+  *dy = float(((1 - fu) * (h[1][0] - h[0][0]) + fu * (h[1][1] - h[0][1])) / s);
+  return Status::Ok();
+}
+
+void KeepSinkage(SoilEntry* e, const float* h0) {
+  if (e->sinkage.size() == e->tile.column.size()) return;
+  e->sinkage.resize(e->tile.column.size());
+  for (size_t c = 0; c < e->sinkage.size(); ++c) {
+    e->sinkage[c] = ColumnSinkage(e->tile.nodes.data() + c * size_t(e->tile.layers), h0, e->tile.layers);
+  }
+}
+
+Status TerrainEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step) {
+  std::vector<const SoilTile*> tiles;
+  for (SoilEntry* e : entries) tiles.push_back(&e->tile);
+  if (tiles.empty() && durable_step == written_step_ && write_error_.ok()) return Status::Ok();
+  // Nodes kept elsewhere (the device) come back first; failing that is a failed write.
+  Status written = backend_->FetchNodes(entries);
+  if (written.ok()) written = source_->WriteSoilTiles(tiles, durable_step);
+  if (!written.ok()) {
+    ++soil_stats_.write_failures;
+    if (write_error_.ok()) {
+      std::cerr << "vtim: writing the soil state failed; steps are refused until a write succeeds "
+                   "(Query and ReadRegion are served): "
+                << written.ToString() << std::endl;
+    }
+    write_error_ = written;
+    write_failed_at_ = std::chrono::steady_clock::now();
+    return written;
+  }
+  if (!write_error_.ok()) {
+    std::cerr << "vtim: the soil state was written again (through step " << durable_step
+              << "); steps are accepted" << std::endl;
+    write_error_ = Status::Ok();
+  }
+  for (SoilEntry* e : entries) e->dirty = false;
+  soil_stats_.soil_tiles_written += tiles.size();
+  written_step_ = durable_step;
+  return Status::Ok();
+}
+
+Status TerrainEngine::WriteAllDirty(size_t* written) {
+  std::vector<SoilEntry*> dirty;
+  for (auto& [key, e] : soil_) {
+    if (e.dirty) dirty.push_back(&e);
+  }
+  VTIM_RETURN_IF_ERROR(WriteBack(dirty, soil_stats_.steps));
+  ++soil_stats_.checkpoints;
+  soil_stats_.durable_step = soil_stats_.steps;
+  if (written) *written = dirty.size();
+  return Status::Ok();
+}
+
+Status TerrainEngine::StepsAllowed() {
+  VTIM_RETURN_IF_ERROR(start_error_);
+  Status writable = source_->CheckWritable();
+  if (!writable.ok()) return writable.WithContext("steps are refused while the soil state cannot be written");
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  if (write_error_.ok()) return Status::Ok();
+  // The last write failed: try again (a checkpoint) at most every kWriteRetrySeconds.
+  const auto retry = std::chrono::duration<double>(kWriteRetrySeconds);
+  if (std::chrono::steady_clock::now() - write_failed_at_ >= retry && WriteAllDirty().ok()) return Status::Ok();
+  return write_error_.WithContext(
+      "steps are refused until the soil state can be written (a Checkpoint call tries at once); the last write failed");
+}
+
+Status TerrainEngine::EvictSoil() {
+  size_t existing = 0;
+  for (const auto& [key, e] : soil_) existing += e.exists ? 1 : 0;
+  if (soil_.size() - existing > 65536) {  // forget where there is no soil state; it is cheap to ask again
+    for (auto it = soil_.begin(); it != soil_.end();) it = it->second.exists ? std::next(it) : soil_.erase(it);
+  }
+  if (existing <= options_.soil_cache_tiles) return Status::Ok();
+  std::vector<std::pair<uint64_t, uint64_t>> by_age;  // (last use, key) of the tiles with state
+  for (const auto& [key, e] : soil_) {
+    if (e.exists) by_age.emplace_back(e.last_use, key);
+  }
+  std::sort(by_age.begin(), by_age.end());
+  const size_t drop = existing - options_.soil_cache_tiles / 2;  // down to half
+  // Eviction is a checkpoint: every changed tile is written in one transaction, so the
+  // file always holds the state after one whole step, never a mix of steps.
+  // A failed write keeps everything in memory; WriteBack said so, and steps are
+  // refused until a write succeeds (StepsAllowed).
+  if (!WriteAllDirty().ok()) return Status::Ok();
+  for (size_t k = 0; k < drop; ++k) {
+    auto it = soil_.find(by_age[k].second);
+    backend_->DropNodes(&it->second);
+    soil_.erase(it);
+  }
+  soil_stats_.evictions_soil += drop;
+  return Status::Ok();
+}
+
+Status TerrainEngine::Checkpoint(CheckpointResult* result) {
+  // A source that cannot be written says so, also when nothing is waiting to be written.
+  VTIM_RETURN_IF_ERROR(source_->CheckWritable());
+  std::lock_guard<std::mutex> step(step_mu_);  // no step half-applied
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  size_t written = 0;
+  VTIM_RETURN_IF_ERROR(WriteAllDirty(&written));
+  if (result) {
+    result->durable_step = soil_stats_.steps;
+    result->tiles_written = written;
+  }
+  return Status::Ok();
+}
+
+Status TerrainEngine::CreateSnapshot(uint32_t terrain, const std::string& name) {
+  VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  std::lock_guard<std::mutex> step(step_mu_);
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  VTIM_RETURN_IF_ERROR(WriteAllDirty());
+  return source_->CreateSnapshot(terrain, name);
+}
+
+Status TerrainEngine::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) {
+  VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  return source_->ListSnapshots(terrain, out);
+}
+
+Status TerrainEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
+  VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  std::lock_guard<std::mutex> step(step_mu_);
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  // Write the other terrains' changes first: the reset must not lose them.
+  std::vector<SoilEntry*> others;
+  for (auto& [key, e] : soil_) {
+    if (e.dirty && e.tile.key.terrain != terrain) others.push_back(&e);
+  }
+  // Not a checkpoint: this terrain's changes are not written, so the durable step stays.
+  VTIM_RETURN_IF_ERROR(WriteBack(others, written_step_));
+  VTIM_RETURN_IF_ERROR(source_->ResetToSnapshot(terrain, name));
+  quarantine_.ReleaseSoil(terrain);
+  presence_.erase(terrain);
+  for (auto it = soil_.begin(); it != soil_.end();) {
+    if (it->second.tile.key.terrain != terrain && it->second.exists) {
+      ++it;
+      continue;
+    }
+    backend_->DropNodes(&it->second);
+    it = soil_.erase(it);
+  }
+  return Status::Ok();
+}
+
+Status TerrainEngine::ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) {
+  out->clear();
+  StatusOr<TerrainInfo> found = TerrainById(terrain);
+  if (!found.ok()) return found.status();
+  const TerrainInfo& t = *found;
+  const double s = t.soil_grid_spacing;
+  const int32_t C = t.soil_columns_per_tile, L = int32_t(t.layer_thickness.size());
+  const int32_t nxa = SoilColumnsX(t), nya = SoilColumnsY(t);
+  if (box.max_x < 0 || box.max_y < 0 || box.min_x > t.grid.width() || box.min_y > t.grid.height()) {
+    return Status::Ok();  // wholly outside the terrain
+  }
+  const int32_t I0 = ClampIndex(std::ceil(box.min_x / s - 0.5), nxa - 1);
+  const int32_t I1 = ClampIndex(std::floor(box.max_x / s - 0.5), nxa - 1);
+  const int32_t J0 = ClampIndex(std::ceil(box.min_y / s - 0.5), nya - 1);
+  const int32_t J1 = ClampIndex(std::floor(box.max_y / s - 0.5), nya - 1);
+  if (I1 < I0 || J1 < J0) return Status::Ok();
+  if (double(I1 / C - I0 / C + 1) * double(J1 / C - J0 / C + 1) > 4096) {
+    return Status::ResourceExhausted("the box covers more than 4096 soil tiles; read it in parts");
+  }
+  const std::vector<float> thickness = Thickness(t);
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
+    for (int32_t tx = I0 / C; tx <= I1 / C; ++tx) {
+      StatusOr<SoilEntry*> e = SoilEntryFor(t, TileKey{t.grid.terrain, tx, ty}, false);
+      if (!e.ok()) return e.status();
+      if (!(*e)->exists) continue;
+      VTIM_RETURN_IF_ERROR(backend_->FetchNodes({*e}));
+      const SoilTile& tile = (*e)->tile;
+      const int32_t i0 = std::max(I0, tx * C), i1 = std::min(I1, tx * C + C - 1);
+      const int32_t j0 = std::max(J0, ty * C), j1 = std::min(J1, ty * C + C - 1);
+      RegionTile r;
+      r.tx = tx;
+      r.ty = ty;
+      r.x0 = (i0 + 0.5) * s;
+      r.y0 = (j0 + 0.5) * s;
+      r.columns_x = i1 - i0 + 1;
+      r.columns_y = j1 - j0 + 1;
+      r.layers = L;
+      for (int32_t J = j0; J <= j1; ++J) {
+        for (int32_t I = i0; I <= i1; ++I) {
+          const size_t c = size_t(J - ty * C) * C + size_t(I - tx * C);
+          r.height_change.push_back(ColumnChange(thickness, tile, nullptr, c));
+          r.berm.push_back(tile.column[c].berm);
+          float energy = tile.column[c].horizontal_energy;
+          for (int32_t k = 0; k < L; ++k) {
+            energy += tile.nodes[c * size_t(L) + size_t(k)].energy;
+            r.density.push_back(tile.nodes[c * size_t(L) + size_t(k)].density);
+          }
+          r.energy.push_back(energy);
+        }
+      }
+      out->push_back(std::move(r));
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace vtim

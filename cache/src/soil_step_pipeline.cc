@@ -1,0 +1,274 @@
+// The soil step: the loads grouped into regions, each region gathered from its soil
+// tiles, the backend's vertical and contact stages, the totals, and the commit of
+// every region into its tiles once all of them succeeded. Queries and ReadRegion
+// are served from the committed tiles while the backend computes (the soil lock is
+// released then).
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <functional>
+#include <map>
+#include <sstream>
+#include <unordered_map>
+
+#include "soil_grid.h"
+#include "vtim/cache/terrain_engine.h"
+
+namespace vtim {
+namespace {
+
+std::string Where(size_t i, const SurfaceLoad& L) {
+  std::ostringstream m;
+  m << "loads[" << i << "] at local (" << L.x << ", " << L.y << ")";
+  return m.str();
+}
+
+}  // namespace
+
+Status TerrainEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) {
+  StatusOr<TerrainInfo> info = TerrainById(terrain);
+  if (!info.ok()) return info.status();
+  std::lock_guard<std::mutex> step(step_mu_);
+  VTIM_RETURN_IF_ERROR(StepsAllowed());
+  StepPhaseTimes phases;
+  Status s = StepSoil(*info, loads, dt, out, &phases);
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  soil_stats_.phases += phases;
+  return s;
+}
+
+Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
+                               StepPhaseTimes* phases) {
+  *out = ApplyResult();
+  VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
+  for (size_t i = 0; i < loads.size(); ++i) {
+    if (!t.grid.ContainsLocal(loads[i].x, loads[i].y)) {
+      return Status::OutOfRange(Where(i, loads[i]) + " is outside terrain '" + t.name + "'");
+    }
+  }
+  if (t.layer_thickness.empty() || !(t.soil_grid_spacing > 0) || t.soil_columns_per_tile <= 0) {
+    return Status::FailedPrecondition("terrain '" + t.name + "' has no soil grid");
+  }
+  using Clock = std::chrono::steady_clock;
+  const auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  // 1. Plan. Loads farther apart than twice the margin are stepped in separate
+  //    regions: the stress one group puts on the other's region is neglected
+  //    (docs/MODEL.md).
+  const Clock::time_point t_plan = Clock::now();
+  const double margin = std::min(options_.region_margin, t.soil_depth());
+  std::vector<std::vector<size_t>> groups = GroupLoads(loads, margin);
+  std::vector<StepPlan> plans;
+  for (const std::vector<size_t>& g : groups) {
+    StatusOr<StepPlan> p = PlanRegion(t, loads, g, margin);
+    if (!p.ok()) return p.status();
+    plans.push_back(*p);
+  }
+  // Regions must not share (or touch) a column: merge groups whose rectangles would,
+  // until none do (a group's box can reach around another's loads).
+  for (bool merged = true; merged;) {
+    merged = false;
+    for (size_t a = 0; a < plans.size() && !merged; ++a) {
+      for (size_t b = a + 1; b < plans.size() && !merged; ++b) {
+        const StepPlan &p = plans[a], &q = plans[b];
+        if (p.I0 > q.I1 + 1 || q.I0 > p.I1 + 1 || p.J0 > q.J1 + 1 || q.J0 > p.J1 + 1) continue;
+        std::vector<size_t> both = p.loads;
+        both.insert(both.end(), q.loads.begin(), q.loads.end());
+        StatusOr<StepPlan> m = PlanRegion(t, loads, both, margin);
+        if (!m.ok()) return m.status();
+        plans[a] = *m;
+        plans.erase(plans.begin() + std::ptrdiff_t(b));
+        merged = true;
+      }
+    }
+  }
+  phases->plan += since(t_plan);
+
+  // 2. Gather every region's columns from its tiles (created on the first load), in
+  //    buffers of the step's own: a step that fails leaves every tile as it was.
+  const Clock::time_point t_gather = Clock::now();
+  const size_t R = plans.size();
+  std::vector<RegionBuffers>& regions = step_.regions;  // their vectors keep their room
+  regions.resize(R);
+  step_.steps.resize(R);
+  step_.views.resize(R);
+  step_.parts.resize(R);
+  SoilStepInput in;
+  in.regions = &regions;
+  in.views = &step_.views;
+  in.loads = &step_.parts;
+  in.dt = dt;
+  in.options.threads = options_.step_threads;
+  in.options.cluster_ratio = options_.cluster_ratio;
+  in.attempt = ++step_attempt_;
+  {
+    std::lock_guard<std::mutex> lock(soil_mu_);
+    StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
+    if (!model.ok()) return model.status();
+    const double s = t.soil_grid_spacing;
+    for (size_t r = 0; r < R; ++r) {
+      RegionBuffers& b = regions[r];
+      VTIM_RETURN_IF_ERROR(GatherRegion(t, plans[r], &b));
+      VTIM_RETURN_IF_ERROR(backend_->GatherNodes(in.attempt, &b));
+      step_.parts[r].clear();
+      for (size_t i : plans[r].loads) step_.parts[r].push_back(loads[i]);
+      step_.views[r] = SoilRegionView{b.nx, b.ny, b.layers, float(s), float((b.plan.I0 + 0.5) * s),
+                                      float((b.plan.J0 + 0.5) * s), b.thickness.data(),
+                                      b.nodes.empty() ? nullptr : b.nodes.data(), b.columns.data(), b.classes.data(),
+                                      (*model)->constants.data()};
+      step_.steps[r] = RegionStep();
+    }
+  }
+  for (size_t r = 0; r < R; ++r) {
+    if (step_.views[r].nodes) VTIM_RETURN_IF_ERROR(CheckRegion(step_.views[r]));  // else checked where they are
+  }
+  phases->gather += since(t_gather);
+
+  // 3. The backend's stages, without the soil lock: queries and ReadRegion read the
+  //    tiles, which no stage changes.
+  const Clock::time_point t_vertical = Clock::now();
+  VTIM_RETURN_IF_ERROR(backend_->StepVertical(in, &step_.steps));
+  phases->vertical += since(t_vertical);
+  const Clock::time_point t_finish = Clock::now();
+  for (size_t r = 0; r < R; ++r) step_.views[r].column_sinkage = step_.steps[r].vertical.column_sinkage.data();
+  VTIM_RETURN_IF_ERROR(backend_->StepContacts(in, &step_.steps));
+  out->loads.assign(loads.size(), LoadResponse());
+  for (size_t r = 0; r < R; ++r) {
+    RegionStep& done = step_.steps[r];
+    StepTotals totals;
+    FinishSoilStep(step_.views[r], step_.parts[r], dt, done.vertical, done.bulldozed_volume, &done.loads, &totals);
+    for (size_t k = 0; k < plans[r].loads.size(); ++k) out->loads[plans[r].loads[k]] = done.loads[k];
+    StepTotals& sum = out->totals;
+    sum.vertical_energy += totals.vertical_energy;
+    sum.horizontal_energy += totals.horizontal_energy;
+    sum.power += totals.power;
+    sum.compacted_volume += totals.compacted_volume;
+    sum.bulldozed_volume += totals.bulldozed_volume;
+    sum.max_sinkage = std::max(sum.max_sinkage, totals.max_sinkage);
+    sum.max_stress = std::max(sum.max_stress, totals.max_stress);
+    sum.stress_pairs += totals.stress_pairs;
+  }
+  phases->finish += since(t_finish);
+
+  // 4. Commit: the nodes, the columns and the kept sinkage into their tiles.
+  const Clock::time_point t_scatter = Clock::now();
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  VTIM_RETURN_IF_ERROR(backend_->CommitNodes(regions));
+  for (size_t r = 0; r < R; ++r) ScatterRegion(regions[r], step_.steps[r]);
+  // The step is applied: it gets its number now (a failed step takes none).
+  ++soil_stats_.steps;
+  out->step = soil_stats_.steps;
+  phases->scatter += since(t_scatter);
+  return EvictSoil();
+}
+
+std::vector<std::vector<size_t>> TerrainEngine::GroupLoads(const std::vector<SurfaceLoad>& loads, double margin) {
+  // Union-find over cells of side `margin`: each cell's loads form one box; two cells
+  // join when their boxes, each widened by the margin, would overlap (their regions
+  // must not share a column in one step). Such cells are at most two cells apart.
+  std::vector<size_t> parent(loads.size());
+  for (size_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  std::function<size_t(size_t)> find = [&](size_t i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
+  struct Cell {
+    size_t load;  // one load of the cell
+    float x0, y0, x1, y1;
+  };
+  std::unordered_map<uint64_t, Cell> cells;
+  auto key = [](int64_t cx, int64_t cy) { return (uint64_t(cx + (1 << 30)) << 32) | uint64_t(cy + (1 << 30)); };
+  for (size_t i = 0; i < loads.size(); ++i) {
+    const float x = loads[i].x, y = loads[i].y;
+    const uint64_t k = key(int64_t(std::floor(x / margin)), int64_t(std::floor(y / margin)));
+    auto [it, fresh] = cells.emplace(k, Cell{i, x, y, x, y});
+    if (fresh) continue;
+    Cell& c = it->second;
+    parent[find(i)] = find(c.load);
+    c.x0 = std::min(c.x0, x);
+    c.x1 = std::max(c.x1, x);
+    c.y0 = std::min(c.y0, y);
+    c.y1 = std::max(c.y1, y);
+  }
+  for (const auto& [k, a] : cells) {
+    const int64_t cx = int64_t(k >> 32) - (1 << 30), cy = int64_t(k & 0xffffffffu) - (1 << 30);
+    for (int64_t dy = -2; dy <= 2; ++dy) {
+      for (int64_t dx = -2; dx <= 2; ++dx) {
+        auto it = cells.find(key(cx + dx, cy + dy));
+        if (it == cells.end()) continue;
+        const Cell& b = it->second;
+        const double gap = std::max({0.0, double(std::max(a.x0, b.x0) - std::min(a.x1, b.x1)),
+                                     double(std::max(a.y0, b.y0) - std::min(a.y1, b.y1))});
+        if (gap < 2 * margin) parent[find(a.load)] = find(b.load);
+      }
+    }
+  }
+  std::map<size_t, std::vector<size_t>> by_root;
+  for (size_t i = 0; i < loads.size(); ++i) by_root[find(i)].push_back(i);
+  std::vector<std::vector<size_t>> groups;
+  for (auto& [root, g] : by_root) groups.push_back(std::move(g));
+  return groups;
+}
+
+StatusOr<StepPlan> TerrainEngine::PlanRegion(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads,
+                                                    const std::vector<size_t>& group, double margin) {
+  // The region: the group's box and the margin, in whole soil columns within the terrain.
+  const double s = t.soil_grid_spacing;
+  double x0 = loads[group[0]].x, x1 = x0, y0 = loads[group[0]].y, y1 = y0;
+  for (size_t i : group) {
+    x0 = std::min(x0, double(loads[i].x));
+    x1 = std::max(x1, double(loads[i].x));
+    y0 = std::min(y0, double(loads[i].y));
+    y1 = std::max(y1, double(loads[i].y));
+  }
+  const int32_t nxa = SoilColumnsX(t), nya = SoilColumnsY(t);
+  StepPlan p;
+  p.loads = group;
+  p.I0 = ClampIndex(std::floor((x0 - margin) / s), nxa - 1);
+  p.I1 = ClampIndex(std::floor((x1 + margin) / s), nxa - 1);
+  p.J0 = ClampIndex(std::floor((y0 - margin) / s), nya - 1);
+  p.J1 = ClampIndex(std::floor((y1 + margin) / s), nya - 1);
+  const double nodes = double(p.I1 - p.I0 + 1) * (p.J1 - p.J0 + 1) * double(t.layer_thickness.size());
+  if (nodes > 5e7) {
+    return Status::ResourceExhausted("the loads span " + std::to_string(p.I1 - p.I0 + 1) + " x " +
+                                     std::to_string(p.J1 - p.J0 + 1) +
+                                     " soil columns; one region may hold at most 5e7 soil nodes");
+  }
+  return p;
+}
+
+Status TerrainEngine::GatherRegion(const TerrainInfo& t, const StepPlan& p, RegionBuffers* out) {
+  const int32_t I0 = p.I0, I1 = p.I1, J0 = p.J0, J1 = p.J1;
+  out->plan = p;
+  out->nx = I1 - I0 + 1;
+  out->ny = J1 - J0 + 1;
+  out->layers = int32_t(t.layer_thickness.size());
+  out->C = t.soil_columns_per_tile;
+  out->thickness = Thickness(t);
+  const int32_t C = out->C;
+  // The region's tiles (created on the first load); entries stay put in the map.
+  out->tiles.clear();
+  for (int32_t ty = J0 / C; ty <= J1 / C; ++ty) {
+    for (int32_t tx = I0 / C; tx <= I1 / C; ++tx) {
+      StatusOr<SoilEntry*> e = SoilEntryFor(t, TileKey{t.grid.terrain, tx, ty}, true);
+      if (!e.ok()) return e.status();
+      out->tiles.push_back(*e);
+    }
+  }
+  out->columns.resize(size_t(out->nx) * out->ny);
+  out->classes.resize(size_t(out->nx) * out->ny);
+  out->ForEach([&](size_t r, SoilTile& tile, size_t c) {
+    out->columns[r] = tile.column[c];
+    out->classes[r] = tile.soil_class[c];
+  });
+  return Status::Ok();
+}
+
+void TerrainEngine::ScatterRegion(RegionBuffers& b, const RegionStep& step) {
+  const std::vector<float>& sinkage = step.vertical.column_sinkage;
+  b.ForEachEntry([&](size_t r, SoilEntry* e, size_t c) {
+    e->tile.column[c] = b.columns[r];
+    // The kept sinkage follows the nodes (queries fill it where it is missing; it is
+    // always there where the nodes are the backend's).
+    if (e->sinkage.size() == e->tile.column.size()) e->sinkage[c] = sinkage[r];
+  });
+  for (SoilEntry* e : b.tiles) e->dirty = true;
+}
+
+}  // namespace vtim
