@@ -2,7 +2,10 @@
 // in queries, write-back on checkpoint and eviction, and wheels stepped on it.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <thread>
 
 #include "support/synthetic.h"
 #include "vtim/cache/terrain_engine.h"
@@ -230,6 +233,100 @@ TEST_F(SoilEngineTest, AWheelStandsOnTheSoilAndSinksIntoIt) {
   EXPECT_EQ(out[0].forces.contacts, 0);
   wheels[0].state.center[0] = 500;
   EXPECT_EQ(engine->StepWheels(terrain_, wheels, 0.05f, &out, &soil).code(), Status::Code::kOutOfRange);
+}
+
+
+// A step is whole: a soil step that fails after the tire stage (here a corrupt soil
+// tile in the region's margin, which no query under the wheel reads) leaves the
+// wheel's element state as it was, and the tiles.
+TEST_F(SoilEngineTest, AStepRefusedAfterTheTireStageLeavesTheElementStateAsItWas) {
+  // Tile (13, 12) covers x in [20.8, 22.4) m, y in [19.2, 20.8) m: it holds 3 layers
+  // where the terrain has 12.
+  SoilTile bad;
+  bad.key = TileKey{terrain_, 13, 12};
+  bad.Resize(info_.soil_columns_per_tile, 3);
+  ASSERT_TRUE(source_.WriteSoilTiles({&bad}, 0).ok());
+  auto engine = MakeCpu();
+  TireParameters tire = PaperTire();  // radius 0.316 m
+  tire.rings = 12;
+  tire.elements = 72;
+  tire.radial_stiffness *= (60.0 / 12.0) * (180.0 / 72.0);
+  std::vector<TireElementState> elements(size_t(tire.element_count()));
+  WheelInput w;
+  w.tire = &tire;
+  w.elements = &elements;
+  // Its candidates reach x = 20.66 m, its contacts 20.53 m, their region (0.5 m
+  // margin) 21.03 m: into the bad tile.
+  w.state.center[0] = 20.4;
+  w.state.center[1] = 20;
+  w.state.center[2] = tire.radius - 0.03;
+  w.state.velocity[0] = 1.0f;  // rolling: the contacts have shear displacement to keep
+  w.state.angular_velocity[1] = float(1.0 / tire.radius);
+  std::vector<WheelInput> wheels = {w};
+  std::vector<WheelResult> out;
+  ApplyResult soil;
+  // Move it into the ground from the west first, so that the elements have state.
+  wheels[0].state.center[0] = 19.9;
+  ASSERT_TRUE(engine->StepWheels(terrain_, wheels, 0.01f, &out, &soil).ok());
+  ASSERT_GT(out[0].forces.contacts, 0);
+  const std::vector<TireElementState> before = elements;
+  size_t with_state = 0;
+  for (const TireElementState& e : before) with_state += e.length > 0 ? 1 : 0;
+  ASSERT_GT(with_state, 0u);
+  const double tire_time = engine->stats().phases.tire;
+  wheels[0].state.center[0] = 20.4;
+  Status refused = engine->StepWheels(terrain_, wheels, 0.01f, &out, &soil);
+  ASSERT_EQ(refused.code(), Status::Code::kCorruption) << refused.ToString();
+  EXPECT_GT(engine->stats().phases.tire, tire_time) << "the tire stage ran before the soil step failed";
+  ASSERT_EQ(elements.size(), before.size());
+  for (size_t e = 0; e < before.size(); ++e) {
+    EXPECT_EQ(elements[e].length, before[e].length) << e;
+    EXPECT_EQ(elements[e].shear_x, before[e].shear_x) << e;
+    EXPECT_EQ(elements[e].shear_y, before[e].shear_y) << e;
+  }
+  EXPECT_EQ(engine->stats().steps, 1u);
+}
+
+// Queries read the last committed state and are answered while a long step runs
+// (the soil lock is not held while the backend computes its stages).
+TEST_F(SoilEngineTest, AQueryDuringALongStepIsAnsweredFromTheCommittedState) {
+  EngineOptions o;
+  o.step_threads = 1;
+  o.cluster_ratio = 0;  // the direct sum: about 2e8 pairs, seconds on one thread
+  TerrainEngine engine(&source_, o);
+  ApplyResult r;
+  for (int k = 0; k < 3; ++k) ASSERT_TRUE(engine.ApplyLoads(terrain_, Patch(10, 10), 0.05f, &r).ok());
+  const double rut = At(&engine, {10.0}, {10.0}).height[0];
+  // 2,500 loads over 2.5 m x 2.5 m around the rut.
+  std::vector<SurfaceLoad> wide;
+  for (int j = 0; j < 50; ++j) {
+    for (int i = 0; i < 50; ++i) {
+      SurfaceLoad L;
+      L.x = 8.75f + 0.05f * i;
+      L.y = 8.75f + 0.05f * j;
+      L.area = 0.0025f;
+      L.fz = 200e3f * L.area;
+      wide.push_back(L);
+    }
+  }
+  std::atomic<bool> done{false};
+  Status stepped;
+  std::thread step([&] {
+    stepped = engine.ApplyLoads(terrain_, wide, 0.05f, &r);
+    done = true;
+  });
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));  // past the plan and gather
+  int answered_during = 0;
+  while (!done) {
+    const double h = At(&engine, {10.0}, {10.0}).height[0];
+    if (done) break;  // the step may have committed while this query ran
+    EXPECT_EQ(h, rut) << "a query during the step sees the state before it";
+    ++answered_during;
+  }
+  step.join();
+  ASSERT_TRUE(stepped.ok()) << stepped.ToString();
+  EXPECT_GT(answered_during, 0) << "no query was answered while the step ran";
+  EXPECT_LT(At(&engine, {10.0}, {10.0}).height[0], rut) << "the step's rut, once committed";
 }
 
 }  // namespace
