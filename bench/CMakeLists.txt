@@ -45,3 +45,10 @@ if(VTIM_HAVE_CUDA)
     set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
   endforeach()
 endif()
+
+# Queries while a long step runs, on every backend this build has (also in the
+# device-only build: CMake and nvcc alone).
+add_executable(query_during_step_bench query_during_step_bench.cc)
+target_include_directories(query_during_step_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+target_link_libraries(query_during_step_bench PRIVATE vtim_engine)
+set_target_properties(query_during_step_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -26,7 +26,7 @@ cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DVTIM_DEVICE_
   -DVTIM_GTEST_SOURCE_DIR="$PWD/.gtest-src" -DCMAKE_DISABLE_FIND_PACKAGE_GTest=ON \
   -DCMAKE_DISABLE_FIND_PACKAGE_benchmark=ON >"$logs/configure.log" 2>&1 || { tail -30 "$logs/configure.log"; exit 1; }
 # The GPU tests and benchmarks first; the CPU tests are built and run last.
-cmake --build "$build" -j"$(nproc)" --target gpu_test gpu_step_bench gpu_soil_bench gpu_query_bench \
+cmake --build "$build" -j"$(nproc)" --target gpu_test gpu_step_bench gpu_soil_bench gpu_query_bench query_during_step_bench \
   >"$logs/build.log" 2>&1 || { tail -40 "$logs/build.log"; exit 1; }
 echo "== GPU tests"
 "$build/tests/gpu_test" >"$logs/gpu_test.log" 2>&1; echo "gpu_test rc=$?"
@@ -38,6 +38,9 @@ fi
 pack
 echo "== the paper's step through the engines"
 "$build/bin/gpu_step_bench" --steps 20 --cpu-steps 3 2>&1 | tee "$logs/gpu_step_bench.log"
+pack
+echo "== 1e5-point queries during a long step, both backends"
+"$build/bin/query_during_step_bench" --backend all 2>&1 | tee "$logs/query_during_step.log"
 pack
 if [ "${GPU_CHECK_KERNELS:-0}" = 1 ]; then
   "$build/bin/gpu_soil_bench" --repeat 5 2>&1 | tee "$logs/gpu_soil_bench.log"
