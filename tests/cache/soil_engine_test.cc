@@ -46,6 +46,15 @@ class SoilEngineTest : public ::testing::Test {
     }
     return loads;
   }
+  // The paper's tire with 12 x 72 elements (its stiffness scaled to the coarser
+  // ring): a coarse tire keeps the CPU tests quick.
+  static TireParameters CoarsePaperTire() {
+    TireParameters tire = PaperTire();
+    tire.rings = 12;
+    tire.elements = 72;
+    tire.radial_stiffness *= (60.0 / 12.0) * (180.0 / 72.0);
+    return tire;
+  }
   QueryResult At(vtim::Engine* e, std::vector<double> lx, std::vector<double> ly) {
     for (double& x : lx) x += info_.grid.origin_x;
     for (double& y : ly) y += info_.grid.origin_y;
@@ -200,10 +209,7 @@ TEST_F(SoilEngineTest, BadLoadsChangeNothing) {
 
 TEST_F(SoilEngineTest, AWheelStandsOnTheSoilAndSinksIntoIt) {
   auto engine = MakeCpu();
-  TireParameters tire = PaperTire();
-  tire.rings = 12;       // a coarse tire keeps the CPU test quick
-  tire.elements = 72;
-  tire.radial_stiffness *= (60.0 / 12.0) * (180.0 / 72.0);
+  TireParameters tire = CoarsePaperTire();
   std::vector<TireElementState> elements(size_t(tire.element_count()));
   WheelInput w;
   w.tire = &tire;
@@ -247,10 +253,7 @@ TEST_F(SoilEngineTest, AStepRefusedAfterTheTireStageLeavesTheElementStateAsItWas
   bad.Resize(info_.soil_columns_per_tile, 3);
   ASSERT_TRUE(source_.WriteSoilTiles({&bad}, 0).ok());
   auto engine = MakeCpu();
-  TireParameters tire = PaperTire();  // radius 0.316 m
-  tire.rings = 12;
-  tire.elements = 72;
-  tire.radial_stiffness *= (60.0 / 12.0) * (180.0 / 72.0);
+  TireParameters tire = CoarsePaperTire();  // radius 0.316 m
   std::vector<TireElementState> elements(size_t(tire.element_count()));
   WheelInput w;
   w.tire = &tire;
