@@ -19,6 +19,11 @@ std::string Point(size_t i, double x, double y) {
   return m.str();
 }
 
+// Queries of this many points and more evaluate the surface on the query pool, in
+// blocks of kQueryBlock points.
+constexpr size_t kPooledQueryPoints = 8192;
+constexpr size_t kQueryBlock = 2048;
+
 size_t TileBytes(const SurfaceTile& t, const std::vector<NurbsPatch>& patches) {
   size_t b = t.height.size() * 4 + t.rci.size() * 4 + t.uscs.size();
   for (const NurbsPatch& p : patches) b += sizeof(p.header) + p.data.size() * 4;
@@ -33,6 +38,7 @@ TerrainEngine::TerrainEngine(TileSource* source, const EngineOptions& options)
       resident_(options.cache_tiles),
       slots_(options.cache_tiles),
       pool_(std::make_unique<ThreadPool>(options.step_threads)),
+      query_pool_(std::make_unique<ThreadPool>(options.query_threads)),
       backend_(std::make_unique<CpuBackend>(pool_.get())) {
   stats_.capacity_tiles = options.cache_tiles;
   StatusOr<uint64_t> durable = source_->DurableStep();
@@ -292,10 +298,10 @@ Status TerrainEngine::EvaluateOnHost(const TerrainGrid& grid, const SurfacePoint
       released_.wait_for(lock, std::chrono::milliseconds(5));
     }
     VTIM_RETURN_IF_ERROR(acquired);
-    for (size_t i = 0; i < n; ++i) {
+    auto point = [&](size_t i) {
       const uint32_t u = unique_of[i];
-      if (u < first || u >= last) continue;
-      const Slot& slot = slots_[slot_of[u]];
+      if (u < first || u >= last) return;
+      const Slot& slot = slots_[slot_of[u]];  // pinned: unchanged while it is read
       SurfaceTileView view;
       view.base = HaloGridView{slot.tile.height.data(), HeightStride(cells), kHaloLow, cells, h};
       view.origin_x = float(slot.key.tx * grid.tile_size());
@@ -316,6 +322,15 @@ Status TerrainEngine::EvaluateOnHost(const TerrainGrid& grid, const SurfacePoint
         if (rci) rci[i] = slot.tile.rci[c];
         if (uscs) uscs[i] = slot.tile.uscs[c];
       }
+    };
+    // Large queries on the query pool, in blocks of points (each point writes only
+    // its own outputs); small ones here, where handing them out would cost more.
+    if (n < kPooledQueryPoints) {
+      for (size_t i = 0; i < n; ++i) point(i);
+    } else {
+      query_pool_->ParallelFor((n + kQueryBlock - 1) / kQueryBlock, [&](size_t b, int) {
+        for (size_t i = b * kQueryBlock; i < std::min(n, (b + 1) * kQueryBlock); ++i) point(i);
+      });
     }
     Release(slot_of, first, last);
   }

@@ -73,6 +73,9 @@ struct EngineOptions {
   bool device_walk_cluster_tree = false;
   // Threads for the soil step's node loops (0: all hardware threads).
   int step_threads = 0;
+  // Threads that evaluate a large query's surface on the host (0: all hardware
+  // threads); concurrent large queries take turns on them.
+  int query_threads = 0;
   // Soil columns a step updates around its loads: the loads' box widened by this
   // much (m; at most the soil's depth). Load groups farther apart than twice it are
   // stepped in separate regions and the stress of one on the other is neglected:

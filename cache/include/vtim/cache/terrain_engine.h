@@ -180,6 +180,9 @@ class TerrainEngine : public Engine {
   StepScratch step_;
   uint64_t step_attempt_ = 0;          // GUARDED_BY(step_mu_): steps begun, applied or not
   std::unique_ptr<ThreadPool> pool_;   // the step's host loops (EngineOptions::step_threads)
+  // Large queries' surface evaluation on the host (EngineOptions::query_threads): a
+  // pool of its own, so that a query never waits for a step's loop.
+  std::unique_ptr<ThreadPool> query_pool_;
   std::unique_ptr<StepBackend> backend_;
   CacheStats soil_stats_;              // steps, soil tiles created and written
   // The soil-state writes (GUARDED_BY(soil_mu_)): the last failure, when it happened,
