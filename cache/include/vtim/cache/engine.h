@@ -62,13 +62,13 @@ struct EngineOptions {
   // Soil state tiles kept in memory; beyond it the least recently used are written
   // back (if changed) and dropped. A tile of 64 x 64 columns and 24 layers is 3.2 MB.
   uint32_t soil_cache_tiles = 256;
-  // The CUDA engine: soil tiles whose nodes stay on the device between steps; beyond
+  // The CUDA backend: soil tiles whose nodes stay on the device between steps; beyond
   // it the least recently used go back to the host (0: twice soil_cache_tiles).
   uint32_t device_soil_tiles = 0;
-  // The CUDA engine: keep the soil's nodes on the device between steps (else each
+  // The CUDA backend: keep the soil's nodes on the device between steps (else each
   // region is copied to the device and back around its vertical step).
   bool device_resident_soil = true;
-  // The CUDA engine: each block finds its clusters by walking the cluster tree from
+  // The CUDA backend: each block finds its clusters by walking the cluster tree from
   // the top instead of testing every cluster (the same clusters, fewer tests).
   bool device_walk_cluster_tree = false;
   // Threads for the soil step's node loops (0: all hardware threads).
@@ -139,7 +139,7 @@ struct CacheStats {
   uint64_t soil_tiles_created = 0;
   uint64_t soil_tiles_written = 0;
   uint64_t evictions_soil = 0;
-  // The CUDA engine's soil tiles resident on the device: how many, their bytes, and
+  // The CUDA backend's soil tiles resident on the device: how many, their bytes, and
   // how often their nodes came back to the host (checkpoints, reads) or went back for room.
   uint32_t device_soil_tiles = 0;
   uint64_t device_soil_bytes = 0;
