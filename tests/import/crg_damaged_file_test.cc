@@ -12,7 +12,10 @@
 #include <map>
 #include <sstream>
 
+#include "crg_reference_line.h"
+#include "crg_resample.h"
 #include "import/import_support.h"
+#include "opencrg.h"
 #include "support/temp_dir.h"
 
 namespace vtim {
@@ -308,6 +311,33 @@ TEST(ImportCrgDamage, AnInfiniteBinaryHeightIsRefusedNamingItsCrossSection) {
   EXPECT_NE(r.output.find("an infinite height at v = "), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("cross section"), std::string::npos) << r.output;
   EXPECT_FALSE(std::filesystem::exists(db)) << "a failed import removes the file it created";
+}
+
+// Found by opencrg_fuzzer: long sections 1e117 m apart (a spacing far wider than
+// the road is long) gave a grid of one node across, which no terrain can be.
+TEST(ImportCrgDamage, ARoadNarrowerThanOneSpacingStillMakesAGridOfTwoNodesEachWay) {
+  const std::string path = (std::filesystem::path(__FILE__).parent_path() /
+                            "../fuzz/regressions/opencrg_fuzzer/grid_narrower_than_one_spacing.crg").string();
+  std::ifstream in(path, std::ios::binary);
+  ASSERT_TRUE(in) << path;
+  const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  int resampled = 0;
+  for (bool repair : {false, true}) {
+    tools::CrgReadOptions options;
+    options.restore_carriage_returns = repair;
+    StatusOr<tools::CrgRoad> road = tools::ParseCrg(path, file, options);
+    if (!road.ok()) continue;
+    const tools::CrgReferenceLine line = tools::BuildReferenceLine(*road);
+    TerrainInfo info;
+    std::string report;
+    StatusOr<TerrainRasters> r = tools::RastersFromCrg(*road, line, tools::CrgGridOptions(), &info, &report);
+    if (!r.ok()) continue;
+    ++resampled;
+    EXPECT_GE(info.grid.nodes_x, 2);
+    EXPECT_GE(info.grid.nodes_y, 2);
+    EXPECT_EQ(r->height.size(), size_t(info.grid.nodes_x) * size_t(info.grid.nodes_y));
+  }
+  EXPECT_GT(resampled, 0) << "the file is read and resampled in at least one mode";
 }
 
 }  // namespace

@@ -145,8 +145,11 @@ StatusOr<TerrainRasters> RastersFromCrg(const CrgRoad& road, const CrgReferenceL
     }
   }
   const int margin_cells = int(std::ceil(options.margin / spacing - kWholeSpacings));
-  const double cells_x = std::ceil((x1 - x0) / spacing - kWholeSpacings) + 2.0 * margin_cells;
-  const double cells_y = std::ceil((y1 - y0) / spacing - kWholeSpacings) + 2.0 * margin_cells;
+  // At least one cell each way: a road narrower than one spacing in x or y (a
+  // spacing far larger than the road, found by the fuzzer: long sections 1e117 m
+  // apart) still makes a grid of 2 x 2 nodes or more.
+  const double cells_x = std::max(1.0, std::ceil((x1 - x0) / spacing - kWholeSpacings) + 2.0 * margin_cells);
+  const double cells_y = std::max(1.0, std::ceil((y1 - y0) / spacing - kWholeSpacings) + 2.0 * margin_cells);
   if ((cells_x + 1) * (cells_y + 1) > kMaxNodes) {
     return Status::InvalidArgument(road.path + ": the road's box at " + std::to_string(spacing) + " m would have " +
                                    std::to_string((cells_x + 1) * (cells_y + 1)) +
