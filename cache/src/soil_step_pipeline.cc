@@ -40,6 +40,17 @@ Status TerrainEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad
 Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
                                StepPhaseTimes* phases) {
   *out = ApplyResult();
+  SoilPassStep one;
+  one.loads = &loads;
+  one.out = out;
+  VTIM_RETURN_IF_ERROR(PlanSoil(t, loads, dt, &one.plans, phases));
+  std::vector<SoilPassStep> pass = {std::move(one)};
+  return RunSoilPass(t, dt, pass, phases);
+}
+
+Status TerrainEngine::PlanSoil(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads, float dt,
+                               std::vector<StepPlan>* plans, StepPhaseTimes* phases) const {
+  plans->clear();
   VTIM_RETURN_IF_ERROR(ValidateLoads(loads, dt));
   for (size_t i = 0; i < loads.size(); ++i) {
     if (!t.grid.ContainsLocal(loads[i].x, loads[i].y)) {
@@ -49,42 +60,55 @@ Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLo
   if (t.layer_thickness.empty() || !(t.soil_grid_spacing > 0) || t.soil_columns_per_tile <= 0) {
     return Status::FailedPrecondition("terrain '" + t.name + "' has no soil grid");
   }
-  using Clock = std::chrono::steady_clock;
-  const auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
-  // 1. Plan. Loads farther apart than twice the margin are stepped in separate
-  //    regions: the stress one group puts on the other's region is neglected
-  //    (docs/MODEL.md).
-  const Clock::time_point t_plan = Clock::now();
+  // Loads farther apart than twice the margin are stepped in separate regions: the
+  // stress one group puts on the other's region is neglected (docs/MODEL.md).
+  const auto t_plan = std::chrono::steady_clock::now();
   const double margin = std::min(options_.region_margin, t.soil_depth());
   std::vector<std::vector<size_t>> groups = GroupLoads(loads, margin);
-  std::vector<StepPlan> plans;
   for (const std::vector<size_t>& g : groups) {
     StatusOr<StepPlan> p = PlanRegion(t, loads, g, margin);
     if (!p.ok()) return p.status();
-    plans.push_back(*p);
+    plans->push_back(*p);
   }
   // Regions must not share (or touch) a column: merge groups whose rectangles would,
   // until none do (a group's box can reach around another's loads).
   for (bool merged = true; merged;) {
     merged = false;
-    for (size_t a = 0; a < plans.size() && !merged; ++a) {
-      for (size_t b = a + 1; b < plans.size() && !merged; ++b) {
-        const StepPlan &p = plans[a], &q = plans[b];
+    for (size_t a = 0; a < plans->size() && !merged; ++a) {
+      for (size_t b = a + 1; b < plans->size() && !merged; ++b) {
+        const StepPlan &p = (*plans)[a], &q = (*plans)[b];
         if (p.I0 > q.I1 + 1 || q.I0 > p.I1 + 1 || p.J0 > q.J1 + 1 || q.J0 > p.J1 + 1) continue;
         std::vector<size_t> both = p.loads;
         both.insert(both.end(), q.loads.begin(), q.loads.end());
         StatusOr<StepPlan> m = PlanRegion(t, loads, both, margin);
         if (!m.ok()) return m.status();
-        plans[a] = *m;
-        plans.erase(plans.begin() + std::ptrdiff_t(b));
+        (*plans)[a] = *m;
+        plans->erase(plans->begin() + std::ptrdiff_t(b));
         merged = true;
       }
     }
   }
-  phases->plan += since(t_plan);
+  phases->plan += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_plan).count();
+  return Status::Ok();
+}
 
-  // 2. Gather every region's columns from its tiles (created on the first load), in
-  //    buffers of the step's own: a step that fails leaves every tile as it was.
+Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<SoilPassStep>& pass,
+                                  StepPhaseTimes* phases) {
+  using Clock = std::chrono::steady_clock;
+  const auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
+  // Every step's regions, one after the other: region r belongs to step owner[r].
+  std::vector<const StepPlan*> plans;
+  std::vector<size_t> owner;
+  for (size_t k = 0; k < pass.size(); ++k) {
+    *pass[k].out = ApplyResult();
+    for (const StepPlan& p : pass[k].plans) {
+      plans.push_back(&p);
+      owner.push_back(k);
+    }
+  }
+
+  // 1. Gather every region's columns from its tiles (created on the first load), in
+  //    buffers of the pass's own: a pass that fails leaves every tile as it was.
   const Clock::time_point t_gather = Clock::now();
   const size_t R = plans.size();
   std::vector<RegionBuffers>& regions = step_.regions;  // their vectors keep their room
@@ -107,10 +131,11 @@ Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLo
     const double s = t.soil_grid_spacing;
     for (size_t r = 0; r < R; ++r) {
       RegionBuffers& b = regions[r];
-      VTIM_RETURN_IF_ERROR(GatherRegion(t, plans[r], &b));
+      VTIM_RETURN_IF_ERROR(GatherRegion(t, *plans[r], &b));
       VTIM_RETURN_IF_ERROR(backend_->GatherNodes(in.attempt, &b));
+      const std::vector<SurfaceLoad>& loads = *pass[owner[r]].loads;
       step_.parts[r].clear();
-      for (size_t i : plans[r].loads) step_.parts[r].push_back(loads[i]);
+      for (size_t i : plans[r]->loads) step_.parts[r].push_back(loads[i]);
       step_.views[r] = SoilRegionView{b.nx, b.ny, b.layers, float(s), float((b.plan.I0 + 0.5) * s),
                                       float((b.plan.J0 + 0.5) * s), b.thickness.data(),
                                       b.nodes.empty() ? nullptr : b.nodes.data(), b.columns.data(), b.classes.data(),
@@ -123,7 +148,7 @@ Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLo
   }
   phases->gather += since(t_gather);
 
-  // 3. The backend's stages, without the soil lock: queries and ReadRegion read the
+  // 2. The backend's stages, without the soil lock: queries and ReadRegion read the
   //    tiles, which no stage changes.
   const Clock::time_point t_vertical = Clock::now();
   VTIM_RETURN_IF_ERROR(backend_->StepVertical(in, &step_.steps));
@@ -131,13 +156,14 @@ Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLo
   const Clock::time_point t_finish = Clock::now();
   for (size_t r = 0; r < R; ++r) step_.views[r].column_sinkage = step_.steps[r].vertical.column_sinkage.data();
   VTIM_RETURN_IF_ERROR(backend_->StepContacts(in, &step_.steps));
-  out->loads.assign(loads.size(), LoadResponse());
+  for (SoilPassStep& k : pass) k.out->loads.assign(k.loads->size(), LoadResponse());
   for (size_t r = 0; r < R; ++r) {
     RegionStep& done = step_.steps[r];
     StepTotals totals;
     FinishSoilStep(step_.views[r], step_.parts[r], dt, done.vertical, done.bulldozed_volume, &done.loads, &totals);
-    for (size_t k = 0; k < plans[r].loads.size(); ++k) out->loads[plans[r].loads[k]] = done.loads[k];
-    StepTotals& sum = out->totals;
+    ApplyResult& out = *pass[owner[r]].out;
+    for (size_t k = 0; k < plans[r]->loads.size(); ++k) out.loads[plans[r]->loads[k]] = done.loads[k];
+    StepTotals& sum = out.totals;
     sum.vertical_energy += totals.vertical_energy;
     sum.horizontal_energy += totals.horizontal_energy;
     sum.power += totals.power;
@@ -149,14 +175,14 @@ Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLo
   }
   phases->finish += since(t_finish);
 
-  // 4. Commit: the nodes, the columns and the kept sinkage into their tiles.
+  // 3. Commit: the nodes, the columns and the kept sinkage into their tiles; then
+  //    the steps are applied, numbered in the pass's order.
   const Clock::time_point t_scatter = Clock::now();
   std::lock_guard<std::mutex> lock(soil_mu_);
   VTIM_RETURN_IF_ERROR(backend_->CommitNodes(regions));
   for (size_t r = 0; r < R; ++r) ScatterRegion(regions[r], step_.steps[r]);
-  // The step is applied: it gets its number now (a failed step takes none).
-  ++soil_stats_.steps;
-  out->step = soil_stats_.steps;
+  for (SoilPassStep& k : pass) k.out->step = ++soil_stats_.steps;
+  ++soil_stats_.soil_passes;
   phases->scatter += since(t_scatter);
   return EvictSoil();
 }

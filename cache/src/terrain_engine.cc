@@ -422,6 +422,7 @@ CacheStats TerrainEngine::stats() const {
     soil = last_soil_;
   }
   s.steps = soil.steps;
+  s.soil_passes = soil.soil_passes;
   s.soil_tiles_created = soil.soil_tiles_created;
   s.soil_tiles_written = soil.soil_tiles_written;
   s.evictions_soil = soil.evictions_soil;

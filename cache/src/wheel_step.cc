@@ -3,6 +3,13 @@
 // backend), the forces and loads, one soil step for all wheels' loads, and the
 // spindle forces with the soil's bulldozing resistance. The wheels' element state
 // is written only once the soil step has succeeded: a refused step leaves it as it was.
+//
+// Requests that arrive together (from several sessions) are batched: one caller
+// leads, and runs the batch in arrival order in as few backend passes as the ground
+// allows. A request joins the pass under way when its tire stage read no soil
+// column, and its regions touch none, that an earlier request of the pass writes;
+// then the result is that of the requests applied one at a time in that order, and
+// they are numbered so. Otherwise it starts the next pass.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -34,7 +41,6 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
   if (!found.ok()) return found.status();
   const TerrainInfo& t = *found;
   VTIM_RETURN_IF_ERROR(ValidateDt(dt));
-  size_t elements = 0;
   for (size_t w = 0; w < wheels.size(); ++w) {
     const WheelInput& in = wheels[w];
     const std::string at = "wheels[" + std::to_string(w) + "]";
@@ -46,16 +52,118 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
     if (!(c[0] >= -R && c[1] >= -R && c[0] <= t.grid.width() + R && c[1] <= t.grid.height() + R)) {
       return Status::OutOfRange(at + ": the wheel centre is outside terrain '" + t.name + "'");
     }
-    elements += in.elements->size();
   }
+  WheelStep me;
+  me.terrain = &t;
+  me.wheels = &wheels;
+  me.dt = dt;
+  me.out = out;
+  me.soil = soil;
+  std::unique_lock<std::mutex> lock(batch_mu_);
+  pending_.push_back(&me);
+  while (!me.done) {
+    if (leading_) {
+      batch_cv_.wait(lock);
+      continue;
+    }
+    // This caller leads the next batch: what arrived while the last one ran (and,
+    // with a batch window, for that long more).
+    leading_ = true;
+    if (options_.batch_window_us > 0 && pending_.size() < options_.max_batch_steps) {
+      batch_cv_.wait_for(lock, std::chrono::microseconds(options_.batch_window_us));
+    }
+    const size_t n = std::min<size_t>(pending_.size(), options_.max_batch_steps);
+    std::vector<WheelStep*> batch(pending_.begin(), pending_.begin() + std::ptrdiff_t(n));
+    pending_.erase(pending_.begin(), pending_.begin() + std::ptrdiff_t(n));
+    lock.unlock();
+    RunWheelSteps(batch);
+    lock.lock();
+    for (WheelStep* s : batch) s->done = true;
+    leading_ = false;
+    batch_cv_.notify_all();
+  }
+  return me.status;
+}
+
+void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
   std::lock_guard<std::mutex> step(step_mu_);
-  VTIM_RETURN_IF_ERROR(StepsAllowed());
-  using Clock = std::chrono::steady_clock;
+  if (Status allowed = StepsAllowed(); !allowed.ok()) {
+    for (WheelStep* s : batch) s->status = allowed;
+    return;
+  }
   StepPhaseTimes phases;
+  if (step_.wheels.size() < batch.size()) step_.wheels.resize(batch.size());
+  std::vector<SoilPassStep> pass;
+  std::vector<size_t> members;  // the batch's requests in the pass
+  size_t next = 0;
+  while (next < batch.size()) {
+    // A pass: requests from `next` on, of one terrain and one dt, on separate ground.
+    pass.clear();
+    members.clear();
+    const WheelStep& first = *batch[next];
+    size_t k = next;
+    for (; k < batch.size(); ++k) {
+      WheelStep& s = *batch[k];
+      if (s.terrain->grid.terrain != first.terrain->grid.terrain || s.dt != first.dt) break;
+      WheelStage& stage = step_.wheels[k];
+      SoilPassStep soil;
+      s.status = TireStage(s, &stage, &phases);
+      if (s.status.ok()) s.status = PlanSoil(*s.terrain, stage.loads, s.dt, &soil.plans, &phases);
+      if (!s.status.ok()) {
+        s.out->clear();
+        continue;  // refused alone: it changed nothing
+      }
+      bool separate = true;
+      for (const SoilPassStep& earlier : pass) {
+        for (const StepPlan& w : earlier.plans) {
+          separate = separate && !stage.reads.Touches(w);
+          for (const StepPlan& p : soil.plans) {
+            separate = separate && !ColumnBox{p.I0, p.I1, p.J0, p.J1}.Touches(w);
+          }
+        }
+      }
+      if (!separate) break;  // it starts the next pass, from the ground this one leaves
+      soil.loads = &stage.loads;
+      soil.out = s.soil;
+      pass.push_back(std::move(soil));
+      members.push_back(k);
+    }
+    next = k;
+    if (pass.empty()) continue;
+    Status applied = RunSoilPass(*first.terrain, first.dt, pass, &phases);
+    if (!applied.ok() && pass.size() > 1) {
+      // Whose was it? Each alone then (a failed pass changed nothing, and they are
+      // on separate ground), so that only the one that fails is refused.
+      for (size_t m = 0; m < pass.size(); ++m) {
+        std::vector<SoilPassStep> one = {std::move(pass[m])};
+        batch[members[m]]->status = RunSoilPass(*first.terrain, first.dt, one, &phases);
+      }
+    } else {
+      for (size_t m : members) batch[m]->status = applied;
+    }
+    for (size_t m : members) {
+      WheelStep& s = *batch[m];
+      if (s.status.ok()) {
+        FinishWheels(s, step_.wheels[m]);
+      } else {
+        s.out->clear();
+      }
+    }
+  }
+  std::lock_guard<std::mutex> lock(soil_mu_);
+  soil_stats_.phases += phases;
+}
+
+Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTimes* phases) {
+  const TerrainInfo& t = *step.terrain;
+  std::vector<WheelInput>& wheels = *step.wheels;
+  using Clock = std::chrono::steady_clock;
   const Clock::time_point t_surface = Clock::now();
   const size_t W = wheels.size();
+  size_t elements = 0;
+  for (const WheelInput& in : wheels) elements += in.elements->size();
   const bool pooled = elements >= kPooledElements;
-  StepScratch& k = step_;
+  WheelStage& k = *stage;
   k.candidates.resize(W);
   k.cand_x.resize(W);
   k.cand_y.resize(W);
@@ -63,7 +171,7 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
   k.wheel_loads.resize(W);
   k.load_element.resize(W);
   k.elements.resize(W);
-  out->assign(W, WheelResult());
+  step.out->assign(W, WheelResult());
   // 1. The activity array: a height bound under each wheel from one query at its
   //    centre (the deformed surface).
   std::vector<double> cx(W), cy(W);
@@ -85,7 +193,22 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
       qx.push_back(std::clamp(k.cand_x[w][c], 0.0, t.grid.width()));
       qy.push_back(std::clamp(k.cand_y[w][c], 0.0, t.grid.height()));
     }
-    (*out)[w].queried = int32_t(k.cand_x[w].size());
+    (*step.out)[w].queried = int32_t(k.cand_x[w].size());
+  }
+  // The soil columns these queries read: the four around each point (two columns
+  // of slack each way).
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (size_t i = 0; i < W; ++i) {
+    x0 = std::min(x0, cx[i]), x1 = std::max(x1, cx[i]), y0 = std::min(y0, cy[i]), y1 = std::max(y1, cy[i]);
+  }
+  for (size_t i = 0; i < qx.size(); ++i) {
+    x0 = std::min(x0, qx[i]), x1 = std::max(x1, qx[i]), y0 = std::min(y0, qy[i]), y1 = std::max(y1, qy[i]);
+  }
+  k.reads = ColumnBox();
+  if (W > 0 && t.soil_grid_spacing > 0) {
+    const double s = t.soil_grid_spacing;
+    k.reads = ColumnBox{int64_t(std::floor(x0 / s)) - 2, int64_t(std::floor(x1 / s)) + 2,
+                        int64_t(std::floor(y0 / s)) - 2, int64_t(std::floor(y1 / s)) + 2};
   }
   // 2. The deformed surface under every candidate of every wheel, in one query.
   QueryResult under;
@@ -93,13 +216,13 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
     VTIM_RETURN_IF_ERROR(QueryLocal(t, qx.data(), qy.data(), qx.size(), kQueryHeight | kQueryNormal, true, &under));
   }
   const Clock::time_point t_tire = Clock::now();
-  phases.surface += std::chrono::duration<double>(t_tire - t_surface).count();
+  phases->surface += std::chrono::duration<double>(t_tire - t_surface).count();
   // 3. Each wheel's contacts (on the backend), then its forces, loads and its element
-  //    state after the step (into the step's scratch).
+  //    state after the step (into the stage).
   const SoilModel* model = nullptr;
   {
     std::lock_guard<std::mutex> lock(soil_mu_);
-    StatusOr<const SoilModel*> m = ModelFor(terrain);
+    StatusOr<const SoilModel*> m = ModelFor(t.grid.terrain);
     if (!m.ok()) return m.status();
     model = *m;
   }
@@ -123,44 +246,38 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
     j.samples = &samples;
     j.elements = wheels[w].elements->data();
   });
-  VTIM_RETURN_IF_ERROR(backend_->TireContacts(jobs, dt, &k.contacts));
+  VTIM_RETURN_IF_ERROR(backend_->TireContacts(jobs, step.dt, &k.contacts));
   ForEachWheel(pool_.get(), W, pooled, [&](size_t w) {
     k.elements[w].resize(wheels[w].elements->size());
     FinishTireForces(*wheels[w].tire, k.candidates[w], k.contacts[w], k.elements[w].data(), &k.wheel_loads[w],
-                     &k.load_element[w], &(*out)[w].forces);
+                     &k.load_element[w], &(*step.out)[w].forces);
   });
-  std::vector<SurfaceLoad> loads;
-  std::vector<size_t> owner;
+  k.loads.clear();
+  k.owner.clear();
   for (size_t w = 0; w < W; ++w) {
     for (SurfaceLoad& L : k.wheel_loads[w]) {
       L.x = std::clamp(L.x, 0.0f, float(t.grid.width()));
       L.y = std::clamp(L.y, 0.0f, float(t.grid.height()));
-      loads.push_back(L);
-      owner.push_back(w);
+      k.loads.push_back(L);
+      k.owner.push_back(w);
     }
   }
-  phases.tire += std::chrono::duration<double>(Clock::now() - t_tire).count();
-  // 4. One soil step for all of them; only when it succeeded is the step the wheels'.
-  Status stepped = StepSoil(t, loads, dt, soil, &phases);
-  {
-    std::lock_guard<std::mutex> lock(soil_mu_);
-    soil_stats_.phases += phases;
-  }
-  if (!stepped.ok()) {
-    out->clear();
-    return stepped;
-  }
-  for (size_t w = 0; w < W; ++w) wheels[w].elements->swap(k.elements[w]);
-  // 5. Per wheel: sinkage, energy, and the bulldozing resistance against its sideways motion.
-  for (size_t i = 0; i < loads.size(); ++i) {
-    WheelResult& r = (*out)[owner[i]];
-    const LoadResponse& resp = soil->loads[i];
+  phases->tire += std::chrono::duration<double>(Clock::now() - t_tire).count();
+  return Status::Ok();
+}
+
+void TerrainEngine::FinishWheels(WheelStep& step, WheelStage& k) {
+  std::vector<WheelInput>& wheels = *step.wheels;
+  for (size_t w = 0; w < wheels.size(); ++w) wheels[w].elements->swap(k.elements[w]);
+  // Per wheel: sinkage, energy, and the bulldozing resistance against its sideways motion.
+  for (size_t i = 0; i < k.loads.size(); ++i) {
+    WheelResult& r = (*step.out)[k.owner[i]];
+    const LoadResponse& resp = step.soil->loads[i];
     r.sinkage = std::max(r.sinkage, double(resp.sinkage));
     r.energy += resp.vertical_energy + resp.horizontal_energy;
-    AddBulldozingResistance(loads[i], resp.bulldozing_force, &r.forces);
+    AddBulldozingResistance(k.loads[i], resp.bulldozing_force, &r.forces);
   }
-  for (WheelResult& r : *out) r.power = r.energy / dt;
-  return Status::Ok();
+  for (WheelResult& r : *step.out) r.power = r.energy / step.dt;
 }
 
 }  // namespace vtim

@@ -332,5 +332,100 @@ TEST_F(SoilEngineTest, AQueryDuringALongStepIsAnsweredFromTheCommittedState) {
   EXPECT_LT(At(&engine, {10.0}, {10.0}).height[0], rut) << "the step's rut, once committed";
 }
 
+// Steps of several sessions that arrive together run in one pass where their ground
+// is separate, and the result is that of the steps applied one at a time in the
+// order they were numbered: here two vehicles far apart and two on one patch.
+TEST_F(SoilEngineTest, BatchedStepsOfSessionsEqualTheirNumberedOrderAppliedOneAtATime) {
+  EngineOptions batched_options;
+  batched_options.step_threads = 1;  // energy shares summed in one order: results to the bit
+  batched_options.batch_window_us = 100000;  // gather the sessions' steps into passes
+  TerrainEngine batched(&source_, batched_options);
+  const TireParameters tire = CoarsePaperTire();
+  const double start_x[4] = {8, 20, 30, 30.02};  // the last two share their ground
+  constexpr int kSessions = 4, kSteps = 6;
+  struct Record {
+    int session = 0;
+    WheelState state;
+    uint64_t step = 0;
+    WheelForces forces;
+    double energy = 0;
+  };
+  auto state_of = [&](int session, int i) {
+    WheelState w;
+    w.center[0] = start_x[session] + 0.01 * i;
+    w.center[1] = 20;
+    w.center[2] = tire.radius - 0.02;
+    w.velocity[0] = 1.0f;
+    w.angular_velocity[1] = float(1.0 / (tire.radius - 0.02));
+    return w;
+  };
+  std::vector<std::vector<Record>> records(kSessions);
+  std::atomic<int> ready{0};
+  std::vector<std::thread> threads;
+  for (int session = 0; session < kSessions; ++session) {
+    threads.emplace_back([&, session] {
+      std::vector<TireElementState> elements(size_t(tire.element_count()));
+      ++ready;
+      while (ready < kSessions) std::this_thread::yield();
+      for (int i = 0; i < kSteps; ++i) {
+        std::vector<WheelInput> wheels(1);
+        wheels[0].tire = &tire;
+        wheels[0].elements = &elements;
+        wheels[0].state = state_of(session, i);
+        std::vector<WheelResult> out;
+        ApplyResult soil;
+        const Status s = batched.StepWheels(terrain_, wheels, 0.01f, &out, &soil);
+        ASSERT_TRUE(s.ok()) << s.ToString();
+        records[size_t(session)].push_back(Record{session, wheels[0].state, soil.step, out[0].forces, out[0].energy});
+      }
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  const CacheStats stats = batched.stats();
+  ASSERT_EQ(stats.steps, uint64_t(kSessions * kSteps));
+  EXPECT_LT(stats.soil_passes, stats.steps) << "steps of separate ground shared passes";
+  // The same steps one at a time in their numbered order, on a fresh engine.
+  std::vector<Record> order;
+  for (const std::vector<Record>& r : records) order.insert(order.end(), r.begin(), r.end());
+  std::sort(order.begin(), order.end(), [](const Record& a, const Record& b) { return a.step < b.step; });
+  for (size_t k = 0; k < order.size(); ++k) ASSERT_EQ(order[k].step, k + 1) << "each number once";
+  EngineOptions serial_options;
+  serial_options.step_threads = 1;
+  TerrainEngine serial(&source_, serial_options);  // the same (untouched) source: nothing was checkpointed
+  ASSERT_EQ(source_.soil_tile_count(), 0u);
+  std::vector<std::vector<TireElementState>> elements(kSessions,
+                                                      std::vector<TireElementState>(size_t(tire.element_count())));
+  for (const Record& r : order) {
+    std::vector<WheelInput> wheels(1);
+    wheels[0].tire = &tire;
+    wheels[0].elements = &elements[size_t(r.session)];
+    wheels[0].state = r.state;
+    std::vector<WheelResult> out;
+    ApplyResult soil;
+    ASSERT_TRUE(serial.StepWheels(terrain_, wheels, 0.01f, &out, &soil).ok());
+    ASSERT_EQ(soil.step, r.step);
+    for (int a = 0; a < 3; ++a) EXPECT_EQ(out[0].forces.force[a], r.forces.force[a]) << "step " << r.step;
+    EXPECT_EQ(out[0].energy, r.energy) << "step " << r.step;
+  }
+  EXPECT_EQ(serial.stats().soil_passes, serial.stats().steps);
+  // The same ground after both.
+  std::vector<double> x, y;
+  for (double x0 : start_x) {
+    for (int i = 0; i < 30; ++i) {
+      for (double dy : {-0.05, 0.0, 0.05}) {
+        x.push_back(x0 - 0.1 + 0.01 * i);
+        y.push_back(20 + dy);
+      }
+    }
+  }
+  const QueryResult a = At(&batched, x, y), b = At(&serial, x, y);
+  size_t rutted = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    EXPECT_EQ(a.height[i], b.height[i]) << "x = " << x[i];
+    rutted += a.height_change[i] < -1e-5f ? 1 : 0;
+  }
+  EXPECT_GT(rutted, x.size() / 4);
+}
+
 }  // namespace
 }  // namespace vtim

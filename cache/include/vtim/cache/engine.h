@@ -76,6 +76,12 @@ struct EngineOptions {
   // Threads that evaluate a large query's surface on the host (0: all hardware
   // threads); concurrent large queries take turns on them.
   int query_threads = 0;
+  // StepWheels requests that arrive while a pass runs are batched into the next
+  // one. A leader may also wait this long (us) for more to arrive before its pass;
+  // 0: no wait (a lone simulator's latency is unchanged).
+  uint32_t batch_window_us = 0;
+  // Requests in one batch at most.
+  uint32_t max_batch_steps = 64;
   // Soil columns a step updates around its loads: the loads' box widened by this
   // much (m; at most the soil's depth). Load groups farther apart than twice it are
   // stepped in separate regions and the stress of one on the other is neglected:
@@ -96,6 +102,8 @@ struct EngineOptions {
     }
     if (!(region_margin >= 0.05 && region_margin <= 2.0)) return Status::InvalidArgument("region_margin must be in [0.05, 2] m");
     if (!(cluster_ratio >= 0 && cluster_ratio <= 1)) return Status::InvalidArgument("cluster_ratio must be in [0, 1]");
+    if (max_batch_steps < 1) return Status::InvalidArgument("max_batch_steps must be >= 1");
+    if (batch_window_us > 1000000) return Status::InvalidArgument("batch_window_us must be at most 1e6 us");
     return Status::Ok();
   }
 };
@@ -134,6 +142,7 @@ struct CacheStats {
   uint32_t resident_tiles = 0;
   uint32_t capacity_tiles = 0;
   uint64_t steps = 0;            // soil steps applied (ApplyLoads and StepWheels)
+  uint64_t soil_passes = 0;      // backend passes that applied them (steps batched across sessions share one)
   uint32_t soil_tiles = 0;       // soil tiles in memory
   uint32_t dirty_soil_tiles = 0; // of them, changed since the last checkpoint
   uint64_t soil_tiles_created = 0;

@@ -132,6 +132,21 @@ class TerrainEngine : public Engine {
   // fails. Adds its phases' wall time to *phases. REQUIRES: step_mu_ held, soil_mu_ not.
   Status StepSoil(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
                   StepPhaseTimes* phases);
+  // Checks one step's loads and plans its regions (no tile is touched).
+  Status PlanSoil(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt,
+                  std::vector<StepPlan>* plans, StepPhaseTimes* phases) const;
+  // One step of a soil pass: its loads, its planned regions, and where its answer goes.
+  struct SoilPassStep {
+    const std::vector<SurfaceLoad>* loads = nullptr;
+    std::vector<StepPlan> plans;
+    ApplyResult* out = nullptr;
+  };
+  // The soil steps of `pass` (one terrain, one dt) in one pass of the backend, whole:
+  // when it fails nothing changes; when it succeeds the steps are numbered in order.
+  // REQUIRES: step_mu_ held, soil_mu_ not; no step's regions touch columns that an
+  // earlier step of the pass reads or writes (then the result is that of the steps
+  // applied one at a time in order).
+  Status RunSoilPass(const TerrainInfo& terrain, float dt, std::vector<SoilPassStep>& pass, StepPhaseTimes* phases);
   // Pins the slots of keys[first, last) into slot_of[first, last), paging in what is
   // missing. On failure nothing stays pinned.
   Status Acquire(const TerrainGrid& grid, const std::vector<TileKey>& keys, size_t first, size_t last,
@@ -161,14 +176,15 @@ class TerrainEngine : public Engine {
   uint64_t soil_clock_ = 0;
   // What a step works in, kept for the next one (GUARDED_BY(step_mu_)): a step of
   // the paper's 8 wheels would otherwise fault in 85 MB of fresh pages.
-  struct StepScratch {
-    std::vector<RegionBuffers> regions;
-    std::vector<RegionStep> steps;
-    std::vector<SoilRegionView> views;
-    std::vector<std::vector<SurfaceLoad>> parts;
-    // StepWheels: per wheel, the activity array, the surface under it, its
-    // contacts, its loads, and its element state after the step (swapped into the
-    // caller's once the soil step succeeded).
+  // One StepWheels request's tire stage: per wheel, the activity array, the surface
+  // under it, its contacts, its loads, and its element state after the step
+  // (swapped into the caller's once the soil step succeeded); all wheels' loads,
+  // their planned regions, and the columns the stage read.
+  struct ColumnBox {
+    int64_t I0 = 0, I1 = -1, J0 = 0, J1 = -1;  // inclusive; empty where I1 < I0
+    bool Touches(const StepPlan& p) const { return !(I1 < p.I0 || p.I1 < I0 || J1 < p.J0 || p.J1 < J0); }
+  };
+  struct WheelStage {
     std::vector<std::vector<int32_t>> candidates;
     std::vector<std::vector<double>> cand_x, cand_y;
     std::vector<std::vector<TerrainSample>> samples;
@@ -176,8 +192,41 @@ class TerrainEngine : public Engine {
     std::vector<std::vector<SurfaceLoad>> wheel_loads;
     std::vector<std::vector<int32_t>> load_element;
     std::vector<std::vector<TireElementState>> elements;
+    std::vector<SurfaceLoad> loads;  // every wheel's, in wheel order
+    std::vector<size_t> owner;       // the wheel of each load
+    ColumnBox reads;                 // the soil columns its queries read
+  };
+  struct StepScratch {
+    std::vector<RegionBuffers> regions;
+    std::vector<RegionStep> steps;
+    std::vector<SoilRegionView> views;
+    std::vector<std::vector<SurfaceLoad>> parts;
+    std::vector<WheelStage> wheels;  // by the requests of a batch
   };
   StepScratch step_;
+  // StepWheels requests that arrived together run in one pass of the backend
+  // (batch_mu_ guards the queue; one caller at a time leads a batch, the others wait
+  // for it to answer theirs).
+  struct WheelStep {
+    const TerrainInfo* terrain = nullptr;
+    std::vector<WheelInput>* wheels = nullptr;
+    float dt = 0;
+    std::vector<WheelResult>* out = nullptr;
+    ApplyResult* soil = nullptr;
+    Status status;
+    bool done = false;  // GUARDED_BY(batch_mu_)
+  };
+  std::mutex batch_mu_;
+  std::condition_variable batch_cv_;
+  std::vector<WheelStep*> pending_;  // GUARDED_BY(batch_mu_), in arrival order
+  bool leading_ = false;             // GUARDED_BY(batch_mu_): a caller is running a batch
+  // Runs a batch of requests in arrival order, in as few passes as their ground
+  // allows, each request's answer and status into it. REQUIRES: step_mu_ not held.
+  void RunWheelSteps(const std::vector<WheelStep*>& batch);
+  // The tire stage of one request against the committed state (wheel_step.cc).
+  Status TireStage(WheelStep& step, WheelStage* stage, StepPhaseTimes* phases);
+  // The request's answer from its soil step's, and its element state swapped in.
+  void FinishWheels(WheelStep& step, WheelStage& stage);
   uint64_t step_attempt_ = 0;          // GUARDED_BY(step_mu_): steps begun, applied or not
   std::unique_ptr<ThreadPool> pool_;   // the step's host loops (EngineOptions::step_threads)
   // Large queries' surface evaluation on the host (EngineOptions::query_threads): a
