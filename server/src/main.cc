@@ -18,7 +18,7 @@ namespace {
 const char* kUsage =
     "usage: vtim-server --db FILE [--listen HOST:PORT] [--backend auto|cpu|cuda] [--cache-tiles N]\n"
     "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--device-soil-tiles N]\n"
-    "                   [--step-threads N]\n"
+    "                   [--step-threads N] [--batch-window-us N]\n"
     "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
     "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S]\n"
     "  --db FILE        terrain database made by vtim-import\n"
@@ -30,6 +30,8 @@ const char* kUsage =
     "  --soil-cache-tiles N     soil state tiles kept in memory (default 256)\n"
     "  --device-soil-tiles N    cuda: soil tiles kept on the GPU (default 0: twice --soil-cache-tiles)\n"
     "  --step-threads N         threads of a soil step (default 0: all cores)\n"
+    "  --batch-window-us N      a batch of sessions' steps waits up to N us for more (default 0;\n"
+    "                           steps arriving during a pass are batched into the next anyway)\n"
     "  --tls-cert FILE          PEM certificate (chain) of the server: serve TLS\n"
     "  --tls-key FILE           PEM private key of that certificate, unencrypted\n"
     "  --tls-client-ca FILE     PEM CA certificates: clients must present a certificate they signed\n"
@@ -106,6 +108,12 @@ int main(int argc, char** argv) {
       const double s = v ? std::strtod(v, &end) : -1;
       if (!v || *end != '\0' || !(s >= 0 && s <= 600)) return Fail("--shutdown-grace must be in [0, 600] s");
       options.shutdown_grace_s = s;
+    } else if (a == "--batch-window-us") {
+      const char* v = value("--batch-window-us");
+      char* end = nullptr;
+      const long n = v ? std::strtol(v, &end, 10) : -1;
+      if (!v || *end != '\0' || n < 0 || n > 1000000) return Fail("--batch-window-us must be in [0, 1000000]");
+      options.engine.batch_window_us = uint32_t(n);
     } else if (a == "--soil-cache-tiles" || a == "--step-threads" || a == "--device-soil-tiles") {
       const char* v = value(a.c_str());
       char* end = nullptr;

@@ -446,6 +446,7 @@ grpc::Status TerrainService::GetStats(grpc::ServerContext*, const v1::GetStatsRe
   response->set_device_soil_fetches(s.device_soil_fetches);
   response->set_device_soil_evictions(s.device_soil_evictions);
   response->set_soil_evictions(s.evictions_soil);
+  response->set_soil_passes(s.soil_passes);
   return grpc::Status::OK;
 }
 
