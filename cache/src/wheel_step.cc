@@ -91,57 +91,93 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
     for (WheelStep* s : batch) s->status = allowed;
     return;
   }
+  using Clock = std::chrono::steady_clock;
   StepPhaseTimes phases;
   if (step_.wheels.size() < batch.size()) step_.wheels.resize(batch.size());
   std::vector<SoilPassStep> pass;
   std::vector<size_t> members;  // the batch's requests in the pass
+  std::vector<TireContactJob> jobs;
+  std::vector<std::vector<ElementContact>> contacts;
   size_t next = 0;
   while (next < batch.size()) {
-    // A pass: requests from `next` on, of one terrain and one dt, on separate ground.
-    pass.clear();
+    // 1. A pass: requests from `next` on, of one terrain and one dt, whose reach is
+    //    apart from every earlier one's; each one's surface stage on the committed state.
     members.clear();
     const WheelStep& first = *batch[next];
-    size_t k = next;
-    for (; k < batch.size(); ++k) {
-      WheelStep& s = *batch[k];
+    size_t end = next;
+    for (; end < batch.size(); ++end) {
+      WheelStep& s = *batch[end];
       if (s.terrain->grid.terrain != first.terrain->grid.terrain || s.dt != first.dt) break;
-      WheelStage& stage = step_.wheels[k];
-      SoilPassStep soil;
-      s.status = TireStage(s, &stage, &phases);
-      if (s.status.ok()) s.status = PlanSoil(*s.terrain, stage.loads, s.dt, &soil.plans, &phases);
+      WheelStage& stage = step_.wheels[end];
+      s.status = SurfaceStage(s, &stage, &phases);
       if (!s.status.ok()) {
         s.out->clear();
         continue;  // refused alone: it changed nothing
       }
-      bool separate = true;
-      for (const SoilPassStep& earlier : pass) {
-        for (const StepPlan& w : earlier.plans) {
-          separate = separate && !stage.reads.Touches(w);
-          for (const StepPlan& p : soil.plans) {
-            separate = separate && !ColumnBox{p.I0, p.I1, p.J0, p.J1}.Touches(w);
-          }
-        }
+      bool apart = true;
+      for (size_t m : members) apart = apart && !stage.reach.Touches(step_.wheels[m].reach);
+      if (!apart) break;  // it starts the next pass, from the ground this one leaves
+      members.push_back(end);
+    }
+    // 2. Every member's contacts in one call of the backend.
+    const Clock::time_point t_tire = Clock::now();
+    jobs.clear();
+    for (size_t m : members) jobs.insert(jobs.end(), step_.wheels[m].jobs.begin(), step_.wheels[m].jobs.end());
+    const Status touched = jobs.empty() ? Status::Ok() : backend_->TireContacts(jobs, first.dt, &contacts);
+    size_t at = 0;
+    for (size_t m : members) {
+      WheelStage& stage = step_.wheels[m];
+      stage.contacts.resize(stage.jobs.size());
+      for (size_t w = 0; w < stage.jobs.size() && touched.ok(); ++w) stage.contacts[w].swap(contacts[at + w]);
+      at += stage.jobs.size();
+    }
+    // 3. Each member's forces, loads and regions. A region lies inside its request's
+    //    reach (the loads lie between the wheels and their candidates); a request
+    //    whose regions would not is put off to the next pass, with every request
+    //    after it, so that the order stays.
+    pass.clear();
+    std::vector<size_t> stepping;  // the members with a soil step in this pass
+    size_t included = 0;
+    for (; included < members.size(); ++included) {
+      WheelStep& s = *batch[members[included]];
+      WheelStage& stage = step_.wheels[members[included]];
+      SoilPassStep soil;
+      s.status = touched;
+      if (s.status.ok()) {
+        ForceStage(s, &stage);
+        s.status = PlanSoil(*s.terrain, stage.loads, s.dt, &soil.plans, &phases);
       }
-      if (!separate) break;  // it starts the next pass, from the ground this one leaves
+      bool inside = true;
+      for (const StepPlan& p : soil.plans) {
+        inside = inside && stage.reach.I0 <= p.I0 && p.I1 <= stage.reach.I1 && stage.reach.J0 <= p.J0 &&
+                 p.J1 <= stage.reach.J1;
+      }
+      if (!inside) break;
+      if (!s.status.ok()) {
+        s.out->clear();  // refused alone: it changed nothing
+        continue;
+      }
       soil.loads = &stage.loads;
       soil.out = s.soil;
       pass.push_back(std::move(soil));
-      members.push_back(k);
+      stepping.push_back(members[included]);
     }
-    next = k;
+    phases.tire += std::chrono::duration<double>(Clock::now() - t_tire).count();
+    next = included < members.size() ? members[included] : end;
     if (pass.empty()) continue;
+    // 4. One soil pass for them all.
     Status applied = RunSoilPass(*first.terrain, first.dt, pass, &phases);
     if (!applied.ok() && pass.size() > 1) {
       // Whose was it? Each alone then (a failed pass changed nothing, and they are
       // on separate ground), so that only the one that fails is refused.
       for (size_t m = 0; m < pass.size(); ++m) {
         std::vector<SoilPassStep> one = {std::move(pass[m])};
-        batch[members[m]]->status = RunSoilPass(*first.terrain, first.dt, one, &phases);
+        batch[stepping[m]]->status = RunSoilPass(*first.terrain, first.dt, one, &phases);
       }
     } else {
-      for (size_t m : members) batch[m]->status = applied;
+      for (size_t m : stepping) batch[m]->status = applied;
     }
-    for (size_t m : members) {
+    for (size_t m : stepping) {
       WheelStep& s = *batch[m];
       if (s.status.ok()) {
         FinishWheels(s, step_.wheels[m]);
@@ -154,7 +190,7 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
   soil_stats_.phases += phases;
 }
 
-Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTimes* phases) {
+Status TerrainEngine::SurfaceStage(WheelStep& step, WheelStage* stage, StepPhaseTimes* phases) {
   const TerrainInfo& t = *step.terrain;
   std::vector<WheelInput>& wheels = *step.wheels;
   using Clock = std::chrono::steady_clock;
@@ -195,8 +231,8 @@ Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTim
     }
     (*step.out)[w].queried = int32_t(k.cand_x[w].size());
   }
-  // The soil columns these queries read: the four around each point (two columns
-  // of slack each way).
+  // The soil columns these queries read (the four around each point, with two of
+  // slack each way) and the loads' regions can reach.
   double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
   for (size_t i = 0; i < W; ++i) {
     x0 = std::min(x0, cx[i]), x1 = std::max(x1, cx[i]), y0 = std::min(y0, cy[i]), y1 = std::max(y1, cy[i]);
@@ -204,21 +240,22 @@ Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTim
   for (size_t i = 0; i < qx.size(); ++i) {
     x0 = std::min(x0, qx[i]), x1 = std::max(x1, qx[i]), y0 = std::min(y0, qy[i]), y1 = std::max(y1, qy[i]);
   }
-  k.reads = ColumnBox();
+  k.reach = ColumnBox();
   if (W > 0 && t.soil_grid_spacing > 0) {
     const double s = t.soil_grid_spacing;
-    k.reads = ColumnBox{int64_t(std::floor(x0 / s)) - 2, int64_t(std::floor(x1 / s)) + 2,
-                        int64_t(std::floor(y0 / s)) - 2, int64_t(std::floor(y1 / s)) + 2};
+    // A region is its loads' box widened by the margin, and the loads lie between
+    // the wheels and their candidates (PlanRegion: floor((x -+ margin) / s)).
+    const int64_t m = 2 + int64_t(std::ceil(std::min(options_.region_margin, t.soil_depth()) / s)) + 1;
+    k.reach = ColumnBox{int64_t(std::floor(x0 / s)) - m, int64_t(std::floor(x1 / s)) + m,
+                        int64_t(std::floor(y0 / s)) - m, int64_t(std::floor(y1 / s)) + m};
   }
   // 2. The deformed surface under every candidate of every wheel, in one query.
   QueryResult under;
   if (!qx.empty()) {
     VTIM_RETURN_IF_ERROR(QueryLocal(t, qx.data(), qy.data(), qx.size(), kQueryHeight | kQueryNormal, true, &under));
   }
-  const Clock::time_point t_tire = Clock::now();
-  phases->surface += std::chrono::duration<double>(t_tire - t_surface).count();
-  // 3. Each wheel's contacts (on the backend), then its forces, loads and its element
-  //    state after the step (into the stage).
+  phases->surface += std::chrono::duration<double>(Clock::now() - t_surface).count();
+  // 3. Each wheel's contact job for the backend.
   const SoilModel* model = nullptr;
   {
     std::lock_guard<std::mutex> lock(soil_mu_);
@@ -226,7 +263,7 @@ Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTim
     if (!m.ok()) return m.status();
     model = *m;
   }
-  std::vector<TireContactJob> jobs(W);
+  k.jobs.resize(W);
   ForEachWheel(pool_.get(), W, pooled, [&](size_t w) {
     std::vector<TerrainSample>& samples = k.samples[w];
     samples.resize(k.candidates[w].size());
@@ -238,7 +275,7 @@ Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTim
       s.normal[1] = under.normal_y[q];
       s.normal[2] = under.normal_z[q];
     }
-    TireContactJob& j = jobs[w];
+    TireContactJob& j = k.jobs[w];
     j.tire = wheels[w].tire;
     j.state = &wheels[w].state;
     j.soil = model->constants[centre.uscs[w] < kUscsCount ? centre.uscs[w] : 0];
@@ -246,8 +283,17 @@ Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTim
     j.samples = &samples;
     j.elements = wheels[w].elements->data();
   });
-  VTIM_RETURN_IF_ERROR(backend_->TireContacts(jobs, step.dt, &k.contacts));
-  ForEachWheel(pool_.get(), W, pooled, [&](size_t w) {
+  return Status::Ok();
+}
+
+void TerrainEngine::ForceStage(WheelStep& step, WheelStage* stage) {
+  const TerrainInfo& t = *step.terrain;
+  std::vector<WheelInput>& wheels = *step.wheels;
+  WheelStage& k = *stage;
+  const size_t W = wheels.size();
+  size_t elements = 0;
+  for (const WheelInput& in : wheels) elements += in.elements->size();
+  ForEachWheel(pool_.get(), W, elements >= kPooledElements, [&](size_t w) {
     k.elements[w].resize(wheels[w].elements->size());
     FinishTireForces(*wheels[w].tire, k.candidates[w], k.contacts[w], k.elements[w].data(), &k.wheel_loads[w],
                      &k.load_element[w], &(*step.out)[w].forces);
@@ -262,8 +308,6 @@ Status TerrainEngine::TireStage(WheelStep& step, WheelStage* stage, StepPhaseTim
       k.owner.push_back(w);
     }
   }
-  phases->tire += std::chrono::duration<double>(Clock::now() - t_tire).count();
-  return Status::Ok();
 }
 
 void TerrainEngine::FinishWheels(WheelStep& step, WheelStage& k) {

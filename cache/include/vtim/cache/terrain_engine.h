@@ -182,7 +182,7 @@ class TerrainEngine : public Engine {
   // their planned regions, and the columns the stage read.
   struct ColumnBox {
     int64_t I0 = 0, I1 = -1, J0 = 0, J1 = -1;  // inclusive; empty where I1 < I0
-    bool Touches(const StepPlan& p) const { return !(I1 < p.I0 || p.I1 < I0 || J1 < p.J0 || p.J1 < J0); }
+    bool Touches(const ColumnBox& b) const { return !(I1 < b.I0 || b.I1 < I0 || J1 < b.J0 || b.J1 < J0); }
   };
   struct WheelStage {
     std::vector<std::vector<int32_t>> candidates;
@@ -192,9 +192,13 @@ class TerrainEngine : public Engine {
     std::vector<std::vector<SurfaceLoad>> wheel_loads;
     std::vector<std::vector<int32_t>> load_element;
     std::vector<std::vector<TireElementState>> elements;
+    std::vector<TireContactJob> jobs;  // per wheel, for the backend's contact stage
     std::vector<SurfaceLoad> loads;  // every wheel's, in wheel order
     std::vector<size_t> owner;       // the wheel of each load
-    ColumnBox reads;                 // the soil columns its queries read
+    // The soil columns it reads (around its queries) or writes (its loads' regions
+    // can reach): its wheels' and candidates' box widened by two columns and the
+    // region margin. Requests whose reach is apart share a pass.
+    ColumnBox reach;
   };
   struct StepScratch {
     std::vector<RegionBuffers> regions;
@@ -223,8 +227,12 @@ class TerrainEngine : public Engine {
   // Runs a batch of requests in arrival order, in as few passes as their ground
   // allows, each request's answer and status into it. REQUIRES: step_mu_ not held.
   void RunWheelSteps(const std::vector<WheelStep*>& batch);
-  // The tire stage of one request against the committed state (wheel_step.cc).
-  Status TireStage(WheelStep& step, WheelStage* stage, StepPhaseTimes* phases);
+  // The tire stage of one request against the committed state (wheel_step.cc), in
+  // two halves around the backend's contact stage (one call for a whole pass): the
+  // activity arrays, the surface under the candidates and the contact jobs; then
+  // the forces, the loads and the element state after the step.
+  Status SurfaceStage(WheelStep& step, WheelStage* stage, StepPhaseTimes* phases);
+  void ForceStage(WheelStep& step, WheelStage* stage);
   // The request's answer from its soil step's, and its element state swapped in.
   void FinishWheels(WheelStep& step, WheelStage& stage);
   uint64_t step_attempt_ = 0;          // GUARDED_BY(step_mu_): steps begun, applied or not
