@@ -3,7 +3,7 @@
 // once (4 wheels each), on the demo terrain with the CPU backend (passenger-car
 // tires, the demo's 10 cm soil grid, dt = 1 ms, driving at 5 m/s). Prints a
 // markdown table for docs/PERFORMANCE.md.
-//   step_bench [--seconds S]
+//   step_bench [--seconds S] [--max-batch N]   (N = 1: no batching across sessions)
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
@@ -49,13 +49,14 @@ v1::StepWheelsRequest Vehicle(const std::string& session, int wheels, double x, 
   return req;
 }
 
-Run Measure(int wheels, int simulators, double seconds) {
+Run Measure(int wheels, int simulators, double seconds, uint32_t max_batch) {
   testing::TempDir dir;
   const std::string db = dir.File("demo.sqlite");
   if (!testing::MakeDemoDatabase(db).ok()) std::abort();
   ServerOptions o;
   o.db_path = db;
   o.listen = "127.0.0.1:0";
+  o.engine.max_batch_steps = max_batch;
   auto server = Server::Start(o);
   if (!server.ok()) std::abort();
   Run run{wheels, simulators};
@@ -107,14 +108,16 @@ Run Measure(int wheels, int simulators, double seconds) {
 
 int main(int argc, char** argv) {
   double seconds = 3;
+  uint32_t max_batch = vtim::EngineOptions().max_batch_steps;
   for (int i = 1; i + 1 < argc; ++i) {
     if (std::strcmp(argv[i], "--seconds") == 0) seconds = std::atof(argv[i + 1]);
+    if (std::strcmp(argv[i], "--max-batch") == 0) max_batch = uint32_t(std::atoi(argv[i + 1]));  // 1: no batching
   }
   std::printf("| wheels per vehicle | simulators | steps | steps/s (all) | steps/s per simulator | p50 ms | p99 ms |\n");
   std::printf("|---|---|---|---|---|---|---|\n");
   const std::pair<int, int> cases[] = {{4, 1}, {8, 1}, {4, 4}, {4, 16}};
   for (auto [wheels, sims] : cases) {
-    const vtim::Run r = vtim::Measure(wheels, sims, seconds);
+    const vtim::Run r = vtim::Measure(wheels, sims, seconds, max_batch);
     std::printf("| %d | %d | %llu | %.1f | %.1f | %.2f | %.2f |\n", r.wheels, r.simulators,
                 static_cast<unsigned long long>(r.steps), double(r.steps) / r.seconds,
                 double(r.steps) / r.seconds / r.simulators, r.p50_ms, r.p99_ms);
