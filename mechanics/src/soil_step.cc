@@ -324,27 +324,35 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   const int threads = options.pool ? options.pool->size()
                       : options.threads > 0 ? options.threads
                                             : int(std::max(1u, std::thread::hardware_concurrency()));
-  std::vector<std::vector<double>> share(static_cast<size_t>(threads), std::vector<double>(h.loads.size(), 0.0));
-  std::vector<int64_t> pairs(static_cast<size_t>(threads), 0);
+  // Each thread's buffers, kept in the scratch: a loop of steps allocates none here.
+  if (scratch->threads.size() < size_t(threads)) scratch->threads.resize(size_t(threads));
+  for (int t = 0; t < threads; ++t) {
+    SoilStepScratch::Thread& th = scratch->threads[size_t(t)];
+    th.share.assign(h.loads.size(), 0.0);
+    th.pairs = 0;
+  }
   ParallelFor(options.pool, threads, size_t(patches), [&](size_t patch, int t) {
+    SoilStepScratch::Thread& th = scratch->threads[size_t(t)];
     const int32_t px = int32_t(patch) % patches_x, py = int32_t(patch) / patches_x;
     const PatchBox box = SoilPatchBox(r, px, py);
-    std::vector<size_t> cols;
+    std::vector<size_t>& cols = th.columns;
+    cols.clear();
     for (int32_t j = py * kSoilPatch; j < std::min(r.ny, (py + 1) * kSoilPatch); ++j) {
       for (int32_t i = px * kSoilPatch; i < std::min(r.nx, (px + 1) * kSoilPatch); ++i) cols.push_back(size_t(j) * r.nx + i);
     }
-    std::vector<float> depth(cols.size() * size_t(L));
+    std::vector<float>& depth = th.depth;
+    depth.resize(cols.size() * size_t(L));
     for (size_t m = 0; m < cols.size(); ++m) NodeDepths(r, cols[m], &depth[m * size_t(L)]);
-    std::vector<int32_t> used;
-    std::vector<float> part;
-    std::vector<double>& to = share[size_t(t)];
+    std::vector<int32_t>& used = th.used;
+    std::vector<float>& part = th.part;
+    std::vector<double>& to = th.share;
     for (int k = 0; k < L; ++k) {
       used.clear();
       for (int32_t i = 0; i < int32_t(h.cells.size()); ++i) {
         if (ClusterUsed(h.cells.data(), i, box, layer_z[size_t(k)], ratio)) used.push_back(i);
       }
       part.resize(used.size());
-      pairs[size_t(t)] += int64_t(used.size()) * int64_t(cols.size());
+      th.pairs += int64_t(used.size()) * int64_t(cols.size());
       for (size_t m = 0; m < cols.size(); ++m) {
         const size_t c = cols[m], n = c * size_t(L) + size_t(k);
         const float cx = ColumnX(r, c), cy = ColumnY(r, c), z = depth[m * size_t(L) + size_t(k)];
@@ -371,10 +379,13 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
     }
   });
   std::vector<double> energy(loads.size(), 0.0);
-  for (const std::vector<double>& per_thread : share) ShareClusterEnergy(h, per_thread.data(), loads, &energy);
-  for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(energy[i]);
   int64_t total_pairs = 0;
-  for (int64_t p : pairs) total_pairs += p;
+  for (int t = 0; t < threads; ++t) {
+    const SoilStepScratch::Thread& th = scratch->threads[size_t(t)];
+    ShareClusterEnergy(h, th.share.data(), loads, &energy);
+    total_pairs += th.pairs;
+  }
+  for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(energy[i]);
   out->pairs = total_pairs;
   SumVertical(r, *scratch, out);
   ColumnSinkages(r, out);

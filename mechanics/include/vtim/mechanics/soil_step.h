@@ -176,6 +176,17 @@ struct SoilStepScratch {
   std::vector<float> stress;       // per node, Pa
   std::vector<float> compression;  // per node, m
   std::vector<float> energy;       // per node, J
+  // Per thread of the node loops: a patch's columns and node depths, the clusters it
+  // sums and their stresses, the clusters' shares of node energy, the pairs summed.
+  struct Thread {
+    std::vector<size_t> columns;
+    std::vector<float> depth;
+    std::vector<int32_t> used;
+    std::vector<float> part;
+    std::vector<double> share;
+    int64_t pairs = 0;
+  };
+  std::vector<Thread> threads;
 };
 
 // What the vertical stage (stress, compaction, energy of every node) computed, on
