@@ -84,13 +84,14 @@ void FinishTireForces(const TireParameters& t, const std::vector<int32_t>& candi
   load_element->clear();
   const int32_t n = t.element_count();
   const float area = float(t.width / t.rings * t.radius * kTwoPi / t.elements);
-  std::vector<uint8_t> active(size_t(n), 0);
+  // Every element out of contact starts again (its shear displacement too); the
+  // active ones then get their state after the step.
+  std::fill(state, state + n, TireElementState());
   double slip_weight = 0;
   for (size_t k = 0; k < candidates.size(); ++k) {
     const ElementContact& c = contacts[k];
     if (!c.active) continue;
     const int32_t e = candidates[k];
-    active[size_t(e)] = 1;
     state[e] = c.next;
     for (int a = 0; a < 3; ++a) out->force[a] += c.tire[a];
     out->moment[0] += c.rel[1] * c.tire[2] - c.rel[2] * c.tire[1];
@@ -102,9 +103,6 @@ void FinishTireForces(const TireParameters& t, const std::vector<int32_t>& candi
     slip_weight += c.pressing;
     loads->push_back(c.load);
     load_element->push_back(e);
-  }
-  for (int32_t e = 0; e < n; ++e) {
-    if (!active[size_t(e)]) state[e] = TireElementState();  // out of contact: its shear displacement starts again
   }
   if (slip_weight > 0) out->slip_velocity /= slip_weight;
 }
