@@ -42,9 +42,11 @@ if(NOT VTIM_DEVICE_ONLY)
 endif()
 
 if(NOT VTIM_DEVICE_ONLY)
-  vtim_test(crash_test SOURCES server/crash_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
-  target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
-  add_dependencies(crash_test vtim-server)
+  vtim_test(crash_test SOURCES server/crash_test.cc server/one_writer_test.cc
+            LIBS vtim_server_lib vtim_import_lib vtim_proto)
+  target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
+                                                VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
+  add_dependencies(crash_test vtim-server vtim-import)
   vtim_test(security_test SOURCES server/security_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(security_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
   add_dependencies(security_test vtim-server)

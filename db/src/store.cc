@@ -1,5 +1,7 @@
 #include "vtim/db/store.h"
 
+#include "writer_lock.h"
+
 #include <sqlite3.h>
 
 #include <fcntl.h>
@@ -96,6 +98,12 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
   std::error_code ec;
   const bool exists = std::filesystem::exists(path, ec);
   if (!exists && !options.create_if_missing) return Status::NotFound(path + ": no such database file");
+  std::unique_ptr<WriterLock> writer;
+  if (!options.read_only) {
+    StatusOr<std::unique_ptr<WriterLock>> lock = WriterLock::Acquire(path);
+    if (!lock.ok()) return lock.status();
+    writer = std::move(lock).value();
+  }
   int flags = SQLITE_OPEN_FULLMUTEX;
   flags |= options.read_only ? SQLITE_OPEN_READONLY : (SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
   sqlite3* db = nullptr;
@@ -105,6 +113,7 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     return s;
   }
   std::unique_ptr<Store> store(new Store(db, path, options.read_only));
+  store->writer_lock_ = std::move(writer);
   store->busy_timeout_ms_ = options.busy_timeout_ms;
   // SQLite opens a file it may not write for reading only; say so, and why.
   const bool writable = options.read_only || sqlite3_db_readonly(db, "main") == 0;
@@ -149,6 +158,9 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
   }
   return store;
 }
+
+Store::Store(sqlite3* db, std::string path, bool read_only)
+    : db_(db), path_(std::move(path)), read_only_(read_only) {}
 
 Store::~Store() { sqlite3_close(db_); }
 

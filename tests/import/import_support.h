@@ -51,8 +51,12 @@ inline void WriteAsc(const std::string& path, int cols, int rows, double x0, dou
   }
 }
 
+// Read-only, as an inspector: the tests read what vtim-import wrote, and may run it
+// again meanwhile (a writable store would hold the database's writer lock).
 inline std::unique_ptr<Store> Open(const std::string& path) {
-  StatusOr<std::unique_ptr<Store>> s = Store::Open(path);
+  StoreOptions o;
+  o.read_only = true;
+  StatusOr<std::unique_ptr<Store>> s = Store::Open(path, o);
   EXPECT_TRUE(s.ok()) << s.status().ToString();
   return s.ok() ? std::move(s).value() : nullptr;
 }

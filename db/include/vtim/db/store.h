@@ -41,6 +41,8 @@ struct StoreOptions {
   // Create the file (and its schema) when it does not exist.
   bool create_if_missing = false;
   // Open read-only: no migration, no writes (an inspector beside a running server).
+  // Otherwise the store takes the database's writer lock (PATH.lock) for its life:
+  // a second writer (server or importer) is refused, naming the holder.
   bool read_only = false;
   // How long a call waits for another connection's lock before it fails, ms.
   int busy_timeout_ms = 5000;
@@ -55,6 +57,8 @@ constexpr int kDefaultLayerCount = 24;
 constexpr double kDefaultLayerThickness = 0.0254; // m
 constexpr int kDefaultSoilColumnsPerTile = 64;
 constexpr double kMinSoilDepth = 0.6;             // m, the shallowest profile allowed
+
+class WriterLock;
 
 class Store : public TileSource {
  public:
@@ -137,7 +141,7 @@ class Store : public TileSource {
   Status CheckIntegrity();
 
  private:
-  Store(sqlite3* db, std::string path, bool read_only) : db_(db), path_(std::move(path)), read_only_(read_only) {}
+  Store(sqlite3* db, std::string path, bool read_only);
   // Connection settings of every open: busy timeout, extended codes, foreign keys
   // and, for writing, WAL and synchronous = FULL.
   static Status Configure(sqlite3* db, bool write, int busy_timeout_ms);
@@ -160,6 +164,7 @@ class Store : public TileSource {
   std::string not_writable_reason_;                      // GUARDED_BY(mu_)
   std::chrono::steady_clock::time_point writable_tried_; // GUARDED_BY(mu_)
   int schema_version_ = 0;
+  std::unique_ptr<WriterLock> writer_lock_;  // released after the connection closes
 };
 
 }  // namespace vtim
