@@ -1,6 +1,7 @@
-// One writer per database: a second server, or an import, on a database that a
-// server serves is refused naming the file and the process that holds it; the first
-// server goes on serving, and readers (vtim-inspect's read-only store) still read.
+// One writer per database, one server per address: a second server, or an import,
+// on a database that a server serves is refused naming the file and the process
+// that holds it; a second server on a port in use is refused; the first server goes
+// on serving, and readers (vtim-inspect's read-only store) still read.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -39,7 +40,7 @@ TEST(OneWriter, ASecondServerOrAnImportOnAServedDatabaseIsRefusedNamingTheHolder
 
   // A second server on the same file does not start.
   ServerProcess second(VTIM_SERVER_BIN, db);
-  EXPECT_TRUE(second.address().empty()) << second.log();
+  ASSERT_TRUE(second.address().empty()) << "a second server listens on " << second.address();  // (and is killed)
   EXPECT_EQ(second.WaitExit(), 1) << second.log();
   EXPECT_NE(second.log().find(db + " is in use by " + holder), std::string::npos) << second.log();
 
@@ -77,6 +78,25 @@ TEST(OneWriter, AKilledServersLockGoesWithIt) {
   }
   ServerProcess again(VTIM_SERVER_BIN, db);
   EXPECT_FALSE(again.address().empty()) << again.log();
+}
+
+// One server an address: gRPC's SO_REUSEPORT would let a second bind the same port
+// (and take new connections at random); it is refused instead.
+TEST(OneWriter, ASecondServerOnAPortInUseRefusesToStart) {
+  TempDir dir;
+  const std::string a = dir.File("a.sqlite"), b = dir.File("b.sqlite");
+  ASSERT_TRUE(testing::MakeDemoDatabase(a).ok());
+  ASSERT_TRUE(testing::MakeDemoDatabase(b).ok());
+  ServerProcess first(VTIM_SERVER_BIN, a);
+  ASSERT_FALSE(first.address().empty()) << first.log();
+  testing::ServerProcessOptions same;
+  same.listen = first.address();
+  ServerProcess second(VTIM_SERVER_BIN, b, same);
+  ASSERT_TRUE(second.address().empty()) << "a second server listens on " << second.address();  // (and is killed)
+  EXPECT_EQ(second.WaitExit(), 1) << second.log();
+  EXPECT_NE(second.log().find("address in use"), std::string::npos) << second.log();
+  auto stub = testing::Connect(first.address());
+  EXPECT_FALSE(testing::QuerySurface(stub.get(), 100, 100, 100.5, 100).height.empty());
 }
 
 }  // namespace
