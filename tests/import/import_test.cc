@@ -325,7 +325,16 @@ TEST(ImportCli, UnknownOptionsAndMissingFilesAreClearErrors) {
   const std::string db = dir.File("t.sqlite");
   CommandResult r = Import("dem --db " + db + " --terrain x --file " + dir.File("missing.tif"));
   EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.output.find("missing.tif"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find(dir.File("missing.tif") + ": no such file"), std::string::npos) << r.output;
+  // Every importer says so, not its parser's or GDAL's words for it.
+  for (const std::string& c : {"xyz --spacing 1 --file " + dir.File("missing.csv"),
+                               "crg --file " + dir.File("missing.crg")}) {
+    r = Import(c + " --db " + db + " --terrain x");
+    EXPECT_EQ(r.code, 1) << c;
+    EXPECT_NE(r.output.find(": no such file"), std::string::npos) << c << ": " << r.output;
+  }
+  r = Import("dem --db " + db + " --terrain x --file " + dir.path().string());
+  EXPECT_NE(r.output.find("is a folder, not a file"), std::string::npos) << r.output;
   r = Import("demo --db " + db + " --colour red");
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.output.find("--colour"), std::string::npos) << r.output;

@@ -4,6 +4,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "input_file.h"
+
 namespace vtim::tools {
 namespace {
 
@@ -73,7 +75,10 @@ Status Matrix(const json& p, const char* key, const std::string& where, int rows
 
 StatusOr<std::vector<NurbsPatch>> ReadNurbsFile(const std::string& path, const TerrainGrid& grid) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound(path + ": cannot open");
+  if (!in) {
+    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));
+    return Status::IOError(path + ": cannot be opened");
+  }
   std::stringstream buffer;
   buffer << in.rdbuf();
   return ParseNurbsJson(path, buffer.str(), grid);

@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "crg_data.h"
+#include "input_file.h"
 
 namespace vtim::tools {
 namespace {
@@ -216,7 +217,10 @@ Status ParseCrgHeader(const std::string& path, const std::string& file, CrgParse
 
 StatusOr<CrgRoad> ReadCrgFile(const std::string& path, const CrgReadOptions& options) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound(path + ": cannot open");
+  if (!in) {
+    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));
+    return Status::IOError(path + ": cannot be opened");
+  }
   const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   return ParseCrg(path, file, options);
 }

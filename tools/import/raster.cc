@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "progress.h"
+#include "input_file.h"
 
 namespace vtim::tools {
 
@@ -50,7 +51,10 @@ bool Raster::PixelOf(double x, double y, int* col, int* row) const {
 StatusOr<Raster> ReadRaster(const std::string& path, int band) {
   RegisterGdalOnce();
   std::unique_ptr<GDALDataset> ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
-  if (!ds) return Status::InvalidArgument(path + ": not a raster GDAL can read: " + LastGdalError());
+  if (!ds) {
+    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));  // a missing file is no GDAL matter
+    return Status::InvalidArgument(path + ": not a raster GDAL can read: " + LastGdalError());
+  }
   if (band < 1 || band > ds->GetRasterCount()) {
     return Status::InvalidArgument(path + ": has " + std::to_string(ds->GetRasterCount()) + " bands, no band " +
                                    std::to_string(band));
@@ -89,7 +93,10 @@ StatusOr<Raster> ReadRaster(const std::string& path, int band) {
 StatusOr<Raster> GridScatteredPoints(const std::string& path, double spacing) {
   if (!(std::isfinite(spacing) && spacing > 0)) return Status::InvalidArgument("--spacing must be > 0 m");
   std::ifstream in(path);
-  if (!in) return Status::NotFound(path + ": cannot open");
+  if (!in) {
+    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));
+    return Status::IOError(path + ": cannot be opened");
+  }
   StatusOr<ScatteredPoints> points = ReadScatteredPoints(path, in);
   if (!points.ok()) return points.status();
   return GridPoints(path, *points, spacing);
