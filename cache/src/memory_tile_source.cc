@@ -1,5 +1,7 @@
 #include "vtim/cache/memory_tile_source.h"
 
+#include "vtim/base/quote.h"
+
 #include <algorithm>
 #include <limits>
 
@@ -98,7 +100,7 @@ Status MemoryTileSource::ReadSoilClasses(uint32_t, std::vector<SoilParameters>* 
 Status MemoryTileSource::CreateSnapshot(uint32_t terrain, const std::string& name) {
   std::lock_guard<std::mutex> lock(mu_);
   if (name == kPristineSnapshot || snapshots_.count({terrain, name})) {
-    return Status::AlreadyExists("a snapshot named '" + name + "' exists");
+    return Status::AlreadyExists("a snapshot named " + QuoteUserText(name) + " exists");
   }
   auto& copy = snapshots_[{terrain, name}];
   for (const auto& [key, tile] : soil_) {
@@ -121,7 +123,7 @@ Status MemoryTileSource::ResetToSnapshot(uint32_t terrain, const std::string& na
   std::lock_guard<std::mutex> lock(mu_);
   const bool pristine = name == kPristineSnapshot;
   auto it = snapshots_.find({terrain, name});
-  if (!pristine && it == snapshots_.end()) return Status::NotFound("no snapshot named '" + name + "'");
+  if (!pristine && it == snapshots_.end()) return Status::NotFound("no snapshot named " + QuoteUserText(name));
   for (auto k = soil_.begin(); k != soil_.end();) k = k->first.terrain == terrain ? soil_.erase(k) : std::next(k);
   if (!pristine) {
     for (const auto& [key, tile] : it->second) soil_[key] = tile;

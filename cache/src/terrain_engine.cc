@@ -1,5 +1,7 @@
 #include "vtim/cache/terrain_engine.h"
 
+#include "vtim/base/quote.h"
+
 #include "vtim/cache/cpu_backend.h"
 
 #include <algorithm>
@@ -86,7 +88,7 @@ StatusOr<TerrainInfo> TerrainEngine::FindTerrain(const std::string& name) {
       VTIM_RETURN_IF_ERROR(ListTerrains(&list));
     }
   }
-  return Status::NotFound("no terrain named '" + name + "'");
+  return Status::NotFound("no terrain named " + QuoteUserText(name));
 }
 
 StatusOr<TerrainInfo> TerrainEngine::TerrainById(uint32_t id) {

@@ -1,5 +1,7 @@
 #include "vtim/db/store.h"
 
+#include "vtim/base/quote.h"
+
 #include "writer_lock.h"
 
 #include <sqlite3.h>
@@ -58,7 +60,7 @@ SoilParameters ReadSoil(const Stmt& s, int first) {
   return p;
 }
 
-std::string Quote(const std::string& s) { return "'" + s + "'"; }
+std::string Quote(const std::string& s) { return QuoteUserText(s); }
 
 // 0, or the errno of opening `path` for writing.
 int OpenForWritingError(const std::string& path) {
@@ -398,7 +400,7 @@ StatusOr<TerrainInfo> Store::FindTerrain(const std::string& name) {
   s.Bind(1, name);
   if (!s.Step()) {
     VTIM_RETURN_IF_ERROR(s.status());
-    return Status::NotFound("no terrain named '" + name + "' in " + path_);
+    return Status::NotFound("no terrain named " + QuoteUserText(name) + " in " + path_);
   }
   TerrainInfo info;
   VTIM_RETURN_IF_ERROR(ReadTerrainLocked(uint32_t(s.Int(0)), &info));
@@ -556,7 +558,7 @@ Status Store::CreateSnapshot(uint32_t terrain, const std::string& name) {
   return Atomically("creating snapshot", [&]() -> Status {
     Stmt e(db_, "SELECT 1 FROM snapshot WHERE terrain_id = ? AND name = ?");
     e.Bind(1, int64_t(terrain)).Bind(2, name);
-    if (e.Step()) return Status::AlreadyExists("a snapshot named '" + name + "' exists");
+    if (e.Step()) return Status::AlreadyExists("a snapshot named " + QuoteUserText(name) + " exists");
     VTIM_RETURN_IF_ERROR(e.status());
     Stmt s(db_, "INSERT INTO snapshot(terrain_id, name, version) SELECT id, ?2, soil_version FROM terrain WHERE id = ?1");
     s.Bind(1, int64_t(terrain)).Bind(2, name);
@@ -584,7 +586,7 @@ Status Store::ResetToSnapshot(uint32_t terrain, const std::string& name) {
     f.Bind(1, int64_t(terrain)).Bind(2, name);
     if (!f.Step()) {
       VTIM_RETURN_IF_ERROR(f.status());
-      return Status::NotFound("no snapshot named '" + name + "'");
+      return Status::NotFound("no snapshot named " + QuoteUserText(name));
     }
     const int64_t at = f.Int(0);
     // A new version: every tile changed since the snapshot gets the snapshot's payload
@@ -697,7 +699,7 @@ StatusOr<int64_t> Store::SoilVersion(uint32_t terrain, const std::string& snapsh
   s.Bind(1, int64_t(terrain)).Bind(2, snapshot);
   if (s.Step()) return s.Int(0);
   VTIM_RETURN_IF_ERROR(s.status());
-  return Status::NotFound("no snapshot named '" + snapshot + "'");
+  return Status::NotFound("no snapshot named " + QuoteUserText(snapshot));
 }
 
 Status Store::ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileKey>* out) {

@@ -1,5 +1,7 @@
 #include "sessions.h"
 
+#include "vtim/base/quote.h"
+
 #include <algorithm>
 #include <ctime>
 #include <iostream>
@@ -63,7 +65,7 @@ StatusOr<std::shared_ptr<Session>> SessionTable::Open(std::string name, uint32_t
 StatusOr<std::shared_ptr<Session>> SessionTable::Touch(const std::string& id) {
   std::lock_guard<std::mutex> lock(mu_);
   auto it = sessions_.find(id);
-  if (it == sessions_.end()) return Status::NotFound("session: no open session '" + id + "' (closed or expired)");
+  if (it == sessions_.end()) return Status::NotFound("session: no open session " + QuoteUserText(id) + " (closed or expired)");
   it->second->deadline = std::chrono::steady_clock::now() + it->second->idle_timeout;
   return it->second;
 }
@@ -88,7 +90,7 @@ Status SessionTable::Close(const std::string& id) {
   {
     std::lock_guard<std::mutex> lock(mu_);
     auto it = sessions_.find(id);
-    if (it == sessions_.end()) return Status::NotFound("session: no open session '" + id + "'");
+    if (it == sessions_.end()) return Status::NotFound("session: no open session " + QuoteUserText(id));
     CloseLocked(it->second, "closed");
     sessions_.erase(it);
   }

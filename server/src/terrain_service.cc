@@ -1,5 +1,7 @@
 #include "terrain_service.h"
 
+#include "vtim/base/quote.h"
+
 #include "status_map.h"
 
 #include <algorithm>
@@ -98,7 +100,7 @@ Status TireFromSpec(const v1::TireSpec& spec, TireParameters* out) {
   } else if (spec.preset() == "passenger-car") {
     *out = PassengerCarTire();
   } else {
-    return Status::InvalidArgument("preset '" + spec.preset() + "' is not \"paper\" or \"passenger-car\"");
+    return Status::InvalidArgument("preset " + QuoteUserText(spec.preset()) + " is not \"paper\" or \"passenger-car\"");
   }
   if (spec.radius() != 0) out->radius = spec.radius();
   if (spec.width() != 0) out->width = spec.width();
@@ -129,7 +131,7 @@ grpc::Status CheckDt(double dt) {
 
 grpc::Status TerrainService::OpenSession(grpc::ServerContext*, const v1::OpenSessionRequest* request,
                                          v1::OpenSessionResponse* response) {
-  if (request->name().size() > 128) return Invalid("name: at most 128 characters");
+  if (request->name().size() > 128) return Invalid("name: at most 128 bytes");
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   if (size_t(request->wheels_size()) > SessionTable::kMaxWheels) {
     return Invalid("wheels: " + std::to_string(request->wheels_size()) + " wheels exceed the limit of " +
@@ -344,7 +346,11 @@ grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::Checkpoi
 grpc::Status TerrainService::CreateSnapshot(grpc::ServerContext*, const v1::CreateSnapshotRequest* request,
                                             v1::CreateSnapshotResponse*) {
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
-  if (request->name().empty() || request->name().size() > 128) return Invalid("name: 1 to 128 characters");
+  if (request->name().empty() || request->name().size() > 128) return Invalid("name: 1 to 128 bytes");
+  if (const size_t c = FirstControlCharacter(request->name()); c != std::string::npos) {
+    return Invalid("name: no control characters (byte " + std::to_string(c) + " of " +
+                   QuoteUserText(request->name()) + ")");
+  }
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
   return ToGrpcStatus(engine_->CreateSnapshot(t->grid.terrain, request->name()));

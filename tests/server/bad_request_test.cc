@@ -342,9 +342,21 @@ TEST_F(BadRequestTest, BadSessionsRegionsSnapshotsAndQueriesAreRefusedNamingTheF
       {"idle timeout negative", open([](auto& r) { r.set_idle_timeout_s(-1); }), INVALID, {"idle_timeout_s"}},
       {"idle timeout of a year", open([](auto& r) { r.set_idle_timeout_s(3e7); }), INVALID, {"(0, 3600] s"}},
       {"a name of 129 characters", open([](auto& r) { r.set_name(std::string(129, 'n')); }), INVALID,
-       {"name: at most 128 characters"}},
+       {"name: at most 128 bytes"}},
       {"no terrain", open([](auto& r) { r.clear_terrain(); }), INVALID, {"terrain: a terrain name is required"}},
       {"an unknown terrain", open([](auto& r) { r.set_terrain("mars"); }), NOT_FOUND, {"no terrain named 'mars'"}},
+      {"a session id of 4,000 characters, quoted short",
+       [this] {
+         v1::CloseSessionRequest req;
+         req.set_session(std::string(4000, 'z'));
+         grpc::ClientContext ctx;
+         v1::CloseSessionResponse resp;
+         const grpc::Status s = stub_->CloseSession(&ctx, req, &resp);
+         // The message quotes 64 of its bytes and says how long it was.
+         if (s.error_message().size() > 160) return grpc::Status(grpc::StatusCode::UNKNOWN, "too long a message");
+         return s;
+       },
+       NOT_FOUND, {"session: no open session '" + std::string(64, 'z') + "...' (4000 bytes)"}},
       {"closing an unknown session",
        [this] {
          v1::CloseSessionRequest req;
@@ -365,7 +377,9 @@ TEST_F(BadRequestTest, BadSessionsRegionsSnapshotsAndQueriesAreRefusedNamingTheF
       {"a region of unknown fields", [this] { return Region(99, 59, 101, 61, 16); }, INVALID, {"fields"}},
       {"a region of an unknown terrain", [this] { return Region(99, 59, 101, 61, 0, "mars"); }, NOT_FOUND,
        {"no terrain named 'mars'"}},
-      {"a snapshot without a name", snapshot("demo", ""), INVALID, {"name: 1 to 128 characters"}},
+      {"a snapshot without a name", snapshot("demo", ""), INVALID, {"name: 1 to 128 bytes"}},
+      {"a snapshot name with a newline", snapshot("demo", "a\nb"), INVALID,
+       {"name: no control characters (byte 1 of 'a\\x0ab')"}},
       {"a snapshot name of 129 characters", snapshot("demo", std::string(129, 's')), INVALID, {"name"}},
       {"a second 'pristine'", snapshot("demo", "pristine"), grpc::StatusCode::ALREADY_EXISTS,
        {"a snapshot named 'pristine' exists"}},
