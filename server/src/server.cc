@@ -151,6 +151,7 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   impl->sessions->SetMaxSessions(options.max_sessions);
   impl->service = std::make_unique<TerrainService>(impl->engine.get(), impl->sessions.get(),
                                                    options.engine.max_query_points, options.max_inflight_steps);
+  impl->service->SetTokens(security->tokens);
   impl->shutdown_grace_s = options.shutdown_grace_s;
   if (Status w = impl->store->CheckWritable(); !w.ok()) {
     std::cerr << "vtim-server: " << w.message()

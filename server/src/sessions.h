@@ -28,6 +28,9 @@ namespace vtim {
 
 struct Session {
   std::string id, name;
+  // The token that opened it (TokenAuthProcessor::kTokenProperty; empty on a server
+  // without tokens): only that token may step or close it.
+  std::string owner;
   uint32_t terrain = 0;
   double origin_x = 0, origin_y = 0, z_reference = 0;  // the terrain's local frame
   std::vector<TireParameters> tires;

@@ -1,6 +1,7 @@
 #include "terrain_service.h"
 
 #include "vtim/base/quote.h"
+#include "token_auth.h"
 
 #include "status_map.h"
 
@@ -121,6 +122,13 @@ bool Finite(std::initializer_list<double> values) {
   return true;
 }
 
+// A session is stepped and closed by the token that opened it alone.
+grpc::Status Owned(const Session& s, const std::string& caller) {
+  if (s.owner == caller) return grpc::Status::OK;
+  return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
+                      "session: opened with another token; only the token that opened a session may step or close it");
+}
+
 // The engine's one bound (kMaxStepDt), checked before any work.
 grpc::Status CheckDt(double dt) {
   Status s = ValidateDt(dt);
@@ -129,7 +137,11 @@ grpc::Status CheckDt(double dt) {
 
 }  // namespace
 
-grpc::Status TerrainService::OpenSession(grpc::ServerContext*, const v1::OpenSessionRequest* request,
+std::string TerrainService::Caller(grpc::ServerContext* ctx) const {
+  return tokens_ && ctx ? tokens_->CallerOf(ctx->client_metadata()) : std::string();
+}
+
+grpc::Status TerrainService::OpenSession(grpc::ServerContext* ctx, const v1::OpenSessionRequest* request,
                                          v1::OpenSessionResponse* response) {
   if (request->name().size() > 128) return Invalid("name: at most 128 bytes");
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
@@ -159,13 +171,17 @@ grpc::Status TerrainService::OpenSession(grpc::ServerContext*, const v1::OpenSes
   StatusOr<std::shared_ptr<Session>> s = sessions_->Open(request->name(), t->grid.terrain, t->grid.origin_x,
                                                          t->grid.origin_y, t->grid.z_reference, tires, timeout);
   if (!s.ok()) return ToGrpcStatus(s.status());
+  (*s)->owner = Caller(ctx);
   response->set_session((*s)->id);
   for (const TireParameters& p : tires) response->add_elements(uint32_t(p.element_count()));
   return grpc::Status::OK;
 }
 
-grpc::Status TerrainService::CloseSession(grpc::ServerContext*, const v1::CloseSessionRequest* request,
+grpc::Status TerrainService::CloseSession(grpc::ServerContext* ctx, const v1::CloseSessionRequest* request,
                                           v1::CloseSessionResponse*) {
+  StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request->session());
+  if (!found.ok()) return ToGrpcStatus(found.status());
+  if (grpc::Status mine = Owned(**found, Caller(ctx)); !mine.ok()) return mine;
   return ToGrpcStatus(sessions_->Close(request->session()));
 }
 
@@ -175,7 +191,8 @@ grpc::Status TerrainService::Busy() const {
                           " steps in flight, its limit (--max-inflight-steps); retry when one has completed");
 }
 
-grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response) {
+grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheelsRequest& request,
+                                  v1::StepWheelsResponse* response) {
   const StepAdmission::Ticket ticket = admission_.Enter();
   if (!ticket.admitted()) return Busy();
   grpc::Status dt = CheckDt(request.dt());
@@ -183,6 +200,7 @@ grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::Step
   StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request.session());
   if (!found.ok()) return ToGrpcStatus(found.status());
   Session& s = **found;
+  if (grpc::Status mine = Owned(s, caller); !mine.ok()) return mine;
   std::lock_guard<std::mutex> lock(s.step_mu);
   if (size_t(request.wheels_size()) != s.tires.size()) {
     return Invalid("wheels: " + std::to_string(request.wheels_size()) + " given, the session has " +
@@ -251,13 +269,14 @@ grpc::Status TerrainService::Step(const v1::StepWheelsRequest& request, v1::Step
   return grpc::Status::OK;
 }
 
-grpc::Status TerrainService::StepWheels(grpc::ServerContext*, const v1::StepWheelsRequest* request,
+grpc::Status TerrainService::StepWheels(grpc::ServerContext* ctx, const v1::StepWheelsRequest* request,
                                         v1::StepWheelsResponse* response) {
-  return Step(*request, response);
+  return Step(Caller(ctx), *request, response);
 }
 
 grpc::Status TerrainService::StreamWheels(
-    grpc::ServerContext*, grpc::ServerReaderWriter<v1::StepWheelsResponse, v1::StepWheelsRequest>* stream) {
+    grpc::ServerContext* ctx, grpc::ServerReaderWriter<v1::StepWheelsResponse, v1::StepWheelsRequest>* stream) {
+  const std::string caller = Caller(ctx);
   v1::StepWheelsRequest request;
   while (stream->Read(&request)) {
     if (shutting_down_.load(std::memory_order_acquire)) {
@@ -265,14 +284,14 @@ grpc::Status TerrainService::StreamWheels(
                           "the server is shutting down; this message was not applied (reconnect, open a session and send it again)");
     }
     v1::StepWheelsResponse response;
-    grpc::Status s = Step(request, &response);
+    grpc::Status s = Step(caller, request, &response);
     if (!s.ok()) return s;
     if (!stream->Write(response)) break;  // the client went away
   }
   return grpc::Status::OK;
 }
 
-grpc::Status TerrainService::ApplyLoads(grpc::ServerContext*, const v1::ApplyLoadsRequest* request,
+grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::ApplyLoadsRequest* request,
                                         v1::ApplyLoadsResponse* response) {
   const StepAdmission::Ticket ticket = admission_.Enter();
   if (!ticket.admitted()) return Busy();
@@ -285,6 +304,7 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext*, const v1::ApplyLoa
   StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request->session());
   if (!found.ok()) return ToGrpcStatus(found.status());
   const Session& s = **found;
+  if (grpc::Status mine = Owned(s, Caller(ctx)); !mine.ok()) return mine;
   std::vector<SurfaceLoad> loads;
   for (int i = 0; i < request->loads_size(); ++i) {
     const v1::SurfaceLoad& l = request->loads(i);

@@ -7,6 +7,7 @@
 
 #include "sessions.h"
 #include "step_admission.h"
+#include "token_auth.h"
 #include "vtim/cache/engine.h"
 #include "vtim/v1/terrain.grpc.pb.h"
 
@@ -17,6 +18,9 @@ class TerrainService final : public v1::Terrain::Service {
   // REQUIRES: max_inflight_steps >= 1.
   TerrainService(Engine* engine, SessionTable* sessions, uint32_t max_query_points, uint32_t max_inflight_steps)
       : engine_(engine), sessions_(sessions), max_query_points_(max_query_points), admission_(max_inflight_steps) {}
+
+  // The server's tokens (null without): sessions are bound to the token that opened them.
+  void SetTokens(std::shared_ptr<const TokenAuthProcessor> tokens) { tokens_ = std::move(tokens); }
 
   grpc::Status ListTerrains(grpc::ServerContext*, const v1::ListTerrainsRequest*, v1::ListTerrainsResponse*) override;
   grpc::Status GetTerrainInfo(grpc::ServerContext*, const v1::GetTerrainInfoRequest*, v1::TerrainInfo*) override;
@@ -47,12 +51,15 @@ class TerrainService final : public v1::Terrain::Service {
 
  private:
   // StepWheels and each message of StreamWheels.
-  grpc::Status Step(const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response);
+  // Which token called ("" without tokens).
+  std::string Caller(grpc::ServerContext* ctx) const;
+  grpc::Status Step(const std::string& caller, const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response);
 
   // RESOURCE_EXHAUSTED when the ticket was refused.
   grpc::Status Busy() const;
 
   Engine* engine_;
+  std::shared_ptr<const TokenAuthProcessor> tokens_;
   SessionTable* sessions_;
   uint32_t max_query_points_;
   StepAdmission admission_;

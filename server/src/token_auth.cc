@@ -29,7 +29,7 @@ std::string_view BearerToken(std::string_view value) {
 
 }  // namespace
 
-grpc::Status TokenAuthProcessor::Check(std::string_view method, const InputMetadata& metadata) const {
+grpc::Status TokenAuthProcessor::Check(std::string_view method, const InputMetadata& metadata, int* line) const {
   const auto [first, last] = metadata.equal_range("authorization");
   const size_t entries = size_t(std::distance(first, last));
   if (entries == 0) {
@@ -40,7 +40,7 @@ grpc::Status TokenAuthProcessor::Check(std::string_view method, const InputMetad
   }
   const std::string_view token = BearerToken(View(first->second));
   if (token.empty()) return Unauthenticated("the 'authorization' metadata must be 'Bearer TOKEN'");
-  const Role held = tokens_.Lookup(token);
+  const Role held = tokens_.Lookup(token, line);
   if (held == Role::kNone) return Unauthenticated("the token is not one this server accepts");
 
   const std::optional<Role> needed = RequiredRole(method);
@@ -57,19 +57,30 @@ grpc::Status TokenAuthProcessor::Check(std::string_view method, const InputMetad
   return grpc::Status::OK;
 }
 
-grpc::Status TokenAuthProcessor::Process(const InputMetadata& metadata, grpc::AuthContext*, OutputMetadata* consumed,
-                                         OutputMetadata*) {
+grpc::Status TokenAuthProcessor::Process(const InputMetadata& metadata, grpc::AuthContext* context,
+                                         OutputMetadata* consumed, OutputMetadata*) {
   const auto path = metadata.find(":path");
   const std::string_view method = path == metadata.end() ? std::string_view() : View(path->second);
-  grpc::Status status = Check(method, metadata);
+  int line = 0;
+  grpc::Status status = Check(method, metadata, &line);
+  (void)consumed;
   if (!status.ok()) {
     LogRefusal(method, status);
     return status;
   }
-  // Handlers never see the token.
-  const auto authorization = metadata.find("authorization");
-  consumed->emplace(std::string(View(authorization->first)), std::string(View(authorization->second)));
+  // The entry is left for CallerOf (an AuthContext is the connection's, not the
+  // call's: a property added here would outlive the call and pile up).
+  (void)context;
   return grpc::Status::OK;
+}
+
+std::string TokenAuthProcessor::CallerOf(const InputMetadata& metadata) const {
+  const auto [first, last] = metadata.equal_range("authorization");
+  if (first == last) return "";
+  const std::string_view token = BearerToken(View(first->second));
+  int line = 0;
+  if (token.empty() || tokens_.Lookup(token, &line) == Role::kNone) return "";
+  return "token of line " + std::to_string(line);
 }
 
 void TokenAuthProcessor::LogRefusal(std::string_view method, const grpc::Status& status) {

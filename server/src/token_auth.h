@@ -12,6 +12,10 @@
 // Refusals are logged to stderr, at most one line a second (with a count of those
 // not printed), naming the method only when it is in the role table.
 //
+// CallerOf tells a handler which token called (its line in the tokens file, never
+// the token), so that a session is bound to the token that opened it
+// (TerrainService). The `authorization` entry stays in the call's metadata for it.
+//
 // Thread safety: Process runs on gRPC's threads, concurrently; the token table is
 // immutable and log_mu_ guards the log's rate limit.
 #pragma once
@@ -28,6 +32,10 @@ namespace vtim {
 
 class TokenAuthProcessor final : public grpc::AuthMetadataProcessor {
  public:
+  // Which token a call that Process let through carries: "token of line N" of the
+  // tokens file; empty where it carries none.
+  std::string CallerOf(const InputMetadata& metadata) const;
+
   explicit TokenAuthProcessor(TokenTable tokens) : tokens_(std::move(tokens)) {}
 
   // Inline on gRPC's thread: one SHA-256 and a compare per configured token.
@@ -38,7 +46,8 @@ class TokenAuthProcessor final : public grpc::AuthMetadataProcessor {
 
  private:
   // The decision alone; `method` is the call's `:path` (empty when absent).
-  grpc::Status Check(std::string_view method, const InputMetadata& metadata) const;
+  // *line: the tokens file's line of the caller's token.
+  grpc::Status Check(std::string_view method, const InputMetadata& metadata, int* line) const;
   void LogRefusal(std::string_view method, const grpc::Status& status);
 
   const TokenTable tokens_;

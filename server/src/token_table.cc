@@ -98,14 +98,17 @@ StatusOr<TokenTable> TokenTable::Load(const std::string& path) {
   return Parse(text.str(), path);
 }
 
-Role TokenTable::Lookup(std::string_view token) const {
+Role TokenTable::Lookup(std::string_view token, int* line) const {
   const Digest d = Sha256(token);
   uint8_t role = 0;
+  uint32_t at = 0;
   for (const Entry& e : entries_) {
-    // mask is 0xff for the matching entry and 0 otherwise; no branch on the result.
+    // mask is all ones for the matching entry and 0 otherwise; no branch on the result.
     const uint8_t mask = uint8_t(0u - uint8_t(CRYPTO_memcmp(d.data(), e.digest.data(), d.size()) == 0));
     role |= mask & uint8_t(e.role);
+    at |= (uint32_t(0) - uint32_t(mask & 1u)) & uint32_t(e.line);
   }
+  if (line) *line = int(at);
   return Role(role);
 }
 

@@ -114,7 +114,9 @@ StatusOr<TransportSecurity> MakeTransportSecurity(const ServerOptions& options) 
     StatusOr<TokenTable> tokens = TokenTable::Load(options.tokens_path);
     if (!tokens.ok()) return tokens.status().WithContext("--tokens");
     out.description += ", " + std::to_string(tokens->size()) + " tokens";
-    out.credentials->SetAuthMetadataProcessor(std::make_shared<TokenAuthProcessor>(std::move(tokens).value()));
+    auto processor = std::make_shared<TokenAuthProcessor>(std::move(tokens).value());
+    out.tokens = processor;
+    out.credentials->SetAuthMetadataProcessor(std::move(processor));
   } else {
     out.description += ", no tokens";
   }

@@ -18,9 +18,12 @@
 
 namespace vtim {
 
+class TokenAuthProcessor;
+
 struct TransportSecurity {
   std::shared_ptr<grpc::ServerCredentials> credentials;
   std::string description;  // "plaintext", "TLS, 3 tokens", "mutual TLS, 3 tokens"
+  std::shared_ptr<const TokenAuthProcessor> tokens;  // null without --tokens
 };
 
 // REQUIRES: options.Validate() is ok.

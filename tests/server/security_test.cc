@@ -36,6 +36,7 @@ using testing::TempDir;
 const std::string kReadToken = "r3Ad9Qk2Zp7Lm4Xv8Bn1";
 const std::string kWriteToken = "W8tq5Hc2Jy6Ds9Fg3Ke7";
 const std::string kWrongToken = "W8tq5Hc2Jy6Ds9Fg3Ke8";  // one character off kWriteToken
+const std::string kOtherWriteToken = "Zr4Lp8Vn2Qx6Bt1Mw9Cs";  // a second simulator's
 
 std::string ReadFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -126,7 +127,8 @@ class SecurityTest : public ::testing::Test {
     dir_ = new TempDir();
     ASSERT_TRUE(MakeCertificates(*dir_));
     ASSERT_TRUE(testing::MakeDemoDatabase(File("demo.sqlite")).ok());
-    WriteFile(File("tokens.txt"), "# vtim test tokens\n\nread " + kReadToken + "\n  write   " + kWriteToken + "  \n");
+    WriteFile(File("tokens.txt"), "# vtim test tokens\n\nread " + kReadToken + "\n  write   " + kWriteToken +
+                                      "  \nwrite " + kOtherWriteToken + "\n");
   }
   static void TearDownTestSuite() {
     delete dir_;
@@ -315,6 +317,57 @@ TEST_F(SecurityTest, AWriteTokenOverTlsQueriesStepsAndAppliesLoads) {
   EXPECT_GT(applied.max_stress(), 1e4);  // Pa: the soil step ran under the load
 }
 
+// A session is bound to the token that opened it: another write token may neither
+// step it, nor load through it, nor close it (PERMISSION_DENIED), and changes nothing.
+TEST_F(SecurityTest, AnotherWriteTokenCannotStepLoadOrCloseASession) {
+  auto channel = TlsChannel();
+  auto stub = v1::Terrain::NewStub(channel);
+  std::string session;
+  grpc::Status s = OpenSession(channel, kWriteToken, 1, &session);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  v1::StepWheelsRequest step;
+  step.set_session(session);
+  step.set_dt(0.02);
+  v1::WheelState* w = step.add_wheels();
+  w->set_x(70);
+  w->set_y(40);
+  w->set_z(tools::DemoBaseHeight(70, 40) + 0.4572 - 0.03);
+  w->set_qw(1);
+  auto call_step = [&](const std::string& token, v1::StepWheelsResponse* out) {
+    grpc::ClientContext ctx;
+    Authorize(&ctx, token);
+    return stub->StepWheels(&ctx, step, out);
+  };
+  v1::StepWheelsResponse stepped;
+  s = call_step(kOtherWriteToken, &stepped);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::PERMISSION_DENIED) << s.error_message();
+  EXPECT_NE(s.error_message().find("session: opened with another token"), std::string::npos) << s.error_message();
+  v1::ApplyLoadsRequest loads;
+  loads.set_session(session);
+  loads.set_dt(0.1);
+  v1::SurfaceLoad* l = loads.add_loads();
+  l->set_x(70);
+  l->set_y(40);
+  l->set_area(0.0025);
+  l->set_fz(0.0025 * 400e3);
+  v1::ApplyLoadsResponse applied;
+  grpc::ClientContext loads_ctx;
+  Authorize(&loads_ctx, kOtherWriteToken);
+  EXPECT_EQ(stub->ApplyLoads(&loads_ctx, loads, &applied).error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  v1::CloseSessionRequest close;
+  close.set_session(session);
+  v1::CloseSessionResponse closed;
+  grpc::ClientContext close_ctx;
+  Authorize(&close_ctx, kOtherWriteToken);
+  EXPECT_EQ(stub->CloseSession(&close_ctx, close, &closed).error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  // Its own token steps it (the refused calls took no step number) and closes it.
+  s = call_step(kWriteToken, &stepped);
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  grpc::ClientContext own_close;
+  Authorize(&own_close, kWriteToken);
+  EXPECT_TRUE(stub->CloseSession(&own_close, close, &closed).ok());
+}
+
 // Every RPC of the service, the health service and reflection, called by name:
 // no token is refused everywhere; a read token only on the write methods; a write
 // token nowhere. (An empty request fails on its own for most methods; only the
@@ -380,7 +433,7 @@ TEST_F(SecurityTest, MutualTlsNeedsAClientCertificateSignedByTheClientCa) {
   ServerOptions o = SecuredOptions();
   o.tls_client_ca_path = File("ca.pem");
   Start(o);
-  EXPECT_EQ(server_->security(), "mutual TLS, 2 tokens");
+  EXPECT_EQ(server_->security(), "mutual TLS, 3 tokens");
   v1::QueryResponse resp;
   grpc::Status s = Query(TlsChannel("ca.pem", /*client_certificate=*/false), kReadToken, &resp);
   EXPECT_EQ(s.error_code(), grpc::StatusCode::UNAVAILABLE) << s.error_message();
@@ -643,7 +696,7 @@ TEST_F(ServerProcessTest, NeverLogsAToken) {
   EXPECT_EQ(p.Stop(SIGTERM), 0);
 
   const std::string log = ReadFile(log_path);
-  EXPECT_NE(log.find("; TLS, 2 tokens\nlistening on 127.0.0.1:"), std::string::npos) << log;
+  EXPECT_NE(log.find("; TLS, 3 tokens\nlistening on 127.0.0.1:"), std::string::npos) << log;
   EXPECT_NE(log.find("vtim-server: refused a call to /vtim.v1.Terrain/Query: UNAUTHENTICATED: "
                      "the token is not one this server accepts"),
             std::string::npos)

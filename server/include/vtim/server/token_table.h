@@ -41,8 +41,9 @@ class TokenTable {
   static StatusOr<TokenTable> Load(const std::string& path);
 
   // The role of `token`, kNone when it is not configured. Constant time in the
-  // token's content: every configured digest is compared.
-  Role Lookup(std::string_view token) const;
+  // token's content: every configured digest is compared. Where `line` is given,
+  // the tokens file's line of the matching token (its identity, never the token).
+  Role Lookup(std::string_view token, int* line = nullptr) const;
   size_t size() const { return entries_.size(); }
 
  private:
