@@ -340,5 +340,60 @@ TEST(ImportCli, UnknownOptionsAndMissingFilesAreClearErrors) {
   EXPECT_NE(r.output.find("--colour"), std::string::npos) << r.output;
 }
 
+// A DEM in geographic degrees is warped to metres (the UTM zone of its centre, or
+// --target-epsg), never taken as metres; --epsg is checked with PROJ and against the
+// file's own CRS. The DEM: the shared 5 m gully, placed in EPSG:26913 and warped to
+// EPSG:4326 by gdalwarp.
+TEST(ImportDem, AGeographicDemIsWarpedToMetresAndEpsgCodesAreChecked) {
+  TempDir dir;
+  const std::string source = std::string(VTIM_SHARED_DATA_DIR) + "/dem/bijou_gully_subset_5m.asc";
+  const std::string geo = dir.File("geo.tif");
+  ASSERT_EQ(Shell("gdalwarp -q -s_srs EPSG:26913 -t_srs EPSG:4326 " + source + " " + geo).code, 0);
+  const std::string db = dir.File("t.sqlite");
+  CommandResult r = Import("dem --db " + db + " --terrain geo --file " + geo);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("reprojected from EPSG:4326"), std::string::npos) << r.output;
+  testing::StoredTerrain t = testing::LoadTerrain(db, "geo");
+  ASSERT_TRUE(t.ok);
+  EXPECT_EQ(t.info.crs, "EPSG:32612");  // longitude -109.5: UTM zone 12 north
+  EXPECT_NEAR(t.info.grid.spacing, 4.99, 0.05) << "metres, not degrees";
+  // The same ground: heights within a metre of the source's range.
+  testing::StoredTerrain plain;
+  {
+    const std::string db2 = dir.File("plain.sqlite");
+    ASSERT_EQ(Import("dem --db " + db2 + " --terrain plain --file " + source).code, 0);
+    plain = testing::LoadTerrain(db2, "plain");
+  }
+  auto range = [](const testing::StoredTerrain& s) {
+    float lo = 1e30f, hi = -1e30f;
+    for (float h : s.rasters.height) lo = std::min(lo, h), hi = std::max(hi, h);
+    return std::pair<double, double>{s.info.grid.z_reference + lo, s.info.grid.z_reference + hi};
+  };
+  EXPECT_NEAR(range(t).first, range(plain).first, 1.0);
+  EXPECT_NEAR(range(t).second, range(plain).second, 1.0);
+  // --target-epsg chooses the projection.
+  r = Import("dem --db " + db + " --terrain geo13 --file " + geo + " --target-epsg 32613");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(testing::LoadTerrain(db, "geo13").info.crs, "EPSG:32613");
+  // Codes PROJ does not know, a --epsg that contradicts the file, and a geographic target.
+  r = Import("dem --db " + db + " --terrain x --file " + source + " --epsg 99999");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("--epsg 99999: not an EPSG code PROJ knows"), std::string::npos) << r.output;
+  r = Import("dem --db " + db + " --terrain x --file " + geo + " --epsg 26913");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("contradicts"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("--assign-epsg 26913"), std::string::npos) << r.output;
+  r = Import("dem --db " + db + " --terrain x --file " + geo + " --target-epsg 4326");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.output.find("is geographic"), std::string::npos) << r.output;
+  // --assign-epsg overrides the file's CRS (here: it was metres all along).
+  const std::string wrong = dir.File("wrong.tif");
+  ASSERT_EQ(Shell("gdal_translate -q -a_srs EPSG:4326 " + source + " " + wrong).code, 0);
+  r = Import("dem --db " + db + " --terrain assigned --file " + wrong + " --assign-epsg 26913");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(testing::LoadTerrain(db, "assigned").info.crs, "EPSG:26913");
+  EXPECT_NEAR(testing::LoadTerrain(db, "assigned").info.grid.spacing, plain.info.grid.spacing, 1e-9);
+}
+
 }  // namespace
 }  // namespace vtim

@@ -21,7 +21,8 @@ namespace {
 const char* kUsage = R"(usage: vtim-import COMMAND --db FILE [options]
 commands:
   demo       [--terrain NAME]            the built-in demo terrain (default name "demo")
-  dem        --terrain NAME --file RASTER [--band N] [--epsg CODE] [--tile-cells N]
+  dem        --terrain NAME --file RASTER [--band N] [--epsg CODE] [--assign-epsg CODE]
+             [--target-epsg CODE] [--tile-cells N]
              [--rci VALUE] [--uscs CLASS]
                                          a new terrain from a DEM GDAL reads (GeoTIFF, ESRI
                                          ASCII grid, ...); pixel centres become grid nodes
@@ -136,6 +137,7 @@ Status TerrainOptions(const Args& args, TerrainInfo* info) {
   if (args.count("epsg")) {
     StatusOr<int> code = ParseInt("epsg", args.at("epsg"), 1, 999999);
     if (!code.ok()) return code.status();
+    VTIM_RETURN_IF_ERROR(CheckEpsg("epsg", *code));  // an unknown code fails here, not at export
     info->crs = "EPSG:" + std::to_string(*code);
   }
   if (args.count("tile-cells")) {
@@ -262,7 +264,8 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       return BuildDemoTerrain(store, args.count("terrain") ? args.at("terrain") : kDemoTerrainName, report);
     }
     if (command == "dem") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "band", "epsg", "tile-cells", "rci", "uscs"}));
+      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "band", "epsg", "assign-epsg", "target-epsg",
+                                             "tile-cells", "rci", "uscs"}));
       VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
       VTIM_RETURN_IF_ERROR(Require(args, "file"));
       int band = 1;
@@ -271,7 +274,15 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
         if (!b.ok()) return b.status();
         band = *b;
       }
-      StatusOr<Raster> dem = ReadRaster(args.at("file"), band);
+      DemCrsOptions crs;
+      for (auto [name, code] : {std::pair<const char*, int*>{"epsg", &crs.epsg}, {"assign-epsg", &crs.assign_epsg},
+                                {"target-epsg", &crs.target_epsg}}) {
+        if (!args.count(name)) continue;
+        StatusOr<int> c = ParseInt(name, args.at(name), 1, 999999);
+        if (!c.ok()) return c.status();
+        *code = *c;
+      }
+      StatusOr<Raster> dem = ReadDem(args.at("file"), band, crs, report);
       if (!dem.ok()) return dem.status();
       return NewTerrain(store, args, *dem, report);
     }

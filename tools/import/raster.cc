@@ -3,9 +3,11 @@
 #include <gdal.h>
 #include <gdal_alg.h>
 #include <gdal_priv.h>
+#include <gdal_utils.h>
 #include <ogr_spatialref.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <memory>
@@ -48,13 +50,10 @@ bool Raster::PixelOf(double x, double y, int* col, int* row) const {
   return true;
 }
 
-StatusOr<Raster> ReadRaster(const std::string& path, int band) {
-  RegisterGdalOnce();
-  std::unique_ptr<GDALDataset> ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
-  if (!ds) {
-    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));  // a missing file is no GDAL matter
-    return Status::InvalidArgument(path + ": not a raster GDAL can read: " + LastGdalError());
-  }
+namespace {
+
+// Band `band` of an open dataset, north-up, into a Raster named `path`.
+StatusOr<Raster> ReadBand(GDALDataset* ds, const std::string& path, int band) {
   if (band < 1 || band > ds->GetRasterCount()) {
     return Status::InvalidArgument(path + ": has " + std::to_string(ds->GetRasterCount()) + " bands, no band " +
                                    std::to_string(band));
@@ -87,6 +86,122 @@ StatusOr<Raster> ReadRaster(const std::string& path, int band) {
       CE_None) {
     return Status::IOError(path + ": reading band " + std::to_string(band) + ": " + LastGdalError());
   }
+  return r;
+}
+
+StatusOr<std::unique_ptr<GDALDataset>> OpenRaster(const std::string& path) {
+  RegisterGdalOnce();
+  std::unique_ptr<GDALDataset> ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
+  if (!ds) {
+    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));  // a missing file is no GDAL matter
+    return Status::InvalidArgument(path + ": not a raster GDAL can read: " + LastGdalError());
+  }
+  return ds;
+}
+
+std::string CrsText(const OGRSpatialReference& srs) {
+  const char* auth = srs.GetAuthorityName(nullptr);
+  const char* code = srs.GetAuthorityCode(nullptr);
+  const char* name = srs.GetName();
+  std::string text = auth && code ? std::string(auth) + ":" + code : "a CRS without an EPSG code";
+  if (name && *name) text += std::string(" (") + name + ")";
+  return text;
+}
+
+}  // namespace
+
+StatusOr<Raster> ReadRaster(const std::string& path, int band) {
+  StatusOr<std::unique_ptr<GDALDataset>> ds = OpenRaster(path);
+  if (!ds.ok()) return ds.status();
+  return ReadBand(ds->get(), path, band);
+}
+
+Status CheckEpsg(const std::string& option, int code) {
+  RegisterGdalOnce();
+  OGRSpatialReference srs;
+  if (code <= 0 || srs.importFromEPSG(code) != OGRERR_NONE) {
+    return Status::InvalidArgument("--" + option + " " + std::to_string(code) + ": not an EPSG code PROJ knows");
+  }
+  return Status::Ok();
+}
+
+StatusOr<Raster> ReadDem(const std::string& path, int band, const DemCrsOptions& options, std::string* report) {
+  for (auto [name, code] : {std::pair<const char*, int>{"epsg", options.epsg}, {"assign-epsg", options.assign_epsg},
+                            {"target-epsg", options.target_epsg}}) {
+    if (code != 0) VTIM_RETURN_IF_ERROR(CheckEpsg(name, code));
+  }
+  StatusOr<std::unique_ptr<GDALDataset>> opened = OpenRaster(path);
+  if (!opened.ok()) return opened.status();
+  GDALDataset* ds = opened->get();
+  // The raster's CRS: the file's, the one assigned over it, or --epsg where it has none.
+  OGRSpatialReference srs;
+  srs.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+  const OGRSpatialReference* own = ds->GetSpatialRef();
+  if (options.assign_epsg != 0) {
+    srs.importFromEPSG(options.assign_epsg);
+  } else if (own) {
+    srs = *own;
+    srs.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
+    if (options.epsg != 0) {
+      OGRSpatialReference given;
+      given.importFromEPSG(options.epsg);
+      if (!srs.IsSame(&given)) {
+        return Status::InvalidArgument("--epsg " + std::to_string(options.epsg) + " contradicts " + path +
+                                       "'s own CRS, " + CrsText(srs) + "; give --assign-epsg " +
+                                       std::to_string(options.epsg) + " if the file's CRS is wrong");
+      }
+    }
+  } else if (options.epsg != 0) {
+    srs.importFromEPSG(options.epsg);
+  }
+  const bool known = own || options.assign_epsg != 0 || options.epsg != 0;
+  if (!known || !srs.IsGeographic()) {
+    StatusOr<Raster> r = ReadBand(ds, path, band);
+    if (r.ok() && options.assign_epsg != 0) r->crs = "EPSG:" + std::to_string(options.assign_epsg);
+    return r;
+  }
+  // Degrees: warp to metres.
+  std::array<double, 6> t{};
+  if (ds->GetGeoTransform(t.data()) != CE_None) return Status::InvalidArgument(path + ": a geographic raster without a geotransform");
+  const double lon = t[0] + 0.5 * ds->GetRasterXSize() * t[1], lat = t[3] + 0.5 * ds->GetRasterYSize() * t[5];
+  if (!(std::isfinite(lon) && std::isfinite(lat) && std::fabs(lat) <= 90)) {
+    return Status::InvalidArgument(path + ": its centre (" + std::to_string(lon) + ", " + std::to_string(lat) +
+                                   ") is not a longitude and latitude in degrees");
+  }
+  const int zone = std::clamp(int(std::floor((lon + 180.0) / 6.0)) + 1, 1, 60);
+  const int target = options.target_epsg != 0 ? options.target_epsg : (lat >= 0 ? 32600 : 32700) + zone;
+  OGRSpatialReference to;
+  to.importFromEPSG(target);
+  if (to.IsGeographic()) {
+    return Status::InvalidArgument("--target-epsg " + std::to_string(target) + " is geographic; name a projected CRS");
+  }
+  // Square pixels of about the source's size at its centre.
+  constexpr double kMetresPerDegree = 111320.0;
+  const double res = std::min(std::fabs(t[1]) * kMetresPerDegree * std::cos(lat * M_PI / 180.0),
+                              std::fabs(t[5]) * kMetresPerDegree);
+  char* src_wkt = nullptr;
+  srs.exportToWkt(&src_wkt);
+  const std::string source_wkt = src_wkt ? src_wkt : "";
+  CPLFree(src_wkt);
+  std::vector<std::string> args = {"-s_srs", source_wkt, "-t_srs", "EPSG:" + std::to_string(target), "-tr",
+                                   std::to_string(res), std::to_string(res), "-r", "bilinear", "-of", "MEM",
+                                   "-dstnodata", "nan"};
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  GDALWarpAppOptions* warp = GDALWarpAppOptionsNew(argv.data(), nullptr);
+  GDALDatasetH source = GDALDataset::ToHandle(ds);
+  int failed = 0;
+  std::unique_ptr<GDALDataset> warped(GDALDataset::FromHandle(GDALWarp("", nullptr, 1, &source, warp, &failed)));
+  GDALWarpAppOptionsFree(warp);
+  if (!warped || failed) return Status::InvalidArgument(path + ": warping it to EPSG:" + std::to_string(target) + " failed: " + LastGdalError());
+  StatusOr<Raster> r = ReadBand(warped.get(), path, band);
+  if (!r.ok()) return r.status();
+  r->crs = "EPSG:" + std::to_string(target);
+  std::ostringstream m;
+  m.precision(4);
+  m << "reprojected from " << CrsText(srs) << " (degrees) to " << CrsText(to) << ", " << res << " m pixels\n";
+  *report += m.str();
   return r;
 }
 

@@ -37,6 +37,25 @@ std::string LastGdalError();
 // Reads band `band` (1-based) of any raster GDAL opens. Refuses rotated rasters.
 StatusOr<Raster> ReadRaster(const std::string& path, int band = 1);
 
+// How a DEM's coordinates become the terrain's metres.
+struct DemCrsOptions {
+  int epsg = 0;         // --epsg: the CRS where the file names none (it must agree with one it names)
+  int assign_epsg = 0;  // --assign-epsg: the file's CRS is wrong; this one is right
+  int target_epsg = 0;  // --target-epsg: the projected CRS a geographic DEM is warped to
+                        // (0: the UTM zone of its centre)
+};
+
+// A DEM for a terrain: band `band` in a projected CRS, in metres. A raster in
+// geographic degrees (EPSG:4326, ...) is warped (bilinear, square pixels of about its
+// own size) to options.target_epsg or the UTM zone of its centre, and *report says
+// so; degrees are never taken for metres. Every EPSG code is checked with PROJ; a
+// --epsg that contradicts the file's own CRS is refused (naming both and
+// --assign-epsg).
+StatusOr<Raster> ReadDem(const std::string& path, int band, const DemCrsOptions& options, std::string* report);
+
+// InvalidArgument naming `option` unless PROJ knows EPSG:code.
+Status CheckEpsg(const std::string& option, int code);
+
 // Scattered points x,y,z from a CSV file (comma, semicolon or blank separated; an
 // optional header line; '#' comments), gridded by linear interpolation over their
 // Delaunay triangulation (nearest point outside the hull) onto nodes spaced `spacing`

@@ -99,7 +99,9 @@ StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, st
   g.origin_x = dem.transform[0] + 0.5 * dx;
   g.origin_y = dem.transform[3] - (ny - 0.5) * dy;
   g.z_reference = std::round(sum / double(count));
-  if (info->crs.empty() || info->crs == "LOCAL") info->crs = dem.crs;
+  // The DEM's own CRS (the file's, an assigned one, or the one it was warped to) wins;
+  // --epsg names it only where the file has none (ReadDem refused a contradiction).
+  if (dem.crs != "LOCAL") info->crs = dem.crs;
   TerrainRasters r;
   r.Resize(nx, ny);
   for (size_t k = 0; k < v.size(); ++k) r.height[k] = float(v[k] - g.z_reference);
