@@ -235,6 +235,7 @@ TEST(ImportCrgDamage, ACutOrBadTextFileNamesItsLineAndChangesNothing) {
     const std::string fresh = dir.File(c.name + ".sqlite");
     EXPECT_EQ(Import("crg --db " + fresh + " --terrain bad --file " + bad).code, 1);
     EXPECT_FALSE(std::filesystem::exists(fresh)) << "a failed first import leaves no database";
+    EXPECT_FALSE(std::filesystem::exists(fresh + ".lock")) << "nor its writer lock";
   }
   std::unique_ptr<Store> store = testing::Open(db);
   std::vector<TerrainInfo> terrains;

@@ -355,7 +355,7 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
   }();
   if (!s.ok() && creates && !existed) {
     opened->reset();
-    for (const char* suffix : {"", "-wal", "-shm"}) std::filesystem::remove(db + suffix);
+    for (const char* suffix : {"", "-wal", "-shm", ".lock"}) std::filesystem::remove(db + suffix);
   }
   return s;
 }
