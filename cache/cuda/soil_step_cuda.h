@@ -10,7 +10,10 @@
 // device and steps regions gathered from them there.
 // Thread safety: StepSoilRegionVerticalCuda: one call at a time per thread; calls on
 // different threads are independent (each uses its own stream and buffers).
-// DeviceSoilState: one call at a time (the engine's soil lock).
+// DeviceSoilState: one call at a time (the engine's step and soil locks), except that
+// Download (ReadRegion's fetch, under the soil lock) may run while StepRegions runs
+// (without it): both only read the slots, which change only at Commit (under the
+// soil lock), and Download uses a stream of its own.
 #pragma once
 
 #include <memory>

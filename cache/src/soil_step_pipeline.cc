@@ -93,7 +93,8 @@ Status TerrainEngine::PlanSoil(const TerrainInfo& t, const std::vector<SurfaceLo
 }
 
 Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<SoilPassStep>& pass,
-                                  StepPhaseTimes* phases) {
+                                  StepPhaseTimes* phases, bool* committing) {
+  if (committing) *committing = false;
   using Clock = std::chrono::steady_clock;
   const auto since = [](Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); };
   // Every step's regions, one after the other: region r belongs to step owner[r].
@@ -179,6 +180,7 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   //    the steps are applied, numbered in the pass's order.
   const Clock::time_point t_scatter = Clock::now();
   std::lock_guard<std::mutex> lock(soil_mu_);
+  if (committing) *committing = true;  // from here a failure may have changed tiles
   VTIM_RETURN_IF_ERROR(backend_->CommitNodes(regions));
   for (size_t r = 0; r < R; ++r) ScatterRegion(regions[r], step_.steps[r]);
   for (SoilPassStep& k : pass) k.out->step = ++soil_stats_.steps;

@@ -61,6 +61,8 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
   me.soil = soil;
   std::unique_lock<std::mutex> lock(batch_mu_);
   pending_.push_back(&me);
+  // A leader waiting out its batch window goes as soon as the batch is full.
+  if (leading_ && pending_.size() >= options_.max_batch_steps) batch_cv_.notify_all();
   while (!me.done) {
     if (leading_) {
       batch_cv_.wait(lock);
@@ -69,28 +71,34 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
     // This caller leads the next batch: what arrived while the last one ran (and,
     // with a batch window, for that long more).
     leading_ = true;
-    if (options_.batch_window_us > 0 && pending_.size() < options_.max_batch_steps) {
-      batch_cv_.wait_for(lock, std::chrono::microseconds(options_.batch_window_us));
+    if (options_.batch_window_us > 0) {
+      batch_cv_.wait_for(lock, std::chrono::microseconds(options_.batch_window_us),
+                         [&] { return pending_.size() >= options_.max_batch_steps; });
     }
     const size_t n = std::min<size_t>(pending_.size(), options_.max_batch_steps);
     std::vector<WheelStep*> batch(pending_.begin(), pending_.begin() + std::ptrdiff_t(n));
     pending_.erase(pending_.begin(), pending_.begin() + std::ptrdiff_t(n));
     lock.unlock();
+    // Whatever happens in the batch, its requests are answered and another caller
+    // may lead the next one.
+    struct Answer {
+      TerrainEngine* e;
+      std::unique_lock<std::mutex>* lock;
+      const std::vector<WheelStep*>* batch;
+      ~Answer() {
+        lock->lock();
+        for (WheelStep* s : *batch) s->done = true;
+        e->leading_ = false;
+        e->batch_cv_.notify_all();
+      }
+    } answer{this, &lock, &batch};
     RunWheelSteps(batch);
-    lock.lock();
-    for (WheelStep* s : batch) s->done = true;
-    leading_ = false;
-    batch_cv_.notify_all();
   }
   return me.status;
 }
 
 void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
   std::lock_guard<std::mutex> step(step_mu_);
-  if (Status allowed = StepsAllowed(); !allowed.ok()) {
-    for (WheelStep* s : batch) s->status = allowed;
-    return;
-  }
   using Clock = std::chrono::steady_clock;
   StepPhaseTimes phases;
   if (step_.wheels.size() < batch.size()) step_.wheels.resize(batch.size());
@@ -100,6 +108,12 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
   std::vector<std::vector<ElementContact>> contacts;
   size_t next = 0;
   while (next < batch.size()) {
+    // Before each pass, as before each step: a failed write (a pass's eviction may
+    // have failed one) refuses what is left.
+    if (Status allowed = StepsAllowed(); !allowed.ok()) {
+      for (size_t k = next; k < batch.size(); ++k) batch[k]->status = allowed;
+      break;
+    }
     // 1. A pass: requests from `next` on, of one terrain and one dt, whose reach is
     //    apart from every earlier one's; each one's surface stage on the committed state.
     members.clear();
@@ -147,27 +161,35 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
         ForceStage(s, &stage);
         s.status = PlanSoil(*s.terrain, stage.loads, s.dt, &soil.plans, &phases);
       }
+      if (!s.status.ok()) {
+        s.out->clear();  // refused alone: it changed nothing
+        continue;
+      }
       bool inside = true;
       for (const StepPlan& p : soil.plans) {
         inside = inside && stage.reach.I0 <= p.I0 && p.I1 <= stage.reach.I1 && stage.reach.J0 <= p.J0 &&
                  p.J1 <= stage.reach.J1;
       }
-      if (!inside) break;
-      if (!s.status.ok()) {
-        s.out->clear();  // refused alone: it changed nothing
-        continue;
-      }
+      // Outside its reach it may touch a later member's ground: it is the last of
+      // this pass (the first always goes: nothing before it in the pass to touch).
+      const bool last = !inside;
+      if (last && !pass.empty()) break;
       soil.loads = &stage.loads;
       soil.out = s.soil;
       pass.push_back(std::move(soil));
       stepping.push_back(members[included]);
+      if (last) {
+        ++included;
+        break;
+      }
     }
     phases.tire += std::chrono::duration<double>(Clock::now() - t_tire).count();
     next = included < members.size() ? members[included] : end;
     if (pass.empty()) continue;
     // 4. One soil pass for them all.
-    Status applied = RunSoilPass(*first.terrain, first.dt, pass, &phases);
-    if (!applied.ok() && pass.size() > 1) {
+    bool committing = false;
+    Status applied = RunSoilPass(*first.terrain, first.dt, pass, &phases, &committing);
+    if (!applied.ok() && pass.size() > 1 && !committing) {
       // Whose was it? Each alone then (a failed pass changed nothing, and they are
       // on separate ground), so that only the one that fails is refused.
       for (size_t m = 0; m < pass.size(); ++m) {

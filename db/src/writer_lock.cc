@@ -23,9 +23,11 @@ std::string ProcessName() {
 
 StatusOr<std::unique_ptr<WriterLock>> WriterLock::Acquire(const std::string& db_path) {
   const std::string path = LockPath(db_path);
-  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  // Another user's lock file: flock works on a descriptor opened for reading too.
+  if (fd < 0 && (errno == EACCES || errno == EPERM || errno == EROFS)) fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
-    if (errno == EACCES || errno == EROFS || errno == EPERM) return std::unique_ptr<WriterLock>();
+    if (errno == EACCES || errno == EROFS || errno == EPERM || errno == ENOENT) return std::unique_ptr<WriterLock>();
     return Status::IOError(path + ": cannot open the database's writer lock: " + std::strerror(errno));
   }
   if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {

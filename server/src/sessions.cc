@@ -32,9 +32,11 @@ SessionTable::~SessionTable() {
 
 StatusOr<std::shared_ptr<Session>> SessionTable::Open(std::string name, uint32_t terrain, double origin_x,
                                                        double origin_y, double z_reference,
-                                                       std::vector<TireParameters> tires, double idle_timeout_s) {
+                                                       std::vector<TireParameters> tires, double idle_timeout_s,
+                                                       std::string owner) {
   auto s = std::make_shared<Session>();
   s->name = std::move(name);
+  s->owner = std::move(owner);
   s->terrain = terrain;
   s->origin_x = origin_x;
   s->origin_y = origin_y;

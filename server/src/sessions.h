@@ -60,8 +60,10 @@ class SessionTable {
   void SetMaxSessions(size_t max) { max_sessions_ = max; }
   // Opens a session; ResourceExhausted beyond the session limit.
   // origin_x, origin_y, z_reference: the terrain's local frame.
+  // owner: the token that opens it (Session::owner), set before anyone can see it.
   StatusOr<std::shared_ptr<Session>> Open(std::string name, uint32_t terrain, double origin_x, double origin_y,
-                                          double z_reference, std::vector<TireParameters> tires, double idle_timeout_s);
+                                          double z_reference, std::vector<TireParameters> tires, double idle_timeout_s,
+                                          std::string owner = "");
   // The session, its deadline moved on; NotFound for an unknown or expired id.
   StatusOr<std::shared_ptr<Session>> Touch(const std::string& id);
   // Counts one applied step of the session and the energy (J) it spent; a step that

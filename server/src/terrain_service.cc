@@ -169,9 +169,9 @@ grpc::Status TerrainService::OpenSession(grpc::ServerContext* ctx, const v1::Ope
                    std::to_string(SessionTable::kMaxElements) + " per session");
   }
   StatusOr<std::shared_ptr<Session>> s = sessions_->Open(request->name(), t->grid.terrain, t->grid.origin_x,
-                                                         t->grid.origin_y, t->grid.z_reference, tires, timeout);
+                                                         t->grid.origin_y, t->grid.z_reference, tires, timeout,
+                                                         Caller(ctx));
   if (!s.ok()) return ToGrpcStatus(s.status());
-  (*s)->owner = Caller(ctx);
   response->set_session((*s)->id);
   for (const TireParameters& p : tires) response->add_elements(uint32_t(p.element_count()));
   return grpc::Status::OK;

@@ -27,6 +27,14 @@ void RegisterGdalOnce() {
   (void)once;
 }
 
+Status WhyGdalCannotOpen(const std::string& path) {
+  if (path.find(':') != std::string::npos) return Status::Ok();
+  VSIStatBufL st;
+  if (VSIStatL(path.c_str(), &st) != 0) return Status::NotFound(path + ": no such file");
+  if (VSI_ISDIR(st.st_mode)) return Status::InvalidArgument(path + ": is a folder, not a file");
+  return Status::Ok();
+}
+
 std::string LastGdalError() {
   const char* m = CPLGetLastErrorMsg();
   return m && *m ? m : "GDAL gave no reason";
@@ -93,7 +101,7 @@ StatusOr<std::unique_ptr<GDALDataset>> OpenRaster(const std::string& path) {
   RegisterGdalOnce();
   std::unique_ptr<GDALDataset> ds(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
   if (!ds) {
-    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));  // a missing file is no GDAL matter
+    VTIM_RETURN_IF_ERROR(WhyGdalCannotOpen(path));  // a missing file is no GDAL matter
     return Status::InvalidArgument(path + ": not a raster GDAL can read: " + LastGdalError());
   }
   return ds;

@@ -33,6 +33,10 @@ struct Raster {
 void RegisterGdalOnce();
 // The message of GDAL's last error, or "GDAL gave no reason".
 std::string LastGdalError();
+// Why GDAL could not open `path`, where that is about the file and not its format:
+// "PATH: no such file" (GDAL's own file systems, /vsimem/ too), "is a folder"; OK
+// otherwise, and for dataset names that are no file (those with a ':').
+Status WhyGdalCannotOpen(const std::string& path);
 
 // Reads band `band` (1-based) of any raster GDAL opens. Refuses rotated rasters.
 StatusOr<Raster> ReadRaster(const std::string& path, int band = 1);

@@ -4,7 +4,6 @@
 #include <ogr_geometry.h>
 #include <ogr_spatialref.h>
 #include <ogrsf_frmts.h>
-#include "input_file.h"
 
 #include <algorithm>
 #include <cmath>
@@ -210,7 +209,7 @@ Status ApplySoilMap(const std::string& path, const TerrainInfo& info, const Soil
   RegisterGdalOnce();
   std::unique_ptr<GDALDataset> ds(GDALDataset::Open(path.c_str(), GDAL_OF_VECTOR | GDAL_OF_READONLY));
   if (!ds) {
-    VTIM_RETURN_IF_ERROR(WhyCannotRead(path));  // a missing file is no GDAL matter
+    VTIM_RETURN_IF_ERROR(WhyGdalCannotOpen(path));  // a missing file is no GDAL matter
     return Status::InvalidArgument(path + ": not a vector file GDAL can read: " + LastGdalError());
   }
   if (ds->GetLayerCount() < 1) return Status::InvalidArgument(path + ": has no layer");

@@ -142,11 +142,13 @@ class TerrainEngine : public Engine {
     ApplyResult* out = nullptr;
   };
   // The soil steps of `pass` (one terrain, one dt) in one pass of the backend, whole:
-  // when it fails nothing changes; when it succeeds the steps are numbered in order.
+  // when it fails before its commit nothing changes (*committing false); when it
+  // succeeds the steps are numbered in order.
   // REQUIRES: step_mu_ held, soil_mu_ not; no step's regions touch columns that an
   // earlier step of the pass reads or writes (then the result is that of the steps
   // applied one at a time in order).
-  Status RunSoilPass(const TerrainInfo& terrain, float dt, std::vector<SoilPassStep>& pass, StepPhaseTimes* phases);
+  Status RunSoilPass(const TerrainInfo& terrain, float dt, std::vector<SoilPassStep>& pass, StepPhaseTimes* phases,
+                     bool* committing = nullptr);
   // Pins the slots of keys[first, last) into slot_of[first, last), paging in what is
   // missing. On failure nothing stays pinned.
   Status Acquire(const TerrainGrid& grid, const std::vector<TileKey>& keys, size_t first, size_t last,
@@ -217,7 +219,9 @@ class TerrainEngine : public Engine {
     float dt = 0;
     std::vector<WheelResult>* out = nullptr;
     ApplyResult* soil = nullptr;
-    Status status;
+    // Every path of RunWheelSteps sets it; this is what a request gets when its
+    // batch ended in an exception before it did.
+    Status status = Status::Internal("the step was not run: the server failed while running its batch");
     bool done = false;  // GUARDED_BY(batch_mu_)
   };
   std::mutex batch_mu_;
