@@ -91,6 +91,70 @@ void MatchCompanionModes(const std::string& path) {
   }
 }
 
+// 0, or why SQLite cannot make FILE-wal and FILE-shm beside `path` (the errno of
+// writing its folder: EACCES, EROFS for a read-only mount).
+int FolderWriteError(const std::string& path) {
+  std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  if (folder.empty()) folder = ".";
+  return ::access(folder.c_str(), W_OK) == 0 ? 0 : errno;
+}
+
+std::string WhyFolderNotWritable(const std::string& path, int error) {
+  std::filesystem::path folder = std::filesystem::path(path).parent_path();
+  if (folder.empty()) folder = ".";
+  return path + " cannot be written: its folder " + folder.string() + " cannot be written (" + std::strerror(error) +
+         "), and SQLite keeps " + std::filesystem::path(path).filename().string() + "-wal and -shm there";
+}
+
+bool NonEmptyFile(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 && st.st_size > 0;
+}
+
+// "file:PATH?immutable=1", PATH escaped as a URI path.
+std::string ImmutableUri(const std::string& path) {
+  std::string uri = "file:";
+  for (char c : path) {
+    if (c == '%' || c == '?' || c == '#') {
+      static const char* hex = "0123456789ABCDEF";
+      uri += '%';
+      uri += hex[(unsigned char)c >> 4];
+      uri += hex[(unsigned char)c & 15];
+    } else {
+      uri += c;
+    }
+  }
+  return uri + "?immutable=1";
+}
+
+// Opens `path` for reading only. A WAL database needs FILE-shm to be read; where the
+// folder cannot be written (a read-only folder or mount) and FILE-shm is not there,
+// SQLite cannot make it, and the file is opened as immutable: nobody can write it
+// then either (a writer needs FILE-wal in the same folder). Refused where FILE-wal
+// holds commits that cannot be read without FILE-shm.
+Status OpenForReading(const std::string& path, sqlite3** db) {
+  *db = nullptr;
+  int flags = SQLITE_OPEN_FULLMUTEX | SQLITE_OPEN_READONLY;
+  std::string name = path;
+  if (const int folder = FolderWriteError(path); folder != 0 && !std::filesystem::exists(path + "-shm")) {
+    if (NonEmptyFile(path + "-wal")) {
+      return Status::FailedPrecondition(path + "-wal holds writes that are not in " + path +
+                                        " yet, and SQLite cannot read them without " + path +
+                                        "-shm, which it cannot make: " + WhyFolderNotWritable(path, folder) +
+                                        "; open it once where the folder can be written");
+    }
+    name = ImmutableUri(path);
+    flags |= SQLITE_OPEN_URI;
+  }
+  if (sqlite3_open_v2(name.c_str(), db, flags, nullptr) != SQLITE_OK) {
+    Status s = Status::IOError(path + ": cannot open: " + (*db ? sqlite3_errmsg(*db) : "out of memory"));
+    sqlite3_close(*db);
+    *db = nullptr;
+    return s;
+  }
+  return Status::Ok();
+}
+
 }  // namespace
 
 StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const StoreOptions& options) {
@@ -106,10 +170,14 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     if (!lock.ok()) return lock.status();
     writer = std::move(lock).value();
   }
-  int flags = SQLITE_OPEN_FULLMUTEX;
-  flags |= options.read_only ? SQLITE_OPEN_READONLY : (SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
+  // A folder that cannot be written holds a file that cannot be written, whatever the
+  // file's own mode: SQLite writes FILE-wal and FILE-shm beside it.
+  const int folder_error = exists && !options.read_only ? FolderWriteError(path) : 0;
   sqlite3* db = nullptr;
-  if (sqlite3_open_v2(path.c_str(), &db, flags, nullptr) != SQLITE_OK) {
+  if (options.read_only || folder_error != 0) {
+    VTIM_RETURN_IF_ERROR(OpenForReading(path, &db));
+  } else if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_FULLMUTEX | SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE,
+                             nullptr) != SQLITE_OK) {
     Status s = Status::IOError(path + ": cannot open: " + (db ? sqlite3_errmsg(db) : "out of memory"));
     sqlite3_close(db);
     return s;
@@ -118,10 +186,10 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
   store->writer_lock_ = std::move(writer);
   store->busy_timeout_ms_ = options.busy_timeout_ms;
   // SQLite opens a file it may not write for reading only; say so, and why.
-  const bool writable = options.read_only || sqlite3_db_readonly(db, "main") == 0;
+  const bool writable = options.read_only || (folder_error == 0 && sqlite3_db_readonly(db, "main") == 0);
   if (!writable) {
     store->not_writable_ = true;
-    store->not_writable_reason_ = WhyNotWritable(path);
+    store->not_writable_reason_ = folder_error != 0 ? WhyFolderNotWritable(path, folder_error) : WhyNotWritable(path);
     store->writable_tried_ = std::chrono::steady_clock::now();
   }
   std::lock_guard<std::mutex> lock(store->mu_);
@@ -207,18 +275,23 @@ Status Store::Configure(sqlite3* db, bool write, int busy_timeout_ms) {
 }
 
 Status Store::CheckWritable() {
-  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only");
+  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only (as asked): writes are refused");
   if (!not_writable_.load(std::memory_order_acquire)) return Status::Ok();
   std::lock_guard<std::mutex> lock(mu_);
   return CheckWritableLocked();
 }
 
 Status Store::CheckWritableLocked() {
-  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only");
+  if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only (as asked): writes are refused");
   if (!not_writable_.load(std::memory_order_acquire)) return Status::Ok();
   const auto now = std::chrono::steady_clock::now();
   if (now - writable_tried_ >= std::chrono::milliseconds(kWritableRetryMs) && sqlite3_get_autocommit(db_)) {
     writable_tried_ = now;
+    if (const int folder = FolderWriteError(path_); folder != 0) {
+      // Still no FILE-wal can be made: the read-only connection stays.
+      not_writable_reason_ = WhyFolderNotWritable(path_, folder);
+      return Status::FailedPrecondition(not_writable_reason_ + "; writes are refused until it can be written");
+    }
     // Open the file again. The read-only connection goes first: SQLite shares one
     // WAL index per file in a process, and that one was opened read-only.
     sqlite3_close(db_);

@@ -20,8 +20,9 @@ const char* kUsage =
     "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--device-soil-tiles N]\n"
     "                   [--step-threads N] [--batch-window-us N]\n"
     "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
-    "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S]\n"
+    "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S] [--read-only]\n"
     "  --db FILE        terrain database made by vtim-import\n"
+    "  --read-only      serve FILE without writing it: reads work, steps and other writes are refused\n"
     "  --listen ADDR    address to serve (default 127.0.0.1:50051; port 0 picks one); other than\n"
     "                   loopback it needs --tls-cert, --tls-key and --tokens\n"
     "  --backend NAME   auto (default): CUDA where built and a device is present, else cpu\n"
@@ -60,6 +61,8 @@ int main(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       std::cout << kUsage;
       return 0;
+    } else if (a == "--read-only") {
+      options.read_only = true;
     } else if (a == "--db") {
       const char* v = value("--db");
       if (!v) return Fail("--db needs a file");

@@ -100,6 +100,7 @@ struct Server::Impl {
   std::string backend_note;  // why auto chose the CPU, if it did
   std::string security;      // TransportSecurity::description
   double shutdown_grace_s = 5.0;
+  bool read_only = false;    // --read-only: nothing to write at the end
 };
 
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -117,12 +118,13 @@ Server::~Server() {
   impl_->cv.notify_all();
   if (impl_->checkpointer.joinable()) impl_->checkpointer.join();
   // A clean shutdown keeps everything acknowledged, and records the open sessions as ended.
-  if (impl_->engine) {
+  if (impl_->engine && !impl_->read_only) {
     Status s = impl_->engine->Checkpoint();
     if (!s.ok()) std::cerr << "vtim-server: final checkpoint failed: " << s.ToString() << std::endl;
   }
   if (impl_->sessions) {
     impl_->sessions->CloseAll("server stopped");
+    if (impl_->read_only) return;
     Status s = impl_->sessions->Persist();
     if (!s.ok()) std::cerr << "vtim-server: recording sessions failed: " << s.ToString() << std::endl;
   }
@@ -135,7 +137,9 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   if (!security.ok()) return security.status();
   auto impl = std::make_unique<Impl>();
   impl->security = security->description;
-  StatusOr<std::unique_ptr<Store>> store = Store::Open(options.db_path);
+  StoreOptions store_options;
+  store_options.read_only = options.read_only;
+  StatusOr<std::unique_ptr<Store>> store = Store::Open(options.db_path, store_options);
   if (!store.ok()) return store.status();
   impl->store = std::move(store).value();
   StatusOr<std::unique_ptr<Engine>> engine =
@@ -173,7 +177,8 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
     return Status::IOError("--listen " + options.listen + ": cannot listen there (address in use or invalid)");
   }
   impl->server->GetHealthCheckService()->SetServingStatus(true);
-  if (options.checkpoint_interval_s > 0) {
+  impl->read_only = options.read_only;
+  if (options.checkpoint_interval_s > 0 && !options.read_only) {
     Impl* p = impl.get();
     const auto interval = std::chrono::duration<double>(options.checkpoint_interval_s);
     impl->checkpointer = std::thread([p, interval] {

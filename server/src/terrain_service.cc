@@ -1,9 +1,9 @@
 #include "terrain_service.h"
 
-#include "vtim/base/quote.h"
-#include "token_auth.h"
-
 #include "status_map.h"
+#include "text_fields.h"
+#include "token_auth.h"
+#include "vtim/base/quote.h"
 
 #include <algorithm>
 #include <cmath>
@@ -48,6 +48,7 @@ grpc::Status TerrainService::ListTerrains(grpc::ServerContext*, const v1::ListTe
 
 grpc::Status TerrainService::GetTerrainInfo(grpc::ServerContext*, const v1::GetTerrainInfoRequest* request,
                                             v1::TerrainInfo* response) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status());
@@ -57,6 +58,7 @@ grpc::Status TerrainService::GetTerrainInfo(grpc::ServerContext*, const v1::GetT
 
 grpc::Status TerrainService::Query(grpc::ServerContext*, const v1::QueryRequest* request,
                                    v1::QueryResponse* response) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   if (request->x_size() != request->y_size()) {
     return Invalid("x has " + std::to_string(request->x_size()) + " values and y has " +
@@ -143,6 +145,7 @@ std::string TerrainService::Caller(grpc::ServerContext* ctx) const {
 
 grpc::Status TerrainService::OpenSession(grpc::ServerContext* ctx, const v1::OpenSessionRequest* request,
                                          v1::OpenSessionResponse* response) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   if (request->name().size() > 128) return Invalid("name: at most 128 bytes");
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   if (size_t(request->wheels_size()) > SessionTable::kMaxWheels) {
@@ -179,6 +182,7 @@ grpc::Status TerrainService::OpenSession(grpc::ServerContext* ctx, const v1::Ope
 
 grpc::Status TerrainService::CloseSession(grpc::ServerContext* ctx, const v1::CloseSessionRequest* request,
                                           v1::CloseSessionResponse*) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request->session());
   if (!found.ok()) return ToGrpcStatus(found.status());
   if (grpc::Status mine = Owned(**found, Caller(ctx)); !mine.ok()) return mine;
@@ -193,6 +197,7 @@ grpc::Status TerrainService::Busy() const {
 
 grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheelsRequest& request,
                                   v1::StepWheelsResponse* response) {
+  if (Status text = CheckTextFields(request); !text.ok()) return ToGrpcStatus(text);
   const StepAdmission::Ticket ticket = admission_.Enter();
   if (!ticket.admitted()) return Busy();
   grpc::Status dt = CheckDt(request.dt());
@@ -293,6 +298,7 @@ grpc::Status TerrainService::StreamWheels(
 
 grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::ApplyLoadsRequest* request,
                                         v1::ApplyLoadsResponse* response) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   const StepAdmission::Ticket ticket = admission_.Enter();
   if (!ticket.admitted()) return Busy();
   grpc::Status dt = CheckDt(request->dt());
@@ -365,6 +371,7 @@ grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::Checkpoi
 
 grpc::Status TerrainService::CreateSnapshot(grpc::ServerContext*, const v1::CreateSnapshotRequest* request,
                                             v1::CreateSnapshotResponse*) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   if (request->name().empty() || request->name().size() > 128) return Invalid("name: 1 to 128 bytes");
   if (const size_t c = FirstControlCharacter(request->name()); c != std::string::npos) {
@@ -378,6 +385,7 @@ grpc::Status TerrainService::CreateSnapshot(grpc::ServerContext*, const v1::Crea
 
 grpc::Status TerrainService::ListSnapshots(grpc::ServerContext*, const v1::ListSnapshotsRequest* request,
                                            v1::ListSnapshotsResponse* response) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
@@ -395,6 +403,7 @@ grpc::Status TerrainService::ListSnapshots(grpc::ServerContext*, const v1::ListS
 
 grpc::Status TerrainService::ResetToSnapshot(grpc::ServerContext*, const v1::ResetToSnapshotRequest* request,
                                              v1::ResetToSnapshotResponse*) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));
@@ -403,6 +412,7 @@ grpc::Status TerrainService::ResetToSnapshot(grpc::ServerContext*, const v1::Res
 
 grpc::Status TerrainService::ReadRegion(grpc::ServerContext*, const v1::ReadRegionRequest* request,
                                         grpc::ServerWriter<v1::RegionTile>* writer) {
+  if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));

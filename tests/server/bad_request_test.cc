@@ -182,6 +182,8 @@ TEST_F(BadRequestTest, BadStepsAreRefusedNamingTheFieldAndChangeNothing) {
       {"dt below float32", with([](auto& r) { r.set_dt(1e-300); }), INVALID, {"dt = 1e-300 s"}},
       {"dt just above 1 s", with([](auto& r) { r.set_dt(1.0000001); }), INVALID, {"(0, 1] s"}},
       {"empty session id", with([](auto& r) { r.clear_session(); }), grpc::StatusCode::NOT_FOUND, {"session"}},
+      {"a session id not UTF-8", with([](auto& r) { r.set_session("s\x80"); }), INVALID,
+       {"session: not UTF-8 text (byte 1 of 2)"}},
       {"no wheels for a one-wheel session", with([](auto& r) { r.clear_wheels(); }), INVALID,
        {"wheels: 0 given, the session has 1"}},
       {"10,000 wheels for a one-wheel session",
@@ -235,6 +237,8 @@ TEST_F(BadRequestTest, BadLoadsAreRefusedNamingTheFieldAndChangeNothing) {
   };
   const auto INVALID = grpc::StatusCode::INVALID_ARGUMENT;
   Run({
+      {"a session id not UTF-8", with([](auto& r) { r.set_session(std::string("\0\xC1\x81", 3)); }), INVALID,
+       {"session: not UTF-8 text (byte 1 of 3)"}},
       {"dt NaN", with([](auto& r) { r.set_dt(kNaN); }), INVALID, {"dt = nan s"}},
       {"dt negative", with([](auto& r) { r.set_dt(-1); }), INVALID, {"dt = -1 s"}},
       {"100,001 loads",
@@ -386,6 +390,26 @@ TEST_F(BadRequestTest, BadSessionsRegionsSnapshotsAndQueriesAreRefusedNamingTheF
       {"a snapshot of an unknown terrain", snapshot("mars", "x"), NOT_FOUND, {"no terrain named 'mars'"}},
       {"a reset to an unknown snapshot", reset("demo", "yesterday"), NOT_FOUND, {"no snapshot named 'yesterday'"}},
       {"a reset without a terrain", reset("", "pristine"), INVALID, {"terrain"}},
+      // Text that is not UTF-8 (a lone continuation byte, an overlong '/', a surrogate):
+      // INVALID_ARGUMENT naming the field, not the parser's empty INTERNAL.
+      {"a session name not UTF-8", open([](auto& r) { r.set_name("car \x80"); }), INVALID,
+       {"name: not UTF-8 text (byte 4 of 5)"}},
+      {"a query's terrain not UTF-8", query([](auto& q) { q.set_terrain("de\xC0\xAFmo"); }), INVALID,
+       {"terrain: not UTF-8 text (byte 2 of 6)"}},
+      {"a tire preset not UTF-8", tire([](auto& t) { t.set_preset("\xED\xA0\x80"); }), INVALID,
+       {"wheels[0].tire.preset: not UTF-8 text (byte 0 of 3)"}},
+      {"a snapshot name not UTF-8", snapshot("demo", "\xFF"), INVALID, {"name: not UTF-8 text"}},
+      {"a region's terrain not UTF-8", [this] { return Region(99, 59, 101, 61, 0, "\xC3"); }, INVALID,
+       {"terrain: not UTF-8 text (byte 0 of 1)"}},
+      {"a close of a session id not UTF-8",
+       [this] {
+         v1::CloseSessionRequest req;
+         req.set_session("\xF5\x80\x80\x80");
+         grpc::ClientContext ctx;
+         v1::CloseSessionResponse resp;
+         return stub_->CloseSession(&ctx, req, &resp);
+       },
+       INVALID, {"session: not UTF-8 text"}},
       {"terrain info without a name",
        [this] {
          grpc::ClientContext ctx;

@@ -13,6 +13,8 @@
 #include <cerrno>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 
 #include "support/demo_database.h"
 #include "support/raw_store.h"
@@ -208,6 +210,125 @@ TEST(DiskFault, ADatabaseThatCannotBeWrittenServesReadsRefusesWritesAndRecoversW
   auto stub2 = testing::Connect(again.address());
   EXPECT_TRUE(TrackA(stub2.get()) == a);
   EXPECT_TRUE(TrackB(stub2.get()) == b);
+}
+
+std::string FileBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+// Every write call of a read-only server, each refused with FAILED_PRECONDITION and `cause`.
+void ExpectWritesRefused(v1::Terrain::Stub* stub, const std::string& session, const std::string& cause) {
+  ExpectRefused(Roll(stub, session, kBX, kBY, 1), grpc::StatusCode::FAILED_PRECONDITION, {cause});
+  ExpectRefused(testing::Checkpoint(stub), grpc::StatusCode::FAILED_PRECONDITION, {cause});
+  {
+    grpc::ClientContext ctx;
+    testing::SetDeadline(&ctx);
+    v1::ApplyLoadsResponse lr;
+    ExpectRefused(stub->ApplyLoads(&ctx, testing::LoadPatch(session, kBX, kBY + 1), &lr),
+                  grpc::StatusCode::FAILED_PRECONDITION, {cause});
+  }
+  {
+    v1::CreateSnapshotRequest req;
+    req.set_terrain("demo");
+    req.set_name("while read-only");
+    grpc::ClientContext ctx;
+    testing::SetDeadline(&ctx);
+    v1::CreateSnapshotResponse resp;
+    ExpectRefused(stub->CreateSnapshot(&ctx, req, &resp), grpc::StatusCode::FAILED_PRECONDITION, {cause});
+  }
+  {
+    v1::ResetToSnapshotRequest req;
+    req.set_terrain("demo");
+    req.set_name("pristine");
+    grpc::ClientContext ctx;
+    testing::SetDeadline(&ctx);
+    v1::ResetToSnapshotResponse resp;
+    ExpectRefused(stub->ResetToSnapshot(&ctx, req, &resp), grpc::StatusCode::FAILED_PRECONDITION, {cause});
+  }
+}
+
+TEST(DiskFault, ServedReadOnlyAsAskedItAnswersReadsRefusesWritesAndLeavesTheFileAsItWas) {
+  TempDir dir;
+  const std::string db = dir.File("demo.sqlite");
+  const testing::Surface a = MakeDurableTrack(db, 10);
+  ASSERT_TRUE(a.status.ok());
+  const std::string bytes = FileBytes(db);
+  testing::ServerProcessOptions o;
+  o.args = {"--read-only", "--checkpoint-interval", "0.2"};
+  ServerProcess reader(VTIM_SERVER_BIN, db, o);
+  ASSERT_FALSE(reader.address().empty()) << reader.log();
+  EXPECT_NE(reader.log().find("serving reads only"), std::string::npos) << reader.log();
+  // It takes no writer lock: a second read-only server and the writer start beside it.
+  ServerProcess another(VTIM_SERVER_BIN, db, o);
+  ASSERT_FALSE(another.address().empty()) << another.log();
+  auto stub = testing::Connect(reader.address());
+  EXPECT_TRUE(TrackA(stub.get()) == a) << "reads are served";
+  const testing::Region region = testing::ReadRegion(stub.get(), kAX - 1, kAY - 1, kAX + 1, kAY + 1);
+  EXPECT_TRUE(region.status.ok() && !region.tiles.empty()) << region.status.error_message();
+  const std::string session = testing::OpenSession(stub.get(), "read-only");
+  ASSERT_FALSE(session.empty());
+  ExpectWritesRefused(stub.get(), session, "demo.sqlite is open read-only (as asked)");
+  v1::Stats stats;
+  ASSERT_TRUE(testing::GetStats(stub.get(), &stats).ok());
+  EXPECT_EQ(stats.steps(), 10u);
+  EXPECT_EQ(reader.Stop(SIGTERM), 0) << reader.log();
+  for (const char* quiet : {"final checkpoint failed", "recording sessions failed", "checkpoint failed: "}) {
+    EXPECT_EQ(reader.log().find(quiet), std::string::npos) << "nothing to write, no failure to say:\n" << reader.log();
+  }
+  EXPECT_EQ(another.Stop(SIGTERM), 0) << another.log();
+  EXPECT_TRUE(FileBytes(db) == bytes) << "a read-only server changed the file";
+  ServerProcess writer(VTIM_SERVER_BIN, db);
+  ASSERT_FALSE(writer.address().empty()) << writer.log();
+  auto wstub = testing::Connect(writer.address());
+  EXPECT_TRUE(Roll(wstub.get(), testing::OpenSession(wstub.get(), "writer"), kBX, kBY, 1).ok());
+}
+
+TEST(DiskFault, AFileInAFolderThatCannotBeWrittenIsServedReadOnlyNamingTheFolder) {
+  TempDir dir;
+  const std::filesystem::path folder = std::filesystem::path(dir.path()) / "read-only";
+  std::filesystem::create_directory(folder);
+  const std::string db = (folder / "demo.sqlite").string();
+  const testing::Surface a = MakeDurableTrack(db, 10);
+  ASSERT_TRUE(a.status.ok());
+  std::filesystem::remove(db + ".lock");  // what a copy of the file into the folder would be
+  ASSERT_FALSE(std::filesystem::exists(db + "-wal") || std::filesystem::exists(db + "-shm"))
+      << "a clean stop leaves no -wal and -shm";
+  const std::string bytes = FileBytes(db);
+  // The file may be written, its folder not: SQLite cannot make demo.sqlite-wal there.
+  // Root may write any folder, so as root the server runs as nobody, owning the file.
+  testing::ServerProcessOptions o;
+  o.args = {"--checkpoint-interval", "0.2"};
+  if (geteuid() == 0) {
+    if (const int e = RunnableAs(65534, 65534, VTIM_SERVER_BIN); e != 0) {
+      GTEST_SKIP() << "as root the server must run as user nobody (65534) to meet a folder it cannot write: "
+                   << std::strerror(e);
+    }
+    o.uid = o.gid = 65534;
+    ASSERT_EQ(chown(db.c_str(), 65534, 65534), 0);
+    ASSERT_EQ(chmod(dir.path().c_str(), 0755), 0);
+  }
+  ASSERT_EQ(chmod(folder.c_str(), 0555), 0);
+  ServerProcess server(VTIM_SERVER_BIN, db, o);
+  ASSERT_FALSE(server.address().empty()) << server.log();
+  const std::string cause = "demo.sqlite cannot be written: its folder " + folder.string() +
+                            " cannot be written (Permission denied)";
+  EXPECT_NE(server.log().find(cause), std::string::npos) << server.log();
+  EXPECT_NE(server.log().find("serving reads only"), std::string::npos) << server.log();
+  auto stub = testing::Connect(server.address());
+  EXPECT_TRUE(TrackA(stub.get()) == a) << "reads are served";
+  const std::string session = testing::OpenSession(stub.get(), "read-only folder");
+  ASSERT_FALSE(session.empty());
+  ExpectWritesRefused(stub.get(), session, cause);
+  EXPECT_EQ(server.Stop(SIGTERM), 0) << server.log();
+  EXPECT_TRUE(FileBytes(db) == bytes);
+  ASSERT_EQ(chmod(folder.c_str(), 0755), 0);
+  // Writable again: served and written as ever.
+  ServerProcess again(VTIM_SERVER_BIN, db);
+  ASSERT_FALSE(again.address().empty()) << again.log();
+  auto stub2 = testing::Connect(again.address());
+  EXPECT_TRUE(TrackA(stub2.get()) == a);
+  EXPECT_TRUE(Roll(stub2.get(), testing::OpenSession(stub2.get(), "writable"), kBX, kBY, 1).ok());
 }
 
 TEST(DiskFault, ASoilTileFailingItsChecksumIsReportedAndQuarantinedWhileTheRestServes) {

@@ -17,6 +17,13 @@ namespace vtim {
 
 struct ServerOptions {
   std::string db_path;                   // the terrain database (must exist)
+  // --read-only: serve the database without writing it (no writer lock, no
+  // checkpoints): Query, ReadRegion and the other reads work; steps, loads,
+  // checkpoints and snapshots are FAILED_PRECONDITION. Several read-only servers may
+  // serve one file, beside its writer too; each reads a tile when it first needs it
+  // and does not follow later writes. A file or folder that cannot be written is
+  // served so without asking (and written once it can be).
+  bool read_only = false;
   std::string listen = "127.0.0.1:50051"; // host:port; port 0 picks a free one
   Backend backend = Backend::kAuto;      // auto: CUDA where built and present, else CPU
   EngineOptions engine;                  // cache size, query limits
