@@ -25,7 +25,7 @@ if(NOT VTIM_DEVICE_ONLY)
   target_compile_definitions(import_test PRIVATE VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
   add_dependencies(import_test vtim-import)
   vtim_test(server_test SOURCES server/server_test.cc server/session_test.cc server/bad_request_test.cc
-                                    server/admission_test.cc
+                                    server/admission_test.cc server/memory_budget_test.cc
             LIBS vtim_server_lib vtim_import_lib vtim_proto)
 
   add_test(NAME python_query_line_example
@@ -42,7 +42,7 @@ if(NOT VTIM_DEVICE_ONLY)
 endif()
 
 if(NOT VTIM_DEVICE_ONLY)
-  vtim_test(crash_test SOURCES server/crash_test.cc server/one_writer_test.cc
+  vtim_test(crash_test SOURCES server/crash_test.cc server/one_writer_test.cc server/exactly_once_test.cc
             LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
                                                 VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")

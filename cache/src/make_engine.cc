@@ -22,6 +22,7 @@ StatusOr<std::unique_ptr<Engine>> MakeEngine(Backend backend, TileSource* source
                                              std::string* note) {
   VTIM_RETURN_IF_ERROR(options.Validate());
   auto engine = std::make_unique<TerrainEngine>(source, options);
+  VTIM_RETURN_IF_ERROR(engine->ReserveCaches());
   if (backend == Backend::kCpu) return std::unique_ptr<Engine>(std::move(engine));
 #ifdef VTIM_WITH_CUDA
   StatusOr<std::unique_ptr<StepBackend>> cuda = MakeCudaBackend(options, engine->surface_loader());

@@ -79,11 +79,20 @@ Status MemoryTileSource::ReadSoilTile(const TileKey& key, SoilTile* out) {
   return Status::Ok();
 }
 
-Status MemoryTileSource::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) {
+Status MemoryTileSource::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
+                                        const std::vector<StepTag>& tags) {
   std::lock_guard<std::mutex> lock(mu_);
   for (const SoilTile* t : tiles) soil_[t->key] = *t;
   durable_step_ = durable_step;
+  for (const StepTag& t : tags) tags_[t.session] = t;
   return Status::Ok();
+}
+
+StatusOr<StepTag> MemoryTileSource::LastStepTag(const std::string& session) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = tags_.find(session);
+  if (it == tags_.end()) return Status::NotFound("no numbered step of this session");
+  return it->second;
 }
 
 StatusOr<uint64_t> MemoryTileSource::DurableStep() {

@@ -160,7 +160,11 @@ Status TerrainEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durab
   if (tiles.empty() && durable_step == written_step_ && write_error_.ok()) return Status::Ok();
   // Nodes kept elsewhere (the device) come back first; failing that is a failed write.
   Status written = backend_->FetchNodes(entries);
-  if (written.ok()) written = source_->WriteSoilTiles(tiles, durable_step);
+  std::vector<StepTag> tags;  // the numbered steps that this state holds
+  for (const auto& [session, tag] : unwritten_tags_) {
+    if (tag.step <= durable_step) tags.push_back(tag);
+  }
+  if (written.ok()) written = source_->WriteSoilTiles(tiles, durable_step, tags);
   if (!written.ok()) {
     ++soil_stats_.write_failures;
     if (write_error_.ok()) {
@@ -178,6 +182,7 @@ Status TerrainEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durab
     write_error_ = Status::Ok();
   }
   for (SoilEntry* e : entries) e->dirty = false;
+  for (const StepTag& t : tags) unwritten_tags_.erase(t.session);
   soil_stats_.soil_tiles_written += tiles.size();
   written_step_ = durable_step;
   return Status::Ok();
@@ -247,6 +252,15 @@ Status TerrainEngine::Checkpoint(CheckpointResult* result) {
     result->tiles_written = written;
   }
   return Status::Ok();
+}
+
+StatusOr<StepTag> TerrainEngine::LastStepTag(const std::string& session) {
+  {
+    std::lock_guard<std::mutex> lock(soil_mu_);
+    auto it = unwritten_tags_.find(session);
+    if (it != unwritten_tags_.end()) return it->second;
+  }
+  return source_->LastStepTag(session);
 }
 
 Status TerrainEngine::CreateSnapshot(uint32_t terrain, const std::string& name) {

@@ -25,24 +25,26 @@ std::string Where(size_t i, const SurfaceLoad& L) {
 
 }  // namespace
 
-Status TerrainEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) {
+Status TerrainEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
+                                 const StepTag* tag) {
   StatusOr<TerrainInfo> info = TerrainById(terrain);
   if (!info.ok()) return info.status();
   std::lock_guard<std::mutex> step(step_mu_);
   VTIM_RETURN_IF_ERROR(StepsAllowed());
   StepPhaseTimes phases;
-  Status s = StepSoil(*info, loads, dt, out, &phases);
+  Status s = StepSoil(*info, loads, dt, out, &phases, tag);
   std::lock_guard<std::mutex> lock(soil_mu_);
   soil_stats_.phases += phases;
   return s;
 }
 
 Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
-                               StepPhaseTimes* phases) {
+                               StepPhaseTimes* phases, const StepTag* tag) {
   *out = ApplyResult();
   SoilPassStep one;
   one.loads = &loads;
   one.out = out;
+  one.tag = tag;
   VTIM_RETURN_IF_ERROR(PlanSoil(t, loads, dt, &one.plans, phases));
   std::vector<SoilPassStep> pass = {std::move(one)};
   return RunSoilPass(t, dt, pass, phases);
@@ -108,10 +110,30 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
     }
   }
 
+  // 0. The regions' memory, counted before any work: a pass beyond the budget is
+  //    refused whole.
+  const size_t R = plans.size();
+  uint64_t nodes = 0;
+  for (const StepPlan* p : plans) {
+    nodes += uint64_t(p->I1 - p->I0 + 1) * uint64_t(p->J1 - p->J0 + 1) * uint64_t(t.layer_thickness.size());
+  }
+  const uint64_t region_bytes = nodes * kRegionBytesPerNode;
+  VTIM_RETURN_IF_ERROR(budget_.Reserve(
+      region_bytes, "the step's soil regions (" + std::to_string(R) + " regions, " + std::to_string(nodes) + " soil nodes)"));
+  MemoryReservation region_memory(&budget_, region_bytes);
+  // The regions' buffers keep their room for the next pass, up to kKeptRegionBytes:
+  // a larger pass's are given back when it ends.
+  struct Shrink {
+    std::vector<RegionBuffers>* regions;
+    bool large;
+    ~Shrink() {
+      if (large) std::vector<RegionBuffers>().swap(*regions);
+    }
+  } shrink{&step_.regions, region_bytes > kKeptRegionBytes};
+
   // 1. Gather every region's columns from its tiles (created on the first load), in
   //    buffers of the pass's own: a pass that fails leaves every tile as it was.
   const Clock::time_point t_gather = Clock::now();
-  const size_t R = plans.size();
   std::vector<RegionBuffers>& regions = step_.regions;  // their vectors keep their room
   regions.resize(R);
   step_.steps.resize(R);
@@ -183,7 +205,10 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   if (committing) *committing = true;  // from here a failure may have changed tiles
   VTIM_RETURN_IF_ERROR(backend_->CommitNodes(regions));
   for (size_t r = 0; r < R; ++r) ScatterRegion(regions[r], step_.steps[r]);
-  for (SoilPassStep& k : pass) k.out->step = ++soil_stats_.steps;
+  for (SoilPassStep& k : pass) {
+    k.out->step = ++soil_stats_.steps;
+    if (k.tag && k.tag->sequence != 0) unwritten_tags_[k.tag->session] = {k.tag->session, k.tag->sequence, k.out->step};
+  }
   ++soil_stats_.soil_passes;
   phases->scatter += since(t_scatter);
   return EvictSoil();

@@ -37,6 +37,7 @@ size_t TileBytes(const SurfaceTile& t, const std::vector<NurbsPatch>& patches) {
 TerrainEngine::TerrainEngine(TileSource* source, const EngineOptions& options)
     : source_(source),
       options_(options),
+      budget_(options.memory_budget_bytes),
       resident_(options.cache_tiles),
       slots_(options.cache_tiles),
       pool_(std::make_unique<ThreadPool>(options.step_threads)),
@@ -53,6 +54,26 @@ TerrainEngine::TerrainEngine(TileSource* source, const EngineOptions& options)
 }
 
 TerrainEngine::~TerrainEngine() = default;
+
+Status TerrainEngine::ReserveCaches() {
+  std::vector<TerrainInfo> terrains;
+  VTIM_RETURN_IF_ERROR(source_->ListTerrains(&terrains));
+  uint64_t soil_tile = 0;
+  for (const TerrainInfo& t : terrains) {
+    const uint64_t columns = uint64_t(t.soil_columns_per_tile) * uint64_t(t.soil_columns_per_tile);
+    soil_tile = std::max<uint64_t>(soil_tile, columns * (1 + sizeof(SoilColumn) +
+                                                         t.layer_thickness.size() * sizeof(SoilNode)));
+  }
+  // A surface slot: heights, RCI and USCS of 64 x 64 cells and its patches, about 38 KiB.
+  const uint64_t surface = uint64_t(options_.cache_tiles) * (uint64_t(38) << 10);
+  const uint64_t soil = uint64_t(options_.soil_cache_tiles) * soil_tile;
+  VTIM_RETURN_IF_ERROR(budget_.Reserve(
+      surface + soil, "the tile caches (--cache-tiles " + std::to_string(options_.cache_tiles) + ": " +
+                          MebibyteText(surface) + "; --soil-cache-tiles " + std::to_string(options_.soil_cache_tiles) +
+                          ": " + MebibyteText(soil) + ")"));
+  caches_memory_ = MemoryReservation(&budget_, surface + soil);
+  return Status::Ok();
+}
 
 void TerrainEngine::UseBackend(std::unique_ptr<StepBackend> backend) { backend_ = std::move(backend); }
 

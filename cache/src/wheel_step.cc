@@ -36,7 +36,7 @@ void ForEachWheel(ThreadPool* pool, size_t wheels, bool pooled, F&& f) {
 }  // namespace
 
 Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt,
-                                 std::vector<WheelResult>* out, ApplyResult* soil) {
+                                 std::vector<WheelResult>* out, ApplyResult* soil, const StepTag* tag) {
   StatusOr<TerrainInfo> found = TerrainById(terrain);
   if (!found.ok()) return found.status();
   const TerrainInfo& t = *found;
@@ -59,6 +59,7 @@ Status TerrainEngine::StepWheels(uint32_t terrain, std::vector<WheelInput>& whee
   me.dt = dt;
   me.out = out;
   me.soil = soil;
+  me.tag = tag;
   std::unique_lock<std::mutex> lock(batch_mu_);
   pending_.push_back(&me);
   // A leader waiting out its batch window goes as soon as the batch is full.
@@ -176,6 +177,7 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
       if (last && !pass.empty()) break;
       soil.loads = &stage.loads;
       soil.out = s.soil;
+      soil.tag = s.tag;
       pass.push_back(std::move(soil));
       stepping.push_back(members[included]);
       if (last) {

@@ -136,7 +136,18 @@ CREATE TABLE session (
 CREATE INDEX session_by_terrain ON session(terrain_id, opened_utc);
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4};
+// Version 5: each session's last numbered step (StepWheels / ApplyLoads `sequence`),
+// written in the transaction of the soil tiles whose state holds it, so that a
+// retried step is answered from what the file holds after any stop or crash.
+constexpr const char* kV5 = R"sql(
+CREATE TABLE step_tag (
+  session  TEXT PRIMARY KEY,
+  sequence INTEGER NOT NULL CHECK (sequence >= 1),
+  step     INTEGER NOT NULL CHECK (step >= 1)
+) WITHOUT ROWID;
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5};
 
 }  // namespace
 

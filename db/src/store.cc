@@ -586,7 +586,8 @@ Status Store::ReadSoilTile(const TileKey& key, SoilTile* out) {
   return Status::Ok();
 }
 
-Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) {
+Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
+                             const std::vector<StepTag>& tags) {
   std::vector<std::string> payloads;
   payloads.reserve(tiles.size());
   for (const SoilTile* t : tiles) payloads.push_back(EncodeSoilTile(*t));
@@ -601,11 +602,37 @@ Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t
       VTIM_RETURN_IF_ERROR(s.Run());
       if (sqlite3_changes(db_) != 1) return Status::NotFound("no terrain with id " + std::to_string(tiles[i]->key.terrain));
     }
+    // The sessions' numbered steps that state holds.
+    if (!tags.empty() && schema_version_ < 5) {
+      return Status::FailedPrecondition(path_ + ": schema version " + std::to_string(schema_version_) +
+                                        " has no step_tag table");
+    }
+    for (const StepTag& t : tags) {
+      Stmt g(db_, "INSERT OR REPLACE INTO step_tag(session, sequence, step) VALUES (?, ?, ?)");
+      g.Bind(1, t.session).Bind(2, int64_t(t.sequence)).Bind(3, int64_t(t.step));
+      VTIM_RETURN_IF_ERROR(g.Run().WithContext("step tag of session '" + t.session + "'"));
+    }
     // The step the tiles are the state after, committed with them.
     Stmt d(db_, "INSERT OR REPLACE INTO meta(key, value) VALUES ('durable_step', ?)");
     d.Bind(1, std::to_string(durable_step));
     return d.Run();
   });
+}
+
+StatusOr<StepTag> Store::LastStepTag(const std::string& session) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < 5) return Status::NotFound("no numbered steps in schema version " + std::to_string(schema_version_));
+  Stmt s(db_, "SELECT sequence, step FROM step_tag WHERE session = ?");
+  s.Bind(1, session);
+  if (!s.Step()) {
+    VTIM_RETURN_IF_ERROR(s.status().WithContext(path_));
+    return Status::NotFound("no numbered step of this session in " + path_);
+  }
+  StepTag t;
+  t.session = session;
+  t.sequence = uint64_t(s.Int(0));
+  t.step = uint64_t(s.Int(1));
+  return t;
 }
 
 StatusOr<uint64_t> Store::DurableStep() {

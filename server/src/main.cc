@@ -21,8 +21,11 @@ const char* kUsage =
     "                   [--step-threads N] [--batch-window-us N]\n"
     "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
     "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S] [--read-only]\n"
+    "                   [--memory-budget-mb N]\n"
     "  --db FILE        terrain database made by vtim-import\n"
     "  --read-only      serve FILE without writing it: reads work, steps and other writes are refused\n"
+    "  --memory-budget-mb N     memory for caches, sessions and a step's regions (default: half the\n"
+    "                           machine's memory); what would pass it is refused\n"
     "  --listen ADDR    address to serve (default 127.0.0.1:50051; port 0 picks one); other than\n"
     "                   loopback it needs --tls-cert, --tls-key and --tokens\n"
     "  --backend NAME   auto (default): CUDA where built and a device is present, else cpu\n"
@@ -61,6 +64,12 @@ int main(int argc, char** argv) {
     if (a == "--help" || a == "-h") {
       std::cout << kUsage;
       return 0;
+    } else if (a == "--memory-budget-mb") {
+      const char* v = value("--memory-budget-mb");
+      char* end = nullptr;
+      const long long n = v ? std::strtoll(v, &end, 10) : -1;
+      if (!v || *end != '\0' || n < 16 || n > (1ll << 30)) return Fail("--memory-budget-mb must be in [16, 1073741824] MiB");
+      options.engine.memory_budget_bytes = uint64_t(n) << 20;
     } else if (a == "--read-only") {
       options.read_only = true;
     } else if (a == "--db") {

@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "vtim/base/status.h"
+#include "vtim/cache/memory_budget.h"
 #include "vtim/db/session_record.h"
 #include "vtim/mechanics/tire.h"
 
@@ -36,10 +37,17 @@ struct Session {
   std::vector<TireParameters> tires;
   std::mutex step_mu;  // one step of this session at a time
   std::vector<std::vector<TireElementState>> elements;  // GUARDED_BY(step_mu)
+  // Numbered steps (StepWheels' and ApplyLoads' `sequence`): the last one applied,
+  // which call it was, and its answer (serialized), sent again when it is retried.
+  uint64_t last_sequence = 0;  // GUARDED_BY(step_mu)
+  bool last_was_loads = false;  // GUARDED_BY(step_mu)
+  std::string last_answer;      // GUARDED_BY(step_mu)
   std::chrono::steady_clock::duration idle_timeout;
   std::chrono::steady_clock::time_point deadline;  // GUARDED_BY(SessionTable::mu_)
   SessionRecord record;                            // GUARDED_BY(SessionTable::mu_)
   bool unwritten = true;  // record changed since last written; GUARDED_BY(SessionTable::mu_)
+  // Its share of the server's memory budget, given back when the session is gone.
+  MemoryReservation memory;
 };
 
 // Writes records (all or none); the server passes the store's RecordSessions.

@@ -131,6 +131,44 @@ grpc::Status Owned(const Session& s, const std::string& caller) {
                       "session: opened with another token; only the token that opened a session may step or close it");
 }
 
+grpc::Status Refused(const std::string& m) { return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, m); }
+
+const char* CallName(bool loads) { return loads ? "ApplyLoads" : "StepWheels"; }
+
+// The rule of numbered steps (docs/API.md, "Steps applied exactly once"). OK with
+// *replay set when `sequence` is the session's last applied step (its answer is in
+// s.last_answer); OK when it is the next one, the session's first numbered step, or
+// 0 in a session that numbers none;
+// FailedPrecondition naming both numbers otherwise. REQUIRES: s.step_mu held.
+grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, bool* replay) {
+  *replay = false;
+  const std::string last = std::to_string(s.last_sequence);
+  if (sequence == 0) {
+    if (s.last_sequence == 0) return grpc::Status::OK;
+    return Refused("sequence: 0 (unnumbered) after step " + last +
+                   "; a session that numbers its steps numbers every one (the next is " +
+                   std::to_string(s.last_sequence + 1) + ")");
+  }
+  const std::string given = std::to_string(sequence);
+  if (sequence == s.last_sequence) {
+    if (s.last_was_loads != loads) {
+      return Refused("sequence: " + given + " was this session's " + CallName(s.last_was_loads) + " step, not " +
+                     CallName(loads));
+    }
+    *replay = true;
+    return grpc::Status::OK;
+  }
+  // A session's first numbered step may be any number (a client may count across
+  // sessions); from there they go up by one.
+  if (s.last_sequence == 0 || sequence == s.last_sequence + 1) return grpc::Status::OK;
+  if (sequence < s.last_sequence) {
+    return Refused("sequence: " + given + " is older than the session's last applied step, " + last +
+                   "; only the last may be sent again (it is answered as before and changes nothing)");
+  }
+  return Refused("sequence: " + given + " after " + last + " leaves a gap; the next is " +
+                 std::to_string(s.last_sequence + 1));
+}
+
 // The engine's one bound (kMaxStepDt), checked before any work.
 grpc::Status CheckDt(double dt) {
   Status s = ValidateDt(dt);
@@ -171,10 +209,18 @@ grpc::Status TerrainService::OpenSession(grpc::ServerContext* ctx, const v1::Ope
     return Invalid("wheels: the tires have " + std::to_string(elements) + " elements in all, over the limit of " +
                    std::to_string(SessionTable::kMaxElements) + " per session");
   }
+  // Its tires' memory, before it exists.
+  MemoryBudget& budget = engine_->memory_budget();
+  const uint64_t bytes = kSessionBytes + uint64_t(elements) * kSessionBytesPerElement;
+  if (Status m = budget.Reserve(bytes, "a session of " + std::to_string(elements) + " tire elements"); !m.ok()) {
+    return ToGrpcStatus(m);
+  }
+  MemoryReservation memory(&budget, bytes);
   StatusOr<std::shared_ptr<Session>> s = sessions_->Open(request->name(), t->grid.terrain, t->grid.origin_x,
                                                          t->grid.origin_y, t->grid.z_reference, tires, timeout,
                                                          Caller(ctx));
   if (!s.ok()) return ToGrpcStatus(s.status());
+  (*s)->memory = std::move(memory);
   response->set_session((*s)->id);
   for (const TireParameters& p : tires) response->add_elements(uint32_t(p.element_count()));
   return grpc::Status::OK;
@@ -187,6 +233,33 @@ grpc::Status TerrainService::CloseSession(grpc::ServerContext* ctx, const v1::Cl
   if (!found.ok()) return ToGrpcStatus(found.status());
   if (grpc::Status mine = Owned(**found, Caller(ctx)); !mine.ok()) return mine;
   return ToGrpcStatus(sessions_->Close(request->session()));
+}
+
+StatusOr<std::shared_ptr<Session>> TerrainService::SteppedSession(const std::string& id, uint64_t sequence,
+                                                                   grpc::Status* ended) {
+  StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(id);
+  if (found.ok() || sequence == 0) {
+    if (!found.ok()) *ended = ToGrpcStatus(found.status());
+    return found;
+  }
+  // A numbered step of a session that has ended (closed, expired, or the server that
+  // held it stopped or died): what the soil state holds says whether it was applied.
+  StatusOr<StepTag> tag = engine_->LastStepTag(id);
+  const std::string who = "session " + QuoteUserText(id) + ": it has ended (closed, expired or its server stopped)";
+  if (!tag.ok()) {
+    *ended = grpc::Status(grpc::StatusCode::NOT_FOUND,
+                          who + ", and no numbered step of it is applied; step " + std::to_string(sequence) +
+                              " was not applied: open a new session and send it there");
+  } else if (tag->sequence == sequence) {
+    *ended = grpc::Status(grpc::StatusCode::ALREADY_EXISTS,
+                          who + "; its step " + std::to_string(sequence) + " was applied (server step " +
+                              std::to_string(tag->step) + ") and must not be sent again; its answer went with the session");
+  } else {
+    *ended = grpc::Status(grpc::StatusCode::NOT_FOUND,
+                          who + "; its last applied step was " + std::to_string(tag->sequence) + ", so step " +
+                              std::to_string(sequence) + (sequence > tag->sequence ? " was not applied: open a new session and send it there" : " was applied before it"));
+  }
+  return found.status();
 }
 
 grpc::Status TerrainService::Busy() const {
@@ -202,11 +275,18 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
   if (!ticket.admitted()) return Busy();
   grpc::Status dt = CheckDt(request.dt());
   if (!dt.ok()) return dt;
-  StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request.session());
-  if (!found.ok()) return ToGrpcStatus(found.status());
+  grpc::Status ended;
+  StatusOr<std::shared_ptr<Session>> found = SteppedSession(request.session(), request.sequence(), &ended);
+  if (!found.ok()) return ended;
   Session& s = **found;
   if (grpc::Status mine = Owned(s, caller); !mine.ok()) return mine;
   std::lock_guard<std::mutex> lock(s.step_mu);
+  bool replay = false;
+  if (grpc::Status order = CheckSequence(s, request.sequence(), false, &replay); !order.ok()) return order;
+  if (replay) {
+    response->ParseFromString(s.last_answer);
+    return grpc::Status::OK;
+  }
   if (size_t(request.wheels_size()) != s.tires.size()) {
     return Invalid("wheels: " + std::to_string(request.wheels_size()) + " given, the session has " +
                    std::to_string(s.tires.size()));
@@ -246,7 +326,8 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
   // when the step succeeded).
   std::vector<WheelResult> out;
   ApplyResult soil;
-  Status st = engine_->StepWheels(s.terrain, wheels, float(request.dt()), &out, &soil);
+  const StepTag tag{s.id, request.sequence(), 0};
+  Status st = engine_->StepWheels(s.terrain, wheels, float(request.dt()), &out, &soil, &tag);
   if (!st.ok()) return ToGrpcStatus(st);
   response->set_step(soil.step);
   response->set_sequence(request.sequence());
@@ -271,6 +352,11 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
   response->set_energy(energy);
   response->set_power(energy / request.dt());
   sessions_->CountStep(*found, energy);
+  if (request.sequence() != 0) {
+    s.last_sequence = request.sequence();
+    s.last_was_loads = false;
+    s.last_answer = response->SerializeAsString();
+  }
   return grpc::Status::OK;
 }
 
@@ -307,10 +393,18 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
     return Invalid("loads: " + std::to_string(request->loads_size()) + " loads exceed the limit of " +
                    std::to_string(kMaxLoads));
   }
-  StatusOr<std::shared_ptr<Session>> found = sessions_->Touch(request->session());
-  if (!found.ok()) return ToGrpcStatus(found.status());
-  const Session& s = **found;
+  grpc::Status ended;
+  StatusOr<std::shared_ptr<Session>> found = SteppedSession(request->session(), request->sequence(), &ended);
+  if (!found.ok()) return ended;
+  Session& s = **found;
   if (grpc::Status mine = Owned(s, Caller(ctx)); !mine.ok()) return mine;
+  std::lock_guard<std::mutex> lock(s.step_mu);
+  bool replay = false;
+  if (grpc::Status order = CheckSequence(s, request->sequence(), true, &replay); !order.ok()) return order;
+  if (replay) {
+    response->ParseFromString(s.last_answer);
+    return grpc::Status::OK;
+  }
   std::vector<SurfaceLoad> loads;
   for (int i = 0; i < request->loads_size(); ++i) {
     const v1::SurfaceLoad& l = request->loads(i);
@@ -331,7 +425,8 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
     loads.push_back(L);
   }
   ApplyResult r;
-  Status st = engine_->ApplyLoads(s.terrain, loads, float(request->dt()), &r);
+  const StepTag tag{s.id, request->sequence(), 0};
+  Status st = engine_->ApplyLoads(s.terrain, loads, float(request->dt()), &r, &tag);
   if (!st.ok()) return ToGrpcStatus(st);
   response->set_step(r.step);
   sessions_->CountStep(*found, r.totals.vertical_energy + r.totals.horizontal_energy);
@@ -351,6 +446,12 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
   response->set_bulldozed_volume(r.totals.bulldozed_volume);
   response->set_max_sinkage(r.totals.max_sinkage);
   response->set_max_stress(r.totals.max_stress);
+  response->set_sequence(request->sequence());
+  if (request->sequence() != 0) {
+    s.last_sequence = request->sequence();
+    s.last_was_loads = true;
+    s.last_answer = response->SerializeAsString();
+  }
   return grpc::Status::OK;
 }
 

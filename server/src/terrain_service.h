@@ -57,6 +57,10 @@ class TerrainService final : public v1::Terrain::Service {
 
   // RESOURCE_EXHAUSTED when the ticket was refused.
   grpc::Status Busy() const;
+  // The open session `id` (its deadline moved on); else *ended says why, and for a
+  // numbered step (sequence != 0) of an ended session whether it was applied
+  // (ALREADY_EXISTS) or not (NOT_FOUND), from the engine's step tags.
+  StatusOr<std::shared_ptr<Session>> SteppedSession(const std::string& id, uint64_t sequence, grpc::Status* ended);
 
   Engine* engine_;
   std::shared_ptr<const TokenAuthProcessor> tokens_;

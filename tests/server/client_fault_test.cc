@@ -133,7 +133,7 @@ TEST(ClientFault, AStreamCancelledMidwayLeavesExactlyTheStepsItWasAnsweredOrAppl
   grpc::ClientContext ctx;
   testing::SetDeadline(&ctx);
   v1::StepWheelsResponse resp;
-  ASSERT_TRUE(stub->StepWheels(&ctx, testing::RollingStep(session, 100 + 0.01 * double(applied), 60), &resp).ok());
+  ASSERT_TRUE(stub->StepWheels(&ctx, testing::RollingStep(session, 100 + 0.01 * double(applied), 60, applied), &resp).ok());
   EXPECT_EQ(resp.step(), applied + 1);
   server->Shutdown();
   server->Wait();

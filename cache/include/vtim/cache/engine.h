@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "vtim/base/status.h"
+#include "vtim/cache/memory_budget.h"
 #include "vtim/cache/tile_quarantine.h"
 #include "vtim/mechanics/soil_step.h"
 #include "vtim/mechanics/tire.h"
@@ -92,6 +93,11 @@ struct EngineOptions {
   // direct sum; 0.25 (the default) clusters loads by depth, 8 to 9 times fewer pairs
   // for a tire's contact at under 1 % of the peak stress (0.65 % measured).
   float cluster_ratio = 0.25f;
+  // Memory budget, bytes (--memory-budget-mb): the tile caches at full size, open
+  // sessions' tires and each step's soil regions (memory_budget.h's estimates) must
+  // fit, or the server does not start, OpenSession and steps are refused
+  // (RESOURCE_EXHAUSTED, before any work). 0: half the machine's physical memory.
+  uint64_t memory_budget_bytes = 0;
 
   Status Validate() const {
     if (cache_tiles < 4 || cache_tiles > (1u << 22)) return Status::InvalidArgument("cache_tiles must be in [4, 4194304]");
@@ -206,6 +212,9 @@ class Engine {
  public:
   virtual ~Engine() = default;
   virtual std::string backend_name() const = 0;
+  // What the server's memory may hold (EngineOptions::memory_budget_bytes): the
+  // engine counts its caches and each step's regions; the server its sessions.
+  virtual MemoryBudget& memory_budget() = 0;
 
   // The terrains of the source (re-read from it; new terrains appear).
   virtual Status ListTerrains(std::vector<TerrainInfo>* out) = 0;
@@ -228,14 +237,21 @@ class Engine {
   // tried at most every kWriteRetrySeconds by the steps themselves), and while the
   // source says it cannot be written. A tile that fails its checks is quarantined
   // (TileQuarantine): steps and queries that need it fail with Corruption.
-  virtual Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) = 0;
+  // `tag` (session and sequence; may be null): the client's numbered step this is;
+  // it is kept with the step's state (LastStepTag) and written with it.
+  virtual Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
+                            const StepTag* tag = nullptr) = 0;
 
   // One step of wheels: tire contact against the deformed surface, the soil's
   // response to all wheels' loads in one soil step, and the spindle forces. The
   // wheels' element state is written only when the step succeeded (a refused step
   // leaves it, and every soil tile, as it was).
   virtual Status StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt,
-                            std::vector<WheelResult>* out, ApplyResult* soil) = 0;
+                            std::vector<WheelResult>* out, ApplyResult* soil, const StepTag* tag = nullptr) = 0;
+
+  // The last numbered step of `session` that was applied (in memory, or durable in
+  // the source from an earlier run); NotFound when it has none.
+  virtual StatusOr<StepTag> LastStepTag(const std::string& session) = 0;
 
   // Writes every changed soil tile to the source in one transaction; when it
   // returns OK, every step applied before the call is durable (result: the last such

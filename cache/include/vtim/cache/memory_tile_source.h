@@ -27,7 +27,10 @@ class MemoryTileSource : public TileSource {
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
-  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) override;
+  using TileSource::WriteSoilTiles;
+  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
+                        const std::vector<StepTag>& tags) override;
+  StatusOr<StepTag> LastStepTag(const std::string& session) override;
   StatusOr<uint64_t> DurableStep() override;
   Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;
   Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
@@ -44,6 +47,7 @@ class MemoryTileSource : public TileSource {
   std::map<std::pair<uint32_t, std::string>, std::map<TileKey, SoilTile>> snapshots_;  // full copies
   uint64_t tile_reads_ = 0;
   uint64_t durable_step_ = 0;
+  std::map<std::string, StepTag> tags_;  // GUARDED_BY(mu_)
 };
 
 }  // namespace vtim

@@ -27,6 +27,7 @@
 #include <vector>
 
 #include "vtim/cache/engine.h"
+#include "vtim/cache/memory_budget.h"
 #include "vtim/cache/step_backend.h"
 #include "vtim/cache/tile_hash.h"
 #include "vtim/mechanics/thread_pool.h"
@@ -50,15 +51,22 @@ class TerrainEngine : public Engine {
   // through surface_loader().
   void UseBackend(std::unique_ptr<StepBackend> backend);
   SurfaceLoader surface_loader();
+  // Counts the tile caches at their full size (the surface slots, and the soil cache
+  // at the largest soil tile of the source's terrains) in the memory budget;
+  // ResourceExhausted naming both when they alone pass it. REQUIRES: once, at start.
+  Status ReserveCaches();
+  MemoryBudget& memory_budget() override { return budget_; }
 
   std::string backend_name() const override { return backend_->name(); }
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   StatusOr<TerrainInfo> FindTerrain(const std::string& name) override;
   Status Query(const QueryBatch& batch, QueryResult* result) override;
   CacheStats stats() const override;
-  Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out) override;
+  Status ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
+                    const StepTag* tag = nullptr) override;
+  StatusOr<StepTag> LastStepTag(const std::string& session) override;
   Status StepWheels(uint32_t terrain, std::vector<WheelInput>& wheels, float dt, std::vector<WheelResult>* out,
-                    ApplyResult* soil) override;
+                    ApplyResult* soil, const StepTag* tag = nullptr) override;
   Status Checkpoint(CheckpointResult* result = nullptr) override;
   Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
   Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
@@ -131,7 +139,7 @@ class TerrainEngine : public Engine {
   // One whole soil step of the loads (validated here); nothing changes when it
   // fails. Adds its phases' wall time to *phases. REQUIRES: step_mu_ held, soil_mu_ not.
   Status StepSoil(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
-                  StepPhaseTimes* phases);
+                  StepPhaseTimes* phases, const StepTag* tag = nullptr);
   // Checks one step's loads and plans its regions (no tile is touched).
   Status PlanSoil(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt,
                   std::vector<StepPlan>* plans, StepPhaseTimes* phases) const;
@@ -140,6 +148,7 @@ class TerrainEngine : public Engine {
     const std::vector<SurfaceLoad>* loads = nullptr;
     std::vector<StepPlan> plans;
     ApplyResult* out = nullptr;
+    const StepTag* tag = nullptr;  // kept in step_tags_ when the step is applied
   };
   // The soil steps of `pass` (one terrain, one dt) in one pass of the backend, whole:
   // when it fails before its commit nothing changes (*committing false); when it
@@ -159,6 +168,10 @@ class TerrainEngine : public Engine {
 
   TileSource* source_;
   const EngineOptions options_;
+  MemoryBudget budget_;
+  MemoryReservation caches_memory_;  // ReserveCaches
+  // A pass's region buffers are kept for the next one up to this estimate (bytes).
+  static constexpr uint64_t kKeptRegionBytes = uint64_t(64) << 20;
   mutable std::mutex mu_;
   std::condition_variable released_;   // signalled when a query unpins slots
   std::vector<TerrainInfo> terrains_;  // GUARDED_BY(mu_)
@@ -219,6 +232,7 @@ class TerrainEngine : public Engine {
     float dt = 0;
     std::vector<WheelResult>* out = nullptr;
     ApplyResult* soil = nullptr;
+    const StepTag* tag = nullptr;
     // Every path of RunWheelSteps sets it; this is what a request gets when its
     // batch ended in an exception before it did.
     Status status = Status::Internal("the step was not run: the server failed while running its batch");
@@ -251,6 +265,9 @@ class TerrainEngine : public Engine {
   Status write_error_;
   std::chrono::steady_clock::time_point write_failed_at_;
   uint64_t written_step_ = 0;
+  // Sessions' numbered steps applied since the write that holds them: each goes to
+  // the source with the first write whose durable step reaches its step.
+  std::map<std::string, StepTag> unwritten_tags_;
   Status start_error_;                 // reading the source's durable step failed
   TileQuarantine quarantine_;
   // The soil counters as stats() last read them, for a call while a step runs.

@@ -32,7 +32,7 @@ struct sqlite3;
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 4;
+constexpr int kSchemaVersion = 5;
 
 // Readers' name for a terrain's present soil state, beside its snapshots' names.
 constexpr const char* kCurrentState = "current";
@@ -131,8 +131,13 @@ class Store : public TileSource {
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
-  // The tiles and the meta row `durable_step` in one transaction.
-  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) override;
+  // The tiles, the meta row `durable_step` and the sessions' step tags (table
+  // step_tag) in one transaction.
+  using TileSource::WriteSoilTiles;
+  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
+                        const std::vector<StepTag>& tags) override;
+  // The row of table step_tag for `session`; NotFound when there is none.
+  StatusOr<StepTag> LastStepTag(const std::string& session) override;
   // The meta row `durable_step` (0 when there is none).
   StatusOr<uint64_t> DurableStep() override;
   Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;

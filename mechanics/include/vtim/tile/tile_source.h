@@ -26,6 +26,16 @@ struct SnapshotInfo {
   std::string created_utc;
 };
 
+// A session's numbered step, kept with the soil state it leaves: the engine step
+// `step` applied the client's step `sequence` of session `session`. Written in the
+// same transaction as the tiles, so that after any stop or crash the source says
+// which client steps its state holds (a retried step is then never applied twice).
+struct StepTag {
+  std::string session;
+  uint64_t sequence = 0;  // >= 1
+  uint64_t step = 0;      // the engine's step number
+};
+
 // An axis-aligned rectangle in a terrain's local coordinates, m.
 struct LocalBox {
   double min_x = 0, min_y = 0, max_x = 0, max_y = 0;
@@ -52,7 +62,15 @@ class TileSource {
   // Writes the tiles in one transaction, with `durable_step`, the step whose state
   // they complete: all of it is durable when it returns OK, none of it when it fails
   // (the sink side of the cache's write-back and checkpoints).
-  virtual Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) = 0;
+  // `tags`: the sessions' last numbered steps up to durable_step (each replaces the
+  // session's earlier one), committed with the tiles.
+  virtual Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
+                                const std::vector<StepTag>& tags) = 0;
+  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step) {
+    return WriteSoilTiles(tiles, durable_step, {});
+  }
+  // The last numbered step of `session` that the source holds; NotFound when none.
+  virtual StatusOr<StepTag> LastStepTag(const std::string& session) = 0;
   // The durable_step of the last write (0 before the first): a restarted engine
   // numbers its steps on from it.
   virtual StatusOr<uint64_t> DurableStep() = 0;
