@@ -349,8 +349,10 @@ TEST(Store, MigratesAVersionThreeFileForwardWithAnEmptySessionTable) {
   EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "3");
   EXPECT_EQ(Pragma(path, "SELECT count(*) FROM sqlite_master WHERE name = 'session'"), "0");
   auto store = OpenOrDie(path);
-  EXPECT_EQ(store->schema_version(), 4);
-  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "4");
+  EXPECT_EQ(store->schema_version(), kSchemaVersion);
+  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), std::to_string(kSchemaVersion));
+  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM step_tag"), "0");
+  EXPECT_EQ(store->LastStepTag("a session").status().code(), Status::Code::kNotFound);
   std::vector<SessionRecord> sessions;
   ASSERT_TRUE(store->ListSessions(id, &sessions).ok());
   EXPECT_TRUE(sessions.empty());
@@ -358,6 +360,35 @@ TEST(Store, MigratesAVersionThreeFileForwardWithAnEmptySessionTable) {
   ASSERT_TRUE(store->ReadSoilTile(TileKey{id, 0, 0}, &got).ok());
   EXPECT_FLOAT_EQ(got.nodes[0].density, 1320);
   EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
+TEST(Store, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
+  TempDir dir;
+  const std::string path = dir.File("tags.sqlite");
+  StoreOptions o;
+  o.create_if_missing = true;
+  uint32_t id = 0;
+  {
+    auto store = OpenOrDie(path, o);
+    id = WriteTerrain(store.get(), "tags").grid.terrain;
+    const SoilTile a = Soil(id, 0, 1320);
+    ASSERT_TRUE(store->WriteSoilTiles({&a}, 5, {StepTag{"s1", 3, 5}, StepTag{"s2", 9, 4}}).ok());
+    StatusOr<StepTag> s1 = store->LastStepTag("s1");
+    ASSERT_TRUE(s1.ok());
+    EXPECT_EQ(s1->sequence, 3u);
+    EXPECT_EQ(s1->step, 5u);
+    // A write that fails (a tile of no terrain) is rolled back whole: tiles, step and tags.
+    SoilTile stray = Soil(id, 0, 1400);
+    stray.key.terrain = id + 7;
+    EXPECT_FALSE(store->WriteSoilTiles({&a, &stray}, 6, {StepTag{"s1", 4, 6}}).ok());
+    EXPECT_EQ(store->LastStepTag("s1")->sequence, 3u);
+    EXPECT_EQ(*store->DurableStep(), 5u);
+    ASSERT_TRUE(store->WriteSoilTiles({&a}, 7, {StepTag{"s1", 5, 7}}).ok());
+  }
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(store->LastStepTag("s1")->sequence, 5u) << "a session's row is replaced";
+  EXPECT_EQ(store->LastStepTag("s2")->step, 4u);
+  EXPECT_EQ(store->LastStepTag("s3").status().code(), Status::Code::kNotFound);
 }
 
 TEST(Store, SessionRecordsAreReplacedByIdAndListedByTerrain) {
