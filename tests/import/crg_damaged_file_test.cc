@@ -302,8 +302,8 @@ using testing::TempDir;
 // a binary (KRBI) value of +infinity among the heights passed the reader, which
 // treats only NaN as missing; it is now refused naming the cross section.
 TEST(ImportCrgDamage, AnInfiniteBinaryHeightIsRefusedNamingItsCrossSection) {
-  const std::string bad = (std::filesystem::path(__FILE__).parent_path() /
-                           "../fuzz/regressions/opencrg_fuzzer/binary_infinite_height.crg").string();
+  const std::string bad = (std::filesystem::path(VTIM_TESTS_DIR) /
+                           "fuzz/regressions/opencrg_fuzzer/binary_infinite_height.crg").string();
   ASSERT_TRUE(std::filesystem::exists(bad)) << bad;
   TempDir dir;
   const std::string db = dir.File("t.sqlite");
@@ -317,8 +317,8 @@ TEST(ImportCrgDamage, AnInfiniteBinaryHeightIsRefusedNamingItsCrossSection) {
 // Found by opencrg_fuzzer: long sections 1e117 m apart (a spacing far wider than
 // the road is long) gave a grid of one node across, which no terrain can be.
 TEST(ImportCrgDamage, ARoadNarrowerThanOneSpacingStillMakesAGridOfTwoNodesEachWay) {
-  const std::string path = (std::filesystem::path(__FILE__).parent_path() /
-                            "../fuzz/regressions/opencrg_fuzzer/grid_narrower_than_one_spacing.crg").string();
+  const std::string path = (std::filesystem::path(VTIM_TESTS_DIR) /
+                            "fuzz/regressions/opencrg_fuzzer/grid_narrower_than_one_spacing.crg").string();
   std::ifstream in(path, std::ios::binary);
   ASSERT_TRUE(in) << path;
   const std::string file((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
