@@ -32,9 +32,16 @@ if(NOT VTIM_DEVICE_ONLY)
 
   add_test(NAME python_query_line_example
            COMMAND ${VTIM_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/query_line_test.py
-                   --bin ${CMAKE_BINARY_DIR}/bin --stubs ${VTIM_PYTHON_OUT}
+                   --bin ${CMAKE_BINARY_DIR}/bin --package ${PROJECT_SOURCE_DIR}/clients/python
                    --example ${PROJECT_SOURCE_DIR}/tools/python/vtim_query_line.py)
-  set_tests_properties(python_query_line_example PROPERTIES TIMEOUT 120)
+  set_tests_properties(python_query_line_example PROPERTIES TIMEOUT 180)
+  # The vtim package (clients/python) in a fresh virtual environment, on a real server.
+  add_test(NAME python_client_package
+           COMMAND ${VTIM_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/python/client_package_test.py
+                   --bin ${CMAKE_BINARY_DIR}/bin --package ${PROJECT_SOURCE_DIR}/clients/python
+                   --tools ${PROJECT_SOURCE_DIR}/tools/python
+                   --gully ${VTIM_SHARED_DATA_DIR}/dem/west_bijou_gully.asc)
+  set_tests_properties(python_client_package PROPERTIES TIMEOUT 300)
 endif()
 
 if(NOT VTIM_DEVICE_ONLY)
@@ -91,4 +98,19 @@ if(NOT VTIM_DEVICE_ONLY)
   target_compile_definitions(drive_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
                                                 VTIM_DRIVE_BIN="$<TARGET_FILE:vtim-drive>")
   add_dependencies(drive_test vtim-server vtim-drive)
+endif()
+
+if(NOT VTIM_DEVICE_ONLY)
+  # libvtim_client (the shared library, as a simulator links it) against a real server.
+  vtim_test(client_test SOURCES clients/client_test.cc LIBS vtim_client vtim_import_lib)
+  target_compile_definitions(client_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
+  add_dependencies(client_test vtim-server)
+endif()
+if(NOT VTIM_DEVICE_ONLY)
+  # The installed package (CMake and pkg-config), examples/cpp built out of tree on it,
+  # and the own-tire examples in C++ and Python, on real servers.
+  add_test(NAME client_installed_package
+           COMMAND ${VTIM_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/clients/installed_package_test.py
+                   --build ${CMAKE_BINARY_DIR} --source ${PROJECT_SOURCE_DIR})
+  set_tests_properties(client_installed_package PROPERTIES TIMEOUT 600)
 endif()

@@ -29,13 +29,13 @@ add_executable(vtim-inspect inspect/main.cc)
 target_link_libraries(vtim-inspect PRIVATE vtim_inspect_lib)
 set_target_properties(vtim-inspect PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
-# vtim-drive: a reference simulator client over the public gRPC API only (vtim_proto
-# and the header-only vtim_base; no engine, no store).
+# vtim-drive: a reference simulator client over the public gRPC API only, through
+# libvtim_client (clients/cpp; no engine, no store).
 add_library(vtim_drive_lib STATIC drive/vehicle.cc drive/vehicle_json.cc drive/dynamics.cc drive/control.cc
-                                  drive/path.cc drive/route.cc drive/client.cc drive/report.cc drive/options.cc
+                                  drive/path.cc drive/route.cc drive/report.cc drive/options.cc
                                   drive/run.cc)
 target_include_directories(vtim_drive_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive)
-target_link_libraries(vtim_drive_lib PUBLIC vtim_base vtim_proto PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(vtim_drive_lib PUBLIC vtim_base vtim_client_static PRIVATE nlohmann_json::nlohmann_json)
 add_executable(vtim-drive drive/main.cc)
 target_link_libraries(vtim-drive PRIVATE vtim_drive_lib)
 set_target_properties(vtim-drive PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

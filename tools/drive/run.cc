@@ -9,15 +9,17 @@
 #include <sstream>
 #include <tuple>
 
-#include "client.h"
 #include "control.h"
 #include "dynamics.h"
 #include "report.h"
 #include "route.h"
 #include "vehicle.h"
+#include "vtim/client/client.h"
 
 namespace vtim::drive {
 namespace {
+
+namespace vc = vtim::client;
 
 constexpr double kProgressEveryS = 1.0;  // s of wall time between progress lines
 
@@ -30,14 +32,14 @@ std::string Num(double v) {
   return s.str();
 }
 
-std::string ExtentText(const v1::TerrainInfo& t) {
-  const v1::Extent& e = t.extent();
-  return "terrain '" + t.name() + "', whose extent is x in [" + Num(e.min_x()) + ", " + Num(e.max_x()) + "], y in [" +
-         Num(e.min_y()) + ", " + Num(e.max_y()) + "]";
+std::string ExtentText(const vc::TerrainInfo& t) {
+  const vc::Extent& e = t.extent;
+  return "terrain '" + t.name + "', whose extent is x in [" + Num(e.min_x) + ", " + Num(e.max_x) + "], y in [" +
+         Num(e.min_y) + ", " + Num(e.max_y) + "]";
 }
 
-bool Inside(const v1::Extent& e, double x, double y, double margin) {
-  return x >= e.min_x() + margin && x <= e.max_x() - margin && y >= e.min_y() + margin && y <= e.max_y() - margin;
+bool Inside(const vc::Extent& e, double x, double y, double margin) {
+  return x >= e.min_x + margin && x <= e.max_x - margin && y >= e.min_y + margin && y <= e.max_y - margin;
 }
 
 // The radius of a circle: or eight: shape, 0 for others.
@@ -48,35 +50,37 @@ double ShapeRadius(const std::string& shape) {
   return 0;
 }
 
-v1::TireSpec ToProto(const TireChoice& t) {
-  v1::TireSpec s;
-  s.set_preset(t.preset);
-  s.set_radius(t.radius);
-  s.set_width(t.width);
-  s.set_rings(uint32_t(t.rings));
-  s.set_elements(uint32_t(t.elements));
-  s.set_radial_stiffness(t.radial_stiffness);
-  s.set_interradial_stiffness(t.interradial_stiffness);
-  s.set_radial_damping(t.radial_damping);
-  s.set_tread_tangential_stiffness(t.tread_tangential_stiffness);
-  s.set_tread_lateral_stiffness(t.tread_lateral_stiffness);
+vc::TireSpec ToSpec(const TireChoice& t) {
+  vc::TireSpec s;
+  s.preset = t.preset;
+  s.radius = t.radius;
+  s.width = t.width;
+  s.rings = uint32_t(t.rings);
+  s.elements = uint32_t(t.elements);
+  s.radial_stiffness = t.radial_stiffness;
+  s.interradial_stiffness = t.interradial_stiffness;
+  s.radial_damping = t.radial_damping;
+  s.tread_tangential_stiffness = t.tread_tangential_stiffness;
+  s.tread_lateral_stiffness = t.tread_lateral_stiffness;
   return s;
 }
 
-void SetWheel(const WheelPose& p, v1::WheelState* w) {
-  w->set_x(p.center.x);
-  w->set_y(p.center.y);
-  w->set_z(p.center.z);
-  w->set_qw(p.orientation.w);
-  w->set_qx(p.orientation.x);
-  w->set_qy(p.orientation.y);
-  w->set_qz(p.orientation.z);
-  w->set_vx(p.velocity.x);
-  w->set_vy(p.velocity.y);
-  w->set_vz(p.velocity.z);
-  w->set_wx(p.angular_velocity.x);
-  w->set_wy(p.angular_velocity.y);
-  w->set_wz(p.angular_velocity.z);
+vc::WheelState ToState(const WheelPose& p) {
+  vc::WheelState w;
+  w.x = p.center.x;
+  w.y = p.center.y;
+  w.z = p.center.z;
+  w.qw = p.orientation.w;
+  w.qx = p.orientation.x;
+  w.qy = p.orientation.y;
+  w.qz = p.orientation.z;
+  w.vx = p.velocity.x;
+  w.vy = p.velocity.y;
+  w.vz = p.velocity.z;
+  w.wx = p.angular_velocity.x;
+  w.wy = p.angular_velocity.y;
+  w.wz = p.angular_velocity.z;
+  return w;
 }
 
 // The world xy of the unsteered axles' centre, the pure-pursuit reference point.
@@ -86,7 +90,7 @@ Point2 Reference(const VehicleDynamics& v) {
 }
 
 // The local checks of the options against the vehicle and the terrain.
-Status CheckAgainst(const DriveOptions& o, const VehicleSpec& spec, const v1::TerrainInfo& terrain,
+Status CheckAgainst(const DriveOptions& o, const VehicleSpec& spec, const vc::TerrainInfo& terrain,
                     const Path& path, Point2 start) {
   if (o.torque_mode && std::fabs(o.torque) > spec.torque_limit) {
     return Status::InvalidArgument("--torque " + Num(o.torque) + ": must be within the " + spec.name +
@@ -99,7 +103,7 @@ Status CheckAgainst(const DriveOptions& o, const VehicleSpec& spec, const v1::Te
                                    Num(std::ceil(spec.MinTurningRadius() * 10) / 10) + " m (wheelbase " +
                                    Num(spec.Wheelbase()) + " m, steering " + Num(spec.max_steer_deg) + " deg)");
   }
-  if (!Inside(terrain.extent(), start.x, start.y, 0)) {
+  if (!Inside(terrain.extent, start.x, start.y, 0)) {
     return Status::InvalidArgument("--start " + Num(start.x) + "," + Num(start.y) + ": outside " + ExtentText(terrain));
   }
   // The whole vehicle must stay on the terrain along the path.
@@ -107,7 +111,7 @@ Status CheckAgainst(const DriveOptions& o, const VehicleSpec& spec, const v1::Te
   for (const WheelSpec& w : spec.wheels) reach = std::max(reach, std::hypot(w.position.x, w.position.y));
   reach += spec.tire.Radius();
   for (const Point2& p : path.points()) {
-    if (!Inside(terrain.extent(), p.x, p.y, reach)) {
+    if (!Inside(terrain.extent, p.x, p.y, reach)) {
       return Status::InvalidArgument((o.path_csv.empty() ? "--path " + o.path : "--path-csv " + o.path_csv) +
                                      ": the path comes within " + Num(reach) + " m (the " + spec.name +
                                      "'s reach) of the edge of " + ExtentText(terrain) + " at (" + Num(p.x) + ", " +
@@ -118,8 +122,9 @@ Status CheckAgainst(const DriveOptions& o, const VehicleSpec& spec, const v1::Te
 }
 
 // The certificates and keys of --ca, --client-cert and --client-key.
-StatusOr<Transport> ReadTransport(const DriveOptions& o) {
-  Transport t;
+StatusOr<vc::ConnectOptions> ReadTransport(const DriveOptions& o) {
+  vc::ConnectOptions t;
+  t.connect_timeout_s = o.connect_timeout_s;
   t.token = o.token;
   for (auto [file, pem, option] : {std::tuple{&o.ca_file, &t.ca_pem, "--ca"},
                                    {&o.client_cert_file, &t.client_cert_pem, "--client-cert"},
@@ -136,7 +141,7 @@ StatusOr<Transport> ReadTransport(const DriveOptions& o) {
 
 // Puts the vehicle on the ground under its wheels: tilting it moves the wheels, so the
 // ground is asked for again under the tilted wheels (millimetres after two).
-Status PlaceVehicle(TerrainClient* client, const std::string& terrain, Point2 start, double heading,
+Status PlaceVehicle(vc::Client* client, const std::string& terrain, Point2 start, double heading,
                     VehicleDynamics* vehicle) {
   std::vector<Vec3> at = vehicle->LevelWheelCentres(start.x, start.y, heading);
   for (int pass = 0; pass < 3; ++pass) {
@@ -145,23 +150,19 @@ Status PlaceVehicle(TerrainClient* client, const std::string& terrain, Point2 st
       x.push_back(p.x);
       y.push_back(p.y);
     }
-    StatusOr<std::vector<double>> ground = client->Heights(terrain, x, y);
-    if (!ground.ok()) return ground.status();
-    vehicle->Place(start.x, start.y, heading, *ground);
+    vc::QueryResult ground;
+    VTIM_RETURN_IF_ERROR(client->Query(terrain, x, y, vc::kQueryHeight, &ground));
+    vehicle->Place(start.x, start.y, heading, ground.height);
     for (size_t i = 0; i < at.size(); ++i) at[i] = vehicle->Pose(i).center;
   }
   return Status::Ok();
 }
 
-v1::OpenSessionRequest SessionRequest(const DriveOptions& o, const VehicleSpec& spec) {
-  v1::OpenSessionRequest open;
-  open.set_name(o.name.empty() ? "vtim-drive " + spec.name : o.name);
-  open.set_terrain(o.terrain);
-  for (const WheelSpec& w : spec.wheels) {
-    v1::WheelSpec* ws = open.add_wheels();
-    ws->set_name(w.name);
-    *ws->mutable_tire() = ToProto(spec.tire);
-  }
+vc::SessionOptions SessionRequest(const DriveOptions& o, const VehicleSpec& spec) {
+  vc::SessionOptions open;
+  open.name = o.name.empty() ? "vtim-drive " + spec.name : o.name;
+  open.terrain = o.terrain;
+  for (const WheelSpec& w : spec.wheels) open.wheels.push_back({w.name, ToSpec(spec.tire)});
   return open;
 }
 
@@ -187,28 +188,28 @@ const char* StopReason(const DriveOptions& o, double t, const RunSummary& sum) {
 // The CSV row of one step: the state it started from and the server's outputs (the
 // drive torques are known after the step).
 void FillRow(double t, const VehicleDynamics& vehicle, const std::vector<WheelPose>& poses,
-             const v1::StepWheelsResponse& response, StepRow* row) {
+             const vc::StepResult& response, StepRow* row) {
   row->t = t;
   row->position = vehicle.position();
   row->euler = ToEuler(vehicle.orientation());
   row->speed = vehicle.ForwardSpeed();
   const double radius = vehicle.spec().tire.Radius();
   for (size_t i = 0; i < poses.size(); ++i) {
-    const v1::WheelOutput& w = response.wheels(int(i));
+    const vc::WheelOutput& w = response.wheels[i];
     const WheelPose& p = poses[i];
     WheelRow& r = row->wheels[i];
     const Vec3 heading = Cross(p.axle, vehicle.BodyAxis({0, 0, 1}));
     const double along = Dot(p.velocity, heading), rim = vehicle.wheel(i).spin * radius;
-    r.sinkage = w.sinkage();
-    r.slip = w.slip_velocity();
-    r.force = {w.fx(), w.fy(), w.fz()};
-    r.energy = w.energy();
-    r.power = w.power();
+    r.sinkage = w.sinkage;
+    r.slip = w.slip_velocity;
+    r.force = {w.fx, w.fy, w.fz};
+    r.energy = w.energy;
+    r.power = w.power;
     r.center = p.center;
     r.travel = vehicle.wheel(i).travel;
     r.omega = vehicle.wheel(i).spin;
     r.slip_ratio = (rim - along) / std::max({std::fabs(rim), std::fabs(along), 0.1});
-    r.contacts = w.contacts();
+    r.contacts = w.contacts;
   }
 }
 
@@ -235,21 +236,21 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   sum->vehicle = spec.name;
   sum->wheels = spec.wheels.size();
   sum->mass = spec.mass;
-  StatusOr<Transport> transport = ReadTransport(o);
+  StatusOr<vc::ConnectOptions> transport = ReadTransport(o);
   if (!transport.ok()) return transport.status();
-  StatusOr<std::unique_ptr<TerrainClient>> connected = TerrainClient::Connect(o.server, *transport, o.connect_timeout_s);
+  StatusOr<std::unique_ptr<vc::Client>> connected = vc::Client::Connect(o.server, *transport);
   if (!connected.ok()) return connected.status();
-  TerrainClient& client = **connected;
-  StatusOr<v1::TerrainInfo> terrain = client.GetTerrainInfo(o.terrain);
+  vc::Client& client = **connected;
+  StatusOr<vc::TerrainInfo> terrain = client.GetTerrainInfo(o.terrain);
   if (!terrain.ok()) return terrain.status();
-  StatusOr<v1::Stats> stats = client.GetStats();
-  if (stats.ok()) sum->backend = stats->backend();
+  StatusOr<vc::Stats> stats = client.GetStats();
+  if (stats.ok()) sum->backend = stats->backend;
   // The start: given, the demo's documented point, or the extent's centre.
   Point2 start{o.start_x, o.start_y};
   double heading = o.start_heading_deg * kPi / 180;
   if (!o.has_start && o.terrain != "demo") {
-    const v1::Extent& e = terrain->extent();
-    start = {0.5 * (e.min_x() + e.max_x()), 0.5 * (e.min_y() + e.max_y())};
+    const vc::Extent& e = terrain->extent;
+    start = {0.5 * (e.min_x + e.max_x), 0.5 * (e.min_y + e.max_y)};
   }
   StatusOr<Path> path = o.path_csv.empty() ? Path::FromShape(o.path, start, heading) : Path::FromCsv(o.path_csv);
   if (!path.ok()) return path.status();
@@ -268,17 +269,17 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   // The vehicle on the ground, its session, its driver.
   VehicleDynamics vehicle(spec);
   VTIM_RETURN_IF_ERROR(PlaceVehicle(&client, o.terrain, start, heading, &vehicle));
-  VTIM_RETURN_IF_ERROR(client.OpenSession(SessionRequest(o, spec)));
-  sum->session = client.session();
+  StatusOr<std::unique_ptr<vc::Session>> opened = client.OpenSession(SessionRequest(o, spec));
+  if (!opened.ok()) return opened.status();
+  vc::Session& session = **opened;
+  sum->session = session.id();
   Route route(*path, RouteFor(o, spec));
   sum->passes = route.passes();
   SpeedController controller(spec);
   const double steer_step = spec.steer_rate_deg_s * kPi / 180 * o.dt;
 
-  v1::StepWheelsRequest request;
-  request.set_dt(o.dt);
-  for (size_t i = 0; i < spec.wheels.size(); ++i) request.add_wheels();
-  v1::StepWheelsResponse response;
+  std::vector<vc::WheelState> states(spec.wheels.size());
+  vc::StepResult response;
   std::vector<WheelPose> poses(spec.wheels.size());
   std::vector<SpindleLoad> loads(spec.wheels.size());
   std::vector<DriveCommand> drives;
@@ -307,20 +308,19 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
     // The server's step for the wheels' poses.
     for (size_t i = 0; i < poses.size(); ++i) {
       poses[i] = vehicle.Pose(i);
-      SetWheel(poses[i], request.mutable_wheels(int(i)));
+      states[i] = ToState(poses[i]);
     }
-    request.set_sequence(k);
-    failure = client.Step(&request, !o.unary, &response);
+    failure = o.unary ? session.Step(o.dt, states, &response, k) : session.StreamStep(o.dt, states, &response, k);
     if (!failure.ok()) {
       sum->ended_by = "a server error";
       break;
     }
     for (size_t i = 0; i < loads.size(); ++i) {
-      const v1::WheelOutput& w = response.wheels(int(i));
-      loads[i] = SpindleLoad{{w.fx(), w.fy(), w.fz()}, {w.mx(), w.my(), w.mz()}};
-      sum->soil_energy += w.energy();
-      if (w.sinkage() > sum->max_sinkage) {
-        sum->max_sinkage = w.sinkage();
+      const vc::WheelOutput& w = response.wheels[i];
+      loads[i] = SpindleLoad{{w.fx, w.fy, w.fz}, {w.mx, w.my, w.mz}};
+      sum->soil_energy += w.energy;
+      if (w.sinkage > sum->max_sinkage) {
+        sum->max_sinkage = w.sinkage;
         sum->max_sinkage_wheel = int(i) + 1;
       }
     }
@@ -348,7 +348,7 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   sum->simulated_s = t;
   sum->end_position = vehicle.position();
   sum->end_heading = vehicle.Heading();
-  Status closed = client.Close();
+  Status closed = session.Close();
   if (csv) {
     sum->csv_rows = csv->rows();
     Status c = csv->Close();

@@ -1,0 +1,134 @@
+// libvtim_client: a simulator's side of a vtim server (docs/API.md, "C++:
+// libvtim_client"). A Client is one channel to the server (plaintext on loopback, or TLS
+// with a CA and a bearer token); a Session is one vehicle's wheels on one terrain,
+// stepped by unary calls or on one stream, or given surface loads (ApplyLoads) by a
+// simulator that computes its own tire.
+//
+// Every call returns a vtim::Status: OK, or the gRPC code and the server's message as
+// "Call: GRPC_CODE: message" (the code mapped to the nearest Status code: INVALID_ARGUMENT
+// to kInvalidArgument, NOT_FOUND to kNotFound, ...; UNAVAILABLE, DEADLINE_EXCEEDED,
+// UNAUTHENTICATED and the other transport failures to kIOError). Nothing throws.
+//
+// Thread safety: a Client may be used from several threads at once (gRPC channels
+// are); a Session belongs to one simulation loop. A Session keeps its Client's channel
+// alive, so either may be destroyed first.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vtim/base/status.h"
+#include "vtim/client/types.h"
+
+#if defined(VTIM_CLIENT_BUILDING)
+#define VTIM_CLIENT_API __attribute__((visibility("default")))
+#else
+#define VTIM_CLIENT_API
+#endif
+
+namespace vtim::client {
+
+struct ConnectOptions {
+  // Seconds to wait for the channel in Connect; a refused connection fails at once.
+  double connect_timeout_s = 10;
+  // Seconds every unary call may take (a step of a heavy vehicle on the CPU backend
+  // takes milliseconds; ReadRegion of a large box can take seconds).
+  double call_timeout_s = 30;
+  // TLS: the CA certificates that signed the server's certificate, as PEM text or a
+  // file that Connect reads. Neither: plaintext (loopback).
+  std::string ca_pem;
+  std::string ca_file;
+  // Sent as "authorization: Bearer TOKEN" with every call; TLS only. token_file: a
+  // file whose first line is the token (not visible in ps, unlike a command line).
+  std::string token;
+  std::string token_file;
+  // Mutual TLS, where the server asks for a client certificate (PEM text or files).
+  std::string client_cert_pem, client_key_pem;
+  std::string client_cert_file, client_key_file;
+};
+
+class Session;
+
+class VTIM_CLIENT_API Client {
+ public:
+  // Connects to HOST:PORT. Errors: InvalidArgument (an unreadable file, named; a token
+  // without TLS), IOError "cannot reach vtim-server at ADDRESS (UNAVAILABLE: ...)".
+  static StatusOr<std::unique_ptr<Client>> Connect(const std::string& address, const ConnectOptions& options = {});
+  ~Client();
+  Client(const Client&) = delete;
+  Client& operator=(const Client&) = delete;
+
+  StatusOr<std::vector<TerrainInfo>> ListTerrains();
+  StatusOr<TerrainInfo> GetTerrainInfo(const std::string& terrain);
+  // One batch of points (x and y of the same length, at most the server's limit).
+  // `fields`: QueryField bits, 0 for all.
+  Status Query(const std::string& terrain, const std::vector<double>& x, const std::vector<double>& y,
+               uint32_t fields, QueryResult* result);
+  StatusOr<Stats> GetStats();
+  // The soil state in `box`, one RegionTile per soil tile that has state.
+  StatusOr<std::vector<RegionTile>> ReadRegion(const std::string& terrain, const Extent& box,
+                                               uint32_t fields = kRegionAll);
+  // Returns when every step acknowledged before it is in the database; the step number.
+  StatusOr<uint64_t> Checkpoint();
+  // Snapshots of a terrain's soil state (docs/API.md, "Snapshots"); "pristine" is the
+  // terrain as imported.
+  Status CreateSnapshot(const std::string& terrain, const std::string& name);
+  StatusOr<std::vector<Snapshot>> ListSnapshots(const std::string& terrain);
+  Status ResetToSnapshot(const std::string& terrain, const std::string& name);
+
+  StatusOr<std::unique_ptr<Session>> OpenSession(const SessionOptions& options);
+
+  struct Channel;  // the gRPC channel and stub (internal)
+
+ private:
+  explicit Client(std::shared_ptr<Channel> channel);
+  std::shared_ptr<Channel> channel_;
+};
+
+class VTIM_CLIENT_API Session {
+ public:
+  // Ends the stream (if any) and closes the session when Close was not called; a
+  // failure there is dropped (call Close to see it).
+  ~Session();
+  Session(const Session&) = delete;
+  Session& operator=(const Session&) = delete;
+
+  const std::string& id() const { return id_; }
+  size_t wheel_count() const { return elements_.size(); }
+  // Tire elements per wheel.
+  const std::vector<uint32_t>& elements() const { return elements_; }
+
+  // One step of the session's wheels: `wheels` has one state per wheel, in the order
+  // of SessionOptions::wheels; dt in (0, 1] s. `sequence` is the simulator's own step
+  // number, echoed in result->sequence (docs/API.md, "StepWheels and StreamWheels").
+  // `result` is overwritten; its vectors keep their capacity from step to step.
+  Status Step(double dt, const std::vector<WheelState>& wheels, StepResult* result,
+              std::optional<uint64_t> sequence = std::nullopt);
+  // The same on the session's StreamWheels stream (opened by the first call; one
+  // request and one response per step, in order), for simulators at 1 kHz. A failed
+  // stream is ended; the next StreamStep opens a new one.
+  Status StreamStep(double dt, const std::vector<WheelState>& wheels, StepResult* result,
+                    std::optional<uint64_t> sequence = std::nullopt);
+  // The soil's response to the simulator's own contact patch (docs/API.md, "ApplyLoads").
+  Status ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, LoadsResult* result);
+  // Ends the stream and closes the session; the first failure is returned. Further
+  // calls on the session fail with FailedPrecondition.
+  Status Close();
+
+ private:
+  friend class Client;
+  struct Stream;
+  Session(std::shared_ptr<Client::Channel> channel, std::string id, std::vector<uint32_t> elements);
+  Status EndStream();
+
+  std::shared_ptr<Client::Channel> channel_;
+  std::string id_;
+  std::vector<uint32_t> elements_;
+  std::unique_ptr<Stream> stream_;
+  bool closed_ = false;
+};
+
+}  // namespace vtim::client
