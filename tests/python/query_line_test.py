@@ -1,23 +1,24 @@
 #!/usr/bin/python3
 """End-to-end test of the Python example client against a real vtim-server.
 
-Builds the demo terrain with vtim-import, starts vtim-server on a free loopback port,
+Installs the vtim package (clients/python) into a fresh virtual environment, builds
+the demo terrain with vtim-import, starts vtim-server on a free loopback port,
 runs tools/python/vtim_query_line.py along a line clear of the NURBS patches, checks
 every printed height against the demo's formula and the RCI against its gradient,
 then stops the server with SIGTERM and expects a clean exit. Then the same against a
 server with TLS and tokens (certificates made here with the openssl command): the
 example with --ca and --token-file gets the same rows, without a token it fails with
-UNAUTHENTICATED.
+UNAUTHENTICATED. Run by /usr/bin/python3, which lacks the package, the example
+fails and names the package to install (it has no path to build/python any more).
 """
 import argparse
 import math
 import os
-import re
-import signal
 import subprocess
 import sys
 import tempfile
-import time
+
+from vtim_test_support import make_certificates, make_venv, start_server, stop_server
 
 
 def demo_height(x, y):
@@ -26,10 +27,9 @@ def demo_height(x, y):
             + 1.5 * math.sin(2 * math.pi * (x + y) / 90.0) + 0.01 * x)
 
 
-def check_reflection(stubs, port):
+def check_reflection(port):
     """Server reflection (grpc.reflection.v1alpha, the one gRPC 1.51 serves) lists the
     vtim service. The request is ServerReflectionRequest{list_services: ""}, field 7."""
-    sys.path.insert(0, stubs)
     import grpc
     channel = grpc.insecure_channel(f"127.0.0.1:{port}")
     call = channel.stream_stream("/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
@@ -43,32 +43,9 @@ def check_reflection(stubs, port):
     return []
 
 
-def start_server(bin_dir, db, extra):
-    """vtim-server on a free loopback port; returns (process, port)."""
-    server = subprocess.Popen([os.path.join(bin_dir, "vtim-server"), "--db", db, "--listen", "127.0.0.1:0"] + extra,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    deadline = time.time() + 30
-    while time.time() < deadline:
-        line = server.stdout.readline()
-        if not line:
-            break
-        m = re.search(r"listening on 127\.0\.0\.1:(\d+)", line)
-        if m:
-            return server, int(m.group(1))
-    server.kill()
-    sys.exit("the server did not say where it listens")
-
-
-def stop_server(server, failures):
-    server.send_signal(signal.SIGTERM)
-    code = server.wait(timeout=30)
-    if code != 0:
-        failures.append(f"the server exited with {code} after SIGTERM")
-
-
-def run_example(a, port, extra):
-    return subprocess.run([sys.executable, a.example, "--target", f"127.0.0.1:{port}", "--terrain", "demo",
-                           "--from", "5", "60", "--to", "395", "80", "--points", "14", "--stubs", a.stubs] + extra,
+def run_example(a, python, port, extra):
+    return subprocess.run([python, a.example, "--target", f"127.0.0.1:{port}", "--terrain", "demo",
+                           "--from", "5", "60", "--to", "395", "80", "--points", "14"] + extra,
                           capture_output=True, text=True, timeout=60)
 
 
@@ -89,38 +66,29 @@ def check_rows(out, failures):
             failures.append(f"height change at ({x}, {y}) is {dh} on untouched soil")
 
 
-def make_certificates(tmp):
-    """A CA and a server certificate for 127.0.0.1 (EC P-256, one day)."""
-    key = ["-newkey", "ec", "-pkeyopt", "ec_paramgen_curve:prime256v1", "-noenc"]
-    p = lambda name: os.path.join(tmp, name)
-    with open(p("server.ext"), "w") as f:
-        f.write("subjectAltName=IP:127.0.0.1,DNS:localhost\n")
-    for command in (
-            ["req", "-x509"] + key + ["-keyout", p("ca.key"), "-out", p("ca.pem"), "-days", "1", "-subj", "/CN=ca"],
-            ["req"] + key + ["-keyout", p("server.key"), "-out", p("server.csr"), "-subj", "/CN=localhost"],
-            ["x509", "-req", "-in", p("server.csr"), "-CA", p("ca.pem"), "-CAkey", p("ca.key"), "-CAcreateserial",
-             "-out", p("server.pem"), "-days", "1", "-extfile", p("server.ext")]):
-        subprocess.run(["openssl"] + command, check=True, capture_output=True)
-
-
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--bin", required=True)
-    p.add_argument("--stubs", required=True)
+    p.add_argument("--package", required=True, help="clients/python")
     p.add_argument("--example", required=True)
     a = p.parse_args()
     failures = []
     with tempfile.TemporaryDirectory() as tmp:
+        python = make_venv(tmp, a.package)
         db = os.path.join(tmp, "demo.sqlite")
         subprocess.run([os.path.join(a.bin, "vtim-import"), "demo", "--db", db], check=True)
         server, port = start_server(a.bin, db, [])
         try:
-            out = run_example(a, port, [])
+            out = run_example(a, python, port, [])
             if out.returncode != 0:
                 sys.exit(f"the example failed: {out.stderr}")
             check_rows(out, failures)
             print(out.stdout)
-            failures += check_reflection(a.stubs, port)
+            failures += check_reflection(port)
+            # No path hack to build/python: without the package the example says what to install.
+            out = run_example(a, "/usr/bin/python3", port, [])
+            if out.returncode == 0 or "pip install ./clients/python" not in out.stderr or "Traceback" in out.stderr:
+                failures.append(f"without the vtim package the example did not ask for it: {out.stdout}{out.stderr}")
             stop_server(server, failures)
         finally:
             if server.poll() is None:
@@ -137,15 +105,15 @@ def main():
                                                 os.path.join(tmp, "tokens.txt")])
         try:
             ca = ["--ca", os.path.join(tmp, "ca.pem")]
-            out = run_example(a, port, ca + ["--token-file", os.path.join(tmp, "my-token.txt")])
+            out = run_example(a, python, port, ca + ["--token-file", os.path.join(tmp, "my-token.txt")])
             if out.returncode != 0:
                 failures.append(f"the example with --ca and --token-file failed: {out.stderr}")
             else:
                 check_rows(out, failures)
-            out = run_example(a, port, ca + ["--token", token])
+            out = run_example(a, python, port, ca + ["--token", token])
             if out.returncode != 0:
                 failures.append(f"the example with --ca and --token failed: {out.stderr}")
-            out = run_example(a, port, ca)
+            out = run_example(a, python, port, ca)
             if out.returncode == 0 or "UNAUTHENTICATED" not in out.stderr:
                 failures.append(f"the example without a token did not fail with UNAUTHENTICATED: {out.stderr}")
             stop_server(server, failures)

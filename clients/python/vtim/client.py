@@ -1,0 +1,463 @@
+"""A typed wrapper over the vtim.v1 gRPC stubs: the same operations as the C++
+libvtim_client (connect, list terrains, batched queries, sessions with wheels and tires,
+unary and streamed steps, surface loads, regions, close).
+
+Arrays: where numpy is importable, per-point and per-wheel results are numpy arrays and
+inputs may be arrays (an (n, 13) array of wheel states, an (n, k) array of loads);
+without numpy they are lists. Every failed call raises VtimError with the gRPC code
+and the server's message. Units are SI, world frame (x east, y north, z up).
+
+Thread safety: a Client may be shared by threads (gRPC channels are); a Session
+belongs to one simulation loop.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import queue
+from typing import Any, Iterable, List, Optional, Sequence, Tuple, Union
+
+import grpc
+
+from .v1 import terrain_pb2 as pb
+from .v1 import terrain_pb2_grpc
+
+try:
+    import numpy as np
+except ImportError:  # the wrapper works on lists without numpy
+    np = None
+
+MAX_RECEIVE_BYTES = 64 << 20  # a ReadRegion tile or a 100,000-point Query fits
+
+
+class VtimError(Exception):
+    """A failed call: `call` ("Query"), `code` (the gRPC code's name, "OUT_OF_RANGE"),
+    `details` (the server's message, which names the field and its bound)."""
+
+    def __init__(self, call: str, code: str, details: str):
+        super().__init__(f"{call}: {code}: {details}")
+        self.call, self.code, self.details = call, code, details
+
+
+def _invoke(call: str, fn, *args, **kwargs):
+    try:
+        return fn(*args, **kwargs)
+    except grpc.RpcError as e:
+        raise VtimError(call, e.code().name, e.details()) from None
+
+
+class Query(enum.IntFlag):
+    """Fields of Client.query (0: all)."""
+    ALL = 0
+    HEIGHT = 1
+    UNDISTURBED_HEIGHT = 2
+    HEIGHT_CHANGE = 4
+    NORMAL = 8
+    RCI = 16
+    USCS = 32
+
+
+class Region(enum.IntFlag):
+    """Fields of Client.read_region (0: all)."""
+    ALL = 0
+    HEIGHT_CHANGE = 1
+    BERM = 2
+    ENERGY = 4
+    DENSITY = 8
+
+
+@dataclasses.dataclass
+class Tire:
+    """A tire: a preset ("paper", "passenger-car"), non-zero fields overriding it; or
+    preset "" and every field (docs/API.md, "TireSpec and presets")."""
+    preset: str = "paper"
+    radius: float = 0.0                      # m
+    width: float = 0.0                       # m
+    rings: int = 0                           # elements across the width
+    elements: int = 0                        # around each ring
+    radial_stiffness: float = 0.0            # N/m per element
+    interradial_stiffness: float = 0.0       # N/m
+    radial_damping: float = 0.0              # N s/m
+    tread_tangential_stiffness: float = 0.0  # N/m per element (0: no tread masses)
+    tread_lateral_stiffness: float = 0.0     # N/m per element
+
+
+@dataclasses.dataclass
+class Wheel:
+    tire: Tire = dataclasses.field(default_factory=Tire)
+    name: str = ""
+
+
+WHEEL_STATE_COLUMNS = ("x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz")
+
+
+@dataclasses.dataclass
+class WheelState:
+    """A wheel for one step: centre (m), orientation wheel -> world (unit quaternion; the
+    wheel frame has x forward, y along the axle, z up), velocity (m/s), angular velocity
+    (rad/s, world frame). As an array row: WHEEL_STATE_COLUMNS."""
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    qw: float = 1.0
+    qx: float = 0.0
+    qy: float = 0.0
+    qz: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    vz: float = 0.0
+    wx: float = 0.0
+    wy: float = 0.0
+    wz: float = 0.0
+
+
+# The columns of a load array, in this order (an array may stop after any column: an
+# (n, 4) array gives x, y, fz and area). Note: area comes before fx, unlike the proto.
+SURFACE_LOAD_COLUMNS = ("x", "y", "fz", "area", "fx", "fy", "shear_x", "shear_y", "slip_x", "slip_y",
+                        "bulldoze_x", "bulldoze_y")
+
+
+@dataclasses.dataclass
+class SurfaceLoad:
+    """A surface load (docs/MODEL.md): position (m), fz (N, >= 0, down), area (m^2,
+    (0, 1]), tangential force on the soil (N), the contact's Janosi shear displacement,
+    its slip this step and its sideways motion in its rut this step (m)."""
+    x: float = 0.0
+    y: float = 0.0
+    fz: float = 0.0
+    area: float = 0.0
+    fx: float = 0.0
+    fy: float = 0.0
+    shear_x: float = 0.0
+    shear_y: float = 0.0
+    slip_x: float = 0.0
+    slip_y: float = 0.0
+    bulldoze_x: float = 0.0
+    bulldoze_y: float = 0.0
+
+
+Array = Any  # a numpy array where numpy is installed, else a list
+
+
+def _array(values: Iterable[float], dtype: str = "float64") -> Array:
+    return np.asarray(list(values), dtype=dtype) if np is not None else list(values)
+
+
+def _rows(values, columns: Sequence[str], kind) -> List[dict]:
+    """Dataclass objects, or rows of an array-like, as dicts of the message's fields."""
+    out = []
+    for i, v in enumerate(values):
+        if isinstance(v, kind):
+            out.append(dataclasses.asdict(v))
+            continue
+        row = [float(c) for c in v]
+        if len(row) > len(columns):
+            raise ValueError(f"row {i} has {len(row)} columns; at most {len(columns)} ({', '.join(columns)})")
+        out.append(dict(zip(columns, row)))
+    return out
+
+
+@dataclasses.dataclass
+class QueryResult:
+    """One entry per point for every field asked for; the others are empty."""
+    height: Array                # m, deformed
+    undisturbed_height: Array    # m
+    height_change: Array         # m, negative in a rut
+    normal: Array                # (n, 3) unit upward normals (a list of triples without numpy)
+    rci: Array                   # Rating Cone Index
+    uscs: List[str]              # "CL", "SM", ...
+
+
+@dataclasses.dataclass
+class StepResult:
+    step: int                    # the server's order of soil steps
+    sequence: int                # the request's sequence, echoed
+    force: Array                 # (wheels, 3) spindle force on each wheel, world frame, N
+    moment: Array                # (wheels, 3) about each wheel centre, N m
+    sinkage: Array               # m, deepest rut under each wheel's contacts
+    contact_area: Array          # m^2
+    slip_velocity: Array         # m/s
+    wheel_energy: Array          # J spent on the soil this step, per wheel
+    contacts: Array              # tire elements in contact, per wheel
+    energy: float                # J, all wheels
+    power: float                 # W
+
+
+@dataclasses.dataclass
+class LoadsResult:
+    step: int
+    sinkage: Array               # m per load: rut depth of the column under it after the step
+    vertical_energy: Array       # J per load (compaction)
+    horizontal_energy: Array     # J per load (shear and bulldozing)
+    shear_force: Array           # N per load: Janosi shear resistance tau A
+    bulldozing_force: Array      # N per load
+    total_vertical_energy: float
+    total_horizontal_energy: float
+    power: float                 # W
+    compacted_volume: float      # m^3
+    bulldozed_volume: float      # m^3
+    max_sinkage: float           # m
+    max_stress: float            # Pa
+
+
+@dataclasses.dataclass
+class RegionTile:
+    """One soil tile's columns inside the box: column (i, j) is centred at
+    (x0 + i spacing, y0 + j spacing). With numpy the fields are arrays of shape
+    (columns_y, columns_x), density (columns_y, columns_x, layers); flat lists without."""
+    tx: int
+    ty: int
+    x0: float
+    y0: float
+    spacing: float
+    columns_x: int
+    columns_y: int
+    layers: int
+    height_change: Array
+    berm: Array
+    energy: Array
+    density: Array
+
+
+def _grid(values, shape) -> Array:
+    if np is None:
+        return list(values)
+    a = np.asarray(values, dtype="float32")
+    return a.reshape(shape) if a.size else a
+
+
+def _triples(a, b, c) -> Array:
+    if np is not None:
+        return np.column_stack([_array(a), _array(b), _array(c)]) if len(a) else np.zeros((0, 3))
+    return [(x, y, z) for x, y, z in zip(a, b, c)]
+
+
+def _read(what: str, path: Optional[str], binary: bool) -> Optional[Union[str, bytes]]:
+    if path is None:
+        return None
+    try:
+        with open(path, "rb" if binary else "r") as f:
+            data = f.read() if binary else f.readline().strip()
+    except OSError as e:
+        raise ValueError(f"{what} {path}: {e.strerror}") from None
+    if not data:
+        raise ValueError(f"{what} {path}: the file is empty")
+    return data
+
+
+class Client:
+    """One channel to a vtim server. Use connect()."""
+
+    def __init__(self, channel: grpc.Channel, timeout: float):
+        self._channel = channel
+        self.stub = terrain_pb2_grpc.TerrainStub(channel)  # the raw stub, for calls the wrapper lacks
+        self.timeout = timeout                              # s per unary call
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._channel.close()
+
+    def list_terrains(self) -> List[pb.TerrainInfo]:
+        return list(_invoke("ListTerrains", self.stub.ListTerrains, pb.ListTerrainsRequest(),
+                            timeout=self.timeout).terrains)
+
+    def terrain_info(self, terrain: str) -> pb.TerrainInfo:
+        return _invoke("GetTerrainInfo", self.stub.GetTerrainInfo, pb.GetTerrainInfoRequest(terrain=terrain),
+                       timeout=self.timeout)
+
+    def query(self, terrain: str, x: Iterable[float], y: Iterable[float], fields: int = Query.ALL) -> QueryResult:
+        """One batch of points (x and y of the same length)."""
+        r = _invoke("Query", self.stub.Query, pb.QueryRequest(terrain=terrain, x=[float(v) for v in x],
+                                                             y=[float(v) for v in y], fields=int(fields)),
+                    timeout=self.timeout)
+        uscs = ["" if c == pb.USCS_UNSPECIFIED else pb.UscsClass.Name(c)[5:] for c in r.uscs]
+        return QueryResult(_array(r.height), _array(r.undisturbed_height), _array(r.height_change),
+                           _triples(r.normal_x, r.normal_y, r.normal_z), _array(r.rci), uscs)
+
+    def stats(self) -> pb.Stats:
+        return _invoke("GetStats", self.stub.GetStats, pb.GetStatsRequest(), timeout=self.timeout)
+
+    def read_region(self, terrain: str, box: Tuple[float, float, float, float],
+                    fields: int = Region.ALL) -> List[RegionTile]:
+        """The soil state in box = (min_x, min_y, max_x, max_y), one tile per soil tile with state."""
+        min_x, min_y, max_x, max_y = (float(v) for v in box)
+        req = pb.ReadRegionRequest(terrain=terrain, fields=int(fields),
+                                   box=pb.Extent(min_x=min_x, min_y=min_y, max_x=max_x, max_y=max_y))
+        tiles = _invoke("ReadRegion", lambda: list(self.stub.ReadRegion(req, timeout=self.timeout)))
+        out = []
+        for t in tiles:
+            cols = (t.columns_y, t.columns_x)
+            out.append(RegionTile(t.tx, t.ty, t.x0, t.y0, t.spacing, t.columns_x, t.columns_y, t.layers,
+                                  _grid(t.height_change, cols), _grid(t.berm, cols), _grid(t.energy, cols),
+                                  _grid(t.density, cols + (t.layers,))))
+        return out
+
+    def checkpoint(self) -> int:
+        """Returns when every step acknowledged before is durable; its step number."""
+        return _invoke("Checkpoint", self.stub.Checkpoint, pb.CheckpointRequest(), timeout=self.timeout).step
+
+    def create_snapshot(self, terrain: str, name: str) -> None:
+        """Names the soil state after every step acknowledged before (docs/API.md, "Snapshots")."""
+        _invoke("CreateSnapshot", self.stub.CreateSnapshot, pb.CreateSnapshotRequest(terrain=terrain, name=name),
+                timeout=self.timeout)
+
+    def list_snapshots(self, terrain: str) -> List[pb.Snapshot]:
+        return list(_invoke("ListSnapshots", self.stub.ListSnapshots, pb.ListSnapshotsRequest(terrain=terrain),
+                            timeout=self.timeout).snapshots)
+
+    def reset_to_snapshot(self, terrain: str, name: str) -> None:
+        """Makes a snapshot's state ("pristine": as imported) the present one for every client."""
+        _invoke("ResetToSnapshot", self.stub.ResetToSnapshot, pb.ResetToSnapshotRequest(terrain=terrain, name=name),
+                timeout=self.timeout)
+
+    def open_session(self, terrain: str, wheels: Sequence[Union[Wheel, Tire]] = (), name: str = "",
+                     idle_timeout_s: float = 0.0) -> "Session":
+        """A vehicle on `terrain`: its wheels (Wheel, or a Tire for an unnamed wheel), or
+        none for a session that only applies loads."""
+        specs = []
+        for w in wheels:
+            w = w if isinstance(w, Wheel) else Wheel(tire=w)
+            specs.append(pb.WheelSpec(name=w.name, tire=pb.TireSpec(**dataclasses.asdict(w.tire))))
+        r = _invoke("OpenSession", self.stub.OpenSession,
+                    pb.OpenSessionRequest(name=name, terrain=terrain, wheels=specs, idle_timeout_s=idle_timeout_s),
+                    timeout=self.timeout)
+        return Session(self, r.session, list(r.elements))
+
+
+class _Stream:
+    """One StreamWheels call: one request in, one response out, in order."""
+
+    def __init__(self, stub):
+        self._requests: "queue.Queue" = queue.Queue()
+        self._responses = stub.StreamWheels(iter(self._requests.get, None))
+
+    def step(self, request: pb.StepWheelsRequest) -> pb.StepWheelsResponse:
+        self._requests.put(request)
+        try:
+            return next(self._responses)
+        except StopIteration:
+            raise VtimError("StreamWheels", "UNAVAILABLE", "the server ended the stream") from None
+        except grpc.RpcError as e:
+            raise VtimError("StreamWheels", e.code().name, e.details()) from None
+
+    def close(self) -> None:
+        self._requests.put(None)
+        try:
+            for _ in self._responses:
+                pass
+        except grpc.RpcError as e:
+            raise VtimError("StreamWheels", e.code().name, e.details()) from None
+
+
+class Session:
+    """One vehicle's wheels on one terrain. Use Client.open_session; closes on `with` exit."""
+
+    def __init__(self, client: Client, session_id: str, elements: List[int]):
+        self._client = client
+        self.id = session_id
+        self.elements = elements  # tire elements per wheel
+        self._stream: Optional[_Stream] = None
+        self._closed = False
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if not self._closed:
+            self.close()
+
+    def _request(self, dt: float, wheels, sequence: Optional[int]) -> pb.StepWheelsRequest:
+        if self._closed:
+            raise VtimError("StepWheels", "FAILED_PRECONDITION", "the session is closed")
+        states = [pb.WheelState(**r) for r in _rows(wheels, WHEEL_STATE_COLUMNS, WheelState)]
+        return pb.StepWheelsRequest(session=self.id, dt=float(dt), wheels=states, sequence=sequence or 0)
+
+    @staticmethod
+    def _result(r: pb.StepWheelsResponse) -> StepResult:
+        w = r.wheels
+        return StepResult(r.step, r.sequence, _triples([o.fx for o in w], [o.fy for o in w], [o.fz for o in w]),
+                          _triples([o.mx for o in w], [o.my for o in w], [o.mz for o in w]),
+                          _array(o.sinkage for o in w), _array(o.contact_area for o in w),
+                          _array(o.slip_velocity for o in w), _array(o.energy for o in w),
+                          _array((o.contacts for o in w), "int64"), r.energy, r.power)
+
+    def step(self, dt: float, wheels, sequence: Optional[int] = None) -> StepResult:
+        """One step (unary): `wheels` one WheelState per wheel, in the session's order, or
+        an (n, 13) array (WHEEL_STATE_COLUMNS); dt in (0, 1] s; `sequence` the
+        simulator's own step number, echoed back."""
+        req = self._request(dt, wheels, sequence)
+        return self._result(_invoke("StepWheels", self._client.stub.StepWheels, req, timeout=self._client.timeout))
+
+    def stream_step(self, dt: float, wheels, sequence: Optional[int] = None) -> StepResult:
+        """The same on the session's stream (opened by the first call), for 1 kHz loops."""
+        req = self._request(dt, wheels, sequence)
+        if self._stream is None:
+            self._stream = _Stream(self._client.stub)
+        try:
+            return self._result(self._stream.step(req))
+        except VtimError:
+            self._stream = None
+            raise
+
+    def apply_loads(self, dt: float, loads) -> LoadsResult:
+        """The soil's answer to the simulator's own contact patch: `loads` SurfaceLoad
+        objects or an (n, k) array (SURFACE_LOAD_COLUMNS, the first k)."""
+        if self._closed:
+            raise VtimError("ApplyLoads", "FAILED_PRECONDITION", "the session is closed")
+        msgs = [pb.SurfaceLoad(**r) for r in _rows(loads, SURFACE_LOAD_COLUMNS, SurfaceLoad)]
+        r = _invoke("ApplyLoads", self._client.stub.ApplyLoads,
+                    pb.ApplyLoadsRequest(session=self.id, dt=float(dt), loads=msgs), timeout=self._client.timeout)
+        lo = r.loads
+        return LoadsResult(r.step, _array(o.sinkage for o in lo), _array(o.vertical_energy for o in lo),
+                           _array(o.horizontal_energy for o in lo), _array(o.shear_force for o in lo),
+                           _array(o.bulldozing_force for o in lo), r.vertical_energy, r.horizontal_energy, r.power,
+                           r.compacted_volume, r.bulldozed_volume, r.max_sinkage, r.max_stress)
+
+    def close(self) -> None:
+        """Ends the stream (if any) and closes the session."""
+        if self._closed:
+            raise VtimError("CloseSession", "FAILED_PRECONDITION", "the session is closed")
+        self._closed = True
+        stream, self._stream = self._stream, None
+        try:
+            if stream is not None:
+                stream.close()
+        finally:
+            _invoke("CloseSession", self._client.stub.CloseSession, pb.CloseSessionRequest(session=self.id),
+                    timeout=self._client.timeout)
+
+
+def connect(address: str, *, ca_file: Optional[str] = None, ca_pem: Optional[bytes] = None,
+            token: Optional[str] = None, token_file: Optional[str] = None,
+            client_cert_file: Optional[str] = None, client_key_file: Optional[str] = None,
+            timeout: float = 30.0, connect_timeout: float = 10.0) -> Client:
+    """Connects to HOST:PORT: plaintext, or TLS with the CA (ca_file or ca_pem) and a
+    bearer token (token, or the first line of token_file; sent over TLS only).
+    Raises ValueError for an unreadable file (named) or a token without TLS, and
+    VtimError("Connect", "UNAVAILABLE", ...) when the server cannot be reached."""
+    ca = ca_pem if ca_pem is not None else _read("ca_file", ca_file, True)
+    token = token if token is not None else _read("token_file", token_file, False)
+    cert = _read("client_cert_file", client_cert_file, True)
+    key = _read("client_key_file", client_key_file, True)
+    if token and ca is None:
+        raise ValueError("a token needs TLS (ca_file or ca_pem): tokens are never sent in plaintext")
+    options = [("grpc.max_receive_message_length", MAX_RECEIVE_BYTES)]
+    if ca is not None:
+        credentials = grpc.ssl_channel_credentials(root_certificates=ca, private_key=key, certificate_chain=cert)
+        if token:
+            credentials = grpc.composite_channel_credentials(credentials, grpc.access_token_call_credentials(token))
+        channel = grpc.secure_channel(address, credentials, options=options)
+    else:
+        channel = grpc.insecure_channel(address, options=options)
+    try:
+        grpc.channel_ready_future(channel).result(timeout=connect_timeout)
+    except grpc.FutureTimeoutError:
+        channel.close()
+        raise VtimError("Connect", "UNAVAILABLE", f"cannot reach vtim-server at {address} within {connect_timeout:g} s; "
+                        f"is it running there, and does it serve {'TLS' if ca is not None else 'plaintext'}?") from None
+    return Client(channel, timeout)
