@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
   vc::StepResult r;
   double support = 0;  // mean of fz - damper force over the last 0.2 s: the weight, once settled
   for (uint64_t k = 0; k < 1000; ++k) {
-    if (vtim::Status s = (*session)->StreamStep(kDt, wheel, &r, k); !s.ok()) return Fail(s);
+    if (vtim::Status s = (*session)->StreamStep(kDt, wheel, &r); !s.ok()) return Fail(s);
     const double lift = r.wheels[0].fz - kDamping * wheel[0].vz;  // N, up
     wheel[0].vz += (lift / kMass - kGravity) * kDt;                // semi-implicit Euler
     wheel[0].z += wheel[0].vz * kDt;

@@ -7,9 +7,11 @@
 
 #include <cmath>
 #include <fstream>
+#include <thread>
 
 #include "support/demo_database.h"
 #include "support/process.h"
+#include "support/tcp_proxy.h"
 #include "support/temp_dir.h"
 #include "vtim/client/client.h"
 
@@ -123,14 +125,77 @@ TEST_F(ClientTest, StepsUnaryAndStreamedEchoingTheSequence) {
     EXPECT_EQ(r.step, first + (k - 7));  // the only client: one soil step per request, in order
     EXPECT_GT(r.wheels[0].fz, 1000);
   }
-  // Without a sequence, 0 goes out and comes back.
+  // Without a sequence, the session numbers on from the last one sent.
   s = session.Step(0.02, wheel, &r);
   ASSERT_TRUE(s.ok()) << s.ToString();
-  EXPECT_EQ(r.sequence, 0u);
+  EXPECT_EQ(r.sequence, 11u);
   EXPECT_EQ(OpenSessions(), 1u);
   s = session.Close();
   EXPECT_TRUE(s.ok()) << s.ToString();
   EXPECT_EQ(OpenSessions(), 0u);
+}
+
+// A step with no sequence given is numbered 1, 2, 3, ... in its session, unary and
+// streamed alike, and each session counts on its own.
+TEST_F(ClientTest, StepsAreNumberedFromOneInEachSession) {
+  StatusOr<std::unique_ptr<vc::Session>> a = client_->OpenSession(OneCoarseWheel());
+  StatusOr<std::unique_ptr<vc::Session>> b = client_->OpenSession(OneCoarseWheel());
+  ASSERT_TRUE(a.ok() && b.ok());
+  std::vector<vc::WheelState> wheel(1);
+  wheel[0].x = 60, wheel[0].y = 40, wheel[0].z = 200;  // in the air: a cheap step
+  vc::StepResult r;
+  for (uint64_t k = 1; k <= 4; ++k) {
+    Status s = (k % 2) ? (*a)->Step(0.02, wheel, &r) : (*a)->StreamStep(0.02, wheel, &r);
+    ASSERT_TRUE(s.ok()) << s.ToString();
+    EXPECT_EQ(r.sequence, k);
+  }
+  ASSERT_TRUE((*b)->Step(0.02, wheel, &r).ok());
+  EXPECT_EQ(r.sequence, 1u);
+}
+
+// The connection drops under a session (a proxy between client and server cuts every
+// connection and refuses new ones for a while): the step fails UNAVAILABLE, is sent
+// again with the same sequence once the server is reachable, and the server applies
+// it once; with no retries allowed the same cut is an error.
+TEST_F(ClientTest, AStepAfterUnavailableIsRetriedWithTheSameSequence) {
+  const std::string address = server_->address();
+  testing::TcpProxy proxy(std::stoi(address.substr(address.rfind(':') + 1)));
+  ASSERT_NE(proxy.port(), 0);
+  for (int retries : {3, 0}) {
+    vc::ConnectOptions o;
+    o.step_retries = retries;
+    o.retry_backoff_s = 0.3;  // longer than the cut below
+    StatusOr<std::unique_ptr<vc::Client>> c = vc::Client::Connect(proxy.address(), o);
+    ASSERT_TRUE(c.ok()) << c.status().ToString();
+    StatusOr<std::unique_ptr<vc::Session>> opened = (*c)->OpenSession(OneCoarseWheel());
+    ASSERT_TRUE(opened.ok()) << opened.status().ToString();
+    vc::Session& session = **opened;
+    std::vector<vc::WheelState> wheel(1);
+    wheel[0].x = 60, wheel[0].y = 40, wheel[0].z = 200;
+    vc::StepResult r;
+    ASSERT_TRUE(session.Step(0.02, wheel, &r).ok());
+    ASSERT_TRUE(session.StreamStep(0.02, wheel, &r).ok());
+    const uint64_t steps_before = client_->GetStats()->steps;
+    for (bool stream : {false, true}) {
+      proxy.Cut();
+      std::thread restore([&] {
+        std::this_thread::sleep_for(std::chrono::milliseconds(150));
+        proxy.Restore();
+      });
+      Status s = stream ? session.StreamStep(0.02, wheel, &r) : session.Step(0.02, wheel, &r);
+      restore.join();
+      if (retries == 0) {
+        EXPECT_EQ(s.code(), Status::Code::kIOError) << s.ToString();
+        EXPECT_NE(s.message().find("UNAVAILABLE"), std::string::npos) << s.ToString();
+        continue;
+      }
+      ASSERT_TRUE(s.ok()) << s.ToString();
+      EXPECT_EQ(r.sequence, stream ? 4u : 3u);
+    }
+    if (retries == 0) continue;
+    EXPECT_EQ(client_->GetStats()->steps, steps_before + 2);  // each retried step applied once
+    EXPECT_TRUE(session.Close().ok());
+  }
 }
 
 TEST_F(ClientTest, AppliedLoadsLeaveARutThatQueryAndReadRegionSee) {

@@ -74,9 +74,43 @@ def inside(address, failures):
             check(r.sequence == k and r.step == first + k - 7, f"stream step {k}: sequence {r.sequence}, step {r.step}")
             check(r.force[0, 2] > 1000, f"stream step {k}: fz {r.force[0, 2]}")
         r = session.step(0.02, [vtim.WheelState(x=60.05, y=40.0, z=ground + 0.4572 - 0.03, vx=0.5, wy=0.5 / 0.43)])
-        check(r.sequence == 0 and r.force[0, 2] > 1000, "a step of WheelState objects without a sequence")
+        check(r.sequence == 11 and r.force[0, 2] > 1000,
+              f"a step of WheelState objects without a sequence: sequence {r.sequence} (not 11, one after the last)")
         check(client.stats().sessions == 1, "the session is not counted open")
     check(client.stats().sessions == 0, "leaving `with` did not close the session")
+
+    # Steps without a sequence are numbered 1, 2, 3, ... in each session.
+    air = np.array([[60.0, 40.0, 200.0, 1.0] + [0.0] * 9])
+    with client.open_session("demo", wheels=[tire]) as a, client.open_session("demo", wheels=[tire]) as b:
+        got = [a.step(0.02, air).sequence, a.stream_step(0.02, air).sequence, a.step(0.02, air).sequence,
+               b.step(0.02, air).sequence]
+        check(got == [1, 2, 3, 1], f"sequences without one given: {got} (not [1, 2, 3, 1])")
+
+    # The connection cut under a session (a proxy refuses connections for 150 ms): the
+    # step is sent again with the same sequence and applied once; without retries it fails.
+    from vtim_test_support import TcpProxy
+    import threading
+    proxy = TcpProxy(int(address.rsplit(":", 1)[1]))
+    for retries in (3, 0):
+        via = vtim.connect(f"127.0.0.1:{proxy.port}", step_retries=retries, retry_backoff=0.3)
+        with via.open_session("demo", wheels=[tire]) as s:
+            s.step(0.02, air)
+            s.stream_step(0.02, air)
+            before = client.stats().steps
+            for stream in (False, True):
+                proxy.cut()
+                timer = threading.Timer(0.15, proxy.restore)
+                timer.start()
+                try:
+                    r = (s.stream_step if stream else s.step)(0.02, air)
+                    check(retries > 0 and r.sequence == (4 if stream else 3),
+                          f"retries {retries}, stream {stream}: answered sequence {r.sequence}")
+                except vtim.VtimError as e:
+                    check(retries == 0 and e.code == "UNAVAILABLE", f"retries {retries}, stream {stream}: {e}")
+                timer.join()
+            if retries:
+                check(client.stats().steps == before + 2, f"{client.stats().steps - before} steps for 2 retried ones")
+        via.close()
 
     # Loads: an (n, 4) array x, y, fz, area; the rut seen by query and read_region.
     plate = client.open_session("demo", name="plate")
@@ -191,7 +225,8 @@ def main():
         try:
             for extra in ([], ["--without-numpy"]):
                 out = subprocess.run([python, os.path.abspath(__file__), "--inside", f"127.0.0.1:{port}"] + extra,
-                                     capture_output=True, text=True, timeout=240)
+                                     capture_output=True, text=True, timeout=240,
+                                     env=dict(os.environ, PYTHONPATH=os.path.dirname(os.path.abspath(__file__))))
                 if out.returncode != 0:
                     failures.append(f"checks {extra}: {out.stdout}{out.stderr}")
             stop_server(server, failures)

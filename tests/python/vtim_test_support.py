@@ -66,3 +66,74 @@ def make_venv(tmp, package_dir):
     if out.returncode != 0:
         sys.exit(f"pip install {package_dir} failed:\n{out.stdout}\n{out.stderr}")
     return python
+
+
+class TcpProxy:
+    """A loopback TCP proxy to 127.0.0.1:target_port on a port of its own (.port): cut()
+    closes every connection and refuses new ones, restore() listens on the same port
+    again. Shows what a client does when the network fails under it."""
+
+    def __init__(self, target_port):
+        import socket
+        import threading
+        self._socket, self._threading = socket, threading
+        self._target = target_port
+        self._lock = threading.Lock()
+        self._conns = []
+        self.port = 0
+        self._listen()
+
+    def _listen(self):
+        s = self._socket.socket()
+        s.setsockopt(self._socket.SOL_SOCKET, self._socket.SO_REUSEADDR, 1)
+        s.bind(("127.0.0.1", self.port))
+        s.listen(16)
+        self.port = s.getsockname()[1]
+        self._listener = s
+        self._threading.Thread(target=self._accept, args=(s,), daemon=True).start()
+
+    def _accept(self, listener):
+        while True:
+            try:
+                c, _ = listener.accept()
+            except OSError:
+                return  # cut
+            try:
+                t = self._socket.create_connection(("127.0.0.1", self._target))
+            except OSError:
+                c.close()
+                continue
+            with self._lock:
+                self._conns += [c, t]
+            for a, b in ((c, t), (t, c)):
+                self._threading.Thread(target=self._pump, args=(a, b), daemon=True).start()
+
+    @staticmethod
+    def _pump(a, b):
+        try:
+            while True:
+                data = a.recv(65536)
+                if not data:
+                    break
+                b.sendall(data)
+        except OSError:
+            pass
+        for s in (a, b):
+            try:
+                s.shutdown(2)
+            except OSError:
+                pass
+
+    def cut(self):
+        with self._lock:
+            self._listener.close()
+            for s in self._conns:
+                try:
+                    s.shutdown(2)
+                except OSError:
+                    pass
+                s.close()
+            self._conns = []
+
+    def restore(self):
+        self._listen()

@@ -310,7 +310,7 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
       poses[i] = vehicle.Pose(i);
       states[i] = ToState(poses[i]);
     }
-    failure = o.unary ? session.Step(o.dt, states, &response, k) : session.StreamStep(o.dt, states, &response, k);
+    failure = o.unary ? session.Step(o.dt, states, &response) : session.StreamStep(o.dt, states, &response);
     if (!failure.ok()) {
       sum->ended_by = "a server error";
       break;

@@ -16,6 +16,8 @@ struct Client::Channel {
   std::shared_ptr<grpc::Channel> channel;
   std::unique_ptr<v1::Terrain::Stub> stub;
   double call_timeout_s = 30;
+  int step_retries = 3;
+  double retry_backoff_s = 0.1;
 
   // A context whose deadline is call_timeout_s from now.
   std::unique_ptr<grpc::ClientContext> Context() const {

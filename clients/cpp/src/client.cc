@@ -40,8 +40,15 @@ StatusOr<std::unique_ptr<Client>> Client::Connect(const std::string& address, co
   if (!(o.call_timeout_s > 0) || !(o.connect_timeout_s > 0)) {
     return Status::InvalidArgument("connect_timeout_s and call_timeout_s must be > 0 s");
   }
+  if (o.step_retries < 0 || o.step_retries > 100 || !(o.retry_backoff_s >= 0) || o.retry_backoff_s > 60) {
+    return Status::InvalidArgument("step_retries must be in [0, 100] and retry_backoff_s in [0, 60] s");
+  }
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(kMaxReceiveBytes);
+  // A server that comes back is found within a second (gRPC's default waits up to 2 min).
+  args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 100);
+  args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 1000);
   std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
   if (tls) {
     grpc::SslCredentialsOptions ssl;
@@ -57,6 +64,8 @@ StatusOr<std::unique_ptr<Client>> Client::Connect(const std::string& address, co
   channel->channel = grpc::CreateCustomChannel(address, credentials, args);
   channel->stub = v1::Terrain::NewStub(channel->channel);
   channel->call_timeout_s = o.call_timeout_s;
+  channel->step_retries = o.step_retries;
+  channel->retry_backoff_s = o.retry_backoff_s;
   // Ready, or a failure (connection refused: nothing listens there) ends the wait
   // before the deadline.
   const auto deadline =

@@ -1,4 +1,7 @@
 // Session: one vehicle's steps (unary or on a stream), its loads, its close.
+#include <chrono>
+#include <thread>
+
 #include "channel.h"
 #include "convert.h"
 
@@ -12,11 +15,11 @@ struct Session::Stream {
 
 namespace {
 
-void FillStep(const std::string& id, double dt, const std::vector<WheelState>& wheels,
-              std::optional<uint64_t> sequence, v1::StepWheelsRequest* req) {
+void FillStep(const std::string& id, double dt, const std::vector<WheelState>& wheels, uint64_t sequence,
+              v1::StepWheelsRequest* req) {
   req->set_session(id);
   req->set_dt(dt);
-  req->set_sequence(sequence.value_or(0));
+  req->set_sequence(sequence);
   while (req->wheels_size() > int(wheels.size())) req->mutable_wheels()->RemoveLast();
   while (req->wheels_size() < int(wheels.size())) req->add_wheels();
   for (size_t i = 0; i < wheels.size(); ++i) ToProto(wheels[i], req->mutable_wheels(int(i)));
@@ -33,28 +36,55 @@ Session::~Session() {
   if (!closed_) Close();
 }
 
+uint64_t Session::NextSequence(std::optional<uint64_t> sequence) {
+  last_sequence_ = sequence.value_or(last_sequence_ + 1);
+  return last_sequence_;
+}
+
+namespace {
+
+// Waits before retry `attempt` (1, 2, ...): backoff, 2 backoff, 4 backoff, ..., then
+// for the channel to connect again (at most call_timeout_s; gRPC would otherwise fail
+// the retry at once while it waits out its own reconnect backoff).
+void Backoff(const Client::Channel& channel, int attempt) {
+  std::this_thread::sleep_for(
+      std::chrono::microseconds(int64_t(channel.retry_backoff_s * 1e6 * double(1 << (attempt - 1)))));
+  channel.channel->WaitForConnected(std::chrono::system_clock::now() +
+                                    std::chrono::microseconds(int64_t(channel.call_timeout_s * 1e6)));
+}
+
+}  // namespace
+
 Status Session::Step(double dt, const std::vector<WheelState>& wheels, StepResult* result,
                      std::optional<uint64_t> sequence) {
   if (closed_) return Closed("StepWheels");
   v1::StepWheelsRequest req;
-  FillStep(id_, dt, wheels, sequence, &req);
+  FillStep(id_, dt, wheels, NextSequence(sequence), &req);
   v1::StepWheelsResponse resp;
-  auto ctx = channel_->Context();
-  VTIM_RETURN_IF_ERROR(FromGrpc("StepWheels", channel_->stub->StepWheels(ctx.get(), req, &resp)));
+  for (int attempt = 0;; ++attempt) {
+    auto ctx = channel_->Context();
+    const grpc::Status g = channel_->stub->StepWheels(ctx.get(), req, &resp);
+    if (g.ok()) break;
+    // UNAVAILABLE: the request may or may not have reached the server; the same
+    // sequence goes again, so that a server with exactly-once steps applies it once.
+    if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= channel_->step_retries) {
+      return FromGrpc("StepWheels", g);
+    }
+    Backoff(*channel_, attempt + 1);
+  }
   FromProto(resp, result);
   return Status::Ok();
 }
 
-Status Session::StreamStep(double dt, const std::vector<WheelState>& wheels, StepResult* result,
-                           std::optional<uint64_t> sequence) {
-  if (closed_) return Closed("StreamWheels");
+// One request and its response on the session's stream (opened here when there is
+// none). A failed stream is ended, with its status.
+Status Session::StreamOnce(const void* request, StepResult* result) {
+  const auto& req = *static_cast<const v1::StepWheelsRequest*>(request);
   if (!stream_) {
     stream_ = std::make_unique<Stream>();
     stream_->context = std::make_unique<grpc::ClientContext>();
     stream_->call = channel_->stub->StreamWheels(stream_->context.get());
   }
-  v1::StepWheelsRequest req;
-  FillStep(id_, dt, wheels, sequence, &req);
   v1::StepWheelsResponse resp;
   if (stream_->call->Write(req) && stream_->call->Read(&resp)) {
     FromProto(resp, result);
@@ -63,6 +93,21 @@ Status Session::StreamStep(double dt, const std::vector<WheelState>& wheels, Ste
   // The server ended the stream: its status says why.
   Status s = EndStream();
   return s.ok() ? Status::IOError("StreamWheels: UNAVAILABLE: the server ended the stream") : s;
+}
+
+Status Session::StreamStep(double dt, const std::vector<WheelState>& wheels, StepResult* result,
+                           std::optional<uint64_t> sequence) {
+  if (closed_) return Closed("StreamWheels");
+  v1::StepWheelsRequest req;
+  FillStep(id_, dt, wheels, NextSequence(sequence), &req);
+  for (int attempt = 0;; ++attempt) {
+    Status s = StreamOnce(&req, result);
+    // A stream that failed UNAVAILABLE is ended; the step goes again on a new one.
+    if (s.ok() || s.message().find("StreamWheels: UNAVAILABLE") != 0 || attempt >= channel_->step_retries) {
+      return s;
+    }
+    Backoff(*channel_, attempt + 1);
+  }
 }
 
 Status Session::ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, LoadsResult* result) {

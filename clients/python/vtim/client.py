@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import queue
+import time
 from typing import Any, Iterable, List, Optional, Sequence, Tuple, Union
 
 import grpc
@@ -248,10 +249,21 @@ def _read(what: str, path: Optional[str], binary: bool) -> Optional[Union[str, b
 class Client:
     """One channel to a vtim server. Use connect()."""
 
-    def __init__(self, channel: grpc.Channel, timeout: float):
+    def __init__(self, channel: grpc.Channel, timeout: float, step_retries: int = 3, retry_backoff: float = 0.1):
         self._channel = channel
         self.stub = terrain_pb2_grpc.TerrainStub(channel)  # the raw stub, for calls the wrapper lacks
         self.timeout = timeout                              # s per unary call
+        self.step_retries = step_retries                    # tries again of a step that failed UNAVAILABLE
+        self.retry_backoff = retry_backoff                  # s before the first of them, doubling
+
+    def _wait_before_retry(self, attempt: int) -> None:
+        """Sleeps retry_backoff * 2**(attempt - 1), then waits (at most `timeout`) for
+        the channel to connect again."""
+        time.sleep(self.retry_backoff * (1 << (attempt - 1)))
+        try:
+            grpc.channel_ready_future(self._channel).result(timeout=self.timeout)
+        except grpc.FutureTimeoutError:
+            pass  # the retry fails and says why
 
     def __enter__(self) -> "Client":
         return self
@@ -363,6 +375,7 @@ class Session:
         self.elements = elements  # tire elements per wheel
         self._stream: Optional[_Stream] = None
         self._closed = False
+        self.last_sequence = 0  # the last step's sequence number sent
 
     def __enter__(self) -> "Session":
         return self
@@ -375,7 +388,8 @@ class Session:
         if self._closed:
             raise VtimError("StepWheels", "FAILED_PRECONDITION", "the session is closed")
         states = [pb.WheelState(**r) for r in _rows(wheels, WHEEL_STATE_COLUMNS, WheelState)]
-        return pb.StepWheelsRequest(session=self.id, dt=float(dt), wheels=states, sequence=sequence or 0)
+        self.last_sequence = self.last_sequence + 1 if sequence is None else int(sequence)
+        return pb.StepWheelsRequest(session=self.id, dt=float(dt), wheels=states, sequence=self.last_sequence)
 
     @staticmethod
     def _result(r: pb.StepWheelsResponse) -> StepResult:
@@ -388,21 +402,35 @@ class Session:
 
     def step(self, dt: float, wheels, sequence: Optional[int] = None) -> StepResult:
         """One step (unary): `wheels` one WheelState per wheel, in the session's order, or
-        an (n, 13) array (WHEEL_STATE_COLUMNS); dt in (0, 1] s; `sequence` the
-        simulator's own step number, echoed back."""
+        an (n, 13) array (WHEEL_STATE_COLUMNS); dt in (0, 1] s. `sequence` is the step's
+        number in the session, echoed back; not given, one more than the last sent
+        (1, 2, 3, ...). A step that fails UNAVAILABLE is sent again with the same number
+        (connect(step_retries=...))."""
         req = self._request(dt, wheels, sequence)
-        return self._result(_invoke("StepWheels", self._client.stub.StepWheels, req, timeout=self._client.timeout))
+        for attempt in range(self._client.step_retries + 1):
+            try:
+                return self._result(self._client.stub.StepWheels(req, timeout=self._client.timeout))
+            except grpc.RpcError as e:
+                if e.code() != grpc.StatusCode.UNAVAILABLE or attempt == self._client.step_retries:
+                    raise VtimError("StepWheels", e.code().name, e.details()) from None
+            self._client._wait_before_retry(attempt + 1)
+        raise AssertionError("unreachable")
 
     def stream_step(self, dt: float, wheels, sequence: Optional[int] = None) -> StepResult:
-        """The same on the session's stream (opened by the first call), for 1 kHz loops."""
+        """The same on the session's stream (opened by the first call), for 1 kHz loops; a
+        stream that fails UNAVAILABLE is ended and the step sent again on a new one."""
         req = self._request(dt, wheels, sequence)
-        if self._stream is None:
-            self._stream = _Stream(self._client.stub)
-        try:
-            return self._result(self._stream.step(req))
-        except VtimError:
-            self._stream = None
-            raise
+        for attempt in range(self._client.step_retries + 1):
+            if self._stream is None:
+                self._stream = _Stream(self._client.stub)
+            try:
+                return self._result(self._stream.step(req))
+            except VtimError as e:
+                self._stream = None
+                if e.code != "UNAVAILABLE" or attempt == self._client.step_retries:
+                    raise
+            self._client._wait_before_retry(attempt + 1)
+        raise AssertionError("unreachable")
 
     def apply_loads(self, dt: float, loads) -> LoadsResult:
         """The soil's answer to the simulator's own contact patch: `loads` SurfaceLoad
@@ -435,9 +463,12 @@ class Session:
 def connect(address: str, *, ca_file: Optional[str] = None, ca_pem: Optional[bytes] = None,
             token: Optional[str] = None, token_file: Optional[str] = None,
             client_cert_file: Optional[str] = None, client_key_file: Optional[str] = None,
-            timeout: float = 30.0, connect_timeout: float = 10.0) -> Client:
+            timeout: float = 30.0, connect_timeout: float = 10.0, step_retries: int = 3,
+            retry_backoff: float = 0.1) -> Client:
     """Connects to HOST:PORT: plaintext, or TLS with the CA (ca_file or ca_pem) and a
     bearer token (token, or the first line of token_file; sent over TLS only).
+    step_retries: how often a step that failed UNAVAILABLE is sent again (same
+    sequence), waiting retry_backoff s, then twice that, ... and for the connection.
     Raises ValueError for an unreadable file (named) or a token without TLS, and
     VtimError("Connect", "UNAVAILABLE", ...) when the server cannot be reached."""
     ca = ca_pem if ca_pem is not None else _read("ca_file", ca_file, True)
@@ -446,7 +477,12 @@ def connect(address: str, *, ca_file: Optional[str] = None, ca_pem: Optional[byt
     key = _read("client_key_file", client_key_file, True)
     if token and ca is None:
         raise ValueError("a token needs TLS (ca_file or ca_pem): tokens are never sent in plaintext")
-    options = [("grpc.max_receive_message_length", MAX_RECEIVE_BYTES)]
+    if not 0 <= step_retries <= 100 or not 0 <= retry_backoff <= 60:
+        raise ValueError("step_retries must be in [0, 100] and retry_backoff in [0, 60] s")
+    # A server that comes back is found within a second (gRPC's default waits up to 2 min).
+    options = [("grpc.max_receive_message_length", MAX_RECEIVE_BYTES),
+               ("grpc.initial_reconnect_backoff_ms", 100), ("grpc.min_reconnect_backoff_ms", 100),
+               ("grpc.max_reconnect_backoff_ms", 1000)]
     if ca is not None:
         credentials = grpc.ssl_channel_credentials(root_certificates=ca, private_key=key, certificate_chain=cert)
         if token:
@@ -460,4 +496,4 @@ def connect(address: str, *, ca_file: Optional[str] = None, ca_pem: Optional[byt
         channel.close()
         raise VtimError("Connect", "UNAVAILABLE", f"cannot reach vtim-server at {address} within {connect_timeout:g} s; "
                         f"is it running there, and does it serve {'TLS' if ca is not None else 'plaintext'}?") from None
-    return Client(channel, timeout)
+    return Client(channel, timeout, step_retries, retry_backoff)

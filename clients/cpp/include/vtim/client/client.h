@@ -37,6 +37,13 @@ struct ConnectOptions {
   // Seconds every unary call may take (a step of a heavy vehicle on the CPU backend
   // takes milliseconds; ReadRegion of a large box can take seconds).
   double call_timeout_s = 30;
+  // A step (Step, StreamStep) that fails with UNAVAILABLE (the connection dropped, the
+  // server restarting) is sent again, with the same sequence number, up to this many
+  // times, waiting retry_backoff_s, then twice that, ... between tries. With
+  // exactly-once steps on the server, a retried step that had been applied is
+  // answered from its record instead of being applied twice (docs/API.md).
+  int step_retries = 3;
+  double retry_backoff_s = 0.1;
   // TLS: the CA certificates that signed the server's certificate, as PEM text or a
   // file that Connect reads. Neither: plaintext (loopback).
   std::string ca_pem;
@@ -102,9 +109,12 @@ class VTIM_CLIENT_API Session {
   const std::vector<uint32_t>& elements() const { return elements_; }
 
   // One step of the session's wheels: `wheels` has one state per wheel, in the order
-  // of SessionOptions::wheels; dt in (0, 1] s. `sequence` is the simulator's own step
-  // number, echoed in result->sequence (docs/API.md, "StepWheels and StreamWheels").
-  // `result` is overwritten; its vectors keep their capacity from step to step.
+  // of SessionOptions::wheels; dt in (0, 1] s. `sequence` is the step's number in this
+  // session, echoed in result->sequence (docs/API.md, "StepWheels and StreamWheels"):
+  // not given, the session numbers its steps 1, 2, 3, ... (one more than the last step
+  // sent, given or not). A step that fails with UNAVAILABLE is retried with the same
+  // number (ConnectOptions::step_retries). `result` is overwritten; its vectors keep
+  // their capacity from step to step.
   Status Step(double dt, const std::vector<WheelState>& wheels, StepResult* result,
               std::optional<uint64_t> sequence = std::nullopt);
   // The same on the session's StreamWheels stream (opened by the first call; one
@@ -123,12 +133,15 @@ class VTIM_CLIENT_API Session {
   struct Stream;
   Session(std::shared_ptr<Client::Channel> channel, std::string id, std::vector<uint32_t> elements);
   Status EndStream();
+  uint64_t NextSequence(std::optional<uint64_t> sequence);
+  Status StreamOnce(const void* request, StepResult* result);
 
   std::shared_ptr<Client::Channel> channel_;
   std::string id_;
   std::vector<uint32_t> elements_;
   std::unique_ptr<Stream> stream_;
   bool closed_ = false;
+  uint64_t last_sequence_ = 0;  // the last step's sequence number sent
 };
 
 }  // namespace vtim::client
