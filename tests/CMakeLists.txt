@@ -114,3 +114,12 @@ if(NOT VTIM_DEVICE_ONLY)
                    --build ${CMAKE_BINARY_DIR} --source ${PROJECT_SOURCE_DIR})
   set_tests_properties(client_installed_package PROPERTIES TIMEOUT 600)
 endif()
+if(NOT VTIM_DEVICE_ONLY)
+  # vtim-inspect serve (the live web view) in headless Chromium during a drive; the
+  # screenshot is docs/images/vtim-inspect-serve.png's source.
+  add_test(NAME inspect_web_view
+           COMMAND ${VTIM_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/inspect/web_view_test.py
+                   --bin ${CMAKE_BINARY_DIR}/bin --support ${CMAKE_CURRENT_SOURCE_DIR}/python
+                   --screenshot ${CMAKE_CURRENT_BINARY_DIR}/vtim-inspect-serve.png)
+  set_tests_properties(inspect_web_view PROPERTIES TIMEOUT 600)
+endif()

@@ -22,9 +22,13 @@ set_target_properties(vtim-lab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINAR
 # profiles, snapshot differences, GeoTIFF and VTK exports.
 add_library(vtim_inspect_lib STATIC inspect/args.cc inspect/soil_view.cc inspect/surface.cc inspect/layers.cc
                                     inspect/summary.cc inspect/font.cc inspect/render.cc inspect/profile.cc
-                                    inspect/export.cc)
+                                    inspect/export.cc inspect/serve.cc inspect/serve_page.cc)
 target_include_directories(vtim_inspect_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/inspect)
-target_link_libraries(vtim_inspect_lib PUBLIC vtim_db vtim_mechanics GDAL::GDAL PNG::PNG)
+# serve: the live web view, over cpp-httplib (Debian's libcpp-httplib-dev).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+target_link_libraries(vtim_inspect_lib PUBLIC vtim_db vtim_mechanics GDAL::GDAL PNG::PNG
+                                       PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
 add_executable(vtim-inspect inspect/main.cc)
 target_link_libraries(vtim-inspect PRIVATE vtim_inspect_lib)
 set_target_properties(vtim-inspect PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -4,7 +4,8 @@
 # /usr/local/cuda, not from apt. clang, libclang-rt-14-dev (libFuzzer and the
 # sanitizers' runtimes) and llvm-14 (llvm-symbolizer) build and run tests/fuzz/.
 # python3-venv and python3-setuptools install clients/python into a virtual environment
-# (tests/python); python3-numpy gives its arrays.
+# (tests/python); python3-numpy gives its arrays. libcpp-httplib-dev serves vtim-inspect's
+# web view; chromium (headless) tests the page.
 set -euo pipefail
 packages=(
   build-essential cmake ninja-build ccache pkg-config git
@@ -12,7 +13,7 @@ packages=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libssl-dev openssl
   libgtest-dev libgmock-dev libbenchmark-dev
-  libgdal-dev gdal-bin nlohmann-json3-dev libpng-dev
+  libgdal-dev gdal-bin nlohmann-json3-dev libpng-dev libcpp-httplib-dev chromium
   python3 python3-grpcio python3-protobuf python3-venv python3-setuptools python3-numpy
   clang libclang-rt-14-dev llvm-14
 )

@@ -14,6 +14,7 @@
 #include "layers.h"
 #include "profile.h"
 #include "render.h"
+#include "serve.h"
 #include "soil_view.h"
 #include "summary.h"
 #include "surface.h"
@@ -41,6 +42,8 @@ commands:
            [--bbox x0,y0,x1,y1] [--px M] --out FILE.tif
   export   --terrain NAME --format vtk [--encoding base64|ascii] [--snapshot SNAP]
            [--bbox x0,y0,x1,y1] [--px M] --out FILE.vti      layered soil density
+  serve    [--listen 127.0.0.1:PORT]         a live web view of the database (loopback only;
+           default 127.0.0.1:8080, :0 a free port): layers, profiles, snapshots
 The default box is the disturbed columns and 1 m around them; --px defaults to the
 soil column spacing. Exit status: 0 done, 1 failed, 2 bad command line.
 )";
@@ -304,6 +307,7 @@ const Command kCommands[] = {
      {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "out"},
      {"db", "terrain", "format", "out"},
      Export},
+    {"serve", {"db", "listen"}, {"db"}, Serve},
 };
 
 // 0 done, 1 failed, 2 bad command line.
