@@ -126,6 +126,10 @@ class TcpProxy:
 
     def cut(self):
         with self._lock:
+            try:  # wakes the accept() blocked on it; close() alone leaves the port bound
+                self._listener.shutdown(self._socket.SHUT_RDWR)
+            except OSError:
+                pass
             self._listener.close()
             for s in self._conns:
                 try:
