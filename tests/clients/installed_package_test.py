@@ -11,6 +11,7 @@ physically consistent: the wheel sinks, the rut left behind is as deep as the si
 fed back, the soil resists with compaction and answers the slip with thrust.
 """
 import argparse
+import math
 import os
 import re
 import shutil
@@ -116,9 +117,24 @@ def main():
         if printed["cpp"] != printed["python"]:
             failures.append(f"the C++ and Python rigid wheels differ:\n{printed['cpp']}\n{printed['python']}")
         out = printed["cpp"]
-        sinkage, rut = number(out, "steady: sinkage"), number(out, "rut")
-        thrust, compaction = number(out, "thrust"), number(out, "compaction resistance")
+        steady = next((l for l in out.splitlines() if l.startswith("steady:")), "")
+        sinkage, rut = number(steady, "steady: sinkage"), number(steady, "rut")
+        thrust, compaction = number(steady, "thrust"), number(steady, "compaction resistance")
         weight = 800 * 9.81
+        # The first step in closed form: the wheel has not sunk, so its patch is the 5 cm
+        # minimum, 6 x 3 elements of W/18 on A/18, element i with the Janosi shear
+        # displacement 0.2 (L - d_i), d_i = (i + 0.5) L / 6; the soil at (20, 70) is CL
+        # (docs/MODEL.md: c 8 kPa, phi 22 deg, K 0.01 m). Thrust = sum of tau A.
+        c, phi, k, length, area = 8000.0, math.radians(22), 0.01, 0.05, 0.05 * 0.3
+        closed = sum(3 * (c * area / 18 + weight / 18 * math.tan(phi)) *
+                     (1 - math.exp(-0.2 * length * (1 - (i + 0.5) / 6) / k)) for i in range(6))
+        first_thrust = number(out.splitlines()[0], "thrust")
+        if not abs(first_thrust - closed) < 0.002 * closed:
+            failures.append(f"the first step's thrust {first_thrust} N is not Janosi-Hanamoto's {closed:.1f} N")
+        # The soil's Coulomb limit bounds the thrust at any slip: c A + W tan phi.
+        limit = c * area + weight * math.tan(phi)
+        if not thrust < limit:
+            failures.append(f"the steady thrust {thrust} N exceeds the Coulomb limit {limit:.1f} N")
         if not 1e-4 < sinkage < 0.2:
             failures.append(f"steady sinkage {sinkage} m")
         if not abs(rut + sinkage) < 0.3 * sinkage:
