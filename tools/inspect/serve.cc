@@ -106,6 +106,14 @@ class Site {
     }
     const Args args = ArgsOf(req, {"bbox", "px"});
     std::lock_guard<std::mutex> lock(mu_);
+    // A page polling for changes: three lookups, without listing the state's tiles.
+    if (req.has_param("since")) {
+      StatusOr<std::string> now = VersionOf(req);
+      if (now.ok() && *now == req.get_param_value("since")) {
+        *out = json{{"unchanged", true}, {"version", *now}};
+        return Status::Ok();
+      }
+    }
     StatusOr<SoilView> view =
         SoilView::Open(store_, req.get_param_value("terrain"), Param(req, "snapshot", kCurrentState));
     if (!view.ok()) return view.status();
@@ -116,18 +124,8 @@ class Site {
       if (!b.ok()) return b.status();
       base.emplace(std::move(b).value());
     }
-    // What is shown changes with its soil versions (a snapshot made, a reset) and with
-    // every checkpoint the server writes (which rewrites the present state's tiles in
-    // place and moves the durable step). An answer to `since` equal to it is
-    // {"unchanged": true}.
-    StatusOr<uint64_t> durable = store_->DurableStep();
-    if (!durable.ok()) return durable.status();
-    const std::string version = std::to_string(view->version()) + (base ? "-" + std::to_string(base->version()) : "") +
-                                "." + std::to_string(*durable);
-    if (req.has_param("since") && req.get_param_value("since") == version) {
-      *out = json{{"unchanged", true}, {"version", version}};
-      return Status::Ok();
-    }
+    StatusOr<std::string> version = VersionOf(req);
+    if (!version.ok()) return version.status();
     StatusOr<LayerSpec> spec = ParseLayer(req.get_param_value("layer"), Param(req, "depth", ""), view->terrain());
     if (!spec.ok()) return spec.status();
     if (base && spec->layer == Layer::kRelief) {
@@ -159,7 +157,7 @@ class Site {
                 {"depth", spec->depth},
                 {"soil_layer", spec->soil_layer},
                 {"unit", LayerUnit(spec->layer)},
-                {"version", version},
+                {"version", *version},
                 {"x0", grid->x0},
                 {"y0", grid->y0},
                 {"px", grid->px},
@@ -203,6 +201,24 @@ class Site {
   }
 
  private:
+  // What /api/layer shows changes with its states' soil versions (a snapshot made, a
+  // reset) and with every checkpoint the server writes (which rewrites the present
+  // state's tiles in place and moves the durable step): "V[-C].D". REQUIRES: mu_ held.
+  StatusOr<std::string> VersionOf(const httplib::Request& req) {
+    StatusOr<TerrainInfo> t = store_->FindTerrain(req.get_param_value("terrain"));
+    if (!t.ok()) return t.status();
+    StatusOr<int64_t> v = store_->SoilVersion(t->grid.terrain, Param(req, "snapshot", kCurrentState));
+    if (!v.ok()) return v.status();
+    std::string version = std::to_string(*v);
+    if (!Param(req, "compare", "").empty()) {
+      StatusOr<int64_t> c = store_->SoilVersion(t->grid.terrain, req.get_param_value("compare"));
+      if (!c.ok()) return c.status();
+      version += "-" + std::to_string(*c);
+    }
+    StatusOr<uint64_t> durable = store_->DurableStep();
+    if (!durable.ok()) return durable.status();
+    return version + "." + std::to_string(*durable);
+  }
   static std::string Param(const httplib::Request& req, const char* key, const std::string& fallback) {
     return req.has_param(key) && !req.get_param_value(key).empty() ? req.get_param_value(key) : fallback;
   }
