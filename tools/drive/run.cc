@@ -223,6 +223,15 @@ void PrintProgress(std::FILE* out, double t, const RunSummary& sum, double speed
 
 }  // namespace
 
+namespace {
+
+// A refusal by the server is a run error (exit status 1), not a bad command line (2),
+// whatever its gRPC code: the library maps INVALID_ARGUMENT and NOT_FOUND to the
+// codes main() reads as the command line's.
+Status ServerRefused(const Status& s) { return s.ok() ? s : Status::IOError(s.message()); }
+
+}  // namespace
+
 Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   // The vehicle, the server, the terrain, and the options checked against them.
   StatusOr<VehicleSpec> loaded = LoadVehicle(o.vehicle);
@@ -242,7 +251,7 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   if (!connected.ok()) return connected.status();
   vc::Client& client = **connected;
   StatusOr<vc::TerrainInfo> terrain = client.GetTerrainInfo(o.terrain);
-  if (!terrain.ok()) return terrain.status();
+  if (!terrain.ok()) return ServerRefused(terrain.status());
   StatusOr<vc::Stats> stats = client.GetStats();
   if (stats.ok()) sum->backend = stats->backend;
   // The start: given, the demo's documented point, or the extent's centre.
@@ -268,9 +277,9 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
 
   // The vehicle on the ground, its session, its driver.
   VehicleDynamics vehicle(spec);
-  VTIM_RETURN_IF_ERROR(PlaceVehicle(&client, o.terrain, start, heading, &vehicle));
+  VTIM_RETURN_IF_ERROR(ServerRefused(PlaceVehicle(&client, o.terrain, start, heading, &vehicle)));
   StatusOr<std::unique_ptr<vc::Session>> opened = client.OpenSession(SessionRequest(o, spec));
-  if (!opened.ok()) return opened.status();
+  if (!opened.ok()) return ServerRefused(opened.status());
   vc::Session& session = **opened;
   sum->session = session.id();
   Route route(*path, RouteFor(o, spec));
