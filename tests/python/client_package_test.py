@@ -90,6 +90,7 @@ def inside(address, failures):
     # step is sent again with the same sequence and applied once; without retries it fails.
     from vtim_test_support import TcpProxy
     import threading
+    import grpc
     proxy = TcpProxy(int(address.rsplit(":", 1)[1]))
     for retries in (3, 0):
         via = vtim.connect(f"127.0.0.1:{proxy.port}", step_retries=retries, retry_backoff=0.3)
@@ -110,6 +111,8 @@ def inside(address, failures):
                 timer.join()
             if retries:
                 check(client.stats().steps == before + 2, f"{client.stats().steps - before} steps for 2 retried ones")
+            else:  # the session closes once the channel is back (gRPC may be waiting out its backoff)
+                grpc.channel_ready_future(via._channel).result(timeout=30)
         via.close()
 
     # Loads: an (n, 4) array x, y, fz, area; the rut seen by query and read_region.
