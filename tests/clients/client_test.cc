@@ -153,6 +153,32 @@ TEST_F(ClientTest, StepsAreNumberedFromOneInEachSession) {
   EXPECT_EQ(r.sequence, 1u);
 }
 
+// A step the server refused took no number: the next one is sent with it (the server
+// wants no gap). ApplyLoads is numbered in the same count (the server refuses an
+// unnumbered step in a numbered session).
+TEST_F(ClientTest, AFailedStepTakesNoNumberAndLoadsShareTheCount) {
+  StatusOr<std::unique_ptr<vc::Session>> opened = client_->OpenSession(OneCoarseWheel());
+  ASSERT_TRUE(opened.ok()) << opened.status().ToString();
+  vc::Session& session = **opened;
+  std::vector<vc::WheelState> wheel(1);
+  wheel[0].x = 60, wheel[0].y = 40, wheel[0].z = 200;
+  vc::StepResult r;
+  ASSERT_TRUE(session.Step(0.02, wheel, &r).ok());
+  EXPECT_EQ(r.sequence, 1u);
+  Status s = session.Step(2.0, wheel, &r);  // dt beyond 1 s
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument) << s.ToString();
+  s = session.Step(0.02, wheel, &r);
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  EXPECT_EQ(r.sequence, 2u);
+  vc::LoadsResult lr;
+  s = session.ApplyLoads(0.01, {vc::SurfaceLoad{80, 50, 100, 0, 0, 0.01}}, &lr);
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  EXPECT_EQ(lr.sequence, 3u);
+  s = session.StreamStep(0.02, wheel, &r);
+  ASSERT_TRUE(s.ok()) << s.ToString();
+  EXPECT_EQ(r.sequence, 4u);
+}
+
 // The connection drops under a session (a proxy between client and server cuts every
 // connection and refuses new ones for a while): the step fails UNAVAILABLE, is sent
 // again with the same sequence once the server is reachable, and the server applies

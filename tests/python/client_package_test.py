@@ -85,6 +85,16 @@ def inside(address, failures):
         got = [a.step(0.02, air).sequence, a.stream_step(0.02, air).sequence, a.step(0.02, air).sequence,
                b.step(0.02, air).sequence]
         check(got == [1, 2, 3, 1], f"sequences without one given: {got} (not [1, 2, 3, 1])")
+        # A refused step took no number; loads share the count.
+        try:
+            a.step(2.0, air)
+            failures.append("a step of dt 2 s was accepted")
+        except vtim.VtimError as e:
+            check(e.code == "INVALID_ARGUMENT", f"dt 2 s: {e}")
+        got = [a.step(0.02, air).sequence,
+               a.apply_loads(0.01, [vtim.SurfaceLoad(x=80, y=50, fz=100, area=0.01)]).sequence,
+               a.stream_step(0.02, air).sequence]
+        check(got == [4, 5, 6], f"after a refused step: {got} (not [4, 5, 6])")
 
     # The connection cut under a session (a proxy refuses connections for 150 ms): the
     # step is sent again with the same sequence and applied once; without retries it fails.

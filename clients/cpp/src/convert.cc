@@ -84,6 +84,7 @@ void FromProto(const v1::StepWheelsResponse& p, StepResult* out) {
 
 void FromProto(const v1::ApplyLoadsResponse& p, LoadsResult* out) {
   out->step = p.step();
+  out->sequence = p.sequence();
   out->vertical_energy = p.vertical_energy();
   out->horizontal_energy = p.horizontal_energy();
   out->power = p.power();

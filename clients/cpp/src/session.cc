@@ -41,6 +41,14 @@ uint64_t Session::NextSequence(std::optional<uint64_t> sequence) {
   return last_sequence_;
 }
 
+// A step that failed took no number (the server applies nothing for a refused step;
+// one lost to UNAVAILABLE is resent with its number next time, which the server
+// answers from its record if it had applied it): the count goes back.
+Status Session::Numbered(uint64_t previous, Status s) {
+  if (!s.ok()) last_sequence_ = previous;
+  return s;
+}
+
 namespace {
 
 // Waits before retry `attempt` (1, 2, ...): backoff, 2 backoff, 4 backoff, ..., then
@@ -58,6 +66,7 @@ void Backoff(const Client::Channel& channel, int attempt) {
 Status Session::Step(double dt, const std::vector<WheelState>& wheels, StepResult* result,
                      std::optional<uint64_t> sequence) {
   if (closed_) return Closed("StepWheels");
+  const uint64_t previous = last_sequence_;
   v1::StepWheelsRequest req;
   FillStep(id_, dt, wheels, NextSequence(sequence), &req);
   v1::StepWheelsResponse resp;
@@ -68,7 +77,7 @@ Status Session::Step(double dt, const std::vector<WheelState>& wheels, StepResul
     // UNAVAILABLE: the request may or may not have reached the server; the same
     // sequence goes again, so that a server with exactly-once steps applies it once.
     if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= channel_->step_retries) {
-      return FromGrpc("StepWheels", g);
+      return Numbered(previous, FromGrpc("StepWheels", g));
     }
     Backoff(*channel_, attempt + 1);
   }
@@ -98,27 +107,38 @@ Status Session::StreamOnce(const void* request, StepResult* result) {
 Status Session::StreamStep(double dt, const std::vector<WheelState>& wheels, StepResult* result,
                            std::optional<uint64_t> sequence) {
   if (closed_) return Closed("StreamWheels");
+  const uint64_t previous = last_sequence_;
   v1::StepWheelsRequest req;
   FillStep(id_, dt, wheels, NextSequence(sequence), &req);
   for (int attempt = 0;; ++attempt) {
     Status s = StreamOnce(&req, result);
     // A stream that failed UNAVAILABLE is ended; the step goes again on a new one.
     if (s.ok() || s.message().find("StreamWheels: UNAVAILABLE") != 0 || attempt >= channel_->step_retries) {
-      return s;
+      return Numbered(previous, std::move(s));
     }
     Backoff(*channel_, attempt + 1);
   }
 }
 
-Status Session::ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, LoadsResult* result) {
+Status Session::ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, LoadsResult* result,
+                           std::optional<uint64_t> sequence) {
   if (closed_) return Closed("ApplyLoads");
+  const uint64_t previous = last_sequence_;
   v1::ApplyLoadsRequest req;
   req.set_session(id_);
   req.set_dt(dt);
+  req.set_sequence(NextSequence(sequence));
   for (const SurfaceLoad& l : loads) ToProto(l, req.add_loads());
   v1::ApplyLoadsResponse resp;
-  auto ctx = channel_->Context();
-  VTIM_RETURN_IF_ERROR(FromGrpc("ApplyLoads", channel_->stub->ApplyLoads(ctx.get(), req, &resp)));
+  for (int attempt = 0;; ++attempt) {
+    auto ctx = channel_->Context();
+    const grpc::Status g = channel_->stub->ApplyLoads(ctx.get(), req, &resp);
+    if (g.ok()) break;
+    if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= channel_->step_retries) {
+      return Numbered(previous, FromGrpc("ApplyLoads", g));
+    }
+    Backoff(*channel_, attempt + 1);
+  }
   FromProto(resp, result);
   return Status::Ok();
 }

@@ -187,6 +187,7 @@ class StepResult:
 @dataclasses.dataclass
 class LoadsResult:
     step: int
+    sequence: int                # the request's sequence, echoed
     sinkage: Array               # m per load: rut depth of the column under it after the step
     vertical_energy: Array       # J per load (compaction)
     horizontal_energy: Array     # J per load (shear and bulldozing)
@@ -375,7 +376,8 @@ class Session:
         self.elements = elements  # tire elements per wheel
         self._stream: Optional[_Stream] = None
         self._closed = False
-        self.last_sequence = 0  # the last step's sequence number sent
+        self.last_sequence = 0  # the last step's number (answered, or being sent)
+        self._previous = 0
 
     def __enter__(self) -> "Session":
         return self
@@ -388,8 +390,17 @@ class Session:
         if self._closed:
             raise VtimError("StepWheels", "FAILED_PRECONDITION", "the session is closed")
         states = [pb.WheelState(**r) for r in _rows(wheels, WHEEL_STATE_COLUMNS, WheelState)]
+        return pb.StepWheelsRequest(session=self.id, dt=float(dt), wheels=states, sequence=self._number(sequence))
+
+    def _number(self, sequence: Optional[int]) -> int:
+        self._previous = self.last_sequence
         self.last_sequence = self.last_sequence + 1 if sequence is None else int(sequence)
-        return pb.StepWheelsRequest(session=self.id, dt=float(dt), wheels=states, sequence=self.last_sequence)
+        return self.last_sequence
+
+    def _unnumber(self) -> None:
+        """A step that failed took no number: the next step is sent with it (the server
+        wants no gap, and answers a number it had applied from its record)."""
+        self.last_sequence = self._previous
 
     @staticmethod
     def _result(r: pb.StepWheelsResponse) -> StepResult:
@@ -407,12 +418,17 @@ class Session:
         (1, 2, 3, ...). A step that fails UNAVAILABLE is sent again with the same number
         (connect(step_retries=...))."""
         req = self._request(dt, wheels, sequence)
+        return self._result(self._unary("StepWheels", self._client.stub.StepWheels, req))
+
+    def _unary(self, call: str, fn, req):
+        """fn(req), sent again with the same number after UNAVAILABLE."""
         for attempt in range(self._client.step_retries + 1):
             try:
-                return self._result(self._client.stub.StepWheels(req, timeout=self._client.timeout))
+                return fn(req, timeout=self._client.timeout)
             except grpc.RpcError as e:
                 if e.code() != grpc.StatusCode.UNAVAILABLE or attempt == self._client.step_retries:
-                    raise VtimError("StepWheels", e.code().name, e.details()) from None
+                    self._unnumber()
+                    raise VtimError(call, e.code().name, e.details()) from None
             self._client._wait_before_retry(attempt + 1)
         raise AssertionError("unreachable")
 
@@ -428,20 +444,22 @@ class Session:
             except VtimError as e:
                 self._stream = None
                 if e.code != "UNAVAILABLE" or attempt == self._client.step_retries:
+                    self._unnumber()
                     raise
             self._client._wait_before_retry(attempt + 1)
         raise AssertionError("unreachable")
 
-    def apply_loads(self, dt: float, loads) -> LoadsResult:
+    def apply_loads(self, dt: float, loads, sequence: Optional[int] = None) -> LoadsResult:
         """The soil's answer to the simulator's own contact patch: `loads` SurfaceLoad
-        objects or an (n, k) array (SURFACE_LOAD_COLUMNS, the first k)."""
+        objects or an (n, k) array (SURFACE_LOAD_COLUMNS, the first k); numbered and
+        retried as step()."""
         if self._closed:
             raise VtimError("ApplyLoads", "FAILED_PRECONDITION", "the session is closed")
         msgs = [pb.SurfaceLoad(**r) for r in _rows(loads, SURFACE_LOAD_COLUMNS, SurfaceLoad)]
-        r = _invoke("ApplyLoads", self._client.stub.ApplyLoads,
-                    pb.ApplyLoadsRequest(session=self.id, dt=float(dt), loads=msgs), timeout=self._client.timeout)
+        req = pb.ApplyLoadsRequest(session=self.id, dt=float(dt), loads=msgs, sequence=self._number(sequence))
+        r = self._unary("ApplyLoads", self._client.stub.ApplyLoads, req)
         lo = r.loads
-        return LoadsResult(r.step, _array(o.sinkage for o in lo), _array(o.vertical_energy for o in lo),
+        return LoadsResult(r.step, r.sequence, _array(o.sinkage for o in lo), _array(o.vertical_energy for o in lo),
                            _array(o.horizontal_energy for o in lo), _array(o.shear_force for o in lo),
                            _array(o.bulldozing_force for o in lo), r.vertical_energy, r.horizontal_energy, r.power,
                            r.compacted_volume, r.bulldozed_volume, r.max_sinkage, r.max_stress)

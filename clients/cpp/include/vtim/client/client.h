@@ -110,10 +110,12 @@ class VTIM_CLIENT_API Session {
 
   // One step of the session's wheels: `wheels` has one state per wheel, in the order
   // of SessionOptions::wheels; dt in (0, 1] s. `sequence` is the step's number in this
-  // session, echoed in result->sequence (docs/API.md, "StepWheels and StreamWheels"):
-  // not given, the session numbers its steps 1, 2, 3, ... (one more than the last step
-  // sent, given or not). A step that fails with UNAVAILABLE is retried with the same
-  // number (ConnectOptions::step_retries). `result` is overwritten; its vectors keep
+  // session, echoed in result->sequence (docs/API.md, "Steps applied exactly once"):
+  // not given, the session numbers its steps 1, 2, 3, ... (Step, StreamStep and
+  // ApplyLoads share the numbers). A step that fails with UNAVAILABLE is retried with
+  // the same number (ConnectOptions::step_retries); a step that failed took no number,
+  // so the next step is sent with it (a retry: the server answers a number it has
+  // applied with its recorded answer). `result` is overwritten; its vectors keep
   // their capacity from step to step.
   Status Step(double dt, const std::vector<WheelState>& wheels, StepResult* result,
               std::optional<uint64_t> sequence = std::nullopt);
@@ -122,8 +124,10 @@ class VTIM_CLIENT_API Session {
   // stream is ended; the next StreamStep opens a new one.
   Status StreamStep(double dt, const std::vector<WheelState>& wheels, StepResult* result,
                     std::optional<uint64_t> sequence = std::nullopt);
-  // The soil's response to the simulator's own contact patch (docs/API.md, "ApplyLoads").
-  Status ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, LoadsResult* result);
+  // The soil's response to the simulator's own contact patch (docs/API.md, "ApplyLoads"),
+  // numbered and retried as Step.
+  Status ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, LoadsResult* result,
+                    std::optional<uint64_t> sequence = std::nullopt);
   // Ends the stream and closes the session; the first failure is returned. Further
   // calls on the session fail with FailedPrecondition.
   Status Close();
@@ -134,6 +138,7 @@ class VTIM_CLIENT_API Session {
   Session(std::shared_ptr<Client::Channel> channel, std::string id, std::vector<uint32_t> elements);
   Status EndStream();
   uint64_t NextSequence(std::optional<uint64_t> sequence);
+  Status Numbered(uint64_t previous, Status s);
   Status StreamOnce(const void* request, StepResult* result);
 
   std::shared_ptr<Client::Channel> channel_;
@@ -141,7 +146,7 @@ class VTIM_CLIENT_API Session {
   std::vector<uint32_t> elements_;
   std::unique_ptr<Stream> stream_;
   bool closed_ = false;
-  uint64_t last_sequence_ = 0;  // the last step's sequence number sent
+  uint64_t last_sequence_ = 0;  // the last step's number (sent and answered, or being sent)
 };
 
 }  // namespace vtim::client

@@ -131,6 +131,7 @@ struct LoadOutput {
 
 struct LoadsResult {
   uint64_t step = 0;
+  uint64_t sequence = 0;           // the request's sequence, echoed
   std::vector<LoadOutput> loads;   // one per load, in request order
   double vertical_energy = 0, horizontal_energy = 0;  // J
   double power = 0;                // W
