@@ -42,6 +42,7 @@ struct Session {
   uint64_t last_sequence = 0;  // GUARDED_BY(step_mu)
   bool last_was_loads = false;  // GUARDED_BY(step_mu)
   std::string last_answer;      // GUARDED_BY(step_mu)
+  size_t last_request = 0;      // a hash of its request's bytes; GUARDED_BY(step_mu)
   std::chrono::steady_clock::duration idle_timeout;
   std::chrono::steady_clock::time_point deadline;  // GUARDED_BY(SessionTable::mu_)
   SessionRecord record;                            // GUARDED_BY(SessionTable::mu_)

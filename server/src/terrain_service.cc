@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <iostream>
 #include <sstream>
 
@@ -140,7 +141,7 @@ const char* CallName(bool loads) { return loads ? "ApplyLoads" : "StepWheels"; }
 // s.last_answer); OK when it is the next one, the session's first numbered step, or
 // 0 in a session that numbers none;
 // FailedPrecondition naming both numbers otherwise. REQUIRES: s.step_mu held.
-grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, bool* replay) {
+grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, size_t request, bool* replay) {
   *replay = false;
   const std::string last = std::to_string(s.last_sequence);
   if (sequence == 0) {
@@ -154,6 +155,13 @@ grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, bool
     if (s.last_was_loads != loads) {
       return Refused("sequence: " + given + " was this session's " + CallName(s.last_was_loads) + " step, not " +
                      CallName(loads));
+    }
+    // Sent again, a step is the same request; another one under its number (a
+    // client that gave the number back after a call whose outcome it never learnt)
+    // is not answered with the old step's answer.
+    if (s.last_request != request) {
+      return Refused("sequence: " + given + " is this session's last applied step, sent then with another request; "
+                     "that one was applied: number this one " + std::to_string(sequence + 1));
     }
     *replay = true;
     return grpc::Status::OK;
@@ -282,7 +290,8 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
   if (grpc::Status mine = Owned(s, caller); !mine.ok()) return mine;
   std::lock_guard<std::mutex> lock(s.step_mu);
   bool replay = false;
-  if (grpc::Status order = CheckSequence(s, request.sequence(), false, &replay); !order.ok()) return order;
+  const size_t digest = request.sequence() ? std::hash<std::string>()(request.SerializeAsString()) : 0;
+  if (grpc::Status order = CheckSequence(s, request.sequence(), false, digest, &replay); !order.ok()) return order;
   if (replay) {
     response->ParseFromString(s.last_answer);
     return grpc::Status::OK;
@@ -356,6 +365,7 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
     s.last_sequence = request.sequence();
     s.last_was_loads = false;
     s.last_answer = response->SerializeAsString();
+    s.last_request = digest;
   }
   return grpc::Status::OK;
 }
@@ -400,7 +410,8 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
   if (grpc::Status mine = Owned(s, Caller(ctx)); !mine.ok()) return mine;
   std::lock_guard<std::mutex> lock(s.step_mu);
   bool replay = false;
-  if (grpc::Status order = CheckSequence(s, request->sequence(), true, &replay); !order.ok()) return order;
+  const size_t digest = request->sequence() ? std::hash<std::string>()(request->SerializeAsString()) : 0;
+  if (grpc::Status order = CheckSequence(s, request->sequence(), true, digest, &replay); !order.ok()) return order;
   if (replay) {
     response->ParseFromString(s.last_answer);
     return grpc::Status::OK;
@@ -451,6 +462,7 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
     s.last_sequence = request->sequence();
     s.last_was_loads = true;
     s.last_answer = response->SerializeAsString();
+    s.last_request = digest;
   }
   return grpc::Status::OK;
 }

@@ -77,6 +77,10 @@ TEST(ExactlyOnce, ARetriedStepIsAnsweredAsBeforeAndChangesNothingAndGapsAndOlder
   EXPECT_EQ(Steps(stub.get()), steps);
   EXPECT_TRUE(testing::ReadRegion(stub.get(), kX - 1, kY - 1, kX + 1, kY + 1) == region);
 
+  // Another request under the last number is not its retry.
+  ExpectRefused(Step(stub.get(), session, 7, 2, &again), grpc::StatusCode::FAILED_PRECONDITION,
+                {"sequence: 2 is this session's last applied step, sent then with another request", "number this one 3"});
+
   // A gap, an older step, an unnumbered one: refused, naming both numbers.
   ExpectRefused(Step(stub.get(), session, 3, 4, &again), grpc::StatusCode::FAILED_PRECONDITION,
                 {"sequence: 4 after 2 leaves a gap; the next is 3"});
