@@ -114,8 +114,9 @@ class VTIM_CLIENT_API Session {
   // not given, the session numbers its steps 1, 2, 3, ... (Step, StreamStep and
   // ApplyLoads share the numbers). A step that fails with UNAVAILABLE is retried with
   // the same number (ConnectOptions::step_retries); a step that failed took no number,
-  // so the next step is sent with it (a retry: the server answers a number it has
-  // applied with its recorded answer). `result` is overwritten; its vectors keep
+  // so the next step is sent with it (where a step lost to UNAVAILABLE was applied
+  // after all, the server refuses that next step with FAILED_PRECONDITION naming the
+  // number to pass instead). `result` is overwritten; its vectors keep
   // their capacity from step to step.
   Status Step(double dt, const std::vector<WheelState>& wheels, StepResult* result,
               std::optional<uint64_t> sequence = std::nullopt);
