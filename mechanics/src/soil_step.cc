@@ -352,18 +352,14 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
         if (ClusterUsed(h.cells.data(), i, box, layer_z[size_t(k)], ratio)) used.push_back(i);
       }
       part.resize(used.size());
+      th.batch.Assign(h.loads.data(), used.data(), used.size());
       th.pairs += int64_t(used.size()) * int64_t(cols.size());
       for (size_t m = 0; m < cols.size(); ++m) {
         const size_t c = cols[m], n = c * size_t(L) + size_t(k);
         const float cx = ColumnX(r, c), cy = ColumnY(r, c), z = depth[m * size_t(L) + size_t(k)];
         const SoilConstants& s = r.constants[r.soil_class[c]];
         const float v = ConcentrationFactor(s, r.nodes[n].density);
-        float sigma = 0;
-        for (size_t u = 0; u < used.size(); ++u) {
-          const SurfaceLoad& Lc = h.loads[size_t(used[u])];
-          part[u] = LoadStress(Lc, v, cx - Lc.x, cy - Lc.y, z);
-          sigma += part[u];
-        }
+        const float sigma = SumLoadStresses(th.batch, h.loads.data(), v, cx, cy, z, part.data());
         scratch->stress[n] = sigma;
         const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[n]);
         scratch->compression[n] = step.compression;

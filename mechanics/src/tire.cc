@@ -43,36 +43,64 @@ TireParameters PassengerCarTire() {
   return t;
 }
 
+void WheelFrames::Compute(const TireParameters& t, const WheelState& w) {
+  // The same expressions as ElementFrame, one ring or one place around it at a time.
+  elements = t.elements;
+  hub.resize(size_t(t.rings) * 3);
+  dir.resize(size_t(t.elements) * 3);
+  for (int32_t ring = 0; ring < t.rings; ++ring) {
+    const float lateral[3] = {0.0f, float(-0.5 * t.width + t.width * (ring + 0.5) / t.rings), 0.0f};
+    Rotate(w.orientation, lateral, &hub[size_t(ring) * 3]);
+  }
+  for (int32_t i = 0; i < t.elements; ++i) {
+    const float phi = float(6.283185307179586 * (i + 0.5) / t.elements);
+    const float radial[3] = {sinf(phi), 0.0f, -cosf(phi)};
+    Rotate(w.orientation, radial, &dir[size_t(i) * 3]);
+  }
+}
+
 void TireCandidates(const TireParameters& t, const WheelState& w, double highest, std::vector<int32_t>* index,
                     std::vector<double>* x, std::vector<double>* y) {
   index->clear();
   x->clear();
   y->clear();
-  for (int32_t e = 0; e < t.element_count(); ++e) {
-    const TireElementFrame f = ElementFrame(t, w, e);
-    if (f.dir[2] > -kCandidateCos) continue;
-    const double end_z = w.center[2] + f.hub[2] + t.radius * f.dir[2];
-    if (end_z >= highest) continue;
-    index->push_back(e);
-    x->push_back(w.center[0] + f.hub[0] + t.radius * f.dir[0]);
-    y->push_back(w.center[1] + f.hub[1] + t.radius * f.dir[1]);
+  thread_local WheelFrames frames;
+  thread_local std::vector<int32_t> downward;
+  frames.Compute(t, w);
+  // The places around a ring that point downward are the same on every ring.
+  downward.clear();
+  for (int32_t i = 0; i < t.elements; ++i) {
+    if (!(frames.dir[size_t(i) * 3 + 2] > -kCandidateCos)) downward.push_back(i);
+  }
+  for (int32_t ring = 0; ring < t.rings; ++ring) {
+    const float* hub = &frames.hub[size_t(ring) * 3];
+    for (const int32_t i : downward) {
+      const float* dir = &frames.dir[size_t(i) * 3];
+      const double end_z = w.center[2] + hub[2] + t.radius * dir[2];
+      if (end_z >= highest) continue;
+      index->push_back(ring * t.elements + i);
+      x->push_back(w.center[0] + hub[0] + t.radius * dir[0]);
+      y->push_back(w.center[1] + hub[1] + t.radius * dir[1]);
+    }
   }
 }
 
 void TireContacts(const TireParameters& t, const WheelState& w, const SoilConstants& soil, float dt,
                   const std::vector<int32_t>& candidates, const std::vector<TerrainSample>& samples,
                   const TireElementState* state, std::vector<ElementContact>* contacts) {
-  // Lengths of this step: R for every passive element (Eq. 2's neighbours).
-  std::vector<float> length(size_t(t.element_count()), float(t.radius));
-  std::vector<TireElementFrame> frames(candidates.size());
+  // Lengths of this step: R for every passive element (Eq. 2's neighbours). Kept
+  // per thread, so that a step allocates nothing here.
+  thread_local std::vector<float> length;
+  thread_local WheelFrames frames;
+  length.assign(size_t(t.element_count()), float(t.radius));
+  frames.Compute(t, w);
   for (size_t k = 0; k < candidates.size(); ++k) {
-    frames[k] = ElementFrame(t, w, candidates[k]);
-    length[size_t(candidates[k])] = ElementLength(t, w, frames[k], samples[k]);
+    length[size_t(candidates[k])] = ElementLength(t, w, frames.Frame(candidates[k]), samples[k]);
   }
   contacts->resize(candidates.size());
   for (size_t k = 0; k < candidates.size(); ++k) {
     const int32_t e = candidates[k];
-    (*contacts)[k] = TireElementContact(t, w, soil, dt, e, frames[k], length.data(), samples[k], state[e]);
+    (*contacts)[k] = TireElementContact(t, w, soil, dt, e, frames.Frame(e), length.data(), samples[k], state[e]);
   }
 }
 

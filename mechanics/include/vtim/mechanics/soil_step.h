@@ -16,6 +16,7 @@
 
 #include "vtim/base/status.h"
 #include "vtim/mechanics/soil_state.h"
+#include "vtim/mechanics/stress_batch.h"
 #include "vtim/mechanics/subsoil_stress.h"
 #include "vtim/tile/uscs.h"
 
@@ -184,6 +185,7 @@ struct SoilStepScratch {
     std::vector<int32_t> used;
     std::vector<float> part;
     std::vector<double> share;
+    StressBatch batch;  // the clusters of the patch's layer, for SumLoadStresses
     int64_t pairs = 0;
   };
   std::vector<Thread> threads;

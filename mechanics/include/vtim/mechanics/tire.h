@@ -104,6 +104,24 @@ VTIM_HOSTDEV VTIM_INLINE TireElementFrame ElementFrame(const TireParameters& t, 
   return f;
 }
 
+// A wheel's element frames for one step, factored. ElementFrame's direction depends
+// only on the element's place around its ring (i) and its hub only on its ring, so a
+// wheel needs `elements` + `rings` rotations instead of two per element (and no sine
+// or cosine per element). Frame(e) is ElementFrame(t, w, e) to the bit. Host only;
+// its vectors keep their room from step to step.
+struct WheelFrames {
+  std::vector<float> hub;  // [rings][3]
+  std::vector<float> dir;  // [elements][3]
+  int32_t elements = 0;
+
+  void Compute(const TireParameters& t, const WheelState& w);
+  TireElementFrame Frame(int32_t e) const {
+    const float* h = &hub[size_t(e / elements) * 3];
+    const float* d = &dir[size_t(e % elements) * 3];
+    return TireElementFrame{{h[0], h[1], h[2]}, {d[0], d[1], d[2]}};
+  }
+};
+
 // Eq. 1: the element's length from its hub to the terrain sample along its direction;
 // R where the terrain lies beyond its undeformed end (and never below 0.05 R).
 VTIM_HOSTDEV VTIM_INLINE float ElementLength(const TireParameters& t, const WheelState& w, const TireElementFrame& f,

@@ -1,0 +1,37 @@
+// The soil step's innermost loop: the vertical stress of every cluster a patch sums
+// at one node. The scalar loop called LoadStress per pair, with a logarithm and an
+// exponential from the C library each; here the far-field pairs (Eqs. 5 and 12, all
+// of them where the node lies deeper than twice every cluster's side) run as one
+// loop the compiler vectorises: the logarithm and the exponential are polynomials
+// (their series, to about 1e-7 relative), so a pair's stress is LoadStress's to
+// float rounding. Near pairs are LoadStress itself. Host only.
+//
+// Thread safety: a StressBatch belongs to one thread (a patch of the step's loop).
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "vtim/mechanics/subsoil_stress.h"
+
+namespace vtim {
+
+struct StressBatch {
+  // The clusters, structure of arrays: position (m), forces (N), and 4 side^2 (m^2),
+  // LoadStress's near-field bound (side = sqrt(area)).
+  std::vector<float> x, y, fz, fx, fy, near2;
+  std::vector<int32_t> used;  // each one's index in the loads passed to Assign
+  float max_near2 = 0;        // the largest near2
+
+  // The clusters loads[used[0..n)], kept until the next Assign. Reuses its room.
+  void Assign(const SurfaceLoad* loads, const int32_t* used, size_t n);
+  size_t size() const { return used.size(); }
+};
+
+// part[u] = LoadStress(loads[b.used[u]], v, cx - x, cy - y, z) for every cluster of the
+// batch (far pairs to float rounding); returns their sum, added in order. REQUIRES z > 0.
+float SumLoadStresses(const StressBatch& b, const SurfaceLoad* loads, float v, float cx, float cy, float z,
+                      float* part);
+
+}  // namespace vtim

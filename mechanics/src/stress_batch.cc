@@ -1,0 +1,108 @@
+#include "vtim/mechanics/stress_batch.h"
+
+#include <cstring>
+
+#include "vtim/mechanics/subsoil_stress.h"
+
+namespace vtim {
+namespace {
+
+// ln 2 in two parts: kLn2Hi has few enough bits that e * kLn2Hi is exact for |e| < 256.
+constexpr float kLn2Hi = 0.693145751953125f;
+constexpr float kLn2Lo = 1.4286068202862268e-6f;  // ln 2 - kLn2Hi
+constexpr float kLog2e = 1.44269504088896341f;
+constexpr float kRoundShift = 12582912.0f;  // 1.5 * 2^23: x + it - it rounds x to an integer
+
+inline float FloatOf(int32_t bits) {
+  float f;
+  std::memcpy(&f, &bits, sizeof f);
+  return f;
+}
+inline int32_t BitsOf(float f) {
+  int32_t b;
+  std::memcpy(&b, &f, sizeof b);
+  return b;
+}
+
+// log(t) for a positive normal t: t = m 2^e with m in [sqrt(1/2), sqrt(2)), and
+// log m = 2 atanh(s), s = (m - 1) / (m + 1), |s| <= 0.172, by its series to s^9
+// (truncation below 1e-9 relative).
+inline float LogSeries(float t) {
+  const int32_t bits = BitsOf(t);
+  int32_t e = ((bits >> 23) & 0xff) - 127;
+  float m = FloatOf((bits & 0x007fffff) | 0x3f800000);  // [1, 2)
+  const bool high = m > 1.41421356f;
+  m = high ? 0.5f * m : m;
+  e = high ? e + 1 : e;
+  const float s = (m - 1.0f) / (m + 1.0f), s2 = s * s;
+  const float series =
+      s * (2.0f + s2 * (2.0f / 3.0f + s2 * (2.0f / 5.0f + s2 * (2.0f / 7.0f + s2 * (2.0f / 9.0f)))));
+  const float fe = float(e);
+  return fe * kLn2Hi + (series + fe * kLn2Lo);
+}
+
+// exp(y) for y in [-87, 0]: y = k ln 2 + r, |r| <= ln 2 / 2, e^r by its Taylor series
+// to r^7 (truncation below 6e-9 relative), times 2^k.
+inline float ExpSeries(float y) {
+  y = y < -87.0f ? -87.0f : y;
+  const float k = (y * kLog2e + kRoundShift) - kRoundShift;
+  const float r = (y - k * kLn2Hi) - k * kLn2Lo;
+  const float p =
+      1.0f + r * (1.0f + r * (1.0f / 2.0f + r * (1.0f / 6.0f + r * (1.0f / 24.0f + r * (1.0f / 120.0f +
+                                                                                       r * (1.0f / 720.0f + r * (1.0f / 5040.0f)))))));
+  return p * FloatOf((int32_t(k) + 127) << 23);
+}
+
+// The far field of LoadStress (the same operations, the series for the C library's
+// logf and expf) for every cluster; the vectorised loop.
+__attribute__((target_clones("avx512f", "avx2", "default"))) void FarField(
+    size_t n, const float* __restrict x, const float* __restrict y, const float* __restrict fz,
+    const float* __restrict fx, const float* __restrict fy, float v, float cx, float cy, float z,
+    float* __restrict part) {
+  const float z2 = z * z, half_v = 0.5f * v, v_minus_2 = v - 2.0f, inv_2pi = 1.0f / (2.0f * kPi);
+  for (size_t u = 0; u < n; ++u) {
+    const float dx = cx - x[u], dy = cy - y[u];
+    const float d2 = dx * dx + dy * dy;
+    const float inv_R2 = 1.0f / (d2 + z2);
+    const float p = ExpSeries(half_v * LogSeries(z2 * inv_R2)) * inv_R2 * inv_2pi;
+    part[u] = v * p * (fz[u] + v_minus_2 * (fx[u] * dx + fy[u] * dy) / z);
+  }
+}
+
+}  // namespace
+
+void StressBatch::Assign(const SurfaceLoad* loads, const int32_t* index, size_t n) {
+  for (std::vector<float>* a : {&x, &y, &fz, &fx, &fy, &near2}) a->resize(n);
+  used.assign(index, index + n);
+  max_near2 = 0;
+  for (size_t u = 0; u < n; ++u) {
+    const SurfaceLoad& L = loads[index[u]];
+    x[u] = L.x;
+    y[u] = L.y;
+    fz[u] = L.fz;
+    fx[u] = L.fx;
+    fy[u] = L.fy;
+    const float side = sqrtf(L.area);
+    near2[u] = 4.0f * side * side;  // as LoadStress's test
+    max_near2 = near2[u] > max_near2 ? near2[u] : max_near2;
+  }
+}
+
+float SumLoadStresses(const StressBatch& b, const SurfaceLoad* loads, float v, float cx, float cy, float z,
+                      float* part) {
+  const size_t n = b.size();
+  FarField(n, b.x.data(), b.y.data(), b.fz.data(), b.fx.data(), b.fy.data(), v, cx, cy, z, part);
+  // A node deeper than twice every cluster's side has no near pair (the usual case:
+  // a cluster is used only where its cell is a fraction of its distance).
+  if (z * z < b.max_near2) {
+    for (size_t u = 0; u < n; ++u) {
+      const float dx = cx - b.x[u], dy = cy - b.y[u];
+      if (dx * dx + dy * dy + z * z < b.near2[u]) part[u] = LoadStress(loads[b.used[u]], v, dx, dy, z);
+    }
+  }
+  float sigma = 0;
+  for (size_t u = 0; u < n; ++u) sigma += part[u];
+  return sigma;
+}
+
+}  // namespace vtim
