@@ -284,6 +284,35 @@ void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const s
   }
 }
 
+void UsedClusters(const ClusterHierarchy& h, const PatchBox& p, float z, float ratio,
+                  std::vector<std::vector<int32_t>>* walk, std::vector<std::vector<int32_t>>* walk_used,
+                  std::vector<int32_t>* used) {
+  const size_t levels = h.levels.size();
+  if (walk->size() < levels) walk->resize(levels);
+  if (walk_used->size() < levels) walk_used->resize(levels);
+  for (size_t l = 0; l < levels; ++l) {
+    (*walk)[l].clear();
+    (*walk_used)[l].clear();
+  }
+  std::vector<int32_t>& top = (*walk)[levels - 1];
+  for (int32_t i = 0; i < h.top_count; ++i) top.push_back(h.top_first + i);
+  for (size_t l = levels; l-- > 0;) {
+    std::vector<int32_t>& here = (*walk)[l];
+    std::vector<int32_t>& use = (*walk_used)[l];
+    for (const int32_t c : here) {
+      if (ClusterFar(h.cells[size_t(c)], p, z, ratio)) {
+        use.push_back(c);
+      } else if (l > 0) {
+        std::vector<int32_t>& below = (*walk)[l - 1];
+        const int32_t first = h.child_first[size_t(c)], count = h.child_count[size_t(c)];
+        for (int32_t j = 0; j < count; ++j) below.push_back(first + j);
+      }
+    }
+  }
+  used->clear();
+  for (size_t l = 0; l < levels; ++l) used->insert(used->end(), (*walk_used)[l].begin(), (*walk_used)[l].end());
+}
+
 void SumVertical(const SoilRegionView& r, const SoilStepScratch& s, VerticalResult* out) {
   const float area = r.spacing * r.spacing;
   out->compacted_volume = out->vertical_energy = 0;
@@ -347,30 +376,55 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
     std::vector<float>& part = th.part;
     std::vector<double>& to = th.share;
     for (int k = 0; k < L; ++k) {
-      used.clear();
-      for (int32_t i = 0; i < int32_t(h.cells.size()); ++i) {
-        if (ClusterUsed(h.cells.data(), i, box, layer_z[size_t(k)], ratio)) used.push_back(i);
-      }
-      part.resize(used.size());
+      UsedClusters(h, box, layer_z[size_t(k)], ratio, &th.walk, &th.walk_used, &used);
       th.batch.Assign(h.loads.data(), used.data(), used.size());
       th.pairs += int64_t(used.size()) * int64_t(cols.size());
-      for (size_t m = 0; m < cols.size(); ++m) {
+      // The patch's nodes of this layer side by side: their stresses from every
+      // cluster at once (part[u][m]), each node's sum in the clusters' order.
+      const size_t M = cols.size(), U = used.size();
+      for (std::vector<float>* a : {&th.node_x, &th.node_y, &th.node_z, &th.node_v, &th.sigma}) a->resize(M);
+      th.node_energy.resize(M);
+      th.share_sum.resize(M);
+      part.resize(U * M);
+      for (size_t m = 0; m < M; ++m) {
         const size_t c = cols[m], n = c * size_t(L) + size_t(k);
-        const float cx = ColumnX(r, c), cy = ColumnY(r, c), z = depth[m * size_t(L) + size_t(k)];
+        th.node_x[m] = ColumnX(r, c);
+        th.node_y[m] = ColumnY(r, c);
+        th.node_z[m] = depth[m * size_t(L) + size_t(k)];
+        th.node_v[m] = ConcentrationFactor(r.constants[r.soil_class[c]], r.nodes[n].density);
+      }
+      PatchLoadStresses(th.batch, h.loads.data(), M, th.node_x.data(), th.node_y.data(), th.node_z.data(),
+                        th.node_v.data(), part.data(), th.sigma.data());
+      bool any_energy = false;
+      for (size_t m = 0; m < M; ++m) {
+        const size_t c = cols[m], n = c * size_t(L) + size_t(k);
         const SoilConstants& s = r.constants[r.soil_class[c]];
-        const float v = ConcentrationFactor(s, r.nodes[n].density);
-        const float sigma = SumLoadStresses(th.batch, h.loads.data(), v, cx, cy, z, part.data());
+        const float sigma = th.sigma[m];
         scratch->stress[n] = sigma;
         const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[n]);
         scratch->compression[n] = step.compression;
         scratch->energy[n] = step.energy;
-        if (step.energy <= 0) continue;
-        double sum = 0;
-        for (size_t u = 0; u < used.size(); ++u) sum += std::max(0.0f, part[u]);
-        if (sum <= 0) continue;
-        for (size_t u = 0; u < used.size(); ++u) {
-          to[size_t(used[u])] += double(step.energy) * double(std::max(0.0f, part[u])) / sum;
+        th.node_energy[m] = step.energy;
+        any_energy = any_energy || step.energy > 0;
+      }
+      if (!any_energy) continue;
+      // Each compressed node's energy shared among the clusters by their share of its
+      // stress: per node the positive parts summed in the clusters' order, then each
+      // cluster's shares added in the nodes' order (as node by node).
+      double* sum = th.share_sum.data();
+      const float* e = th.node_energy.data();
+      for (size_t m = 0; m < M; ++m) sum[m] = 0;
+      for (size_t u = 0; u < U; ++u) {
+        const float* row = &part[u * M];
+        for (size_t m = 0; m < M; ++m) sum[m] += std::max(0.0f, row[m]);
+      }
+      for (size_t u = 0; u < U; ++u) {
+        const float* row = &part[u * M];
+        double add = to[size_t(used[u])];
+        for (size_t m = 0; m < M; ++m) {
+          if (e[m] > 0 && sum[m] > 0) add += double(e[m]) * double(std::max(0.0f, row[m])) / sum[m];
         }
+        to[size_t(used[u])] = add;
       }
     }
   });

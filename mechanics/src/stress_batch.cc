@@ -1,5 +1,6 @@
 #include "vtim/mechanics/stress_batch.h"
 
+#include <cmath>
 #include <cstring>
 
 #include "vtim/mechanics/subsoil_stress.h"
@@ -69,7 +70,50 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void FarField(
   }
 }
 
+// One cluster's far field at every node of a patch (FarField's operations, one
+// cluster, the nodes in the lanes); the nodes' sums take it in order.
+__attribute__((target_clones("avx512f", "avx2", "default"))) void FarFieldAtNodes(
+    size_t nodes, float x, float y, float fz, float fx, float fy, const float* __restrict cx,
+    const float* __restrict cy, const float* __restrict z, const float* __restrict v, float* __restrict part) {
+  const float inv_2pi = 1.0f / (2.0f * kPi);
+  for (size_t m = 0; m < nodes; ++m) {
+    const float zm = z[m], vm = v[m];
+    const float z2 = zm * zm, half_v = 0.5f * vm, v_minus_2 = vm - 2.0f;
+    const float dx = cx[m] - x, dy = cy[m] - y;
+    const float d2 = dx * dx + dy * dy;
+    const float inv_R2 = 1.0f / (d2 + z2);
+    const float p = ExpSeries(half_v * LogSeries(z2 * inv_R2)) * inv_R2 * inv_2pi;
+    part[m] = vm * p * (fz + v_minus_2 * (fx * dx + fy * dy) / zm);
+  }
+}
+
+__attribute__((target_clones("avx512f", "avx2", "default"))) void AddRow(size_t nodes, const float* __restrict row,
+                                                                         float* __restrict sigma) {
+  for (size_t m = 0; m < nodes; ++m) sigma[m] += row[m];
+}
+
 }  // namespace
+
+void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t nodes, const float* cx,
+                       const float* cy, const float* z, const float* v, float* part, float* sigma) {
+  float min_z2 = INFINITY;
+  for (size_t m = 0; m < nodes; ++m) {
+    sigma[m] = 0;
+    min_z2 = z[m] * z[m] < min_z2 ? z[m] * z[m] : min_z2;
+  }
+  for (size_t u = 0; u < b.size(); ++u) {
+    float* row = part + u * nodes;
+    FarFieldAtNodes(nodes, b.x[u], b.y[u], b.fz[u], b.fx[u], b.fy[u], cx, cy, z, v, row);
+    // Near pairs (a node within twice the cluster's side) are LoadStress itself.
+    if (min_z2 < b.near2[u]) {
+      for (size_t m = 0; m < nodes; ++m) {
+        const float dx = cx[m] - b.x[u], dy = cy[m] - b.y[u];
+        if (dx * dx + dy * dy + z[m] * z[m] < b.near2[u]) row[m] = LoadStress(loads[b.used[u]], v[m], dx, dy, z[m]);
+      }
+    }
+    AddRow(nodes, row, sigma);
+  }
+}
 
 void StressBatch::Assign(const SurfaceLoad* loads, const int32_t* index, size_t n) {
   for (std::vector<float>* a : {&x, &y, &fz, &fx, &fy, &near2}) a->resize(n);

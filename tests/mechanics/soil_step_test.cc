@@ -490,5 +490,35 @@ TEST(SoilStep, WalkingTheClusterTreeFindsTheClustersOfTheScan) {
               h.levels.size(), widest, bound);
 }
 
+// The host's walk (UsedClusters, what the CPU step sums) gives the scan's clusters in
+// the scan's order, so every node's stress is summed as before: for patches anywhere
+// and at every depth, with the tree code and with the direct sum.
+TEST(SoilStep, TheHostsWalkGivesTheScansClustersInItsOrder) {
+  const std::vector<SurfaceLoad> loads = TireContact(0.4f, 0.4f);
+  for (const float ratio : {0.0f, 0.25f, 0.5f}) {
+    const ClusterHierarchy h = BuildClusterHierarchy(loads, ratio);
+    Block b(60, 60, 0.02f);
+    b.thickness.assign(12, 0.05f);
+    const std::vector<float> z = LayerMidDepths(b.view);
+    std::vector<std::vector<int32_t>> walk, walk_used;
+    size_t compared = 0;
+    for (int32_t py = 0; py < SoilPatchesY(b.view); ++py) {
+      for (int32_t px = 0; px < SoilPatchesX(b.view); ++px) {
+        const PatchBox box = SoilPatchBox(b.view, px, py);
+        for (int k = 0; k < 12; ++k) {
+          std::vector<int32_t> scan, used;
+          for (int32_t i = 0; i < int32_t(h.cells.size()); ++i) {
+            if (ClusterUsed(h.cells.data(), i, box, z[size_t(k)], ratio)) scan.push_back(i);
+          }
+          UsedClusters(h, box, z[size_t(k)], ratio, &walk, &walk_used, &used);
+          ASSERT_EQ(used, scan) << "ratio " << ratio << ", patch (" << px << ", " << py << "), layer " << k;
+          compared += scan.size();
+        }
+      }
+    }
+    EXPECT_GT(compared, size_t(0));
+  }
+}
+
 }  // namespace
 }  // namespace vtim

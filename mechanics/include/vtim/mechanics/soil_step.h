@@ -163,6 +163,17 @@ VTIM_HOSTDEV VTIM_INLINE bool ClusterUsed(const ClusterCell* cells, int32_t i, c
   return cells[i].parent < 0 || !ClusterFar(cells[cells[i].parent], p, z, ratio);
 }
 
+// The clusters a patch sums at depth z, in ascending flat index: every i with
+// ClusterUsed(h.cells, i, p, z, ratio), found by walking the tree from the top (a
+// cluster is tested only where its parent is not far), not by testing all of them.
+// A level's children of an ascending run of parents are ascending (each level is
+// ordered by its parents), so each level's clusters come out in order; the levels
+// are then joined from level 0 up. `walk` and `walk_used` are buffers kept by the
+// caller. Host only.
+void UsedClusters(const ClusterHierarchy& h, const PatchBox& p, float z, float ratio,
+                  std::vector<std::vector<int32_t>>* walk, std::vector<std::vector<int32_t>>* walk_used,
+                  std::vector<int32_t>* used);
+
 // Each layer's initial mid-depth, m (the depth the choice of clusters uses).
 std::vector<float> LayerMidDepths(const SoilRegionView& region);
 
@@ -186,6 +197,13 @@ struct SoilStepScratch {
     std::vector<float> part;
     std::vector<double> share;
     StressBatch batch;  // the clusters of the patch's layer, for SumLoadStresses
+    // The walk of the cluster tree (UsedClusters): the clusters to test at each level
+    // and the ones used there, flat indices.
+    std::vector<std::vector<int32_t>> walk, walk_used;
+    // A patch's nodes of one layer: position, depth, concentration factor, stress,
+    // energy, and the sum of their positive stress parts (part is [cluster][node]).
+    std::vector<float> node_x, node_y, node_z, node_v, sigma, node_energy;
+    std::vector<double> share_sum;
     int64_t pairs = 0;
   };
   std::vector<Thread> threads;

@@ -34,4 +34,14 @@ struct StressBatch {
 float SumLoadStresses(const StressBatch& b, const SurfaceLoad* loads, float v, float cx, float cy, float z,
                       float* part);
 
+// The same for a patch's nodes at once (the soil step's loop): for every node m of
+// `nodes` (at cx[m], cy[m], depth z[m] > 0, factor v[m]) and every cluster u of the
+// batch, part[u * nodes + m] is what SumLoadStresses writes to its part[u], and
+// sigma[m] its return: each node's stresses added in the clusters' order, so the
+// sums are SumLoadStresses' to the bit. The loop runs over the nodes, which the
+// compiler vectorises without reordering any node's sum. REQUIRES: part holds
+// b.size() * nodes floats.
+void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t nodes, const float* cx,
+                       const float* cy, const float* z, const float* v, float* part, float* sigma);
+
 }  // namespace vtim
