@@ -110,7 +110,11 @@ Status TerrainEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, 
   const int32_t i0 = int32_t(std::floor(u)), j0 = int32_t(std::floor(v));
   const float fu = float(u - i0), fv = float(v - j0);
   float h[2][2];
-  for (int b = 0; b < 2; ++b) {
+  const bool same = memo->has_last && memo->last_i0 == i0 && memo->last_j0 == j0;
+  for (int b = 0; b < 2 && same; ++b) {
+    for (int a = 0; a < 2; ++a) h[b][a] = memo->last_h[b][a];
+  }
+  for (int b = 0; b < 2 && !same; ++b) {
     for (int a = 0; a < 2; ++a) {
       const int32_t I = std::clamp(i0 + a, 0, nx - 1), J = std::clamp(j0 + b, 0, ny - 1);
       const TileKey key{terrain.grid.terrain, I / C, J / C};
@@ -139,6 +143,14 @@ Status TerrainEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, 
       h[b][a] = e->exists ? ColumnChange(memo->thickness, e->tile, e->sinkage.data(), size_t(J % C) * C + size_t(I % C))
                           : 0.0f;
     }
+  }
+  if (!same) {
+    for (int b = 0; b < 2; ++b) {
+      for (int a = 0; a < 2; ++a) memo->last_h[b][a] = h[b][a];
+    }
+    memo->has_last = true;
+    memo->last_i0 = i0;
+    memo->last_j0 = j0;
   }
   *change = (1 - fv) * ((1 - fu) * h[0][0] + fu * h[0][1]) + fv * ((1 - fu) * h[1][0] + fu * h[1][1]);
   *dx = float(((1 - fv) * (h[0][1] - h[0][0]) + fv * (h[1][1] - h[1][0])) / s);

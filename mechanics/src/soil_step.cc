@@ -4,6 +4,7 @@
 #include <atomic>
 #include <cmath>
 #include <functional>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <thread>
@@ -113,26 +114,38 @@ struct CellHash {
 std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, int max_levels) {
   std::vector<LoadLevel> levels(1);
   levels[0].loads = loads;
+  levels[0].members.reserve(loads.size());
   for (uint32_t i = 0; i < loads.size(); ++i) levels[0].members.push_back({i});
   float side = 0;
   for (const SurfaceLoad& L : loads) side = std::max(side, std::sqrt(L.area));
   levels[0].cell = side;
+  // A cell no load lies in (its key would be floor(x / cell) of a position beyond any float).
+  const std::pair<long, long> kNoCell{std::numeric_limits<long>::min(), std::numeric_limits<long>::min()};
+  size_t table_size = 2;
+  while (table_size < 2 * loads.size()) table_size *= 2;
+  std::vector<std::pair<long, long>> cell_keys;
+  std::vector<uint32_t> cell_cluster(table_size);
   for (int l = 1; l < max_levels && levels.back().loads.size() > 1; ++l) {
     LoadLevel next;
     next.cell = side * float(1 << l);
-    std::unordered_map<std::pair<long, long>, uint32_t, CellHash> cell_of;  // clusters in order of first member
-    cell_of.reserve(loads.size());
+    // The cells' clusters in order of first member, by open addressing: a table of
+    // twice the loads' number, rebuilt for each level (no node per cell).
+    cell_keys.assign(table_size, kNoCell);
     struct Sum { double fz = 0, fx = 0, fy = 0, area = 0, wx = 0, wy = 0, x = 0, y = 0; };
     std::vector<Sum> sums;
     for (uint32_t i = 0; i < loads.size(); ++i) {
       const SurfaceLoad& L = loads[i];
       const std::pair<long, long> key{long(std::floor(L.x / next.cell)), long(std::floor(L.y / next.cell))};
-      auto [it, fresh] = cell_of.emplace(key, uint32_t(sums.size()));
-      if (fresh) {
+      size_t at = CellHash()(key) & (table_size - 1);
+      while (cell_keys[at] != kNoCell && !(cell_keys[at] == key)) at = (at + 1) & (table_size - 1);
+      if (cell_keys[at] == kNoCell) {
+        cell_keys[at] = key;
+        cell_cluster[at] = uint32_t(sums.size());
         sums.emplace_back();
         next.members.emplace_back();
       }
-      Sum& s = sums[it->second];
+      const uint32_t cluster = cell_cluster[at];
+      Sum& s = sums[cluster];
       s.fz += L.fz;
       s.fx += L.fx;
       s.fy += L.fy;
@@ -141,7 +154,7 @@ std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, in
       s.wy += double(L.fz) * L.y;
       s.x += L.x;
       s.y += L.y;
-      next.members[it->second].push_back(i);
+      next.members[cluster].push_back(i);
     }
     for (size_t c = 0; c < sums.size(); ++c) {
       const Sum& s = sums[c];
@@ -192,9 +205,11 @@ ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, fl
       });
       LoadLevel sorted{lv.cell, {}, {}};
       std::vector<int32_t> sorted_parent;
+      sorted.loads.reserve(order.size());
+      sorted.members.reserve(lv.members.size());
       for (int32_t j : order) {
         sorted.loads.push_back(lv.loads[size_t(j)]);
-        if (!lv.members.empty()) sorted.members.push_back(lv.members[size_t(j)]);
+        if (!lv.members.empty()) sorted.members.push_back(std::move(lv.members[size_t(j)]));
         sorted_parent.push_back(new_position_up[size_t(parent[l][size_t(j)])]);
       }
       lv = std::move(sorted);
@@ -411,21 +426,9 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
       // Each compressed node's energy shared among the clusters by their share of its
       // stress: per node the positive parts summed in the clusters' order, then each
       // cluster's shares added in the nodes' order (as node by node).
-      double* sum = th.share_sum.data();
-      const float* e = th.node_energy.data();
-      for (size_t m = 0; m < M; ++m) sum[m] = 0;
-      for (size_t u = 0; u < U; ++u) {
-        const float* row = &part[u * M];
-        for (size_t m = 0; m < M; ++m) sum[m] += std::max(0.0f, row[m]);
-      }
-      for (size_t u = 0; u < U; ++u) {
-        const float* row = &part[u * M];
-        double add = to[size_t(used[u])];
-        for (size_t m = 0; m < M; ++m) {
-          if (e[m] > 0 && sum[m] > 0) add += double(e[m]) * double(std::max(0.0f, row[m])) / sum[m];
-        }
-        to[size_t(used[u])] = add;
-      }
+      th.share_acc.resize(U);
+      SharePatchEnergy(U, M, part.data(), th.node_energy.data(), used.data(), th.share_sum.data(), th.share_acc.data(),
+                       to.data());
     }
   });
   std::vector<double> energy(loads.size(), 0.0);

@@ -115,6 +115,28 @@ void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t no
   }
 }
 
+__attribute__((target_clones("avx512f", "avx2", "default"))) void SharePatchEnergy(
+    size_t clusters, size_t nodes, const float* __restrict part, const float* __restrict energy,
+    const int32_t* __restrict used, double* __restrict sum, double* __restrict acc, double* __restrict to) {
+  for (size_t m = 0; m < nodes; ++m) sum[m] = 0;
+  for (size_t u = 0; u < clusters; ++u) {
+    const float* row = part + u * nodes;
+    for (size_t m = 0; m < nodes; ++m) sum[m] += double(row[m] > 0.0f ? row[m] : 0.0f);
+  }
+  // Node by node (in order), every cluster's share at once: each cluster's total
+  // takes its shares in the nodes' order.
+  for (size_t u = 0; u < clusters; ++u) acc[u] = to[used[u]];
+  for (size_t m = 0; m < nodes; ++m) {
+    if (!(energy[m] > 0 && sum[m] > 0)) continue;
+    const double e = double(energy[m]), s = sum[m];
+    for (size_t u = 0; u < clusters; ++u) {
+      const float p = part[u * nodes + m];
+      acc[u] += e * double(p > 0.0f ? p : 0.0f) / s;
+    }
+  }
+  for (size_t u = 0; u < clusters; ++u) to[used[u]] = acc[u];
+}
+
 void StressBatch::Assign(const SurfaceLoad* loads, const int32_t* index, size_t n) {
   for (std::vector<float>* a : {&x, &y, &fz, &fx, &fy, &near2}) a->resize(n);
   used.assign(index, index + n);

@@ -114,6 +114,12 @@ class TerrainEngine : public Engine {
     std::vector<uint8_t>* presence = nullptr;  // the terrain's presence map, found once
     int32_t tiles_x = 0, tiles_y = 0;
     std::vector<float> thickness;  // the terrain's layers' initial thickness
+    // The four columns' changes of the last point (a tire's candidates lie close
+    // together: most points of a query fall between the same four columns as the one
+    // before). The soil lock is held for the memo's life, so they cannot change.
+    bool has_last = false;
+    int32_t last_i0 = 0, last_j0 = 0;
+    float last_h[2][2] = {};
   };
   Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change, float* dx,
                             float* dy);

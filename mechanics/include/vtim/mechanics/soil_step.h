@@ -203,7 +203,7 @@ struct SoilStepScratch {
     // A patch's nodes of one layer: position, depth, concentration factor, stress,
     // energy, and the sum of their positive stress parts (part is [cluster][node]).
     std::vector<float> node_x, node_y, node_z, node_v, sigma, node_energy;
-    std::vector<double> share_sum;
+    std::vector<double> share_sum, share_acc;
     int64_t pairs = 0;
   };
   std::vector<Thread> threads;

@@ -44,4 +44,12 @@ float SumLoadStresses(const StressBatch& b, const SurfaceLoad* loads, float v, f
 void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t nodes, const float* cx,
                        const float* cy, const float* z, const float* v, float* part, float* sigma);
 
+// Each node's energy (J, energy[m]; only where > 0) shared among the `clusters` that
+// stress it by their positive part of its stress (part as PatchLoadStresses writes
+// it): to[used[u]] += energy[m] part[u][m]+ / sum_u part[u][m]+, added for each
+// cluster in the nodes' order; each node's sum (into sum[m]) in the clusters' order.
+// REQUIRES: used[0..clusters) distinct; acc holds `clusters` doubles (scratch).
+void SharePatchEnergy(size_t clusters, size_t nodes, const float* part, const float* energy, const int32_t* used,
+                      double* sum, double* acc, double* to);
+
 }  // namespace vtim
