@@ -1,8 +1,12 @@
 #include "vtim/mechanics/subsoil_stress.h"
+#include "vtim/mechanics/stress_batch.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <vector>
 
 namespace vtim {
 namespace {
@@ -126,6 +130,78 @@ TEST(ConcentrationFactor, FollowsEquation4) {
   s.concentration_mode = int32_t(ConcentrationMode::kFixed);
   s.concentration_factor = 3;
   EXPECT_FLOAT_EQ(ConcentrationFactor(s, 1500), 3.0f);
+}
+
+}  // namespace
+}  // namespace vtim
+
+namespace vtim {
+namespace {
+
+// The soil step's pair loop over a patch's nodes (PatchLoadStresses) gives every
+// node the sum SumLoadStresses gives it, to the bit, and each pair LoadStress's
+// stress to float rounding, near pairs (shallow nodes under large clusters) and
+// far ones; SharePatchEnergy shares each node's energy as node by node.
+TEST(StressBatch, APatchsNodesSumAsOneNodeAtATimeDoes) {
+  std::vector<SurfaceLoad> loads;
+  uint32_t seed = 7;
+  auto uniform = [&seed](float lo, float hi) {
+    seed = seed * 1664525u + 1013904223u;
+    return lo + (hi - lo) * float(seed >> 8) / float(1u << 24);
+  };
+  for (int i = 0; i < 300; ++i) {
+    SurfaceLoad L;
+    L.x = uniform(-0.3f, 0.3f);
+    L.y = uniform(-0.3f, 0.3f);
+    L.fz = uniform(0.0f, 50.0f);
+    L.fx = uniform(-10.0f, 10.0f);
+    L.fy = uniform(-10.0f, 10.0f);
+    L.area = i % 10 == 0 ? 4e-3f : 8e-5f;  // some large enough for near pairs
+    loads.push_back(L);
+  }
+  std::vector<int32_t> used;
+  for (int32_t i = 0; i < int32_t(loads.size()); i += 2) used.push_back(i);
+  StressBatch b;
+  b.Assign(loads.data(), used.data(), used.size());
+  const size_t M = 37;  // not a multiple of any vector width
+  std::vector<float> cx(M), cy(M), z(M), v(M), energy(M);
+  for (size_t m = 0; m < M; ++m) {
+    cx[m] = uniform(-0.35f, 0.35f);
+    cy[m] = uniform(-0.35f, 0.35f);
+    z[m] = m % 3 == 0 ? 0.01f : uniform(0.02f, 0.6f);
+    v[m] = uniform(3.0f, 6.0f);
+    energy[m] = m % 4 == 0 ? 0.0f : uniform(0.0f, 2.0f);
+  }
+  std::vector<float> part(used.size() * M), sigma(M), one(used.size());
+  PatchLoadStresses(b, loads.data(), M, cx.data(), cy.data(), z.data(), v.data(), part.data(), sigma.data());
+  int near = 0;
+  std::vector<double> to_nodes(loads.size(), 0.0), to_patch(loads.size(), 0.0);
+  for (size_t m = 0; m < M; ++m) {
+    const float s = SumLoadStresses(b, loads.data(), v[m], cx[m], cy[m], z[m], one.data());
+    EXPECT_EQ(s, sigma[m]) << "node " << m;
+    double sum = 0;
+    float largest = 0;
+    for (size_t u = 0; u < used.size(); ++u) largest = std::max(largest, std::fabs(one[u]));
+    for (size_t u = 0; u < used.size(); ++u) {
+      EXPECT_EQ(one[u], part[u * M + m]);
+      const SurfaceLoad& L = loads[size_t(used[u])];
+      const float dx = cx[m] - L.x, dy = cy[m] - L.y;
+      near += dx * dx + dy * dy + z[m] * z[m] < 4.0f * L.area;
+      const float exact = LoadStress(L, v[m], dx, dy, z[m]);
+      // Float rounding of the pair, where the tangential part cancels the normal one
+      // rounding of the node's largest pair.
+      EXPECT_NEAR(part[u * M + m], exact, 2e-6f * std::fabs(exact) + 1e-6f * largest);
+      sum += std::max(0.0f, one[u]);
+    }
+    if (!(energy[m] > 0) || !(sum > 0)) continue;
+    for (size_t u = 0; u < used.size(); ++u) {
+      to_nodes[size_t(used[u])] += double(energy[m]) * double(std::max(0.0f, one[u])) / sum;
+    }
+  }
+  EXPECT_GT(near, 0);
+  std::vector<double> sums(M), acc(used.size());
+  SharePatchEnergy(used.size(), M, part.data(), energy.data(), used.data(), sums.data(), acc.data(), to_patch.data());
+  for (size_t i = 0; i < loads.size(); ++i) EXPECT_EQ(to_nodes[i], to_patch[i]) << "load " << i;
 }
 
 }  // namespace
