@@ -66,6 +66,7 @@ if(NOT VTIM_DEVICE_ONLY)
   find_package(OpenSSL REQUIRED)  # libcrypto: token digests and checks of the TLS files
   find_package(GDAL REQUIRED)
   find_package(nlohmann_json REQUIRED)
+  find_package(CLI11 CONFIG REQUIRED)  # libcli11-dev: the command line of every program (tools/cli/)
   find_package(PNG REQUIRED)
   find_program(VTIM_PROTOC protoc REQUIRED)
   find_program(VTIM_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)

@@ -7,7 +7,7 @@ target_include_directories(vtim_import_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/im
 target_link_libraries(vtim_import_lib PUBLIC vtim_db GDAL::GDAL nlohmann_json::nlohmann_json)
 
 add_executable(vtim-import import/main.cc)
-target_link_libraries(vtim-import PRIVATE vtim_import_lib)
+target_link_libraries(vtim-import PRIVATE vtim_import_lib vtim_cli)
 set_target_properties(vtim-import PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # vtim-lab: the mechanics without a server (CSV in and out, the paper's experiments).
@@ -15,7 +15,7 @@ add_library(vtim_lab_lib STATIC lab/csv_table.cc lab/experiments.cc lab/png_imag
 target_include_directories(vtim_lab_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/lab)
 target_link_libraries(vtim_lab_lib PUBLIC vtim_mechanics PNG::PNG)
 add_executable(vtim-lab lab/main.cc)
-target_link_libraries(vtim-lab PRIVATE vtim_lab_lib)
+target_link_libraries(vtim-lab PRIVATE vtim_lab_lib vtim_cli)
 set_target_properties(vtim-lab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # vtim-inspect: reads a terrain database read-only (no server): summaries, maps,
@@ -30,7 +30,7 @@ pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 target_link_libraries(vtim_inspect_lib PUBLIC vtim_db vtim_mechanics GDAL::GDAL PNG::PNG
                                        PRIVATE PkgConfig::HTTPLIB nlohmann_json::nlohmann_json Threads::Threads)
 add_executable(vtim-inspect inspect/main.cc)
-target_link_libraries(vtim-inspect PRIVATE vtim_inspect_lib)
+target_link_libraries(vtim-inspect PRIVATE vtim_inspect_lib vtim_cli)
 set_target_properties(vtim-inspect PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
 # vtim-drive: a reference simulator client over the public gRPC API only, through
@@ -39,7 +39,14 @@ add_library(vtim_drive_lib STATIC drive/vehicle.cc drive/vehicle_json.cc drive/d
                                   drive/path.cc drive/route.cc drive/report.cc drive/options.cc
                                   drive/run.cc)
 target_include_directories(vtim_drive_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/drive)
-target_link_libraries(vtim_drive_lib PUBLIC vtim_base vtim_client_static PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(vtim_drive_lib PUBLIC vtim_base vtim_client_static vtim_cli PRIVATE nlohmann_json::nlohmann_json)
 add_executable(vtim-drive drive/main.cc)
 target_link_libraries(vtim-drive PRIVATE vtim_drive_lib)
 set_target_properties(vtim-drive PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# vtim_cli: the command-line grammar every program shares (CLI11; --help, -h, --version,
+# exit status 2 for a bad command line). vtim-server links it too.
+add_library(vtim_cli STATIC cli/command_line.cc)
+target_include_directories(vtim_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cli/include)
+target_link_libraries(vtim_cli PUBLIC CLI11::CLI11)
+target_compile_definitions(vtim_cli PRIVATE VTIM_VERSION="${PROJECT_VERSION}")

@@ -13,7 +13,7 @@ packages=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libssl-dev openssl
   libgtest-dev libgmock-dev libbenchmark-dev
-  libgdal-dev gdal-bin nlohmann-json3-dev libpng-dev libcpp-httplib-dev chromium
+  libgdal-dev gdal-bin nlohmann-json3-dev libpng-dev libcpp-httplib-dev libcli11-dev chromium
   python3 python3-grpcio python3-protobuf python3-venv python3-setuptools python3-numpy
   clang libclang-rt-14-dev llvm-14
 )
