@@ -336,8 +336,8 @@ TEST(ImportCli, UnknownOptionsAndMissingFilesAreClearErrors) {
   r = Import("dem --db " + db + " --terrain x --file " + dir.path().string());
   EXPECT_NE(r.output.find("is a folder, not a file"), std::string::npos) << r.output;
   r = Import("demo --db " + db + " --colour red");
-  EXPECT_EQ(r.code, 1);
-  EXPECT_NE(r.output.find("--colour"), std::string::npos) << r.output;
+  EXPECT_EQ(r.code, 2) << "a bad command line (docs/TOOLS.md, \"Command-line manners\")";
+  EXPECT_NE(r.output.find("unknown option '--colour'"), std::string::npos) << r.output;
 }
 
 // A DEM in geographic degrees is warped to metres (the UTM zone of its centre, or

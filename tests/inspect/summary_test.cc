@@ -124,7 +124,7 @@ TEST_F(InspectTest, BadInputIsRefusedNamingTheOptionAndTheBound) {
       {"map" + db + " --terrain demo --layer dz --bbox 10,10,5,20 --out " + out, 2, {"--bbox", "x0 < x1"}},
       {"map" + db + " --terrain demo --layer density --depth 0.7 --out " + out, 1, {"--depth 0.7", "[0, 0.6)"}},
       {"map" + db + " --terrain demo --layer dz --px 0.0001 --out " + out, 2, {"--px 0.0001", "16777216"}},
-      {"map" + db + " --terrain demo --layer dz --colour red --out " + out, 2, {"unknown option --colour"}},
+      {"map" + db + " --terrain demo --layer dz --colour red --out " + out, 2, {"unknown option '--colour'", "--z-factor"}},
       {"map" + db + " --terrain demo --layer dz --z-factor 10 --out " + out, 2, {"--z-factor", "relief only"}},
       {"map" + db + " --terrain demo --layer dz", 2, {"--out is required"}},
       {"map" + db + " --terrain demo --layer dz --snapshot pristine --out " + out, 1, {"no disturbed soil", "--bbox"}},

@@ -14,64 +14,104 @@
 #include "raster.h"
 #include "soil_map.h"
 #include "terrain_import.h"
+#include "vtim/cli/command_line.h"
 
 namespace vtim::tools {
 namespace {
 
-const char* kUsage = R"(usage: vtim-import COMMAND --db FILE [options]
-commands:
-  demo       [--terrain NAME]            the built-in demo terrain (default name "demo")
-  dem        --terrain NAME --file RASTER [--band N] [--epsg CODE] [--assign-epsg CODE]
-             [--target-epsg CODE] [--tile-cells N]
-             [--rci VALUE] [--uscs CLASS]
-                                         a new terrain from a DEM GDAL reads (GeoTIFF, ESRI
-                                         ASCII grid, ...); pixel centres become grid nodes
-  xyz        --terrain NAME --file POINTS.csv --spacing M [--epsg CODE] [--tile-cells N]
-             [--rci VALUE] [--uscs CLASS]
-                                         a new terrain from scattered x,y,z points, gridded
-                                         by linear interpolation
-  rci        --terrain NAME (--file RASTER | --value V)     Rating Cone Index
-  uscs       --terrain NAME (--file RASTER | --value CLASS) USCS soil class (raster of
-                                         codes 1..16, or a symbol such as CL)
-  crg        --terrain NAME --file ROAD.crg [--spacing M] [--margin M] [--epsg CODE]
-             [--tile-cells N] [--rci VALUE] [--uscs CLASS] [--repair crlf]
-                                         a new terrain from an ASAM OpenCRG road (text or
-                                         binary), resampled to a grid (default spacing: the
-                                         road's v increment) with --margin m of ground
-                                         (default 1) at the nearest road edge's height
-  soil-map   --terrain NAME --file POLYGONS [--uscs-field NAME] [--rci-field NAME]
-             [--layer-crs EPSG:CODE|terrain]
-                                         USCS class and RCI from polygons (any vector file
-                                         GDAL reads); later features win where they overlap
-  nurbs      --terrain NAME --file PATCHES.json             NURBS detail patches
-  soil-grid  --terrain NAME --spacing M --layers SPEC       soil columns and layers;
-                                         SPEC is "24x0.0254" or "0.02,0.03,0.05,..." (m)
-)";
+using Args = std::map<std::string, std::string>;  // option without "--" -> value, as given
 
-using Args = std::map<std::string, std::string>;
+// Bounds of the integer options, checked by the parser (exit 2) and again where used.
+struct IntBounds {
+  long lo, hi;
+};
+constexpr IntBounds kBand{1, 65535}, kEpsg{1, 999999}, kTileCells{4, 1024};
+constexpr double kMaxRci = 1000;
 
-Status ParseArgs(int argc, char** argv, Args* args) {
-  for (int i = 2; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a.rfind("--", 0) != 0) return Status::InvalidArgument("unexpected argument '" + a + "'");
-    if (i + 1 >= argc) return Status::InvalidArgument(a + " needs a value");
-    (*args)[a.substr(2)] = argv[++i];
-  }
-  return Status::Ok();
+CLI::Option* Opt(CLI::App* c, const std::string& name, const std::string& value, const std::string& help) {
+  return c->add_option("--" + name, help)->type_name(value);
 }
 
-Status Require(const Args& args, const char* key) {
-  if (!args.count(key)) return Status::InvalidArgument(std::string("--") + key + " is required");
-  return Status::Ok();
+// --db and --terrain of every command; `terrain_required` where the command needs one.
+void DbAndTerrain(CLI::App* c, bool terrain_required, const std::string& terrain_help) {
+  Opt(c, "db", "FILE", "the terrain database (SQLite)")->required();
+  CLI::Option* t = Opt(c, "terrain", "NAME", terrain_help);
+  if (terrain_required) t->required();
 }
 
-Status CheckKnown(const Args& args, std::initializer_list<const char*> known) {
-  for (const auto& [k, v] : args) {
-    bool ok = false;
-    for (const char* n : known) ok = ok || k == n;
-    if (!ok) return Status::InvalidArgument("unknown option --" + k + " for this command");
+// --epsg, --tile-cells, --rci and --uscs of the commands that make a terrain.
+void NewTerrainOptions(CLI::App* c, bool epsg) {
+  if (epsg) {
+    Opt(c, "epsg", "CODE", "the EPSG code of the input's coordinates (checked with PROJ)")
+        ->check(cli::Integer(kEpsg.lo, kEpsg.hi));
   }
-  return Status::Ok();
+  Opt(c, "tile-cells", "N", "cells along a tile's side, 4 to 1024 (default 64)")
+      ->check(cli::Integer(kTileCells.lo, kTileCells.hi));
+  Opt(c, "rci", "VALUE", "Rating Cone Index of the whole terrain, 0 to 1000")->check(cli::Number(0, kMaxRci));
+  Opt(c, "uscs", "CLASS", "USCS soil class of the whole terrain (a symbol such as CL)");
+}
+
+// The commands and their options; the values are read back with cli::GivenOptions.
+void AddCommands(CLI::App* app) {
+  CLI::App* c = cli::AddCommand(app, "demo", "the built-in demo terrain");
+  DbAndTerrain(c, false, "its name (default \"demo\")");
+
+  c = cli::AddCommand(app, "dem",
+                      "a new terrain from a DEM GDAL reads (GeoTIFF, ESRI ASCII grid, ...); pixel centres become grid\n"
+                      "nodes. A DEM in geographic degrees is warped to the UTM zone of its centre (or --target-epsg).");
+  DbAndTerrain(c, true, "the new terrain's name");
+  Opt(c, "file", "RASTER", "the DEM")->required();
+  Opt(c, "band", "N", "the band of heights (default 1)")->check(cli::Integer(kBand.lo, kBand.hi));
+  NewTerrainOptions(c, true);
+  Opt(c, "assign-epsg", "CODE", "the file's CRS is wrong: take its coordinates as this EPSG code")
+      ->check(cli::Integer(kEpsg.lo, kEpsg.hi));
+  Opt(c, "target-epsg", "CODE", "warp a geographic DEM to this projected EPSG code")
+      ->check(cli::Integer(kEpsg.lo, kEpsg.hi));
+
+  c = cli::AddCommand(app, "xyz", "a new terrain from scattered x,y,z points, gridded by linear interpolation");
+  DbAndTerrain(c, true, "the new terrain's name");
+  Opt(c, "file", "POINTS.csv", "x,y,z per line")->required();
+  Opt(c, "spacing", "M", "the grid's spacing, m")->required()->check(cli::Positive("m"));
+  NewTerrainOptions(c, true);
+
+  c = cli::AddCommand(app, "crg",
+                      "a new terrain from an ASAM OpenCRG road (text or binary), resampled to a grid with --margin m\n"
+                      "of ground at the nearest road edge's height");
+  DbAndTerrain(c, true, "the new terrain's name");
+  Opt(c, "file", "ROAD.crg", "the OpenCRG file")->required();
+  Opt(c, "spacing", "M", "the grid's spacing, m (default: the road's v increment)")->check(cli::Positive("m"));
+  Opt(c, "margin", "M", "ground around the road, m (default 1)")->check(cli::Finite());
+  NewTerrainOptions(c, true);
+  Opt(c, "repair", "crlf", "crlf: restore carriage returns a text transfer stripped from a binary file");
+
+  for (bool rci : {true, false}) {
+    c = cli::AddCommand(app, rci ? "rci" : "uscs",
+                        rci ? "set the Rating Cone Index of a terrain, from a raster or one value"
+                            : "set the USCS soil class of a terrain, from a raster of codes 1..16 or one symbol");
+    DbAndTerrain(c, true, "the terrain");
+    Opt(c, "file", "RASTER", "a raster over the terrain");
+    CLI::Option* value =
+        Opt(c, "value", rci ? "V" : "CLASS", rci ? "one RCI everywhere, 0 to 1000" : "one class everywhere, such as CL");
+    if (rci) value->check(cli::Number(0, kMaxRci));
+  }
+
+  c = cli::AddCommand(app, "soil-map",
+                      "USCS class and RCI from polygons (any vector file GDAL reads); later features win where they\n"
+                      "overlap");
+  DbAndTerrain(c, true, "the terrain");
+  Opt(c, "file", "POLYGONS", "the vector file")->required();
+  Opt(c, "uscs-field", "NAME", "the field of the USCS class");
+  Opt(c, "rci-field", "NAME", "the field of the RCI");
+  Opt(c, "layer-crs", "EPSG:CODE|terrain", "the layer's CRS where the file has none, or 'terrain'");
+
+  c = cli::AddCommand(app, "nurbs", "NURBS detail patches on a terrain");
+  DbAndTerrain(c, true, "the terrain");
+  Opt(c, "file", "PATCHES.json", "the patches")->required();
+
+  c = cli::AddCommand(app, "soil-grid", "soil columns and layers of a terrain");
+  DbAndTerrain(c, true, "the terrain");
+  Opt(c, "spacing", "M", "columns this far apart, m")->required()->check(cli::Positive("m"));
+  Opt(c, "layers", "SPEC", "layer thicknesses, m: \"24x0.0254\" or \"0.02,0.03,0.05,...\"")->required();
 }
 
 StatusOr<double> ParseNumber(const std::string& key, const std::string& text) {
@@ -119,7 +159,7 @@ Status ApplyDefaults(const Args& args, TerrainRasters* r) {
   if (args.count("rci")) {
     StatusOr<double> v = ParseNumber("rci", args.at("rci"));
     if (!v.ok()) return v.status();
-    if (!(*v >= 0 && *v <= 1000)) return Status::InvalidArgument("--rci must be in [0, 1000]");
+    if (!(*v >= 0 && *v <= kMaxRci)) return Status::InvalidArgument("--rci must be in [0, 1000]");
     std::fill(r->rci.begin(), r->rci.end(), float(*v));
   }
   if (args.count("uscs")) {
@@ -135,13 +175,13 @@ Status TerrainOptions(const Args& args, TerrainInfo* info) {
   info->name = args.at("terrain");
   info->crs = "LOCAL";
   if (args.count("epsg")) {
-    StatusOr<int> code = ParseInt("epsg", args.at("epsg"), 1, 999999);
+    StatusOr<int> code = ParseInt("epsg", args.at("epsg"), kEpsg.lo, kEpsg.hi);
     if (!code.ok()) return code.status();
     VTIM_RETURN_IF_ERROR(CheckEpsg("epsg", *code));  // an unknown code fails here, not at export
     info->crs = "EPSG:" + std::to_string(*code);
   }
   if (args.count("tile-cells")) {
-    StatusOr<int> n = ParseInt("tile-cells", args.at("tile-cells"), 4, 1024);
+    StatusOr<int> n = ParseInt("tile-cells", args.at("tile-cells"), kTileCells.lo, kTileCells.hi);
     if (!n.ok()) return n.status();
     info->grid.tile_cells = *n;
   }
@@ -249,7 +289,6 @@ Status ChangeLayer(Store* store, const Args& args, bool rci, std::string* report
 }
 
 Status Run(const std::string& command, const Args& args, std::string* report) {
-  VTIM_RETURN_IF_ERROR(Require(args, "db"));
   const std::string db = args.at("db");
   const bool existed = std::filesystem::exists(db);
   const bool creates = command == "demo" || command == "dem" || command == "xyz" || command == "crg";
@@ -260,17 +299,12 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
   Store* store = opened->get();
   Status s = [&]() -> Status {
     if (command == "demo") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain"}));
       return BuildDemoTerrain(store, args.count("terrain") ? args.at("terrain") : kDemoTerrainName, report);
     }
     if (command == "dem") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "band", "epsg", "assign-epsg", "target-epsg",
-                                             "tile-cells", "rci", "uscs"}));
-      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
-      VTIM_RETURN_IF_ERROR(Require(args, "file"));
       int band = 1;
       if (args.count("band")) {
-        StatusOr<int> b = ParseInt("band", args.at("band"), 1, 65535);
+        StatusOr<int> b = ParseInt("band", args.at("band"), kBand.lo, kBand.hi);
         if (!b.ok()) return b.status();
         band = *b;
       }
@@ -278,7 +312,7 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       for (auto [name, code] : {std::pair<const char*, int*>{"epsg", &crs.epsg}, {"assign-epsg", &crs.assign_epsg},
                                 {"target-epsg", &crs.target_epsg}}) {
         if (!args.count(name)) continue;
-        StatusOr<int> c = ParseInt(name, args.at(name), 1, 999999);
+        StatusOr<int> c = ParseInt(name, args.at(name), kEpsg.lo, kEpsg.hi);
         if (!c.ok()) return c.status();
         *code = *c;
       }
@@ -287,10 +321,6 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       return NewTerrain(store, args, *dem, report);
     }
     if (command == "xyz") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "spacing", "epsg", "tile-cells", "rci", "uscs"}));
-      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
-      VTIM_RETURN_IF_ERROR(Require(args, "file"));
-      VTIM_RETURN_IF_ERROR(Require(args, "spacing"));
       StatusOr<double> spacing = ParseNumber("spacing", args.at("spacing"));
       if (!spacing.ok()) return spacing.status();
       StatusOr<Raster> grid = GridScatteredPoints(args.at("file"), *spacing);
@@ -298,27 +328,15 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       return NewTerrain(store, args, *grid, report);
     }
     if (command == "crg") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "spacing", "margin", "epsg", "tile-cells", "rci",
-                                             "uscs", "repair"}));
-      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
-      VTIM_RETURN_IF_ERROR(Require(args, "file"));
       return NewCrgTerrain(store, args, report);
     }
     if (command == "soil-map") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "uscs-field", "rci-field", "layer-crs"}));
-      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
-      VTIM_RETURN_IF_ERROR(Require(args, "file"));
       return ApplySoilMapFile(store, args, report);
     }
     if (command == "rci" || command == "uscs") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "value"}));
-      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
       return ChangeLayer(store, args, command == "rci", report);
     }
     if (command == "nurbs") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file"}));
-      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
-      VTIM_RETURN_IF_ERROR(Require(args, "file"));
       StatusOr<TerrainInfo> info = store->FindTerrain(args.at("terrain"));
       if (!info.ok()) return info.status();
       StatusOr<std::vector<NurbsPatch>> patches = ReadNurbsFile(args.at("file"), info->grid);
@@ -336,10 +354,6 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       return Status::Ok();
     }
     if (command == "soil-grid") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "spacing", "layers"}));
-      VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
-      VTIM_RETURN_IF_ERROR(Require(args, "spacing"));
-      VTIM_RETURN_IF_ERROR(Require(args, "layers"));
       StatusOr<TerrainInfo> info = store->FindTerrain(args.at("terrain"));
       if (!info.ok()) return info.status();
       StatusOr<double> spacing = ParseNumber("spacing", args.at("spacing"));
@@ -363,18 +377,23 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
 }  // namespace
 }  // namespace vtim::tools
 
+// 0 done, 1 failed, 2 a bad command line (vtim/cli/command_line.h).
 int main(int argc, char** argv) {
-  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
-    std::cout << vtim::tools::kUsage;
-    return argc < 2 ? 2 : 0;
-  }
-  vtim::tools::Args args;
-  vtim::Status s = vtim::tools::ParseArgs(argc, argv, &args);
+  std::unique_ptr<CLI::App> app =
+      vtim::cli::NewApp("vtim-import",
+                        "vtim-import: creates or extends a terrain database from real files. Each command runs in one\n"
+                        "transaction: a failed command leaves the database as it was (and removes a file it had just\n"
+                        "created).",
+                        "Exit status: 0 done, 1 failed, 2 a bad command line.");
+  app->require_subcommand(1);
+  vtim::tools::AddCommands(app.get());
+  if (const int exit = vtim::cli::Parse(app.get(), argc, argv); exit >= 0) return exit;
+  const CLI::App* command = app->get_subcommands().front();
   std::string report;
-  if (s.ok()) s = vtim::tools::Run(argv[1], args, &report);
+  vtim::Status s = vtim::tools::Run(command->get_name(), vtim::cli::GivenOptions(*command), &report);
   std::cout << report;
   if (!s.ok()) {
-    std::cerr << "vtim-import " << argv[1] << ": " << s.ToString() << "\n";
+    std::cerr << "vtim-import " << command->get_name() << ": " << s.ToString() << "\n";
     return 1;
   }
   return 0;

@@ -24,31 +24,8 @@ bool SplitNumbers(const std::string& text, std::vector<double>* out) {
 
 }  // namespace
 
-Status ParseArgs(int argc, char** argv, int first, Args* args) {
-  for (int i = first; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a.rfind("--", 0) != 0 || a.size() == 2) return Status::InvalidArgument("unexpected argument '" + a + "'");
-    if (i + 1 >= argc) return Status::InvalidArgument(a + " needs a value");
-    (*args)[a.substr(2)] = argv[++i];
-  }
-  return Status::Ok();
-}
-
 Status Require(const Args& args, const char* key) {
   if (!args.count(key)) return Status::InvalidArgument(std::string("--") + key + " is required");
-  return Status::Ok();
-}
-
-Status CheckKnown(const Args& args, const std::vector<const char*>& known) {
-  for (const auto& [k, v] : args) {
-    bool ok = false;
-    for (const char* n : known) ok = ok || k == n;
-    if (!ok) {
-      std::string list;
-      for (const char* n : known) list += std::string(list.empty() ? "" : ", ") + "--" + n;
-      return Status::InvalidArgument("unknown option --" + k + " for this command (it takes " + list + ")");
-    }
-  }
   return Status::Ok();
 }
 

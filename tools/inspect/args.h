@@ -1,4 +1,4 @@
-// The command line of vtim-inspect: "--key value" pairs after the command, and the
+// The options of a vtim-inspect command as parsed by vtim/cli/command_line.h, and the
 // parsers of their values. Every error names the option, what it got and what it
 // needs ("--bbox '1,2,3': expected x0,y0,x1,y1 (4 numbers, m)"). Not synchronised.
 #pragma once
@@ -18,11 +18,7 @@ struct WorldBox {
   double x0 = 0, y0 = 0, x1 = 0, y1 = 0;
 };
 
-// argv[first..] as --key value pairs; a repeated key keeps the last value.
-Status ParseArgs(int argc, char** argv, int first, Args* args);
 Status Require(const Args& args, const char* key);
-// InvalidArgument for a key not in `known`.
-Status CheckKnown(const Args& args, const std::vector<const char*>& known);
 // The value of `key`, or `fallback` when it is absent.
 std::string Get(const Args& args, const char* key, const std::string& fallback);
 

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <sstream>
 
@@ -18,35 +19,42 @@
 #include "soil_view.h"
 #include "summary.h"
 #include "surface.h"
+#include "vtim/cli/command_line.h"
 
 namespace vtim::inspect {
 namespace {
 
-const char* kUsage = R"(usage: vtim-inspect COMMAND --db FILE [options]
-Reads a vtim terrain database read-only (safe while vtim-server runs). Positions are
-world coordinates in m; SNAP is a snapshot's name or "current" (the present state as
-last written by the server; the default).
-commands:
-  summary  [--terrain NAME] [--snapshot SNAP]
-           terrains, snapshots, touched area, rut depth, displaced and berm volume,
-           compaction, energy, and the sessions the server recorded
-  map      --terrain NAME --layer LAYER [--depth M] [--z-factor F] [--snapshot SNAP]
-           [--bbox x0,y0,x1,y1] [--px M] --out FILE.png
-           LAYER: dz (change in height), berm, density (change at --depth),
-           energy (per area), relief (the deformed surface shaded, heights x F)
-  profile  --terrain NAME --from x,y --to x,y [--step M] [--snapshot SNAP] --out PREFIX
-           surface before and after and density by depth: PREFIX.csv, PREFIX.png
-  diff     --terrain NAME --a SNAP --b SNAP --layer dz|berm|density|energy [--depth M]
-           [--bbox x0,y0,x1,y1] [--px M] --out FILE.png        the map of b - a
-  export   --terrain NAME --format geotiff --layer LAYER [--depth M] [--snapshot SNAP]
-           [--bbox x0,y0,x1,y1] [--px M] --out FILE.tif
-  export   --terrain NAME --format vtk [--encoding base64|ascii] [--snapshot SNAP]
-           [--bbox x0,y0,x1,y1] [--px M] --out FILE.vti      layered soil density
-  serve    [--listen 127.0.0.1:PORT]         a live web view of the database (loopback only;
-           default 127.0.0.1:8080, :0 a free port): layers, profiles, snapshots
-The default box is the disturbed columns and 1 m around them; --px defaults to the
-soil column spacing. Exit status: 0 done, 1 failed, 2 bad command line.
-)";
+const char* kDescription = R"(vtim-inspect: reads a vtim terrain database read-only (safe while vtim-server runs). Positions
+are world coordinates in m; SNAP is a snapshot's name or "current" (the present state as last
+written by the server; the default). The default box is the disturbed columns and 1 m around
+them; --px defaults to the soil column spacing.)";
+
+// Every option of the commands, with its value's name and its help.
+struct OptionHelp {
+  const char* name;
+  const char* value;
+  const char* help;
+  enum Check { kText, kNumber, kPositive } check = kText;  // checked by the parser (exit 2)
+};
+const OptionHelp kOptions[] = {
+    {"db", "FILE", "the terrain database (opened read-only)"},
+    {"terrain", "NAME", "the terrain"},
+    {"snapshot", "SNAP", "a snapshot, or current (default)"},
+    {"layer", "LAYER", "dz (change in height), berm, density (change at --depth), energy (per area), relief"},
+    {"depth", "M", "the depth of --layer density, m", OptionHelp::kNumber},
+    {"z-factor", "F", "--layer relief: heights times F, in (0, 1000] (default 1)", OptionHelp::kPositive},
+    {"bbox", "x0,y0,x1,y1", "the box to draw, world m"},
+    {"px", "M", "pixel size, m", OptionHelp::kPositive},
+    {"out", "FILE", "the file to write (profile: a PREFIX of PREFIX.csv and PREFIX.png)"},
+    {"from", "x,y", "the profile's start, world m"},
+    {"to", "x,y", "the profile's end, world m"},
+    {"step", "M", "distance between samples, m (default: the soil column spacing)", OptionHelp::kPositive},
+    {"a", "SNAP", "the state subtracted"},
+    {"b", "SNAP", "the state it is subtracted from"},
+    {"format", "geotiff|vtk", "geotiff: one layer; vtk: the layered soil density (ImageData)"},
+    {"encoding", "base64|ascii", "--format vtk: the data's encoding (default base64)"},
+    {"listen", "127.0.0.1:PORT", "serve: the loopback address of the web view (default 127.0.0.1:8080; :0 a free port)"},
+};
 
 std::string G(double v, int digits = 6) {
   char text[64];
@@ -285,58 +293,83 @@ Status Summary(Store* store, const Args& args, std::ostream& report) {
 
 struct Command {
   const char* name;
+  const char* help;
   std::vector<const char*> known, required;
   Status (*run)(Store*, const Args&, std::ostream&);
 };
 
 const Command kCommands[] = {
-    {"summary", {"db", "terrain", "snapshot"}, {"db"}, Summary},
+    {"summary",
+     "terrains, snapshots, touched area, rut depth, displaced and berm volume, compaction, energy, and the\n"
+     "sessions the server recorded",
+     {"db", "terrain", "snapshot"},
+     {"db"},
+     Summary},
     {"map",
+     "a map of one layer as PNG (relief: the deformed surface shaded, heights x --z-factor)",
      {"db", "terrain", "layer", "depth", "z-factor", "snapshot", "bbox", "px", "out"},
      {"db", "terrain", "layer", "out"},
      Map},
     {"profile",
+     "surface before and after and density by depth along a line: PREFIX.csv, PREFIX.png",
      {"db", "terrain", "from", "to", "step", "snapshot", "out"},
      {"db", "terrain", "from", "to", "out"},
      ProfileCommand},
     {"diff",
+     "the map of snapshot b - snapshot a of one layer (dz, berm, density or energy) as PNG",
      {"db", "terrain", "a", "b", "layer", "depth", "bbox", "px", "out"},
      {"db", "terrain", "a", "b", "layer", "out"},
      Diff},
     {"export",
+     "--format geotiff: one layer as a GeoTIFF (FILE.tif); --format vtk: layered soil density (FILE.vti)",
      {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "out"},
      {"db", "terrain", "format", "out"},
      Export},
-    {"serve", {"db", "listen"}, {"db"}, Serve},
+    {"serve",
+     "a live web view of the database (loopback only): layers, profiles, snapshots; until SIGINT or SIGTERM",
+     {"db", "listen"},
+     {"db"},
+     Serve},
 };
 
-// 0 done, 1 failed, 2 bad command line.
-int Main(int argc, char** argv) {
-  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
-    std::cout << kUsage;
-    return argc < 2 ? 2 : 0;
+const OptionHelp& HelpOf(const char* name) {
+  for (const OptionHelp& o : kOptions) {
+    if (std::string(o.name) == name) return o;
   }
-  const std::string name = argv[1];
+  std::abort();  // every option of kCommands has its help in kOptions
+}
+
+// 0 done, 1 failed, 2 bad command line (a bad value too).
+int Main(int argc, char** argv) {
+  std::unique_ptr<CLI::App> app =
+      cli::NewApp("vtim-inspect", kDescription, "Exit status: 0 done, 1 failed, 2 a bad command line.");
+  app->require_subcommand(1);
+  for (const Command& c : kCommands) {
+    CLI::App* sub = cli::AddCommand(app.get(), c.name, c.help);
+    for (const char* key : c.known) {
+      const OptionHelp& h = HelpOf(key);
+      CLI::Option* o = sub->add_option(std::string("--") + key, h.help)->type_name(h.value);
+      if (h.check == OptionHelp::kNumber) o->check(cli::Finite());
+      if (h.check == OptionHelp::kPositive) o->check(cli::Positive(key == std::string("z-factor") ? "" : "m"));
+      for (const char* r : c.required) {
+        if (std::string(r) == key) o->required();
+      }
+    }
+  }
+  if (const int exit = cli::Parse(app.get(), argc, argv); exit >= 0) return exit;
+  const CLI::App* chosen = app->get_subcommands().front();
   const Command* command = nullptr;
   for (const Command& c : kCommands) {
-    if (name == c.name) command = &c;
+    if (chosen->get_name() == c.name) command = &c;
   }
-  Args args;
-  Status s = command ? ParseArgs(argc, argv, 2, &args)
-                     : Status::InvalidArgument("unknown command '" + name + "' (vtim-inspect --help lists them)");
-  if (s.ok()) s = CheckKnown(args, command->known);
-  for (const char* key : command ? command->required : std::vector<const char*>{}) {
-    if (s.ok()) s = Require(args, key);
-  }
+  const Args args = cli::GivenOptions(*chosen);
   std::ostringstream report;
-  if (s.ok()) {
-    StatusOr<std::unique_ptr<Store>> store = OpenReadOnly(args.at("db"));
-    s = store.ok() ? command->run(store->get(), args, report) : store.status();
-  }
+  StatusOr<std::unique_ptr<Store>> store = OpenReadOnly(args.at("db"));
+  Status s = store.ok() ? command->run(store->get(), args, report) : store.status();
   std::cout << report.str();
   if (!s.ok()) {
-    std::cerr << "vtim-inspect " << name << ": " << s.ToString() << "\n";
-    return s.code() == Status::Code::kInvalidArgument ? 2 : 1;
+    std::cerr << "vtim-inspect " << command->name << ": " << s.ToString() << "\n";
+    return s.code() == Status::Code::kInvalidArgument ? cli::kUsageError : 1;
   }
   return 0;
 }

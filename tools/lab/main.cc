@@ -1,4 +1,5 @@
-// vtim-lab: the soil mechanics without a server, CSV in and out (SI units).
+// vtim-lab: the soil mechanics without a server, CSV in and out (SI units). vtim-lab --help
+// and vtim-lab COMMAND --help list the options.
 //   vtim-lab stress --loads L.csv --points P.csv [--soil CLASS] [--nu V]
 //   vtim-lab node --soil CLASS --stress S.csv [--density RHO] [--thickness H] [--area A]
 //   vtim-lab paper-table1 [--speeds 1.5,3,6]
@@ -15,34 +16,52 @@
 #include "csv_table.h"
 #include "experiments.h"
 #include "png_image.h"
+#include "vtim/cli/command_line.h"
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/subsoil_stress.h"
 
 namespace vtim::lab {
 namespace {
 
-const char* kUsage = R"(usage: vtim-lab COMMAND [options]
-  stress --loads L.csv --points P.csv [--soil CLASS] [--nu V]
-      L.csv: x,y,fz,fx,fy (N; fz > 0 presses down) [,area (m^2): integrated as a square]
-      P.csv: x,y,depth (m); prints x,y,depth,sigma_z (Pa) of the superposed loads.
-      v: --nu, else the class's (Eq. 4 at its initial density), else 3 (Boussinesq).
-  node --soil CLASS --stress S.csv [--density RHO] [--thickness H] [--area A]
-      S.csv: t,sigma (s, Pa), linear between rows; prints t,sigma,density,displacement,energy,power
-      for one element (defaults: rho0 from the class at unknown RCI, H = 0.0254 m, A = 0.0508^2 m^2).
-  paper-table1 [--speeds 1.5,3,6] [--tau-c S] [--depth M] [--front-share F]
-  paper-table2 [--out DIR] [--grid M] [--element M] [--hold S] [--dt S]
-      writes DIR/table2-deformation.png, table2-energy.png and table2-maps.csv.
-)";
+using Args = std::map<std::string, std::string>;  // option without "--" -> value, as given
 
-using Args = std::map<std::string, std::string>;
+CLI::Option* Opt(CLI::App* c, const std::string& name, const std::string& value, const std::string& help) {
+  return c->add_option("--" + name, help)->type_name(value);
+}
 
-Status Parse(int argc, char** argv, Args* args) {
-  for (int i = 2; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a.rfind("--", 0) != 0 || i + 1 >= argc) return Status::InvalidArgument("expected --option VALUE at '" + a + "'");
-    (*args)[a.substr(2)] = argv[++i];
-  }
-  return Status::Ok();
+// The commands and their options; the values are read back with cli::GivenOptions.
+void AddCommands(CLI::App* app) {
+  CLI::App* c = cli::AddCommand(app, "stress",
+                                "prints x,y,depth,sigma_z (Pa) of the superposed loads at the points. v: --nu, else the\n"
+                                "class's (Eq. 4 at its initial density), else 3 (Boussinesq).");
+  Opt(c, "loads", "L.csv", "x,y,fz,fx,fy (N; fz > 0 presses down) [,area (m^2): integrated as a square]")->required();
+  Opt(c, "points", "P.csv", "x,y,depth (m)")->required();
+  Opt(c, "soil", "CLASS", "USCS class (GW, GP, ..., CH)");
+  Opt(c, "nu", "V", "concentration factor, 3 to 10")->check(cli::Number(3, 10));
+
+  c = cli::AddCommand(app, "node",
+                      "one element under a stress history: prints t,sigma,density,displacement,energy,power");
+  Opt(c, "soil", "CLASS", "USCS class (GW, GP, ..., CH)")->required();
+  Opt(c, "stress", "S.csv", "t,sigma (s, Pa), linear between rows")->required();
+  Opt(c, "density", "RHO", "initial dry density, kg/m^3 (default: the class's at unknown RCI)")
+      ->check(cli::Positive("kg/m^3"));
+  Opt(c, "thickness", "H", "element thickness, m (default 0.0254)")->check(cli::Positive("m"));
+  Opt(c, "area", "A", "element area, m^2 (default 0.0508^2)")->check(cli::Positive("m^2"));
+
+  c = cli::AddCommand(app, "paper-table1", "the paper's Table 1: one soil element under the wheels of a passing Stryker, at each speed");
+  Opt(c, "speeds", "V,V,...", "travel speeds, m/s (default 1.5,3,6)");
+  Opt(c, "tau-c", "S", "compression time tau_c, s (default 3)")->check(cli::Positive("s"));
+  Opt(c, "depth", "M", "depth of the element below the surface, m (default 0.25)")->check(cli::Positive("m"));
+  Opt(c, "front-share", "F", "share of the weight on the two front axles (default 0.6)")->check(cli::Positive());
+
+  c = cli::AddCommand(app, "paper-table2",
+                      "the paper's Table 2: a wheel pushed into the soil step by step; writes DIR/table2-deformation.png,\n"
+                      "table2-energy.png and table2-maps.csv");
+  Opt(c, "out", "DIR", "output folder (default lab-output)");
+  Opt(c, "grid", "M", "soil column spacing, m (default 0.01016)")->check(cli::Positive("m"));
+  Opt(c, "element", "M", "distance between tire elements, m (default 0.01016)")->check(cli::Positive("m"));
+  Opt(c, "hold", "S", "time each push is held, s (default 0.5)")->check(cli::Positive("s"));
+  Opt(c, "dt", "S", "soil step, s (default 0.05)")->check(cli::Positive("s"));
 }
 
 StatusOr<double> Number(const Args& a, const std::string& key, double fallback) {
@@ -254,24 +273,25 @@ Status Table2(const Args& a, std::ostream& out) {
 }  // namespace
 }  // namespace vtim::lab
 
+// 0 done, 1 failed, 2 a bad command line (vtim/cli/command_line.h).
 int main(int argc, char** argv) {
   using namespace vtim::lab;
-  if (argc < 2 || std::string(argv[1]) == "--help") {
-    std::cout << kUsage;
-    return argc < 2 ? 2 : 0;
-  }
-  Args args;
-  vtim::Status s = Parse(argc, argv, &args);
-  const std::string command = argv[1];
-  if (s.ok()) {
-    if (command == "stress") s = Stress(args, std::cout);
-    else if (command == "node") s = Node(args, std::cout);
-    else if (command == "paper-table1") s = Table1(args, std::cout);
-    else if (command == "paper-table2") s = Table2(args, std::cout);
-    else s = vtim::Status::InvalidArgument("unknown command '" + command + "'");
-  }
+  std::unique_ptr<CLI::App> app = vtim::cli::NewApp(
+      "vtim-lab", "vtim-lab: the soil mechanics without a server, CSV in and out (SI units).",
+      "Exit status: 0 done, 1 failed, 2 a bad command line.");
+  app->require_subcommand(1);
+  AddCommands(app.get());
+  if (const int exit = vtim::cli::Parse(app.get(), argc, argv); exit >= 0) return exit;
+  const CLI::App* chosen = app->get_subcommands().front();
+  const std::string command = chosen->get_name();
+  const Args args = vtim::cli::GivenOptions(*chosen);
+  vtim::Status s;
+  if (command == "stress") s = Stress(args, std::cout);
+  else if (command == "node") s = Node(args, std::cout);
+  else if (command == "paper-table1") s = Table1(args, std::cout);
+  else s = Table2(args, std::cout);
   if (!s.ok()) {
-    std::cerr << "vtim-lab " << command << ": " << s.ToString() << "\n" << kUsage;
+    std::cerr << "vtim-lab " << command << ": " << s.ToString() << "\n";
     return 1;
   }
   return 0;
