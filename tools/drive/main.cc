@@ -11,16 +11,15 @@
 #include "run.h"
 
 int main(int argc, char** argv) {
+  std::unique_ptr<CLI::App> app =
+      vtim::cli::NewApp("vtim-drive", vtim::drive::kDescription, vtim::drive::kFooter);
+  vtim::drive::AddOptions(app.get());
+  if (const int exit = vtim::cli::Parse(app.get(), argc, argv); exit >= 0) return exit;
   vtim::drive::DriveOptions options;
-  bool help = false;
-  vtim::Status parsed = vtim::drive::ParseOptions(argc, argv, &options, &help);
-  if (help) {
-    std::cout << vtim::drive::kUsage;
-    return 0;
-  }
+  vtim::Status parsed = vtim::drive::ApplyOptions(vtim::cli::GivenOptions(*app), &options);
   if (!parsed.ok()) {
     std::cerr << "vtim-drive: " << parsed.message() << "\n(vtim-drive --help lists the options)\n";
-    return 2;
+    return vtim::cli::kUsageError;
   }
   // SIGINT and SIGTERM end the drive after its present step; the session is closed.
   std::signal(SIGINT, [](int) { vtim::drive::RequestStop(); });
@@ -30,7 +29,7 @@ int main(int argc, char** argv) {
   if (!s.ok() && summary.session.empty() &&
       (s.code() == vtim::Status::Code::kInvalidArgument || s.code() == vtim::Status::Code::kNotFound)) {
     std::cerr << "vtim-drive: " << s.message() << "\n(vtim-drive --help lists the options)\n";
-    return 2;
+    return vtim::cli::kUsageError;
   }
   if (summary.steps > 0) vtim::drive::PrintSummary(summary, stdout);
   std::fflush(stdout);

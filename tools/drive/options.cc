@@ -7,34 +7,56 @@
 
 namespace vtim::drive {
 
-const char* const kUsage = R"(usage: vtim-drive [options]
-  --server HOST:PORT     vtim-server to drive on (default 127.0.0.1:50051)
-  --terrain NAME         terrain (default demo)
-  --vehicle V            car (default), truck, 8x8, or a vehicle file FILE.json
-  --speed M/S            target speed, 0 to 40 (default 3); 0 holds the vehicle braked
-  --torque NM            a constant drive torque per driven wheel instead of --speed
-  --duration S           stop after S simulated seconds
-  --distance M           stop after M metres driven
-  --path SHAPE           line:LENGTH (default line:20), circle:RADIUS, eight:RADIUS
-  --path-csv FILE        waypoints, x,y (world m) per line, instead of --path
-  --start X,Y,HEADING    start pose: world m, heading in degrees counter-clockwise from east
-                         (default 84,167,0 on the demo terrain; the extent's centre elsewhere)
-  --repeat N             drive the path N times: laps of a loop, back and forth on an open path
-  --csv FILE             log time, pose, speed and each wheel's outputs, one row per logged step
-  --csv-every N          log every N-th step (default 1)
-  --dt S                 step, 0.0001 to 0.01 (default 0.001)
-  --unary                StepWheels calls instead of the StreamWheels stream
-  --tire-grid RxE        the tire on R rings x E elements, stiffness scaled to keep its load curve
-  --name NAME            the session's name (default "vtim-drive VEHICLE")
-  --quiet                no progress lines (the summary is still printed)
-  --ca FILE              connect with TLS, trusting the CA certificates in FILE (PEM)
-  --token TOKEN          send 'authorization: Bearer TOKEN' with every call (needs --ca)
-  --token-file FILE      the token from the first line of FILE (ps does not show it)
-  --client-cert FILE     a client certificate for mutual TLS (PEM), with --client-key FILE
-The run ends at the path's end (after --repeat), or at --duration or --distance, whichever
-comes first; SIGINT (Ctrl-C) or SIGTERM ends it after the present step. Exit status: 0 done,
-1 a server or run error, 2 a bad command line, 130 interrupted (the session is closed).
-)";
+const char* const kDescription =
+    "vtim-drive: a reference simulator client. It drives a vehicle along a path on a vtim-server\n"
+    "terrain through the public gRPC API only.";
+const char* const kFooter =
+    "The run ends at the path's end (after --repeat), or at --duration or --distance, whichever\n"
+    "comes first; SIGINT (Ctrl-C) or SIGTERM ends it after the present step. Exit status: 0 done,\n"
+    "1 a server or run error, 2 a bad command line, 130 interrupted (the session is closed).";
+
+void AddOptions(CLI::App* app) {
+  struct Entry {
+    const char* name;
+    const char* value;  // nullptr: a flag
+    const char* help;
+  };
+  static const Entry kEntries[] = {
+      {"server", "HOST:PORT", "vtim-server to drive on (default 127.0.0.1:50051)"},
+      {"terrain", "NAME", "terrain (default demo)"},
+      {"vehicle", "V", "car (default), truck, 8x8, or a vehicle file FILE.json"},
+      {"speed", "M/S", "target speed, 0 to 40 (default 3); 0 holds the vehicle braked"},
+      {"torque", "NM", "a constant drive torque per driven wheel instead of --speed"},
+      {"duration", "S", "stop after S simulated seconds"},
+      {"distance", "M", "stop after M metres driven"},
+      {"path", "SHAPE", "line:LENGTH (default line:20), circle:RADIUS, eight:RADIUS"},
+      {"path-csv", "FILE", "waypoints, x,y (world m) per line, instead of --path"},
+      {"start", "X,Y,HEADING",
+       "start pose: world m, heading in degrees counter-clockwise from east (default 84,167,0 on the\n"
+       "demo terrain; the extent's centre elsewhere)"},
+      {"repeat", "N", "drive the path N times: laps of a loop, back and forth on an open path"},
+      {"csv", "FILE", "log time, pose, speed and each wheel's outputs, one row per logged step"},
+      {"csv-every", "N", "log every N-th step (default 1)"},
+      {"dt", "S", "step, 0.0001 to 0.01 (default 0.001)"},
+      {"unary", nullptr, "StepWheels calls instead of the StreamWheels stream"},
+      {"tire-grid", "RxE", "the tire on R rings x E elements, stiffness scaled to keep its load curve"},
+      {"name", "NAME", "the session's name (default \"vtim-drive VEHICLE\")"},
+      {"quiet", nullptr, "no progress lines (the summary is still printed)"},
+      {"ca", "FILE", "connect with TLS, trusting the CA certificates in FILE (PEM)"},
+      {"token", "TOKEN", "send 'authorization: Bearer TOKEN' with every call (needs --ca)"},
+      {"token-file", "FILE", "the token from the first line of FILE (ps does not show it)"},
+      {"client-cert", "FILE", "a client certificate for mutual TLS (PEM), with --client-key FILE"},
+      {"client-key", "FILE", "the client certificate's PEM private key"},
+  };
+  for (const Entry& e : kEntries) {
+    const std::string name = std::string("--") + e.name;
+    if (e.value) {
+      app->add_option(name, e.help)->type_name(e.value);
+    } else {
+      app->add_flag(name, e.help);
+    }
+  }
+}
 
 namespace {
 
@@ -72,27 +94,15 @@ Status IntRange(const std::string& option, const std::string& value, long lo, lo
 
 }  // namespace
 
-Status ParseOptions(int argc, char** argv, DriveOptions* o, bool* help) {
-  *help = false;
+Status ApplyOptions(const std::map<std::string, std::string>& given, DriveOptions* o) {
   bool speed_given = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      *help = true;
-      return Status::Ok();
-    }
+  for (const auto& [key, v] : given) {
+    const std::string a = "--" + key;
     if (a == "--quiet") {
       o->quiet = true;
-      continue;
-    }
-    if (a == "--unary") {
+    } else if (a == "--unary") {
       o->unary = true;
-      continue;
-    }
-    if (a.rfind("--", 0) != 0) return Status::InvalidArgument("unexpected argument '" + a + "'");
-    if (i + 1 >= argc) return Status::InvalidArgument(a + ": needs a value");
-    const std::string v = argv[++i];
-    if (a == "--server") {
+    } else if (a == "--server") {
       const size_t colon = v.rfind(':');
       int port = 0;
       if (colon == std::string::npos || colon == 0 || !IntRange(a, v.substr(colon + 1), 1, 65535, &port).ok()) {

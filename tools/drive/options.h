@@ -1,10 +1,14 @@
-// vtim-drive's command line: every option with its default, unit and bound.
-// ParseOptions names the option and its bound in its error; the checks that need the
+// vtim-drive's command line: every option with its default, unit and bound. The
+// grammar (--help, --version, unknown options, missing values) is vtim/cli's;
+// ApplyOptions checks the values and names the option and its bound in its error; the checks that need the
 // vehicle or the terrain (the torque limit, the turning radius, the extent) are in
 // run.cc. Thread safety: plain data.
 #pragma once
 
+#include <map>
 #include <string>
+
+#include "vtim/cli/command_line.h"
 
 #include "vtim/base/status.h"
 
@@ -44,10 +48,14 @@ struct DriveOptions {
   std::string client_key_file;             // --client-key FILE: its PEM private key
 };
 
-// Parses argv. On --help, sets *help and returns OK. Errors read "--dt 0.5: must be
-// in [0.0001, 0.01] s".
-Status ParseOptions(int argc, char** argv, DriveOptions* out, bool* help);
+// The options of vtim-drive on `app`, all read as text (a flag as ""); kDescription
+// and kFooter are the head and the foot of its help.
+void AddOptions(CLI::App* app);
+extern const char* const kDescription;
+extern const char* const kFooter;
 
-extern const char* const kUsage;
+// Converts and checks the options given (cli::GivenOptions of that app). Errors read
+// "--dt 0.5: must be a number in [0.0001, 0.01] s".
+Status ApplyOptions(const std::map<std::string, std::string>& given, DriveOptions* out);
 
 }  // namespace vtim::drive
