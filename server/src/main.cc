@@ -1,141 +1,185 @@
 // vtim-server: serves one terrain database over gRPC.
-//   vtim-server --db FILE [--listen 127.0.0.1:50051] [--backend auto|cpu|cuda]
-//               [--cache-tiles N] [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]]
-//               [--tokens FILE]
+//   vtim-server --db FILE [--listen 127.0.0.1:50051] [--backend auto|cpu|cuda] ...
+// (vtim-server --help lists the options; Rows() below holds them, one row each.)
 // Prints "listening on HOST:PORT" once it serves; SIGINT or SIGTERM shut it down
 // cleanly.
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <functional>
 #include <iostream>
+#include <map>
+#include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
+#include "vtim/cli/command_line.h"
 #include "vtim/server/server.h"
 
 namespace {
 
-const char* kUsage =
-    "usage: vtim-server --db FILE [--listen HOST:PORT] [--backend auto|cpu|cuda] [--cache-tiles N]\n"
-    "                   [--checkpoint-interval S] [--soil-cache-tiles N] [--device-soil-tiles N]\n"
-    "                   [--step-threads N] [--batch-window-us N]\n"
-    "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
-    "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S] [--read-only]\n"
-    "                   [--memory-budget-mb N]\n"
-    "  --db FILE        terrain database made by vtim-import\n"
-    "  --read-only      serve FILE without writing it: reads work, steps and other writes are refused\n"
-    "  --memory-budget-mb N     memory for caches, sessions and a step's regions (default: half the\n"
-    "                           machine's memory); what would pass it is refused\n"
-    "  --listen ADDR    address to serve (default 127.0.0.1:50051; port 0 picks one); other than\n"
-    "                   loopback it needs --tls-cert, --tls-key and --tokens\n"
-    "  --backend NAME   auto (default): CUDA where built and a device is present, else cpu\n"
-    "  --cache-tiles N  tile slots in the cache (default 1024)\n"
-    "  --checkpoint-interval S  seconds between automatic checkpoints (default 1; 0: none)\n"
-    "  --soil-cache-tiles N     soil state tiles kept in memory (default 256)\n"
-    "  --device-soil-tiles N    cuda: soil tiles kept on the GPU (default 0: twice --soil-cache-tiles)\n"
-    "  --step-threads N         threads of a soil step (default 0: all cores)\n"
-    "  --batch-window-us N      a batch of sessions' steps waits up to N us for more (default 0;\n"
-    "                           steps arriving during a pass are batched into the next anyway)\n"
-    "  --tls-cert FILE          PEM certificate (chain) of the server: serve TLS\n"
-    "  --tls-key FILE           PEM private key of that certificate, unencrypted\n"
-    "  --tls-client-ca FILE     PEM CA certificates: clients must present a certificate they signed\n"
-    "  --tokens FILE            lines 'read TOKEN' or 'write TOKEN': every call needs\n"
-    "                           'authorization: Bearer TOKEN' with the method's role (needs TLS)\n"
-    "  --max-sessions N         open sessions at most (default 256)\n"
-    "  --max-inflight-steps N   steps running or waiting at most; more are refused at once (default 64)\n"
-    "  --shutdown-grace S       seconds a shutdown waits for calls in progress (default 5)\n";
+// The options, one row each: to add one, add a row (a flag: value nullptr, and its
+// apply sees ""). apply stores the value in the options and returns "" or what is
+// wrong with it, which vtim-server prints after "vtim-server: " and exits 2.
+using Apply = std::function<std::string(const std::string& value, vtim::ServerOptions* o)>;
+struct OptionRow {
+  const char* name;
+  const char* value;
+  const char* help;
+  Apply apply;
+};
 
-int Fail(const std::string& m) {
-  std::cerr << "vtim-server: " << m << "\n" << kUsage;
-  return 2;
+// An integer in [lo, hi] from `text` into *out; false when it is not one.
+bool IntegerIn(const std::string& text, long lo, long hi, long* out) {
+  char* end = nullptr;
+  errno = 0;
+  *out = std::strtol(text.c_str(), &end, 10);
+  return !text.empty() && *end == '\0' && errno == 0 && *out >= lo && *out <= hi;
+}
+
+// A number in [lo, hi] from `text` into *out; false when it is not one.
+bool NumberIn(const std::string& text, double lo, double hi, double* out) {
+  char* end = nullptr;
+  *out = std::strtod(text.c_str(), &end);
+  return !text.empty() && *end == '\0' && *out >= lo && *out <= hi;
+}
+
+// A file name, not empty, into *field.
+Apply FileInto(std::string vtim::ServerOptions::*field) {
+  return [field](const std::string& v, vtim::ServerOptions* o) -> std::string {
+    if (v.empty()) return "needs a file";
+    o->*field = v;
+    return "";
+  };
+}
+
+// A count in [0, 1000000] stored by `set`.
+Apply CountInto(std::function<void(vtim::ServerOptions*, long)> set) {
+  return [set](const std::string& v, vtim::ServerOptions* o) -> std::string {
+    long n = 0;
+    if (!IntegerIn(v, 0, 1000000, &n)) return "needs a non-negative integer";
+    set(o, n);
+    return "";
+  };
+}
+
+const std::vector<OptionRow>& Rows() {
+  static const std::vector<OptionRow> rows = {
+      {"--db", "FILE", "terrain database made by vtim-import", FileInto(&vtim::ServerOptions::db_path)},
+      {"--read-only", nullptr, "serve FILE without writing it: reads work, steps and other writes are refused",
+       [](const std::string&, vtim::ServerOptions* o) -> std::string {
+         o->read_only = true;
+         return "";
+       }},
+      {"--listen", "HOST:PORT",
+       "address to serve (default 127.0.0.1:50051; port 0 picks one); other than loopback it needs\n"
+       "--tls-cert, --tls-key and --tokens",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         o->listen = v;
+         return "";
+       }},
+      {"--backend", "NAME", "auto (default): CUDA where built and a device is present, else cpu; cpu; cuda",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         if (v == "auto") o->backend = vtim::Backend::kAuto;
+         else if (v == "cpu") o->backend = vtim::Backend::kCpu;
+         else if (v == "cuda") o->backend = vtim::Backend::kCuda;
+         else return "must be auto, cpu or cuda";
+         return "";
+       }},
+      {"--cache-tiles", "N", "tile slots in the cache (default 1024)",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         long n = 0;
+         if (!IntegerIn(v, 4, 1l << 22, &n)) return "must be in [4, 4194304]";
+         o->engine.cache_tiles = uint32_t(n);
+         return "";
+       }},
+      {"--checkpoint-interval", "S", "seconds between automatic checkpoints (default 1; 0: none)",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         return NumberIn(v, 0, 3600, &o->checkpoint_interval_s) ? "" : "must be in [0, 3600] s";
+       }},
+      {"--soil-cache-tiles", "N", "soil state tiles kept in memory (default 256)",
+       CountInto([](vtim::ServerOptions* o, long n) { o->engine.soil_cache_tiles = uint32_t(n); })},
+      {"--device-soil-tiles", "N", "cuda: soil tiles kept on the GPU (default 0: twice --soil-cache-tiles)",
+       CountInto([](vtim::ServerOptions* o, long n) { o->engine.device_soil_tiles = uint32_t(n); })},
+      {"--step-threads", "N", "threads of a soil step (default 0: all cores)",
+       CountInto([](vtim::ServerOptions* o, long n) { o->engine.step_threads = int(n); })},
+      {"--batch-window-us", "N",
+       "a batch of sessions' steps waits up to N us for more (default 0; steps arriving during a\n"
+       "pass are batched into the next anyway)",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         long n = 0;
+         if (!IntegerIn(v, 0, 1000000, &n)) return "must be in [0, 1000000]";
+         o->engine.batch_window_us = uint32_t(n);
+         return "";
+       }},
+      {"--tls-cert", "FILE", "PEM certificate (chain) of the server: serve TLS",
+       FileInto(&vtim::ServerOptions::tls_cert_path)},
+      {"--tls-key", "FILE", "PEM private key of that certificate, unencrypted",
+       FileInto(&vtim::ServerOptions::tls_key_path)},
+      {"--tls-client-ca", "FILE", "PEM CA certificates: clients must present a certificate they signed",
+       FileInto(&vtim::ServerOptions::tls_client_ca_path)},
+      {"--tokens", "FILE",
+       "lines 'read TOKEN' or 'write TOKEN': every call needs 'authorization: Bearer TOKEN' with the\n"
+       "method's role (needs TLS)",
+       FileInto(&vtim::ServerOptions::tokens_path)},
+      {"--max-sessions", "N", "open sessions at most, 1 to 65536 (default 256)",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         long n = 0;
+         if (!IntegerIn(v, 1, 65536, &n)) return "must be in [1, 65536]";
+         o->max_sessions = uint32_t(n);
+         return "";
+       }},
+      {"--max-inflight-steps", "N", "steps running or waiting at most, 1 to 4096; more are refused at once (default 64)",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         long n = 0;
+         if (!IntegerIn(v, 1, 4096, &n)) return "must be in [1, 4096]";
+         o->max_inflight_steps = uint32_t(n);
+         return "";
+       }},
+      {"--shutdown-grace", "S", "seconds a shutdown waits for calls in progress, 0 to 600 (default 5)",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         return NumberIn(v, 0, 600, &o->shutdown_grace_s) ? "" : "must be in [0, 600] s";
+       }},
+      {"--memory-budget-mb", "N",
+       "MiB for the caches, open sessions and a step's soil regions, 16 to 1073741824 (default: half the "
+       "machine's memory); what would pass it is refused",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         long n = 0;
+         if (!IntegerIn(v, 16, 1l << 30, &n)) return "must be in [16, 1073741824] MiB";
+         o->engine.memory_budget_bytes = uint64_t(n) << 20;
+         return "";
+       }},
+  };
+  return rows;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  vtim::ServerOptions options;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&](const char* name) -> const char* {
-      if (i + 1 >= argc) return nullptr;
-      (void)name;
-      return argv[++i];
-    };
-    if (a == "--help" || a == "-h") {
-      std::cout << kUsage;
-      return 0;
-    } else if (a == "--memory-budget-mb") {
-      const char* v = value("--memory-budget-mb");
-      char* end = nullptr;
-      const long long n = v ? std::strtoll(v, &end, 10) : -1;
-      if (!v || *end != '\0' || n < 16 || n > (1ll << 30)) return Fail("--memory-budget-mb must be in [16, 1073741824] MiB");
-      options.engine.memory_budget_bytes = uint64_t(n) << 20;
-    } else if (a == "--read-only") {
-      options.read_only = true;
-    } else if (a == "--db") {
-      const char* v = value("--db");
-      if (!v) return Fail("--db needs a file");
-      options.db_path = v;
-    } else if (a == "--listen") {
-      const char* v = value("--listen");
-      if (!v) return Fail("--listen needs HOST:PORT");
-      options.listen = v;
-    } else if (a == "--tls-cert" || a == "--tls-key" || a == "--tls-client-ca" || a == "--tokens") {
-      const char* v = value(a.c_str());
-      if (!v || *v == '\0') return Fail(a + " needs a file");
-      if (a == "--tls-cert") options.tls_cert_path = v;
-      else if (a == "--tls-key") options.tls_key_path = v;
-      else if (a == "--tls-client-ca") options.tls_client_ca_path = v;
-      else options.tokens_path = v;
-    } else if (a == "--backend") {
-      const char* v = value("--backend");
-      const std::string b = v ? v : "";
-      if (b == "auto") options.backend = vtim::Backend::kAuto;
-      else if (b == "cpu") options.backend = vtim::Backend::kCpu;
-      else if (b == "cuda") options.backend = vtim::Backend::kCuda;
-      else return Fail("--backend must be auto, cpu or cuda");
-    } else if (a == "--cache-tiles") {
-      const char* v = value("--cache-tiles");
-      char* end = nullptr;
-      const unsigned long n = v ? std::strtoul(v, &end, 10) : 0;
-      if (!v || *end != '\0' || n == 0 || n > (1ul << 22)) return Fail("--cache-tiles must be in [4, 4194304]");
-      options.engine.cache_tiles = uint32_t(n);
-    } else if (a == "--checkpoint-interval") {
-      const char* v = value("--checkpoint-interval");
-      char* end = nullptr;
-      const double s = v ? std::strtod(v, &end) : -1;
-      if (!v || *end != '\0' || !(s >= 0 && s <= 3600)) return Fail("--checkpoint-interval must be in [0, 3600] s");
-      options.checkpoint_interval_s = s;
-    } else if (a == "--max-sessions" || a == "--max-inflight-steps") {
-      const char* v = value(a.c_str());
-      char* end = nullptr;
-      const long n = v ? std::strtol(v, &end, 10) : -1;
-      const long top = a == "--max-sessions" ? 65536 : 4096;
-      if (!v || *end != '\0' || n < 1 || n > top) return Fail(a + " must be in [1, " + std::to_string(top) + "]");
-      if (a == "--max-sessions") options.max_sessions = uint32_t(n);
-      else options.max_inflight_steps = uint32_t(n);
-    } else if (a == "--shutdown-grace") {
-      const char* v = value("--shutdown-grace");
-      char* end = nullptr;
-      const double s = v ? std::strtod(v, &end) : -1;
-      if (!v || *end != '\0' || !(s >= 0 && s <= 600)) return Fail("--shutdown-grace must be in [0, 600] s");
-      options.shutdown_grace_s = s;
-    } else if (a == "--batch-window-us") {
-      const char* v = value("--batch-window-us");
-      char* end = nullptr;
-      const long n = v ? std::strtol(v, &end, 10) : -1;
-      if (!v || *end != '\0' || n < 0 || n > 1000000) return Fail("--batch-window-us must be in [0, 1000000]");
-      options.engine.batch_window_us = uint32_t(n);
-    } else if (a == "--soil-cache-tiles" || a == "--step-threads" || a == "--device-soil-tiles") {
-      const char* v = value(a.c_str());
-      char* end = nullptr;
-      const long n = v ? std::strtol(v, &end, 10) : -1;
-      if (!v || *end != '\0' || n < 0 || n > 1000000) return Fail(a + " needs a non-negative integer");
-      if (a == "--soil-cache-tiles") options.engine.soil_cache_tiles = uint32_t(n);
-      else if (a == "--device-soil-tiles") options.engine.device_soil_tiles = uint32_t(n);
-      else options.engine.step_threads = int(n);
+  std::unique_ptr<CLI::App> app = vtim::cli::NewApp(
+      "vtim-server",
+      "vtim-server: serves one terrain database over gRPC. Prints \"listening on HOST:PORT\" once it\n"
+      "serves; SIGINT or SIGTERM shut it down cleanly.",
+      "Exit status: 0 shut down by a signal, 1 could not start, 2 a bad command line.");
+  for (const OptionRow& row : Rows()) {
+    if (row.value) {
+      app->add_option(row.name, row.help)->type_name(row.value);
     } else {
-      return Fail("unknown argument '" + a + "'");
+      app->add_flag(row.name, row.help);
+    }
+  }
+  if (const int exit = vtim::cli::Parse(app.get(), argc, argv); exit >= 0) return exit;
+  vtim::ServerOptions options;
+  const std::map<std::string, std::string> given = vtim::cli::GivenOptions(*app);
+  for (const OptionRow& row : Rows()) {
+    auto it = given.find(row.name + 2);
+    if (it == given.end()) continue;
+    if (const std::string error = row.apply(it->second, &options); !error.empty()) {
+      std::cerr << "vtim-server: " << row.name << " " << error << "\n(vtim-server --help lists the options)\n";
+      return vtim::cli::kUsageError;
     }
   }
 
