@@ -123,3 +123,14 @@ if(NOT VTIM_DEVICE_ONLY)
                    --screenshot ${CMAKE_CURRENT_BINARY_DIR}/vtim-inspect-serve.png)
   set_tests_properties(inspect_web_view PROPERTIES TIMEOUT 600)
 endif()
+if(NOT VTIM_DEVICE_ONLY)
+  # The command-line manners of every program (tools/cli/): the real binaries.
+  vtim_test(cli_test SOURCES cli/command_line_test.cc LIBS vtim_cli)
+  target_compile_definitions(cli_test PRIVATE VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>"
+                                              VTIM_INSPECT_BIN="$<TARGET_FILE:vtim-inspect>"
+                                              VTIM_LAB_BIN="$<TARGET_FILE:vtim-lab>"
+                                              VTIM_DRIVE_BIN="$<TARGET_FILE:vtim-drive>"
+                                              VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
+                                              VTIM_PROJECT_VERSION="${PROJECT_VERSION}")
+  add_dependencies(cli_test vtim-import vtim-inspect vtim-lab vtim-drive vtim-server)
+endif()
