@@ -132,7 +132,8 @@ const std::vector<OptionRow>& Rows() {
          o->max_sessions = uint32_t(n);
          return "";
        }},
-      {"--max-inflight-steps", "N", "steps running or waiting at most, 1 to 4096; more are refused at once (default 64)",
+      {"--max-inflight-steps", "N",
+       "steps running or waiting at most, 1 to 4096; more are refused at once (default 64)",
        [](const std::string& v, vtim::ServerOptions* o) -> std::string {
          long n = 0;
          if (!IntegerIn(v, 1, 4096, &n)) return "must be in [1, 4096]";

@@ -39,6 +39,50 @@ std::string OptionList(const CLI::App& command) {
   return list;
 }
 
+// Help lines: descriptions start at column kNameColumn and wrap before kHelpWidth.
+constexpr size_t kNameColumn = 28, kHelpWidth = 100;
+
+// `text` on lines of at most `width` characters, broken between words; the line breaks
+// it had are taken as spaces (a blank line is kept as a paragraph break).
+std::string Wrap(const std::string& text, size_t width) {
+  std::string out;
+  size_t begin = 0;
+  while (begin <= text.size()) {
+    size_t end = text.find("\n\n", begin);
+    if (end == std::string::npos) end = text.size();
+    std::istringstream words(text.substr(begin, end - begin));
+    std::string word, line;
+    while (words >> word) {
+      if (!line.empty() && line.size() + 1 + word.size() > width) {
+        out += line + "\n";
+        line.clear();
+      }
+      line += (line.empty() ? "" : " ") + word;
+    }
+    out += line;
+    if (end < text.size()) out += "\n\n";
+    begin = end + 2;
+  }
+  return out;
+}
+
+// CLI11's help with option and command descriptions wrapped to the help's width.
+class WrappingFormatter : public CLI::Formatter {
+ public:
+  std::string make_description(const CLI::App* app) const override {
+    return Wrap(app->get_description(), kHelpWidth) + "\n";
+  }
+  std::string make_option_desc(const CLI::Option* o) const override {
+    return Wrap(o->get_description(), kHelpWidth - kNameColumn);
+  }
+  std::string make_subcommand(const CLI::App* sub) const override {
+    std::stringstream out;
+    CLI::detail::format_help(out, sub->get_display_name(true), Wrap(sub->get_description(), kHelpWidth - kNameColumn),
+                             column_width_);
+    return out.str();
+  }
+};
+
 bool HasCommands(const CLI::App& app) {
   return !app.get_subcommands([](const CLI::App*) { return true; }).empty();
 }
@@ -51,7 +95,8 @@ std::string Describe(const CLI::ParseError& e, const CLI::App& app, const CLI::A
       if (a.size() > 1 && a[0] == '-') {
         // A short list helps; a long one is what --help is for.
         const std::string takes = chosen.get_options().size() <= kListedOptions ? OptionList(chosen) : "";
-        return "unknown option '" + a + "'" + (takes.empty() ? "" : " (" + CommandName(chosen) + " takes " + takes + ")");
+        return "unknown option '" + a + "'" +
+               (takes.empty() ? "" : " (" + CommandName(chosen) + " takes " + takes + ")");
       }
     }
     return "unexpected argument '" + rest.front() + "'";
@@ -83,7 +128,9 @@ std::unique_ptr<CLI::App> NewApp(const std::string& tool, const std::string& des
   app->footer(footer);
   app->fallthrough();  // a command's --version is the program's
   app->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
-  app->get_formatter()->column_width(28);
+  auto formatter = std::make_shared<WrappingFormatter>();
+  formatter->column_width(kNameColumn);
+  app->formatter(formatter);
   return app;
 }
 

@@ -90,8 +90,8 @@ void AddCommands(CLI::App* app) {
                             : "set the USCS soil class of a terrain, from a raster of codes 1..16 or one symbol");
     DbAndTerrain(c, true, "the terrain");
     Opt(c, "file", "RASTER", "a raster over the terrain");
-    CLI::Option* value =
-        Opt(c, "value", rci ? "V" : "CLASS", rci ? "one RCI everywhere, 0 to 1000" : "one class everywhere, such as CL");
+    CLI::Option* value = Opt(c, "value", rci ? "V" : "CLASS",
+                             rci ? "one RCI everywhere, 0 to 1000" : "one class everywhere, such as CL");
     if (rci) value->check(cli::Number(0, kMaxRci));
   }
 
@@ -102,7 +102,8 @@ void AddCommands(CLI::App* app) {
   Opt(c, "file", "POLYGONS", "the vector file")->required();
   Opt(c, "uscs-field", "NAME", "the field of the USCS class");
   Opt(c, "rci-field", "NAME", "the field of the RCI");
-  Opt(c, "layer-crs", "EPSG:CODE|terrain", "the layer's CRS where the file has none, or 'terrain'");
+  Opt(c, "layer-crs", "EPSG:CODE|terrain",
+      "EPSG:CODE overrides the CRS the file declares; terrain: the coordinates are the terrain's");
 
   c = cli::AddCommand(app, "nurbs", "NURBS detail patches on a terrain");
   DbAndTerrain(c, true, "the terrain");

@@ -24,10 +24,10 @@
 namespace vtim::inspect {
 namespace {
 
-const char* kDescription = R"(vtim-inspect: reads a vtim terrain database read-only (safe while vtim-server runs). Positions
-are world coordinates in m; SNAP is a snapshot's name or "current" (the present state as last
-written by the server; the default). The default box is the disturbed columns and 1 m around
-them; --px defaults to the soil column spacing.)";
+const char* kDescription = R"(vtim-inspect: reads a vtim terrain database read-only (safe while
+vtim-server runs). Positions are world coordinates in m; SNAP is a snapshot's name or "current"
+(the present state as last written by the server; the default). The default box is the disturbed
+columns and 1 m around them; --px defaults to the soil column spacing.)";
 
 // Every option of the commands, with its value's name and its help.
 struct OptionHelp {

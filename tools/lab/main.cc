@@ -32,8 +32,8 @@ CLI::Option* Opt(CLI::App* c, const std::string& name, const std::string& value,
 // The commands and their options; the values are read back with cli::GivenOptions.
 void AddCommands(CLI::App* app) {
   CLI::App* c = cli::AddCommand(app, "stress",
-                                "prints x,y,depth,sigma_z (Pa) of the superposed loads at the points. v: --nu, else the\n"
-                                "class's (Eq. 4 at its initial density), else 3 (Boussinesq).");
+                                "prints x,y,depth,sigma_z (Pa) of the superposed loads at the points. v: --nu, else "
+                                "the class's (Eq. 4 at its initial density), else 3 (Boussinesq).");
   Opt(c, "loads", "L.csv", "x,y,fz,fx,fy (N; fz > 0 presses down) [,area (m^2): integrated as a square]")->required();
   Opt(c, "points", "P.csv", "x,y,depth (m)")->required();
   Opt(c, "soil", "CLASS", "USCS class (GW, GP, ..., CH)");
@@ -55,8 +55,8 @@ void AddCommands(CLI::App* app) {
   Opt(c, "front-share", "F", "share of the weight on the two front axles (default 0.6)")->check(cli::Positive());
 
   c = cli::AddCommand(app, "paper-table2",
-                      "the paper's Table 2: a wheel pushed into the soil step by step; writes DIR/table2-deformation.png,\n"
-                      "table2-energy.png and table2-maps.csv");
+                      "the paper's Table 2: a wheel pushed into the soil step by step; writes "
+                      "DIR/table2-deformation.png, table2-energy.png and table2-maps.csv");
   Opt(c, "out", "DIR", "output folder (default lab-output)");
   Opt(c, "grid", "M", "soil column spacing, m (default 0.01016)")->check(cli::Positive("m"));
   Opt(c, "element", "M", "distance between tire elements, m (default 0.01016)")->check(cli::Positive("m"));
