@@ -13,7 +13,7 @@ set_target_properties(vtim-import PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BI
 # vtim-lab: the mechanics without a server (CSV in and out, the paper's experiments).
 add_library(vtim_lab_lib STATIC lab/csv_table.cc lab/experiments.cc lab/png_image.cc)
 target_include_directories(vtim_lab_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/lab)
-target_link_libraries(vtim_lab_lib PUBLIC vtim_mechanics PNG::PNG)
+target_link_libraries(vtim_lab_lib PUBLIC vtim_mechanics PNG::PNG PRIVATE vtim_cli)
 add_executable(vtim-lab lab/main.cc)
 target_link_libraries(vtim-lab PRIVATE vtim_lab_lib vtim_cli)
 set_target_properties(vtim-lab PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -46,7 +46,7 @@ set_target_properties(vtim-drive PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BIN
 
 # vtim_cli: the command-line grammar every program shares (CLI11; --help, -h, --version,
 # exit status 2 for a bad command line). vtim-server links it too.
-add_library(vtim_cli STATIC cli/command_line.cc)
+add_library(vtim_cli STATIC cli/command_line.cc cli/input_file.cc)
 target_include_directories(vtim_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cli/include)
 target_link_libraries(vtim_cli PUBLIC CLI11::CLI11)
 target_compile_definitions(vtim_cli PRIVATE VTIM_VERSION="${PROJECT_VERSION}")

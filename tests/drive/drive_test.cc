@@ -320,7 +320,7 @@ TEST_F(DriveTest, BadOptionsAreRefusedNamingTheOptionAndItsBound) {
       {{"--path", "line:1000"}, 2, "--path line:1000: the path comes within"},
       {{"--start", "500,10,0"}, 2, "--start 500,10: outside terrain 'demo', whose extent is x in [0, 400], y in [0, 300]"},
       {{"--torque", "5000"}, 2, "--torque 5000: must be within the car's torque limit, [-600, 600] N m"},
-      {{"--vehicle", dir_.File("none.json")}, 2, "is not car, truck, 8x8 or a readable vehicle file"},
+      {{"--vehicle", dir_.File("none.json")}, 2, "--vehicle " + dir_.File("none.json") + ": no such file (nor is it car"},
       {{"--vehicle", bad_mass}, 2, "mass must be in (0, 200000] kg"},
       {{"--vehicle", bad_wheel}, 2, "wheels[0].position: expected an array of 3 numbers"},
       // The server's refusals come back with their gRPC status and message.

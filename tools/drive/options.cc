@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "vtim/cli/input_file.h"
+
 namespace vtim::drive {
 
 const char* const kDescription =
@@ -62,6 +64,13 @@ namespace {
 
 Status Bad(const std::string& option, const std::string& value, const std::string& why) {
   return Status::InvalidArgument(option + " " + value + ": " + why);
+}
+
+// An input file the run reads later, checked now so that one that is not there is
+// said so before anything is reached: "--ca ca.pem: no such file".
+Status Readable(const std::string& option, const std::string& file) {
+  const std::string why = cli::WhyCannotRead(file);
+  return why.empty() ? Status::Ok() : Status::NotFound(option + " " + why);
 }
 
 bool ToDouble(const std::string& text, double* out) {
@@ -130,6 +139,7 @@ Status ApplyOptions(const std::map<std::string, std::string>& given, DriveOption
     } else if (a == "--path") {
       o->path = v;
     } else if (a == "--path-csv") {
+      VTIM_RETURN_IF_ERROR(Readable(a, v));
       o->path_csv = v;
     } else if (a == "--start") {
       double x = 0, y = 0, h = 0;
@@ -154,11 +164,13 @@ Status ApplyOptions(const std::map<std::string, std::string>& given, DriveOption
       VTIM_RETURN_IF_ERROR(Range(a, v, 1e-4, 0.01, "s", &o->dt));
     } else if (a == "--ca" || a == "--client-cert" || a == "--client-key") {
       if (v.empty()) return Bad(a, "''", "a file name is required");
+      VTIM_RETURN_IF_ERROR(Readable(a, v));
       (a == "--ca" ? o->ca_file : a == "--client-cert" ? o->client_cert_file : o->client_key_file) = v;
     } else if (a == "--token") {
       if (v.empty()) return Bad(a, "''", "a token is required");
       o->token = v;
     } else if (a == "--token-file") {
+      VTIM_RETURN_IF_ERROR(Readable(a, v));
       std::ifstream in(v);
       std::string line;
       if (!in || !std::getline(in, line)) return Bad(a, v, "cannot read the file's first line");

@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "geometry.h"
+#include "vtim/cli/input_file.h"
 
 namespace vtim::drive {
 namespace {
@@ -68,7 +69,10 @@ StatusOr<Path> Path::FromShape(const std::string& shape, Point2 start, double he
 
 StatusOr<Path> Path::FromCsv(const std::string& file) {
   std::ifstream in(file);
-  if (!in) return Status::NotFound("--path-csv " + file + ": cannot open the file");
+  if (!in) {
+    const std::string why = cli::WhyCannotRead(file);
+    return Status::NotFound("--path-csv " + (why.empty() ? file + ": cannot be opened" : why));
+  }
   std::vector<Point2> points;
   std::string line;
   int number = 0;

@@ -7,6 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "vtim/cli/input_file.h"
+
 #include "vehicle.h"
 
 namespace vtim::drive {
@@ -169,7 +171,11 @@ StatusOr<VehicleSpec> LoadVehicle(const std::string& name_or_file) {
     v = EightByEightPreset();
   } else {
     std::ifstream in(name_or_file);
-    if (!in) return Status::NotFound("'" + name_or_file + "' is not car, truck, 8x8 or a readable vehicle file");
+    if (!in) {
+      const std::string why = cli::WhyCannotRead(name_or_file);
+      return Status::NotFound((why.empty() ? name_or_file + ": cannot be opened" : why) +
+                              " (nor is it car, truck or 8x8)");
+    }
     json j;
     try {
       j = json::parse(in);

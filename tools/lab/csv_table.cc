@@ -5,6 +5,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "vtim/cli/input_file.h"
+
 namespace vtim::lab {
 namespace {
 
@@ -31,7 +33,10 @@ int CsvTable::Column(const std::string& name) const {
 
 StatusOr<CsvTable> ReadCsv(const std::string& path, const std::vector<std::string>& required) {
   std::ifstream in(path);
-  if (!in) return Status::NotFound(path + ": cannot open");
+  if (!in) {
+    const std::string why = cli::WhyCannotRead(path);
+    return Status::NotFound(why.empty() ? path + ": cannot be opened" : why);
+  }
   CsvTable t;
   t.path = path;
   std::string line;
