@@ -8,6 +8,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "open_error.h"
+
 namespace vtim {
 
 const char* RoleName(Role role) {
@@ -91,7 +93,7 @@ StatusOr<TokenTable> TokenTable::Parse(std::string_view text, const std::string&
 
 StatusOr<TokenTable> TokenTable::Load(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound(path + ": cannot read (" + std::strerror(errno) + ")");
+  if (!in) return Status::NotFound(path + ": " + WhyNotOpened(errno));
   std::stringstream text;
   text << in.rdbuf();
   if (in.bad()) return Status::IOError(path + ": read failed");

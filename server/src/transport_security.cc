@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "open_error.h"
 #include "token_auth.h"
 #include "vtim/server/token_table.h"
 
@@ -35,7 +36,7 @@ std::string Where(const char* option, const std::string& path) { return std::str
 
 StatusOr<std::string> ReadFile(const char* option, const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) return Status::NotFound(Where(option, path) + "cannot read (" + std::strerror(errno) + ")");
+  if (!in) return Status::NotFound(Where(option, path) + WhyNotOpened(errno));
   std::stringstream text;
   text << in.rdbuf();
   if (in.bad()) return Status::IOError(Where(option, path) + "read failed");

@@ -494,9 +494,9 @@ TEST_F(SecurityTest, OptionsThatCannotWorkAloneAreRefusedNamingTheOption) {
                                                            ": does not match the certificate of --tls-cert"},
       {File("server.key"), File("server.key"), "", "", "--tls-cert " + File("server.key") + ": no PEM certificate"},
       {File("server.pem"), File("server.pem"), "", "", "--tls-key " + File("server.pem") + ": no unencrypted PEM"},
-      {File("nothing.pem"), File("server.key"), "", "", "--tls-cert " + File("nothing.pem") + ": cannot read"},
+      {File("nothing.pem"), File("server.key"), "", "", "--tls-cert " + File("nothing.pem") + ": no such file"},
       {File("server.pem"), File("server.key"), File("server.key"), "", "--tls-client-ca " + File("server.key")},
-      {File("server.pem"), File("server.key"), "", File("nothing.txt"), "--tokens: " + File("nothing.txt")},
+      {File("server.pem"), File("server.key"), "", File("nothing.txt"), "--tokens: " + File("nothing.txt") + ": no such file"},
   };
   for (const Case& c : cases) {
     ServerOptions o = SecuredOptions();
