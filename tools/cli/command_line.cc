@@ -107,6 +107,11 @@ std::string Describe(const CLI::ParseError& e, const CLI::App& app, const CLI::A
   }
   if (dynamic_cast<const CLI::ArgumentMismatch*>(&e)) {  // CLI11: "--file: 1 required RASTER missing"
     const std::string what = e.what();
+    const std::string flag = " was given a disallowed flag override";  // CLI11: "quiet was given ..."
+    if (what.size() > flag.size() && what.compare(what.size() - flag.size(), flag.size(), flag) == 0) {
+      const std::string name = what.substr(0, what.size() - flag.size());
+      return (name.rfind('-', 0) == 0 ? name : "--" + name) + " is a flag: it takes no value";
+    }
     const size_t colon = what.find(':');
     const CLI::Option* o = colon == std::string::npos ? nullptr : chosen.get_option_no_throw(what.substr(0, colon));
     const std::string tail = " missing";
@@ -127,7 +132,8 @@ std::unique_ptr<CLI::App> NewApp(const std::string& tool, const std::string& des
   app->set_version_flag("--version", tool + " " + Version(), "print the version and exit");
   app->footer(footer);
   app->fallthrough();  // a command's --version is the program's
-  app->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  // A flag given a value ("--quiet=no") is refused rather than taken as given.
+  app->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast)->disable_flag_override();
   auto formatter = std::make_shared<WrappingFormatter>();
   formatter->column_width(kNameColumn);
   app->formatter(formatter);
