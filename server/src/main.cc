@@ -69,7 +69,7 @@ Apply CountInto(std::function<void(vtim::ServerOptions*, long)> set) {
 const std::vector<OptionRow>& Rows() {
   static const std::vector<OptionRow> rows = {
       {"--db", "FILE", "terrain database made by vtim-import", FileInto(&vtim::ServerOptions::db_path)},
-      {"--read-only", nullptr, "serve FILE without writing it: reads work, steps and other writes are refused",
+      {"--read-only", nullptr, "serve the --db file without writing it: reads work, steps and other writes are refused",
        [](const std::string&, vtim::ServerOptions* o) -> std::string {
          o->read_only = true;
          return "";
