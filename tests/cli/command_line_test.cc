@@ -5,8 +5,12 @@
 // option and points at --help. The real binaries run as a user runs them.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "support/process.h"
@@ -24,14 +28,27 @@ struct Outcome {
   std::string out, err;
 };
 
+// Runs a program to its end; one still running after a minute (a server that started
+// where it should have refused) is killed and counts as exit status -1.
 Outcome RunTool(const std::vector<std::string>& argv, const TempDir& dir) {
   static int n = 0;
   ChildProcess p(argv, dir.path().string(), "run" + std::to_string(n++));
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (p.Running() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
   Outcome o;
-  o.code = p.Wait();
+  o.code = p.Running() ? -1 : p.Wait();
   o.out = p.Stdout();
   o.err = p.Stderr();
   return o;
+}
+
+std::string FileBytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
 }
 
 // A program, one of its commands ("" for a program without commands) and every option
@@ -80,7 +97,7 @@ const std::vector<Command>& Commands() {
       {VTIM_SERVER_BIN, "vtim-server", "",
        {"--db", "--listen", "--backend", "--cache-tiles", "--checkpoint-interval", "--soil-cache-tiles",
         "--device-soil-tiles", "--step-threads", "--batch-window-us", "--tls-cert", "--tls-key", "--tls-client-ca",
-        "--tokens", "--max-sessions", "--max-inflight-steps", "--shutdown-grace"}},
+        "--tokens", "--max-sessions", "--max-inflight-steps", "--shutdown-grace", "--read-only"}},
   };
   return commands;
 }
@@ -163,6 +180,12 @@ TEST(CommandLine, AnUnknownOptionAMissingValueAndABadNumberExitTwoNamingTheOptio
       {VTIM_SERVER_BIN, {"--db", db, "--colour", "red"}, "'--colour'"},
       {VTIM_SERVER_BIN, {"--db", db, "--listen"}, "--listen"},
       {VTIM_SERVER_BIN, {"--db", db, "--cache-tiles", "many"}, "--cache-tiles"},
+      {VTIM_SERVER_BIN, {"--db", db, "--cache-tiles", "3"}, "--cache-tiles must be in [4, 4194304]"},
+      {VTIM_SERVER_BIN, {"--db", db, "--max-sessions", "0"}, "--max-sessions must be in [1, 65536]"},
+      {VTIM_SERVER_BIN, {"--db", db, "--shutdown-grace", "601"}, "--shutdown-grace must be in [0, 600] s"},
+      {VTIM_SERVER_BIN, {"--db", db, "--backend", "gpu"}, "--backend must be auto, cpu or cuda"},
+      {VTIM_SERVER_BIN, {"--db", db, "--read-only=maybe"}, "--read-only is a flag: it takes no value"},
+      {VTIM_DRIVE_BIN, {"--server", "127.0.0.1:1", "--quiet=no"}, "--quiet is a flag: it takes no value"},
   };
   for (const Refusal& r : refusals) {
     std::vector<std::string> argv = r.args;
@@ -175,6 +198,70 @@ TEST(CommandLine, AnUnknownOptionAMissingValueAndABadNumberExitTwoNamingTheOptio
     EXPECT_NE(o.err.find("--help lists the"), std::string::npos) << line << "\n" << o.err;
     EXPECT_FALSE(std::filesystem::exists(db)) << line << ": a refused command line wrote nothing";
   }
+}
+
+// Every file a program reads that is named on its command line: when it is not there,
+// the message names it and says "no such file" (not the words of GDAL, SQLite or the
+// stream library), the program exits with its status for it, and the database the
+// command would have changed is left as it was.
+TEST(CommandLine, AMissingInputFileIsSaidToBeNoSuchFileNamingIt) {
+  TempDir dir;
+  const std::string db = dir.File("demo.sqlite");
+  ASSERT_EQ(RunTool({VTIM_IMPORT_BIN, "demo", "--db", db}, dir).code, 0);
+  const std::string stored = FileBytes(db);
+  const std::string csv = dir.File("p.csv"), loads = dir.File("l.csv");
+  std::ofstream(csv) << "x,y,depth\n0,0,0.1\n";
+  std::ofstream(loads) << "x,y,fz,fx,fy\n0,0,1000,0,0\n";
+  const std::string missing = dir.File("nowhere/missing");  // a folder that is not there either
+  const std::string gone = dir.File("missing.dat");
+  struct Case {
+    const char* binary;
+    std::vector<std::string> args;
+    int code;
+    std::string words;
+  };
+  const std::vector<Case> cases = {
+      {VTIM_IMPORT_BIN, {"dem", "--db", dir.File("new.sqlite"), "--terrain", "t", "--file", gone}, 1,
+       gone + ": no such file"},
+      {VTIM_IMPORT_BIN, {"dem", "--db", dir.File("new.sqlite"), "--terrain", "t", "--file", missing}, 1,
+       missing + ": no such file"},
+      {VTIM_IMPORT_BIN, {"crg", "--db", dir.File("new.sqlite"), "--terrain", "t", "--file", gone}, 1,
+       gone + ": no such file"},
+      {VTIM_IMPORT_BIN, {"xyz", "--db", dir.File("new.sqlite"), "--terrain", "t", "--spacing", "1", "--file", gone},
+       1, gone + ": no such file"},
+      {VTIM_IMPORT_BIN, {"rci", "--db", db, "--terrain", "demo", "--file", gone}, 1, gone + ": no such file"},
+      {VTIM_IMPORT_BIN, {"uscs", "--db", db, "--terrain", "demo", "--file", gone}, 1, gone + ": no such file"},
+      {VTIM_IMPORT_BIN, {"soil-map", "--db", db, "--terrain", "demo", "--file", gone, "--uscs-field", "U"}, 1,
+       gone + ": no such file"},
+      {VTIM_IMPORT_BIN, {"nurbs", "--db", db, "--terrain", "demo", "--file", gone}, 1, gone + ": no such file"},
+      {VTIM_IMPORT_BIN, {"rci", "--db", gone, "--terrain", "demo", "--value", "50"}, 1, gone + ": no such"},
+      {VTIM_INSPECT_BIN, {"summary", "--db", gone}, 1, gone + ": no such"},
+      {VTIM_LAB_BIN, {"stress", "--loads", gone, "--points", csv}, 1, gone + ": no such file"},
+      {VTIM_LAB_BIN, {"stress", "--loads", loads, "--points", gone}, 1, gone + ": no such file"},
+      {VTIM_LAB_BIN, {"node", "--soil", "CL", "--stress", gone}, 1, gone + ": no such file"},
+      // vtim-drive reads its files before it reaches a server (nothing listens on port 1).
+      {VTIM_DRIVE_BIN, {"--server", "127.0.0.1:1", "--vehicle", gone}, 2, "--vehicle " + gone + ": no such file"},
+      {VTIM_DRIVE_BIN, {"--server", "127.0.0.1:1", "--path-csv", gone}, 2, "--path-csv " + gone + ": no such file"},
+      {VTIM_DRIVE_BIN, {"--server", "127.0.0.1:1", "--ca", gone}, 2, "--ca " + gone + ": no such file"},
+      {VTIM_DRIVE_BIN, {"--server", "127.0.0.1:1", "--ca", csv, "--token-file", gone}, 2,
+       "--token-file " + gone + ": no such file"},
+      {VTIM_SERVER_BIN, {"--db", gone, "--listen", "127.0.0.1:0"}, 1, gone + ": no such"},
+      {VTIM_SERVER_BIN, {"--db", db, "--listen", "127.0.0.1:0", "--tls-cert", gone, "--tls-key", csv}, 1,
+       "--tls-cert " + gone + ": no such file"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> argv = c.args;
+    argv.insert(argv.begin(), c.binary);
+    std::string line;
+    for (const std::string& a : argv) line += a + " ";
+    const Outcome o = RunTool(argv, dir);
+    EXPECT_EQ(o.code, c.code) << line << "\n" << o.err;
+    EXPECT_NE(o.err.find(c.words), std::string::npos) << line << "\n" << o.err;
+    EXPECT_EQ(o.err.find("GDAL"), std::string::npos) << line << "\n" << o.err;
+  }
+  EXPECT_EQ(FileBytes(db), stored) << "a refused file changed nothing stored";
+  EXPECT_FALSE(std::filesystem::exists(dir.File("new.sqlite"))) << "an import that failed removed what it created";
+  EXPECT_FALSE(std::filesystem::exists(gone));
 }
 
 TEST(CommandLine, AProgramWithCommandsNamesAnUnknownOrMissingCommand) {
