@@ -122,6 +122,10 @@ TEST(CommandLine, EveryCommandAnswersHelpAndHOnStdoutNamingItsOptions) {
                                                                << o.out;
       }
       EXPECT_NE(o.out.find("Exit status:"), std::string::npos) << Name(c) << " " << flag << "\n" << o.out;
+      std::istringstream lines(o.out);
+      for (std::string line; std::getline(lines, line);) {
+        EXPECT_LE(line.size(), 100u) << Name(c) << " " << flag << ": a help line wider than 100 columns\n" << line;
+      }
       EXPECT_EQ(o.err, "") << Name(c) << " " << flag;
     }
   }
