@@ -131,6 +131,7 @@ if(NOT VTIM_DEVICE_ONLY)
                                               VTIM_LAB_BIN="$<TARGET_FILE:vtim-lab>"
                                               VTIM_DRIVE_BIN="$<TARGET_FILE:vtim-drive>"
                                               VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
-                                              VTIM_PROJECT_VERSION="${PROJECT_VERSION}")
+                                              VTIM_PROJECT_VERSION="${PROJECT_VERSION}"
+                                              VTIM_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(cli_test vtim-import vtim-inspect vtim-lab vtim-drive vtim-server)
 endif()

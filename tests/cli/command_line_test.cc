@@ -8,6 +8,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -279,6 +280,30 @@ TEST(CommandLine, AProgramWithCommandsNamesAnUnknownOrMissingCommand) {
     EXPECT_NE(o.err.find("a command is required"), std::string::npos) << binary << "\n" << o.err;
     EXPECT_NE(o.err.find("--help lists the commands"), std::string::npos) << binary << "\n" << o.err;
   }
+}
+
+// docs/API.md's table of vtim-server's options and `vtim-server --help` name the same
+// options: one added to the server's table of rows without its documentation, or
+// documented but gone, fails here.
+TEST(CommandLine, TheServerOptionsOfApiMdAreThoseOfItsHelp) {
+  std::set<std::string> documented, helped;
+  std::istringstream api(FileBytes(std::string(VTIM_SOURCE_DIR) + "/docs/API.md"));
+  for (std::string line; std::getline(api, line);) {
+    if (line.rfind("| `--", 0) != 0) continue;
+    const size_t end = line.find_first_of(" `", 3);
+    documented.insert(line.substr(3, end - 3));
+  }
+  TempDir dir;
+  const Outcome o = RunTool({VTIM_SERVER_BIN, "--help"}, dir);
+  ASSERT_EQ(o.code, 0) << o.err;
+  std::istringstream help(o.out);
+  for (std::string line; std::getline(help, line);) {
+    if (line.rfind("  --", 0) != 0) continue;
+    const std::string name = line.substr(2, line.find(' ', 2) - 2);
+    if (name != "--version") helped.insert(name);
+  }
+  EXPECT_GE(documented.size(), 17u) << "the table was not found in docs/API.md";
+  EXPECT_EQ(documented, helped);
 }
 
 TEST(CommandLine, ARepeatedOptionKeepsItsLastValue) {
