@@ -98,7 +98,7 @@ const std::vector<Command>& Commands() {
       {VTIM_SERVER_BIN, "vtim-server", "",
        {"--db", "--listen", "--backend", "--cache-tiles", "--checkpoint-interval", "--soil-cache-tiles",
         "--device-soil-tiles", "--step-threads", "--batch-window-us", "--tls-cert", "--tls-key", "--tls-client-ca",
-        "--tokens", "--max-sessions", "--max-inflight-steps", "--shutdown-grace", "--read-only"}},
+        "--tokens", "--max-sessions", "--max-inflight-steps", "--shutdown-grace", "--read-only", "--memory-budget-mb"}},
   };
   return commands;
 }
@@ -189,6 +189,8 @@ TEST(CommandLine, AnUnknownOptionAMissingValueAndABadNumberExitTwoNamingTheOptio
       {VTIM_SERVER_BIN, {"--db", db, "--max-sessions", "0"}, "--max-sessions must be in [1, 65536]"},
       {VTIM_SERVER_BIN, {"--db", db, "--shutdown-grace", "601"}, "--shutdown-grace must be in [0, 600] s"},
       {VTIM_SERVER_BIN, {"--db", db, "--backend", "gpu"}, "--backend must be auto, cpu or cuda"},
+      {VTIM_SERVER_BIN, {"--db", db, "--memory-budget-mb", "15"}, "--memory-budget-mb must be in [16, 1073741824] MiB"},
+      {VTIM_SERVER_BIN, {"--db", db, "--memory-budget-mb", "1073741825"}, "--memory-budget-mb must be in [16, 1073741824]"},
       {VTIM_SERVER_BIN, {"--db", db, "--read-only=maybe"}, "--read-only is a flag: it takes no value"},
       {VTIM_DRIVE_BIN, {"--server", "127.0.0.1:1", "--quiet=no"}, "--quiet is a flag: it takes no value"},
   };
