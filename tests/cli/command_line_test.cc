@@ -87,6 +87,7 @@ const std::vector<Command>& Commands() {
        {"--db", "--terrain", "--a", "--b", "--layer", "--depth", "--bbox", "--px", "--out"}},
       {VTIM_INSPECT_BIN, "vtim-inspect", "export",
        {"--db", "--terrain", "--layer", "--depth", "--format", "--encoding", "--snapshot", "--bbox", "--px", "--out"}},
+      {VTIM_INSPECT_BIN, "vtim-inspect", "serve", {"--db", "--listen"}},
       {VTIM_LAB_BIN, "vtim-lab", "stress", {"--loads", "--points", "--soil", "--nu"}},
       {VTIM_LAB_BIN, "vtim-lab", "node", {"--soil", "--stress", "--density", "--thickness", "--area"}},
       {VTIM_LAB_BIN, "vtim-lab", "paper-table1", {"--speeds", "--tau-c", "--depth", "--front-share"}},
