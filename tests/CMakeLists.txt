@@ -19,6 +19,7 @@ vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/range_allocator_test.
 
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(db_test SOURCES db/store_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)
+  vtim_test(soil_mass_test SOURCES cache/soil_mass_test.cc LIBS vtim_db vtim_cache)
   vtim_test(import_test SOURCES import/import_test.cc import/crg_import_test.cc import/crg_damaged_file_test.cc
                                     import/soil_map_import_test.cc
             LIBS vtim_import_lib vtim_cache)

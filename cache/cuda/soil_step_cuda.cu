@@ -380,6 +380,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   // chunks, so each counts them in a register (no shared write inside the walk).
   int used_here = 0;
   const float v = live ? ConcentrationFactor(s, r.nodes[node].density) : 3.0f;
+  const float vt = TangentialConcentrationFactor(s, v);
   float sigma = 0, positive = 0;
   auto walk = [&](auto consume) {
     if (tree.cap > 0) {
@@ -402,7 +403,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     if (!live) return;
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
-      const float p = LoadStress(L, v, cx - L.x, cy - L.y, depth);
+      const float p = LoadStress(L, v, vt, cx - L.x, cy - L.y, depth);
       sigma += p;
       positive += fmaxf(p, 0.0f);
     }
@@ -439,7 +440,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
       float part = 0;
-      if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, cx - L.x, cy - L.y, depth), 0.0f);
+      if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, vt, cx - L.x, cy - L.y, depth), 0.0f);
       for (int offset = 16; offset > 0; offset >>= 1) part += __shfl_down_sync(0xffffffffu, part, offset);
       if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&share[l[m]], double(part));
     }
@@ -859,7 +860,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       // Shear and bulldozing on the columns, with the sinkage the compaction left.
       SoilRegionView cv = v;
       cv.layer_thickness = dr.layer_thickness;
-      cv.nodes = nullptr;
+      cv.nodes = k.d_nodes;  // the top layers' densities, for the mass of bulldozed soil
       cv.columns = static_cast<SoilColumn*>(in(at_columns));
       cv.soil_class = dr.soil_class;
       cv.constants = dr.constants;

@@ -78,6 +78,9 @@ Status SoilParameters::Validate() const {
   if (concentration_mode != ConcentrationMode::kFixed && concentration_mode != ConcentrationMode::kFromDensity) {
     return Status::InvalidArgument("concentration_mode must be 0 (fixed) or 1 (from density)");
   }
+  if (cerruti_form != CerrutiForm::kMomentEquilibrium && cerruti_form != CerrutiForm::kPaper) {
+    return Status::InvalidArgument("cerruti_form must be 0 (moment equilibrium) or 1 (the paper's v = 3 form)");
+  }
   if (!(concentration_factor >= 3 && concentration_factor <= 10)) {
     return Status::InvalidArgument("concentration_factor must be in [3, 10] (3: Boussinesq)");
   }

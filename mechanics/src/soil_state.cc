@@ -20,6 +20,7 @@ SoilConstants MakeSoilConstants(const SoilParameters& p) {
   s.inv_rebound_time = float(1.0 / p.rebound_time);
   s.concentration_mode = int32_t(p.concentration_mode);
   s.concentration_factor = float(p.concentration_factor);
+  s.cerruti_form = int32_t(p.cerruti_form);
   s.cohesion = float(p.cohesion);
   s.tan_friction = float(std::tan(p.friction_angle));
   s.shear_modulus = float(p.shear_modulus);

@@ -397,7 +397,7 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
       // The patch's nodes of this layer side by side: their stresses from every
       // cluster at once (part[u][m]), each node's sum in the clusters' order.
       const size_t M = cols.size(), U = used.size();
-      for (std::vector<float>* a : {&th.node_x, &th.node_y, &th.node_z, &th.node_v, &th.sigma}) a->resize(M);
+      for (std::vector<float>* a : {&th.node_x, &th.node_y, &th.node_z, &th.node_v, &th.node_vt, &th.sigma}) a->resize(M);
       th.node_energy.resize(M);
       th.share_sum.resize(M);
       part.resize(U * M);
@@ -407,9 +407,10 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
         th.node_y[m] = ColumnY(r, c);
         th.node_z[m] = depth[m * size_t(L) + size_t(k)];
         th.node_v[m] = ConcentrationFactor(r.constants[r.soil_class[c]], r.nodes[n].density);
+        th.node_vt[m] = TangentialConcentrationFactor(r.constants[r.soil_class[c]], th.node_v[m]);
       }
       PatchLoadStresses(th.batch, h.loads.data(), M, th.node_x.data(), th.node_y.data(), th.node_z.data(),
-                        th.node_v.data(), part.data(), th.sigma.data());
+                        th.node_v.data(), part.data(), th.sigma.data(), th.node_vt.data());
       bool any_energy = false;
       for (size_t m = 0; m < M; ++m) {
         const size_t c = cols[m], n = c * size_t(L) + size_t(k);

@@ -58,22 +58,27 @@ inline float ExpSeries(float y) {
 // logf and expf) for every cluster; the vectorised loop.
 __attribute__((target_clones("avx512f", "avx2", "default"))) void FarField(
     size_t n, const float* __restrict x, const float* __restrict y, const float* __restrict fz,
-    const float* __restrict fx, const float* __restrict fy, float v, float cx, float cy, float z,
-    float* __restrict part) {
+    const float* __restrict fx, const float* __restrict fy, const float* __restrict area, float v, float cx,
+    float cy, float z, float* __restrict part) {
   const float z2 = z * z, half_v = 0.5f * v, v_minus_2 = v - 2.0f, inv_2pi = 1.0f / (2.0f * kPi);
+  const float a = 0.5f * v + 1.0f;
   for (size_t u = 0; u < n; ++u) {
     const float dx = cx - x[u], dy = cy - y[u];
     const float d2 = dx * dx + dy * dy;
     const float inv_R2 = 1.0f / (d2 + z2);
     const float p = ExpSeries(half_v * LogSeries(z2 * inv_R2)) * inv_R2 * inv_2pi;
-    part[u] = v * p * (fz[u] + v_minus_2 * (fx[u] * dx + fy[u] * dy) / z);
+    // LoadStress's square correction, the same operations.
+    const float k = a * area[u] * inv_R2 * (1.0f / 6.0f);
+    const float c = k * ((a + 1.0f) * d2 * inv_R2 - 1.0f);
+    const float normal = v * p * fz[u] * (1.0f + c);
+    part[u] = normal + v * v_minus_2 * p * ((fx[u] * dx + fy[u] * dy) / z) * (1.0f + c - k);
   }
 }
 
 // One cluster's far field at every node of a patch (FarField's operations, one
 // cluster, the nodes in the lanes); the nodes' sums take it in order.
 __attribute__((target_clones("avx512f", "avx2", "default"))) void FarFieldAtNodes(
-    size_t nodes, float x, float y, float fz, float fx, float fy, const float* __restrict cx,
+    size_t nodes, float x, float y, float fz, float fx, float fy, float area, const float* __restrict cx,
     const float* __restrict cy, const float* __restrict z, const float* __restrict v, float* __restrict part) {
   const float inv_2pi = 1.0f / (2.0f * kPi);
   for (size_t m = 0; m < nodes; ++m) {
@@ -83,7 +88,11 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void FarFieldAtNode
     const float d2 = dx * dx + dy * dy;
     const float inv_R2 = 1.0f / (d2 + z2);
     const float p = ExpSeries(half_v * LogSeries(z2 * inv_R2)) * inv_R2 * inv_2pi;
-    part[m] = vm * p * (fz + v_minus_2 * (fx * dx + fy * dy) / zm);
+    // LoadStress's square correction, the same operations.
+    const float a = 0.5f * vm + 1.0f, k = a * area * inv_R2 * (1.0f / 6.0f);
+    const float c = k * ((a + 1.0f) * d2 * inv_R2 - 1.0f);
+    const float normal = vm * p * fz * (1.0f + c);
+    part[m] = normal + vm * v_minus_2 * p * ((fx * dx + fy * dy) / zm) * (1.0f + c - k);
   }
 }
 
@@ -95,7 +104,10 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void AddRow(size_t 
 }  // namespace
 
 void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t nodes, const float* cx,
-                       const float* cy, const float* z, const float* v, float* part, float* sigma) {
+                       const float* cy, const float* z, const float* v, float* part, float* sigma,
+                       const float* vt) {
+  bool other_vt = false;  // a node with the paper's Cerruti form
+  for (size_t m = 0; vt && m < nodes; ++m) other_vt = other_vt || vt[m] != v[m];
   float min_z2 = INFINITY;
   for (size_t m = 0; m < nodes; ++m) {
     sigma[m] = 0;
@@ -103,12 +115,19 @@ void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t no
   }
   for (size_t u = 0; u < b.size(); ++u) {
     float* row = part + u * nodes;
-    FarFieldAtNodes(nodes, b.x[u], b.y[u], b.fz[u], b.fx[u], b.fy[u], cx, cy, z, v, row);
+    FarFieldAtNodes(nodes, b.x[u], b.y[u], b.fz[u], b.fx[u], b.fy[u], b.area[u], cx, cy, z, v, row);
+    if (other_vt) {
+      for (size_t m = 0; m < nodes; ++m) {
+        if (vt[m] != v[m]) row[m] = LoadStress(loads[b.used[u]], v[m], vt[m], cx[m] - b.x[u], cy[m] - b.y[u], z[m]);
+      }
+    }
     // Near pairs (a node within twice the cluster's side) are LoadStress itself.
     if (min_z2 < b.near2[u]) {
       for (size_t m = 0; m < nodes; ++m) {
         const float dx = cx[m] - b.x[u], dy = cy[m] - b.y[u];
-        if (dx * dx + dy * dy + z[m] * z[m] < b.near2[u]) row[m] = LoadStress(loads[b.used[u]], v[m], dx, dy, z[m]);
+        if (dx * dx + dy * dy + z[m] * z[m] < b.near2[u]) {
+          row[m] = LoadStress(loads[b.used[u]], v[m], vt ? vt[m] : v[m], dx, dy, z[m]);
+        }
       }
     }
     AddRow(nodes, row, sigma);
@@ -138,7 +157,7 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void SharePatchEner
 }
 
 void StressBatch::Assign(const SurfaceLoad* loads, const int32_t* index, size_t n) {
-  for (std::vector<float>* a : {&x, &y, &fz, &fx, &fy, &near2}) a->resize(n);
+  for (std::vector<float>* a : {&x, &y, &fz, &fx, &fy, &near2, &area}) a->resize(n);
   used.assign(index, index + n);
   max_near2 = 0;
   for (size_t u = 0; u < n; ++u) {
@@ -148,6 +167,7 @@ void StressBatch::Assign(const SurfaceLoad* loads, const int32_t* index, size_t 
     fz[u] = L.fz;
     fx[u] = L.fx;
     fy[u] = L.fy;
+    area[u] = L.area;
     const float side = sqrtf(L.area);
     near2[u] = 4.0f * side * side;  // as LoadStress's test
     max_near2 = near2[u] > max_near2 ? near2[u] : max_near2;
@@ -155,9 +175,18 @@ void StressBatch::Assign(const SurfaceLoad* loads, const int32_t* index, size_t 
 }
 
 float SumLoadStresses(const StressBatch& b, const SurfaceLoad* loads, float v, float cx, float cy, float z,
-                      float* part) {
+                      float* part, float vt) {
   const size_t n = b.size();
-  FarField(n, b.x.data(), b.y.data(), b.fz.data(), b.fx.data(), b.fy.data(), v, cx, cy, z, part);
+  if (vt == 0.0f) vt = v;
+  if (vt != v) {  // the paper's Cerruti form: LoadStress itself
+    float sigma = 0;
+    for (size_t u = 0; u < n; ++u) {
+      part[u] = LoadStress(loads[b.used[u]], v, vt, cx - b.x[u], cy - b.y[u], z);
+      sigma += part[u];
+    }
+    return sigma;
+  }
+  FarField(n, b.x.data(), b.y.data(), b.fz.data(), b.fx.data(), b.fy.data(), b.area.data(), v, cx, cy, z, part);
   // A node deeper than twice every cluster's side has no near pair (the usual case:
   // a cluster is used only where its cell is a fraction of its distance).
   if (z * z < b.max_near2) {

@@ -45,15 +45,17 @@ void SealBlock(std::string* block) {
   std::memcpy(block->data() + offsetof(BlockHeader, crc32), &crc, 4);
 }
 
-// Checks magic, format, declared sizes and CRC; copies the header out.
-Status OpenBlock(std::string_view bytes, uint32_t magic, uint16_t format, BlockHeader* h) {
+// Checks magic, format (oldest_format..format), declared sizes and CRC; copies the header out.
+Status OpenBlock(std::string_view bytes, uint32_t magic, uint16_t format, BlockHeader* h, uint16_t oldest_format = 0) {
   if (bytes.size() < sizeof(BlockHeader)) {
     return Status::Corruption("block of " + std::to_string(bytes.size()) + " bytes is shorter than its header");
   }
   std::memcpy(h, bytes.data(), sizeof(BlockHeader));
   if (h->magic != magic) return Status::Corruption("bad magic number");
-  if (h->format != format) {
+  if (oldest_format == 0) oldest_format = format;
+  if (h->format < oldest_format || h->format > format) {
     return Status::Corruption("format version " + std::to_string(h->format) + ", this build reads " +
+                              (oldest_format == format ? "" : std::to_string(oldest_format) + " to ") +
                               std::to_string(format));
   }
   if (h->header_bytes != sizeof(BlockHeader) || size_t(h->header_bytes) + h->body_bytes != bytes.size()) {
@@ -151,12 +153,14 @@ std::string EncodeSoilTile(const SoilTile& tile) {
 
 Status DecodeSoilTile(std::string_view bytes, const TileKey& expected, SoilTile* out) {
   BlockHeader h;
-  VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kSoilTileMagic, kSoilTileFormat, &h));
+  VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kSoilTileMagic, kSoilTileFormat, &h, kSoilTileOldestFormat));
   VTIM_RETURN_IF_ERROR(CheckKey(h, expected, "soil block"));
   if (h.cells == 0 || h.halo_low == 0 || h.halo_high != 0) return Status::Corruption("unexpected soil tile shape");
   // The sizes from the header first: a block of a few bytes may claim 65535^2 columns.
   const size_t columns = size_t(h.cells) * h.cells;
-  const size_t classes = Pad4(columns), cols = columns * sizeof(SoilColumn);
+  // Format 1's columns were 16 bytes: bulldozed_mass came with format 2.
+  const size_t column_bytes = h.format == 1 ? kSoilColumnBytesFormat1 : sizeof(SoilColumn);
+  const size_t classes = Pad4(columns), cols = columns * column_bytes;
   if (h.body_bytes != classes + cols + columns * h.halo_low * sizeof(SoilNode)) {
     return Status::Corruption("soil body size does not match columns and layers");
   }
@@ -168,8 +172,20 @@ Status DecodeSoilTile(std::string_view bytes, const TileKey& expected, SoilTile*
     return Status::Corruption("non-zero padding after the soil classes");
   }
   std::memcpy(t.soil_class.data(), p, t.soil_class.size());
-  std::memcpy(t.column.data(), p + classes, cols);
+  if (h.format == 1) {
+    for (size_t c = 0; c < columns; ++c) std::memcpy(&t.column[c], p + classes + c * column_bytes, column_bytes);
+  } else {
+    std::memcpy(t.column.data(), p + classes, cols);
+  }
   std::memcpy(t.nodes.data(), p + classes + cols, t.nodes.size() * sizeof(SoilNode));
+  if (h.format == 1) {
+    for (SoilNode& n : t.nodes) n.density_residual = 0;  // was phase_time
+    // The soil format 1 moved, counted at its column's top-layer density.
+    for (size_t c = 0; c < columns; ++c) {
+      SoilColumn& col = t.column[c];
+      col.bulldozed_mass = (col.berm - col.removed) * t.nodes[c * size_t(h.halo_low)].density;
+    }
+  }
   *out = std::move(t);
   return Status::Ok();
 }

@@ -87,7 +87,7 @@ inline RawState ReadRawState(const std::string& path, const std::string& name, c
   sqlite3_stmt* st = nullptr;
   sqlite3_prepare_v2(db, sql.c_str(), -1, &st, nullptr);
   const int C = r.columns_per_tile, L = int(r.h0.size()), n = C * C;
-  const size_t columns = 32 + ((size_t(n) + 3) & ~size_t(3)), nodes = columns + 16 * size_t(n);
+  const size_t columns = 32 + ((size_t(n) + 3) & ~size_t(3)), nodes = columns + 20 * size_t(n);  // format 2: 20-byte columns
   while (sqlite3_step(st) == SQLITE_ROW) {
     ++r.tiles;
     const int tx = sqlite3_column_int(st, 0), ty = sqlite3_column_int(st, 1);
@@ -106,9 +106,9 @@ inline RawState ReadRawState(const std::string& path, const std::string& name, c
         c.x = r.origin_x + (c.I + 0.5) * r.spacing;
         c.y = r.origin_y + (c.J + 0.5) * r.spacing;
         const size_t k = size_t(j) * size_t(C) + size_t(i);
-        c.removed = f32(columns + 16 * k);
-        c.berm = f32(columns + 16 * k + 4);
-        c.horizontal_energy = f32(columns + 16 * k + 12);
+        c.removed = f32(columns + 20 * k);
+        c.berm = f32(columns + 20 * k + 4);
+        c.horizontal_energy = f32(columns + 20 * k + 12);
         c.touched = c.removed != 0 || c.berm != 0 || c.horizontal_energy != 0;
         for (int l = 0; l < L; ++l) {
           const size_t node = nodes + 32 * (k * size_t(L) + size_t(l));

@@ -47,6 +47,31 @@ TEST(Compaction, EndStateUnderConstantStressDoesNotDependOnDt) {
   }
 }
 
+// With tau_c = 1 s a step moves a node nearly at equilibrium by (gap) dt / tau_c; once
+// that is below half an ulp of the density (6e-5 kg/m^3 at 1250 to 2048) float32 rounded
+// it away and the node stopped short: 0.06 kg/m^3 at dt = 1 ms, 0.6 at 0.1 ms.
+TEST(Compaction, SlowRelaxationReachesItsClosedFormAtAnyDt) {
+  SoilParameters p = DefaultSoilParameters(Uscs::kCL);
+  p.compression_time = 1.0;
+  p.rebound_time = 0.2;
+  const SoilConstants s = MakeSoilConstants(p);
+  const float sigma = 300e3f, rho0 = 1250;
+  const double rho_eq = EquilibriumDensity(s, rho0, sigma);
+  for (double dt : {1e-4, 2.5e-4, 1e-3, 5e-3}) {
+    for (double t : {3.0, 12.0}) {
+      const SoilNode n = Hold(s, RestingNode(rho0), sigma, t, dt);
+      const double expected = rho_eq + (rho0 - rho_eq) * std::exp(-t / 1.0);
+      EXPECT_NEAR(double(n.density) + n.density_residual, expected, 0.01) << "dt = " << dt << " t = " << t;
+      EXPECT_NEAR(n.density, expected, 0.01) << "dt = " << dt << " t = " << t;
+    }
+    // Unloaded, it rebounds by R_c toward peak - R_c, with tau_r.
+    SoilNode n = Hold(s, RestingNode(rho0), sigma, 12.0, dt);
+    const double peak = double(n.density) + n.density_residual;
+    n = Hold(s, n, 0.0f, 3.0, dt);
+    EXPECT_NEAR(double(n.density) + n.density_residual, peak - p.rebound_constant, 0.01) << "dt = " << dt;
+  }
+}
+
 TEST(Compaction, BelowPreconsolidationItCompactsOnlyAlongTheRecompressionLine) {
   const SoilConstants s = Clay();
   // Load to 400 kPa long enough to reach the VCC, unload (rebound), reload to 200 kPa.

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <vector>
+#include <tuple>
 
 namespace vtim {
 namespace {
@@ -96,6 +97,60 @@ TEST(LoadStress, UniformPressureReachesDepthUnchanged) {
         }
         // What reaches beyond 3 m at 0.4 m depth is about (1 - (3 / 3.03)^v) of q at most.
         EXPECT_NEAR(sigma, q, 0.01 * q) << "v = " << v << " z = " << z << " offset = " << offset;
+      }
+    }
+  }
+}
+
+// Where the near field hands over to point loads (a neighbour at R = 2 a), a grid of
+// area loads used to dip by 3 to 5 % at z of 1.2 to 1.8 times the side (v = 3 to 6):
+// a point load is the square's centre value, not its mean. A tire's elements are
+// about 9 mm wide and its top layer's mid-depth is 12.7 mm (z = 1.41 a), in that band.
+TEST(LoadStress, GridOfAreaLoadsGivesItsPressureWhereNeighboursBecomePointLoads) {
+  const float q = 100e3f, a = 0.009f;
+  const int n = 161;  // 1.45 m wide: beyond it, less than 1e-4 q reaches 2.5 cm deep
+  for (float v : {3.0f, 4.0f, 5.0f, 6.0f}) {
+    for (float depth_in_sides : {0.9f, 1.1f, 1.3f, 1.41f, 1.54f, 1.7f, 1.85f, 2.1f, 2.6f}) {
+      const float z = depth_in_sides * a;
+      for (float offset : {0.0f, 0.25f * a, 0.37f * a, 0.5f * a}) {
+        double sigma = 0;
+        for (int j = 0; j < n; ++j) {
+          for (int i = 0; i < n; ++i) {
+            SurfaceLoad L;
+            L.x = (i - n / 2) * a;
+            L.y = (j - n / 2) * a;
+            L.fz = q * a * a;
+            L.area = a * a;
+            sigma += LoadStress(L, v, offset - L.x, offset * 0.5f - L.y, z);
+          }
+        }
+        EXPECT_NEAR(sigma, q, 0.01 * q) << "v = " << v << " z = " << depth_in_sides << " sides, offset = " << offset / a;
+      }
+    }
+  }
+}
+
+// A single square load against its exact integral (a fine split into point loads), at
+// every distance and depth around the hand-over: within 0.5 % of its pressure.
+TEST(LoadStress, SingleAreaLoadMatchesItsIntegralAcrossTheNearFieldBoundary) {
+  const float a = 0.009f;
+  SurfaceLoad L;
+  L.fz = 100;
+  L.area = a * a;
+  const double q = L.fz / L.area;
+  for (float v : {3.0f, 5.0f, 6.0f}) {
+    for (float zr : {0.5f, 1.0f, 1.4f, 1.8f, 2.5f}) {
+      for (float rr : {0.0f, 0.8f, 1.2f, 1.6f, 1.9f, 2.1f, 2.6f, 3.5f}) {
+        const float z = zr * a, dx = rr * a * 0.92f, dy = rr * a * 0.39f;
+        double exact = 0;
+        const int m = 100;
+        for (int j = 0; j < m; ++j) {
+          for (int i = 0; i < m; ++i) {
+            const float sx = dx - (-0.5f * a + (i + 0.5f) * a / m), sy = dy - (-0.5f * a + (j + 0.5f) * a / m);
+            exact += FrohlichStress(v, L.fz / (m * m), sx * sx + sy * sy, z);
+          }
+        }
+        EXPECT_NEAR(LoadStress(L, v, dx, dy, z), exact, 0.005 * q) << "v = " << v << " z = " << zr << " r = " << rr << " sides";
       }
     }
   }
@@ -202,6 +257,39 @@ TEST(StressBatch, APatchsNodesSumAsOneNodeAtATimeDoes) {
   std::vector<double> sums(M), acc(used.size());
   SharePatchEnergy(used.size(), M, part.data(), energy.data(), used.data(), sums.data(), acc.data(), to_patch.data());
   for (size_t i = 0; i < loads.size(); ++i) EXPECT_EQ(to_nodes[i], to_patch[i]) << "load " << i;
+// SoilParameters::cerruti_form = kPaper: the tangential load's stress is Eq. 12 as
+// printed, 3 H x z^2 / (2 pi R^5), whatever the node's v; the default is the project's
+// v (v - 2) H x z^(v-1) / (2 pi R^(v+2)), 2 to 3 times that under and ahead of the load.
+TEST(CerrutiForm, PaperOptionGivesEquation12AsPrintedForAnyV) {
+  SoilParameters p = DefaultSoilParameters(Uscs::kCL);
+  p.concentration_mode = ConcentrationMode::kFixed;
+  SurfaceLoad L;
+  L.fx = 300;
+  L.fy = 0;
+  L.area = 1e-6f;  // a 1 mm square: the area correction is below 1e-4 here
+  const double H = 300;
+  for (double v : {3.0, 4.0, 5.0, 6.0}) {
+    p.concentration_factor = v;
+    for (auto [x, y, z] : {std::tuple{0.05, 0.02, 0.1}, std::tuple{0.02, 0.0, 0.05}, std::tuple{-0.1, 0.03, 0.2}}) {
+      const double R = std::sqrt(x * x + y * y + z * z);
+      p.cerruti_form = CerrutiForm::kPaper;
+      ASSERT_TRUE(p.Validate().ok());
+      SoilConstants s = MakeSoilConstants(p);
+      const float fv = ConcentrationFactor(s, 1500);
+      const double paper = 3 * H * x * z * z / (2 * M_PI * std::pow(R, 5));
+      EXPECT_NEAR(LoadStress(L, fv, TangentialConcentrationFactor(s, fv), float(x), float(y), float(z)), paper,
+                  1e-3 * std::fabs(paper))
+          << "v = " << v;
+      p.cerruti_form = CerrutiForm::kMomentEquilibrium;
+      s = MakeSoilConstants(p);
+      const double project = v * (v - 2) * H * x * std::pow(z, v - 1) / (2 * M_PI * std::pow(R, v + 2));
+      EXPECT_NEAR(LoadStress(L, fv, TangentialConcentrationFactor(s, fv), float(x), float(y), float(z)), project,
+                  1e-3 * std::fabs(project))
+          << "v = " << v;
+    }
+  }
+  p.cerruti_form = CerrutiForm(7);
+  EXPECT_FALSE(p.Validate().ok());
 }
 
 }  // namespace

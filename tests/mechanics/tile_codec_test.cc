@@ -169,6 +169,47 @@ TEST(SoilTileCodec, RoundTripsEveryByte) {
   EXPECT_EQ(EncodeSoilTile(back), bytes);
 }
 
+// Format 1 (before density_residual and bulldozed_mass): 16-byte columns and
+// phase_time at node byte 16. It is read: the residual is 0, and the soil bulldozing
+// moved is counted at the column's top-layer density.
+TEST(SoilTileCodec, ReadsFormat1TilesWithTheirBulldozedSoilAsMass) {
+  SoilTile t = SampleSoilTile();
+  t.column[4].berm = 0.002f;
+  t.column[5].removed = 0.001f;
+  t.column[5].horizontal_energy = 3.0f;
+  std::string v1 = EncodeSoilTile(t);  // format 2; rewritten as format 1 below
+  const size_t columns = t.column.size(), at_columns = kTileHeaderBytes + 12;
+  std::string cols;
+  for (const SoilColumn& c : t.column) cols.append(reinterpret_cast<const char*>(&c), 16);
+  std::string nodes = v1.substr(at_columns + columns * sizeof(SoilColumn));
+  for (size_t i = 0; i < t.nodes.size(); ++i) {
+    const float phase_time = 0.25f;
+    std::memcpy(nodes.data() + i * sizeof(SoilNode) + 16, &phase_time, 4);
+  }
+  v1 = v1.substr(0, at_columns) + cols + nodes;
+  const uint16_t format = 1;
+  const uint32_t body = uint32_t(v1.size() - kTileHeaderBytes);
+  std::memcpy(v1.data() + 4, &format, 2);
+  std::memcpy(v1.data() + 8, &body, 4);
+  SoilTile back;
+  ASSERT_TRUE(DecodeSoilTile(Resealed(v1), t.key, &back).ok());
+  for (size_t i = 0; i < t.nodes.size(); ++i) {
+    EXPECT_EQ(back.nodes[i].density, t.nodes[i].density);
+    EXPECT_EQ(back.nodes[i].density_residual, 0.0f);
+  }
+  EXPECT_FLOAT_EQ(back.column[4].bulldozed_mass, 0.002f * t.nodes[4 * 2].density);
+  EXPECT_FLOAT_EQ(back.column[5].bulldozed_mass, -0.001f * t.nodes[5 * 2].density);
+  EXPECT_EQ(back.column[5].horizontal_energy, 3.0f);
+  EXPECT_EQ(back.column[0].bulldozed_mass, 0.0f);
+  // Written again, it is format 2.
+  const std::string v2 = EncodeSoilTile(back);
+  uint16_t written = 0;
+  std::memcpy(&written, v2.data() + 4, 2);
+  EXPECT_EQ(written, kSoilTileFormat);
+  std::memcpy(v1.data() + 4, &kSoilTileFormat, 2);
+  EXPECT_EQ(DecodeSoilTile(Resealed(v1), t.key, &back).code(), Status::Code::kCorruption);  // sizes of format 1
+}
+
 // Found by soil_tile_fuzzer (regressions/soil_tile_fuzzer/class_padding_not_zero).
 TEST(SoilTileCodec, RefusesNonZeroPaddingAfterTheClasses) {
   const SoilTile t = SampleSoilTile();

@@ -91,6 +91,7 @@ struct ContactMove {
   float shear_displacement = 0;   // m, the contact's j (the column keeps the largest)
   float shear_work = 0;           // J, tau A |slip|, spent at the column
   float volume = 0;               // m^3 moved from `from` onto `to` (0: nothing moves)
+  float mass = 0;                 // kg moved: volume x the rut wall's top-layer density
   float bulldozing_work = 0;      // J, F |bulldoze|, spent evenly over `from`
   ColumnRect from, to;
 };
@@ -140,6 +141,11 @@ VTIM_HOSTDEV VTIM_INLINE ContactMove ContactStep(const SoilRegionView& r, const 
   ForEachColumn(r, m.from, [&](int32_t k) { degenerate = degenerate || k == c || ColumnRectHas(r, to, k); });
   if (degenerate) return m;
   m.volume = side * rut * push;
+  // The cut soil's density: the top layer of the wall it is cut from (the node the
+  // compaction left; without nodes, the middle of the class's range).
+  const float density = r.nodes ? r.nodes[size_t(ahead) * size_t(r.layers)].density
+                                : 0.5f * (s.min_density + s.max_density);
+  m.mass = m.volume * density;
   m.bulldozing_work = out->bulldozing_force * push;
   return m;
 }
@@ -171,11 +177,17 @@ VTIM_HOSTDEV VTIM_INLINE void ApplyContactMove(const SoilRegionView& r, const Co
   const float area = r.spacing * r.spacing;
   const float removed = m.volume / (area * float(m.from.count)), heaped = m.volume / (area * float(m.to.count));
   const float work = m.bulldozing_work / float(m.from.count);
+  // Its mass per area: what the wall's columns lose, the heap's gain (conserved to rounding).
+  const float cut = m.mass / (area * float(m.from.count)), gained = m.mass / (area * float(m.to.count));
   ForEachColumn(r, m.from, [&](int32_t k) {
     AddInto(&columns[k].removed, removed);
+    AddInto(&columns[k].bulldozed_mass, -cut);
     AddInto(&columns[k].horizontal_energy, work);
   });
-  ForEachColumn(r, m.to, [&](int32_t k) { AddInto(&columns[k].berm, heaped); });
+  ForEachColumn(r, m.to, [&](int32_t k) {
+    AddInto(&columns[k].berm, heaped);
+    AddInto(&columns[k].bulldozed_mass, gained);
+  });
 }
 
 }  // namespace vtim

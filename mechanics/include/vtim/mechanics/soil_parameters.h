@@ -17,6 +17,18 @@ enum class ConcentrationMode : int32_t {
   kFromDensity = 1,  // Eq. 4: 6 at min_dry_density down to 4 at max_dry_density
 };
 
+// The vertical stress of a tangential surface load (Eq. 12) for a concentration factor v.
+enum class CerrutiForm : int32_t {
+  // The project's generalisation: v (v - 2) H x z^(v-1) / (2 pi R^(v+2)). It keeps
+  // moment equilibrium (the plane's integral of sigma_z x is H z) for every v; for v = 3
+  // it is Eq. 12. For v of 4 to 6 its peak just ahead of a load is 2.4 to 6.2 times the
+  // paper's.
+  kMomentEquilibrium = 0,
+  // Eq. 12 as the paper prints it, 3 H x z^2 / (2 pi R^5), whatever v (the normal part
+  // still uses v). Carries the moment only at v = 3.
+  kPaper = 1,
+};
+
 struct SoilParameters {
   // Dry bulk density bounds, kg/m^3. Eq. 4 and the clamp of every density.
   double min_dry_density = 1200;
@@ -35,6 +47,10 @@ struct SoilParameters {
   double rebound_time = 0.2;          // tau_r, s
   ConcentrationMode concentration_mode = ConcentrationMode::kFromDensity;
   double concentration_factor = 5;    // v when concentration_mode is kFixed
+  // The tangential load's stress (Eq. 12): the project's moment-keeping form for the
+  // node's v (default), or the paper's v = 3 form. Not in the store's soil_class table
+  // yet: a stored class has the default. Costs nothing either way.
+  CerrutiForm cerruti_form = CerrutiForm::kMomentEquilibrium;
   // Shear (Eq. 13) and bulldozing (Eq. 14).
   double cohesion = 1.0e3;            // c, Pa
   double friction_angle = 0.50;       // phi, rad

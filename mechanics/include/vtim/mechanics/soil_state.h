@@ -28,6 +28,7 @@ struct SoilConstants {
   float inv_compression_time, inv_rebound_time;  // 1/s
   int32_t concentration_mode; // ConcentrationMode
   float concentration_factor;
+  int32_t cerruti_form;       // CerrutiForm
   float cohesion;             // Pa
   float tan_friction;         // tan(phi)
   float shear_modulus;        // K, m

@@ -202,7 +202,7 @@ struct SoilStepScratch {
     std::vector<std::vector<int32_t>> walk, walk_used;
     // A patch's nodes of one layer: position, depth, concentration factor, stress,
     // energy, and the sum of their positive stress parts (part is [cluster][node]).
-    std::vector<float> node_x, node_y, node_z, node_v, sigma, node_energy;
+    std::vector<float> node_x, node_y, node_z, node_v, node_vt, sigma, node_energy;
     std::vector<double> share_sum, share_acc;
     int64_t pairs = 0;
   };

@@ -20,7 +20,7 @@ namespace vtim {
 struct StressBatch {
   // The clusters, structure of arrays: position (m), forces (N), and 4 side^2 (m^2),
   // LoadStress's near-field bound (side = sqrt(area)).
-  std::vector<float> x, y, fz, fx, fy, near2;
+  std::vector<float> x, y, fz, fx, fy, near2, area;  // area: m^2, for the far field's square correction
   std::vector<int32_t> used;  // each one's index in the loads passed to Assign
   float max_near2 = 0;        // the largest near2
 
@@ -31,8 +31,9 @@ struct StressBatch {
 
 // part[u] = LoadStress(loads[b.used[u]], v, cx - x, cy - y, z) for every cluster of the
 // batch (far pairs to float rounding); returns their sum, added in order. REQUIRES z > 0.
+// vt: the tangential part's factor (TangentialConcentrationFactor); 0 means v.
 float SumLoadStresses(const StressBatch& b, const SurfaceLoad* loads, float v, float cx, float cy, float z,
-                      float* part);
+                      float* part, float vt = 0.0f);
 
 // The same for a patch's nodes at once (the soil step's loop): for every node m of
 // `nodes` (at cx[m], cy[m], depth z[m] > 0, factor v[m]) and every cluster u of the
@@ -41,8 +42,11 @@ float SumLoadStresses(const StressBatch& b, const SurfaceLoad* loads, float v, f
 // sums are SumLoadStresses' to the bit. The loop runs over the nodes, which the
 // compiler vectorises without reordering any node's sum. REQUIRES: part holds
 // b.size() * nodes floats.
+// vt[m] (nullptr: v[m]) is node m's tangential factor; a node whose vt differs from
+// its v (the paper's Cerruti form) takes LoadStress itself.
 void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t nodes, const float* cx,
-                       const float* cy, const float* z, const float* v, float* part, float* sigma);
+                       const float* cy, const float* z, const float* v, float* part, float* sigma,
+                       const float* vt = nullptr);
 
 // Each node's energy (J, energy[m]; only where > 0) shared among the `clusters` that
 // stress it by their positive part of its stress (part as PatchLoadStresses writes

@@ -1,8 +1,9 @@
 // Subsoil vertical stress from surface loads: Frohlich's concentrated normal load
 // (Eq. 5, with the concentration factor of Eq. 4; v = 3 is Boussinesq, Eq. 3) and
-// Cerruti's tangential load (Eq. 12, generalised to v with the prefactor
-// v (v - 2) / (2 pi) that keeps moment equilibrium: the integral of sigma_z x over a
-// plane at depth z equals H z for every v). Host and device.
+// Cerruti's tangential load (Eq. 12 is the v = 3 form; by default the project
+// generalises it to v with the prefactor v (v - 2) / (2 pi) that keeps moment
+// equilibrium: the integral of sigma_z x over a plane at depth z equals H z for every
+// v; SoilParameters::cerruti_form = kPaper keeps the paper's v = 3 form). Host and device.
 //
 // A load is the resultant of a contact patch of area A; near the patch (closer than
 // twice its side) it is integrated as a uniformly loaded square (the normal part
@@ -27,6 +28,12 @@ VTIM_HOSTDEV VTIM_INLINE float ConcentrationFactor(const SoilConstants& s, float
   if (s.concentration_mode == int32_t(ConcentrationMode::kFixed)) return s.concentration_factor;
   rho = fminf(fmaxf(rho, s.min_density), s.max_density);
   return 6.0f + 2.0f * (rho - s.min_density) / (s.min_density - s.max_density);
+}
+
+// The concentration factor of a node's tangential stress (Eq. 12): its own v in the
+// project's form, 3 in the paper's (SoilParameters::cerruti_form).
+VTIM_HOSTDEV VTIM_INLINE float TangentialConcentrationFactor(const SoilConstants& s, float v) {
+  return s.cerruti_form == int32_t(CerrutiForm::kPaper) ? 3.0f : v;
 }
 
 // (z / R)^v / R^2 and its pieces for R^2 = r2 + z^2.
@@ -107,16 +114,31 @@ VTIM_HOSTDEV VTIM_INLINE float FrohlichSquareStress(float v, float q, float side
 }
 
 // Vertical stress at a point (dx, dy) from the load (horizontal offset of the point
-// from the load) at depth z with concentration factor v: normal plus tangential part,
-// the near field integrated over the contact square.
-VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float dx, float dy, float z) {
+// from the load) at depth z with concentration factor v for the normal part and vt for
+// the tangential part (TangentialConcentrationFactor): normal plus tangential part, the
+// near field integrated over the contact square.
+//
+// Beyond twice the square's side the load is a point load corrected to the square's
+// mean of the kernel, K + (A / 24) lap K (the horizontal Laplacian; the next term is of
+// order (A / R^2)^2): the centre value alone made a grid of area loads dip by up to
+// 5 % at depths of 1.2 to 1.8 sides, where neighbours switch to point loads.
+VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float vt, float dx, float dy, float z) {
   const float side = sqrtf(L.area);
   const float d2 = dx * dx + dy * dy;
   if (d2 + z * z >= 4.0f * side * side) {
     // Eqs. 5 and 12 share (z/R)^v / R^2: one logarithm and one exponential per pair.
     float inv_R2;
     const float p = PowerRatio(v, d2, z, &inv_R2) * inv_R2 * (1.0f / (2.0f * kPi));
-    return v * p * (L.fz + (v - 2.0f) * (L.fx * dx + L.fy * dy) / z);
+    // The horizontal Laplacian of z^v R^-(v+2) is (4 a / R^2)((a + 1) r^2 / R^2 - 1) times
+    // it, a = (v + 2) / 2; that of x z^(v-1) R^-(v+2) is (4 a / R^2)((a + 1) r^2 / R^2 - 2).
+    const float a = 0.5f * v + 1.0f, k = a * L.area * inv_R2 * (1.0f / 6.0f);
+    const float normal = v * p * L.fz * (1.0f + k * ((a + 1.0f) * d2 * inv_R2 - 1.0f));
+    if (L.fx == 0.0f && L.fy == 0.0f) return normal;
+    const float at = 0.5f * vt + 1.0f, kt = at * L.area * inv_R2 * (1.0f / 6.0f);
+    const float pt = vt == v ? p : PowerRatio(vt, d2, z, &inv_R2) * inv_R2 * (1.0f / (2.0f * kPi));
+    const float tangential = vt * (vt - 2.0f) * pt * (L.fx * dx + L.fy * dy) / z *
+                             (1.0f + kt * ((at + 1.0f) * d2 * inv_R2 - 2.0f));
+    return normal + tangential;
   }
   float sum = FrohlichSquareStress(v, L.fz / L.area, side, dx, dy, z);
   if (L.fx == 0.0f && L.fy == 0.0f) return sum;
@@ -129,10 +151,15 @@ VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float d
     const float sy = dy - (-0.5f * side + (b + 0.5f) * h);
     for (int a = 0; a < m; ++a) {
       const float sx = dx - (-0.5f * side + (a + 0.5f) * h);
-      sum += CerrutiStress(v, L.fx * w, L.fy * w, sx, sy, z);
+      sum += CerrutiStress(vt, L.fx * w, L.fy * w, sx, sy, z);
     }
   }
   return sum;
+}
+
+// The project's form: the tangential part with the node's own v.
+VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float dx, float dy, float z) {
+  return LoadStress(L, v, v, dx, dy, z);
 }
 
 }  // namespace vtim

@@ -17,7 +17,13 @@ namespace vtim {
 constexpr uint32_t kSurfaceTileMagic = 0x46535456u;  // "VTSF" in file byte order
 constexpr uint32_t kNurbsPatchMagic = 0x424e5456u;   // "VTNB"
 constexpr uint32_t kSoilTileMagic = 0x53535456u;     // "VTSS"
-constexpr uint16_t kSoilTileFormat = 1;
+// Soil tiles: format 2 holds SoilNode::density_residual at node offset 16; format 1 had
+// phase_time there (never read by the physics), which decodes as a residual of 0.
+constexpr uint16_t kSoilTileFormat = 2;
+constexpr uint16_t kSoilTileOldestFormat = 1;
+// Format 1's SoilColumn had no bulldozed_mass (16 bytes); it decodes as the height
+// bulldozing moved times the column's top-layer density.
+constexpr size_t kSoilColumnBytesFormat1 = 16;
 constexpr uint16_t kSurfaceTileFormat = 1;
 constexpr uint16_t kNurbsPatchFormat = 1;
 constexpr size_t kTileHeaderBytes = 32;
