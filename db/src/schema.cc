@@ -147,7 +147,14 @@ CREATE TABLE step_tag (
 ) WITHOUT ROWID;
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5};
+// Version 6: a soil class's form of the tangential load's stress (SoilParameters::
+// cerruti_form: 0 the project's moment-keeping form for the node's v, 1 the paper's
+// Eq. 12, v = 3). Existing classes keep the form they were stepped with, 0.
+constexpr const char* kV6 = R"sql(
+ALTER TABLE soil_class ADD COLUMN cerruti_form INTEGER NOT NULL DEFAULT 0 CHECK (cerruti_form IN (0, 1));
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6};
 
 }  // namespace
 

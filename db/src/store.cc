@@ -28,13 +28,28 @@ using sqlite::Stmt;
 
 namespace {
 
-constexpr const char* kSoilColumns =
-    "min_dry_density, max_dry_density, vcc_density, vcc_stress, compression_index, saturation_slope, "
-    "reference_saturation, saturation, recompression_index, rebound_constant, compression_time, rebound_time, "
-    "concentration_mode, concentration_factor, cohesion, friction_angle, shear_modulus, bulldozing_modulus, "
-    "unit_weight";
+// The schema version that added soil_class.cerruti_form.
+constexpr int kCerrutiFormSchema = 6;
 
-void BindSoil(Stmt& s, int first, const SoilParameters& p) {
+// The soil_class columns of SoilParameters under a schema version (cerruti_form came
+// with kCerrutiFormSchema), and as many "?, " marks after the three key columns.
+std::string SoilColumns(int schema_version) {
+  std::string columns =
+      "min_dry_density, max_dry_density, vcc_density, vcc_stress, compression_index, saturation_slope, "
+      "reference_saturation, saturation, recompression_index, rebound_constant, compression_time, rebound_time, "
+      "concentration_mode, concentration_factor, cohesion, friction_angle, shear_modulus, bulldozing_modulus, "
+      "unit_weight";
+  if (schema_version >= kCerrutiFormSchema) columns += ", cerruti_form";
+  return columns;
+}
+
+std::string SoilMarks(int schema_version) {
+  std::string marks;
+  for (int k = 0; k < (schema_version >= kCerrutiFormSchema ? 20 : 19); ++k) marks += ", ?";
+  return marks;
+}
+
+void BindSoil(Stmt& s, int first, const SoilParameters& p, int schema_version) {
   const double v[] = {p.min_dry_density, p.max_dry_density, p.vcc_density, p.vcc_stress, p.compression_index,
                       p.saturation_slope, p.reference_saturation, p.saturation, p.recompression_index,
                       p.rebound_constant, p.compression_time, p.rebound_time};
@@ -44,9 +59,10 @@ void BindSoil(Stmt& s, int first, const SoilParameters& p) {
   const double w[] = {p.concentration_factor, p.cohesion, p.friction_angle, p.shear_modulus, p.bulldozing_modulus,
                       p.unit_weight};
   for (double x : w) s.Bind(i++, x);
+  if (schema_version >= kCerrutiFormSchema) s.Bind(i++, int64_t(p.cerruti_form));
 }
 
-SoilParameters ReadSoil(const Stmt& s, int first) {
+SoilParameters ReadSoil(const Stmt& s, int first, int schema_version) {
   SoilParameters p;
   int i = first;
   double* v[] = {&p.min_dry_density, &p.max_dry_density, &p.vcc_density, &p.vcc_stress, &p.compression_index,
@@ -57,6 +73,7 @@ SoilParameters ReadSoil(const Stmt& s, int first) {
   double* w[] = {&p.concentration_factor, &p.cohesion, &p.friction_angle, &p.shear_modulus, &p.bulldozing_modulus,
                  &p.unit_weight};
   for (double* x : w) *x = s.Double(i++);
+  if (schema_version >= kCerrutiFormSchema) p.cerruti_form = CerrutiForm(s.Int(i++));
   return p;
 }
 
@@ -362,14 +379,12 @@ Status Store::WriteDefaultSoil(uint32_t terrain) {
     VTIM_RETURN_IF_ERROR(s.Run());
   }
   for (int c = 0; c < kUscsCount; ++c) {
-    std::string marks;
-    for (int k = 0; k < 19; ++k) marks += ", ?";
-    Stmt s(db_, (std::string("INSERT INTO soil_class(terrain_id, uscs, code, ") + kSoilColumns + ") VALUES (?, ?, ?" +
-                 marks + ")")
+    Stmt s(db_, ("INSERT INTO soil_class(terrain_id, uscs, code, " + SoilColumns(schema_version_) +
+                 ") VALUES (?, ?, ?" + SoilMarks(schema_version_) + ")")
                     .c_str());
     const Uscs code = Uscs(c);
     s.Bind(1, int64_t(terrain)).Bind(2, int64_t(c)).Bind(3, c == 0 ? std::string_view("NONE") : UscsName(code));
-    BindSoil(s, 4, DefaultSoilParameters(code));
+    BindSoil(s, 4, DefaultSoilParameters(code), schema_version_);
     VTIM_RETURN_IF_ERROR(s.Run());
   }
   return Status::Ok();
@@ -710,11 +725,11 @@ Status Store::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out
   for (int c = 0; c < kUscsCount; ++c) out->push_back(DefaultSoilParameters(Uscs(c)));
   std::lock_guard<std::mutex> lock(mu_);
   if (schema_version_ < 2) return Status::Ok();
-  Stmt s(db_, (std::string("SELECT uscs, ") + kSoilColumns + " FROM soil_class WHERE terrain_id = ?").c_str());
+  Stmt s(db_, ("SELECT uscs, " + SoilColumns(schema_version_) + " FROM soil_class WHERE terrain_id = ?").c_str());
   s.Bind(1, int64_t(terrain));
   while (s.Step()) {
     const int64_t code = s.Int(0);
-    if (code >= 0 && code < kUscsCount) (*out)[size_t(code)] = ReadSoil(s, 1);
+    if (code >= 0 && code < kUscsCount) (*out)[size_t(code)] = ReadSoil(s, 1, schema_version_);
   }
   return s.status();
 }
@@ -764,26 +779,29 @@ Status Store::PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& pa
   VTIM_RETURN_IF_ERROR(params.Validate().WithContext(std::string("soil class ") + std::string(UscsName(code))));
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("writing soil class", [&]() -> Status {
-    std::string marks;
-    for (int k = 0; k < 19; ++k) marks += ", ?";
-    Stmt s(db_, (std::string("INSERT OR REPLACE INTO soil_class(terrain_id, uscs, code, ") + kSoilColumns +
-                 ") VALUES (?, ?, ?" + marks + ")")
+    if (schema_version_ < kCerrutiFormSchema && params.cerruti_form != SoilParameters().cerruti_form) {
+      return Status::FailedPrecondition("soil class " + std::string(UscsName(code)) +
+                                        ": cerruti_form needs schema version " + std::to_string(kCerrutiFormSchema) + ", the file has " +
+                                        std::to_string(schema_version_));
+    }
+    Stmt s(db_, ("INSERT OR REPLACE INTO soil_class(terrain_id, uscs, code, " + SoilColumns(schema_version_) +
+                 ") VALUES (?, ?, ?" + SoilMarks(schema_version_) + ")")
                     .c_str());
     s.Bind(1, int64_t(terrain)).Bind(2, int64_t(code)).Bind(3, code == Uscs::kNone ? "NONE" : UscsName(code));
-    BindSoil(s, 4, params);
+    BindSoil(s, 4, params, schema_version_);
     return s.Run();
   });
 }
 
 StatusOr<SoilParameters> Store::GetSoilClass(uint32_t terrain, Uscs code) {
   std::lock_guard<std::mutex> lock(mu_);
-  Stmt s(db_, (std::string("SELECT ") + kSoilColumns + " FROM soil_class WHERE terrain_id = ? AND uscs = ?").c_str());
+  Stmt s(db_, ("SELECT " + SoilColumns(schema_version_) + " FROM soil_class WHERE terrain_id = ? AND uscs = ?").c_str());
   s.Bind(1, int64_t(terrain)).Bind(2, int64_t(code));
   if (!s.Step()) {
     VTIM_RETURN_IF_ERROR(s.status());
     return Status::NotFound("no soil class " + std::string(UscsName(code)) + " for terrain #" + std::to_string(terrain));
   }
-  return ReadSoil(s, 0);
+  return ReadSoil(s, 0, schema_version_);
 }
 
 StatusOr<int64_t> Store::SoilVersion(uint32_t terrain, const std::string& snapshot) {

@@ -20,7 +20,9 @@ struct SoilMass {
   double cut = 0;     // kg, the columns that lost soil to bulldozing (> 0)
   double heaped = 0;  // kg, the columns that gained it
   double removed_volume = 0, berm_volume = 0;  // m^3, as the columns' heights record them
-  double top_density = 0;  // kg/m^3, the mean over the cut columns
+  // kg, over the columns that lost soil on balance (berm < removed): their net lost
+  // volume times their top layer's density, what `cut` should be near.
+  double cut_at_top_density = 0;
   double total() const { return layers + heaped - cut; }
 };
 
@@ -31,7 +33,6 @@ SoilMass Weigh(Store* store, const TerrainInfo& info) {
   EXPECT_TRUE(version.ok());
   std::vector<TileKey> keys;
   EXPECT_TRUE(store->ListSoilTiles(info.grid.terrain, *version, &keys).ok());
-  int cut_columns = 0;
   for (const TileKey& key : keys) {
     SoilTile t;
     EXPECT_TRUE(store->ReadSoilTileAt(key, *version, &t).ok());
@@ -41,16 +42,14 @@ SoilMass Weigh(Store* store, const TerrainInfo& info) {
       }
       const SoilColumn& col = t.column[c];
       if (col.bulldozed_mass > 0) m.heaped += double(col.bulldozed_mass) * area;
-      if (col.bulldozed_mass < 0) {
-        m.cut -= double(col.bulldozed_mass) * area;
-        m.top_density += t.nodes[c * size_t(t.layers)].density;
-        ++cut_columns;
+      if (col.bulldozed_mass < 0) m.cut -= double(col.bulldozed_mass) * area;
+      if (col.berm < col.removed) {
+        m.cut_at_top_density += double(col.removed - col.berm) * area * t.nodes[c * size_t(t.layers)].density;
       }
       m.removed_volume += double(col.removed) * area;
       m.berm_volume += double(col.berm) * area;
     }
   }
-  if (cut_columns > 0) m.top_density /= cut_columns;
   return m;
 }
 
@@ -118,8 +117,11 @@ TEST(SoilMass, BulldozingKeepsTheTerrainsSoilMassThroughAStepSequence) {
 
   ASSERT_GT(bulldozed, 1e-6) << "the sequence must bulldoze";
   EXPECT_NEAR(after.removed_volume, bulldozed, 1e-3 * bulldozed);
-  // The soil moved is counted where it went and taken from where it came from ...
-  EXPECT_NEAR(after.cut, after.removed_volume * after.top_density, 0.05 * after.cut);
+  // The soil moved is counted where it went and taken from where it came from, at the
+  // density it had there (a heap cut again leaves at its column's top density, so the
+  // net is near, not at, the net volume times the top density) ...
+  EXPECT_NEAR(after.cut, after.cut_at_top_density, 0.05 * after.cut);
+  EXPECT_NEAR(after.berm_volume, after.removed_volume, 1e-4 * after.removed_volume);
   EXPECT_NEAR(after.heaped, after.cut, 1e-5 * after.cut);
   // ... so the terrain's soil (of the same columns: new ones add their own) is the same.
   const double moved = after.cut;

@@ -391,6 +391,49 @@ TEST(Store, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
   EXPECT_EQ(store->LastStepTag("s3").status().code(), Status::Code::kNotFound);
 }
 
+// SoilParameters::cerruti_form (schema version 6): stored and read back per class; a
+// version-5 file's classes read as the project's form, and a file not yet migrated
+// refuses the paper's form instead of dropping it.
+TEST(Store, KeepsASoilClassesCerrutiFormAndMigratesVersionFiveClassesToTheDefault) {
+  TempDir dir;
+  const std::string path = dir.File("v5.sqlite");
+  uint32_t id = 0;
+  SoilParameters paper = DefaultSoilParameters(Uscs::kCL);
+  paper.cerruti_form = CerrutiForm::kPaper;
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 5;
+    auto store = OpenOrDie(path, o);
+    id = WriteTerrain(store.get(), "v5").grid.terrain;
+    Status refused = store->PutSoilClass(id, Uscs::kCL, paper);
+    EXPECT_EQ(refused.code(), Status::Code::kFailedPrecondition);
+    EXPECT_NE(refused.message().find("cerruti_form"), std::string::npos) << refused.message();
+    SoilParameters p = DefaultSoilParameters(Uscs::kCL);
+    p.cohesion = 1234;
+    ASSERT_TRUE(store->PutSoilClass(id, Uscs::kCL, p).ok());
+  }
+  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM pragma_table_info('soil_class') WHERE name = 'cerruti_form'"), "0");
+  auto store = OpenOrDie(path);
+  ASSERT_EQ(store->schema_version(), kSchemaVersion);
+  StatusOr<SoilParameters> migrated = store->GetSoilClass(id, Uscs::kCL);
+  ASSERT_TRUE(migrated.ok()) << migrated.status().ToString();
+  EXPECT_EQ(migrated->cerruti_form, CerrutiForm::kMomentEquilibrium);
+  EXPECT_DOUBLE_EQ(migrated->cohesion, 1234);
+  paper.cohesion = 1234;
+  ASSERT_TRUE(store->PutSoilClass(id, Uscs::kCL, paper).ok());
+  EXPECT_EQ(store->GetSoilClass(id, Uscs::kCL)->cerruti_form, CerrutiForm::kPaper);
+  std::vector<SoilParameters> classes;
+  ASSERT_TRUE(store->ReadSoilClasses(id, &classes).ok());
+  EXPECT_EQ(classes[size_t(Uscs::kCL)].cerruti_form, CerrutiForm::kPaper);
+  EXPECT_EQ(classes[size_t(Uscs::kSM)].cerruti_form, CerrutiForm::kMomentEquilibrium);
+  EXPECT_EQ(Pragma(path, ("SELECT cerruti_form FROM soil_class WHERE uscs = " + std::to_string(int(Uscs::kCL))).c_str()), "1");
+  paper.cerruti_form = CerrutiForm(2);
+  EXPECT_EQ(store->PutSoilClass(id, Uscs::kCL, paper).code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(store->GetSoilClass(id, Uscs::kCL)->cerruti_form, CerrutiForm::kPaper);
+  EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
 TEST(Store, SessionRecordsAreReplacedByIdAndListedByTerrain) {
   TempDir dir;
   const std::string path = dir.File("t.sqlite");

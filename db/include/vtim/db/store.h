@@ -32,7 +32,7 @@ struct sqlite3;
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 5;
+constexpr int kSchemaVersion = 6;
 
 // Readers' name for a terrain's present soil state, beside its snapshots' names.
 constexpr const char* kCurrentState = "current";

@@ -21,11 +21,11 @@ enum class ConcentrationMode : int32_t {
 enum class CerrutiForm : int32_t {
   // The project's generalisation: v (v - 2) H x z^(v-1) / (2 pi R^(v+2)). It keeps
   // moment equilibrium (the plane's integral of sigma_z x is H z) for every v; for v = 3
-  // it is Eq. 12. For v of 4 to 6 its peak just ahead of a load is 2.4 to 6.2 times the
-  // paper's.
+  // it is Eq. 12. For v of 4 to 6 it is 1.9 to 2.8 times the paper's one depth
+  // ahead of a load (x = z), and its peak, nearer the load, 2.4 to 6.2 times the paper's.
   kMomentEquilibrium = 0,
   // Eq. 12 as the paper prints it, 3 H x z^2 / (2 pi R^5), whatever v (the normal part
-  // still uses v). Carries the moment only at v = 3.
+  // still uses v). It carries the same moment, H z, spread wider.
   kPaper = 1,
 };
 
@@ -48,8 +48,8 @@ struct SoilParameters {
   ConcentrationMode concentration_mode = ConcentrationMode::kFromDensity;
   double concentration_factor = 5;    // v when concentration_mode is kFixed
   // The tangential load's stress (Eq. 12): the project's moment-keeping form for the
-  // node's v (default), or the paper's v = 3 form. Not in the store's soil_class table
-  // yet: a stored class has the default. Costs nothing either way.
+  // node's v (default), or the paper's v = 3 form. The store's soil_class.cerruti_form
+  // (schema version 6). Costs nothing either way.
   CerrutiForm cerruti_form = CerrutiForm::kMomentEquilibrium;
   // Shear (Eq. 13) and bulldozing (Eq. 14).
   double cohesion = 1.0e3;            // c, Pa
