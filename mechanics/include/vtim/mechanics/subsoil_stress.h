@@ -131,14 +131,17 @@ VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float v
     const float p = PowerRatio(v, d2, z, &inv_R2) * inv_R2 * (1.0f / (2.0f * kPi));
     // The horizontal Laplacian of z^v R^-(v+2) is (4 a / R^2)((a + 1) r^2 / R^2 - 1) times
     // it, a = (v + 2) / 2; that of x z^(v-1) R^-(v+2) is (4 a / R^2)((a + 1) r^2 / R^2 - 2).
+    // So the normal factor is 1 + c and the tangential one (same v) 1 + c - k.
     const float a = 0.5f * v + 1.0f, k = a * L.area * inv_R2 * (1.0f / 6.0f);
-    const float normal = v * p * L.fz * (1.0f + k * ((a + 1.0f) * d2 * inv_R2 - 1.0f));
+    const float c = k * ((a + 1.0f) * d2 * inv_R2 - 1.0f);
+    const float normal = v * p * L.fz * (1.0f + c);
     if (L.fx == 0.0f && L.fy == 0.0f) return normal;
+    const float moment = (L.fx * dx + L.fy * dy) / z;
+    if (vt == v) return normal + v * (v - 2.0f) * p * moment * (1.0f + c - k);
+    // The paper's form (vt = 3): its own power and correction.
     const float at = 0.5f * vt + 1.0f, kt = at * L.area * inv_R2 * (1.0f / 6.0f);
-    const float pt = vt == v ? p : PowerRatio(vt, d2, z, &inv_R2) * inv_R2 * (1.0f / (2.0f * kPi));
-    const float tangential = vt * (vt - 2.0f) * pt * (L.fx * dx + L.fy * dy) / z *
-                             (1.0f + kt * ((at + 1.0f) * d2 * inv_R2 - 2.0f));
-    return normal + tangential;
+    const float pt = PowerRatio(vt, d2, z, &inv_R2) * inv_R2 * (1.0f / (2.0f * kPi));
+    return normal + vt * (vt - 2.0f) * pt * moment * (1.0f + kt * ((at + 1.0f) * d2 * inv_R2 - 2.0f));
   }
   float sum = FrohlichSquareStress(v, L.fz / L.area, side, dx, dy, z);
   if (L.fx == 0.0f && L.fy == 0.0f) return sum;
