@@ -369,6 +369,48 @@ TEST(SoilStep, ClusteredSuperpositionStaysWithinOnePercentOfThePeakStress) {
   }
 }
 
+// SoilParameters::cerruti_form reaches the step: with the paper's form a tangential
+// load's stress at every node is LoadStress with vt = 3 for the node's v, otherwise
+// with vt = v (here v = 5 fixed; the stress is the first step's, before compaction).
+TEST(SoilStep, TheCerrutiFormOfTheSoilClassSetsTheTangentialStress) {
+  SurfaceLoad L;
+  L.x = 0.25f;
+  L.y = 0.25f;
+  L.fz = 1.0f;
+  L.fx = 300.0f;
+  L.fy = -100.0f;
+  L.area = 0.0025f;
+  std::vector<float> stress[2];
+  for (CerrutiForm form : {CerrutiForm::kMomentEquilibrium, CerrutiForm::kPaper}) {
+    Block b(11, 11, 0.05f);
+    SoilParameters p = DefaultSoilParameters(Uscs::kCL);
+    p.concentration_mode = ConcentrationMode::kFixed;
+    p.concentration_factor = 5;
+    p.cerruti_form = form;
+    b.constants[size_t(Uscs::kCL)] = MakeSoilConstants(p);
+    SoilStepScratch scratch;
+    std::vector<LoadResponse> per_load;
+    StepTotals totals;
+    ASSERT_TRUE(StepSoilRegion(b.view, {L}, 0.001f, {}, &scratch, &per_load, &totals).ok());
+    const float vt = form == CerrutiForm::kPaper ? 3.0f : 5.0f;
+    for (int c = 0; c < b.nx * b.ny; ++c) {
+      const float dx = float(c % b.nx) * b.spacing - L.x, dy = float(c / b.nx) * b.spacing - L.y;
+      for (int k = 0; k < b.layers; ++k) {
+        const float z = 0.025f + 0.05f * float(k), expected = LoadStress(L, 5.0f, vt, dx, dy, z);
+        const float got = scratch.stress[size_t(c) * size_t(b.layers) + size_t(k)];
+        ASSERT_NEAR(got, expected, 1e-4f * std::fabs(expected) + 1e-3f) << "column " << c << " layer " << k;
+      }
+    }
+    stress[form == CerrutiForm::kPaper ? 1 : 0] = scratch.stress;
+  }
+  // Two columns (10 cm) ahead of the load, 7.5 cm down: the project's form is
+  // (v (v - 2) / 3)(z / R)^2 = 1.8 times the paper's there, 1.9 with the squares'
+  // corrections (the normal part of 1 N is below 1e-3 of it).
+  const size_t ahead = size_t(5 * 11 + 7) * 12 + 1;
+  EXPECT_GT(stress[0][ahead], 1.8f * stress[1][ahead]);
+  EXPECT_LT(stress[0][ahead], 2.0f * stress[1][ahead]);
+}
+
 TEST(SoilStep, BadLoadsAreRefusedNamingTheFieldAndNothingChanges) {
   Block b(10, 10, 0.05f);
   const std::vector<SoilNode> before = b.nodes;
