@@ -391,7 +391,10 @@ TEST(SoilStep, TheCerrutiFormOfTheSoilClassSetsTheTangentialStress) {
     SoilStepScratch scratch;
     std::vector<LoadResponse> per_load;
     StepTotals totals;
-    ASSERT_TRUE(StepSoilRegion(b.view, {L}, 0.001f, {}, &scratch, &per_load, &totals).ok());
+    SoilStepOptions o;
+    o.keep_stress = true;
+    ASSERT_TRUE(StepSoilRegion(b.view, {L}, 0.001f, o, &scratch, &per_load, &totals).ok());
+    ASSERT_EQ(scratch.stress.size(), b.nodes.size());
     const float vt = form == CerrutiForm::kPaper ? 3.0f : 5.0f;
     for (int c = 0; c < b.nx * b.ny; ++c) {
       const float dx = float(c % b.nx) * b.spacing - L.x, dy = float(c / b.nx) * b.spacing - L.y;
