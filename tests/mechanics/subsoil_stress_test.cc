@@ -257,6 +257,8 @@ TEST(StressBatch, APatchsNodesSumAsOneNodeAtATimeDoes) {
   std::vector<double> sums(M), acc(used.size());
   SharePatchEnergy(used.size(), M, part.data(), energy.data(), used.data(), sums.data(), acc.data(), to_patch.data());
   for (size_t i = 0; i < loads.size(); ++i) EXPECT_EQ(to_nodes[i], to_patch[i]) << "load " << i;
+}
+
 // SoilParameters::cerruti_form = kPaper: the tangential load's stress is Eq. 12 as
 // printed, 3 H x z^2 / (2 pi R^5), whatever the node's v; the default is the project's
 // v (v - 2) H x z^(v-1) / (2 pi R^(v+2)), 2 to 3 times that under and ahead of the load.
