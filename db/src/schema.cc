@@ -147,7 +147,27 @@ CREATE TABLE step_tag (
 ) WITHOUT ROWID;
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5};
+// Version 6: imports that keep the source's geometry (issue 14). How the base grid is
+// interpolated between its nodes (OpenCRG roads are bilinear, as OpenCRG evaluates
+// them); how far the served extent reaches beyond the outer nodes (half a pixel for a
+// DEM, whose pixels are areas); which nodes were filled rather than measured (a DEM's
+// NODATA), one bit per node of a tile, a row only for tiles with filled nodes.
+// Terrains made before keep what they were served as: bicubic, no margin, no mask.
+constexpr const char* kV6 = R"sql(
+ALTER TABLE terrain ADD COLUMN interpolation TEXT NOT NULL DEFAULT 'bicubic'
+  CHECK (interpolation IN ('bicubic', 'bilinear'));
+ALTER TABLE terrain ADD COLUMN edge_margin REAL NOT NULL DEFAULT 0 CHECK (edge_margin >= 0);
+ALTER TABLE terrain ADD COLUMN filled_nodes INTEGER NOT NULL DEFAULT 0 CHECK (filled_nodes >= 0);
+CREATE TABLE filled_node (
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx INTEGER NOT NULL,
+  ty INTEGER NOT NULL,
+  bits BLOB NOT NULL,
+  PRIMARY KEY (terrain_id, tx, ty)
+) WITHOUT ROWID;
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6};
 
 }  // namespace
 

@@ -28,6 +28,11 @@ using sqlite::Stmt;
 
 namespace {
 
+// The terrain.interpolation column's words (schema version 6).
+const char* InterpolationName(BaseInterpolation i) {
+  return i == BaseInterpolation::kBilinear ? "bilinear" : "bicubic";
+}
+
 constexpr const char* kSoilColumns =
     "min_dry_density, max_dry_density, vcc_density, vcc_stress, compression_index, saturation_slope, "
     "reference_saturation, saturation, recompression_index, rebound_constant, compression_time, rebound_time, "
@@ -387,6 +392,12 @@ StatusOr<uint32_t> Store::CreateTerrain(TerrainInfo* info) {
   if (!(std::isfinite(g.origin_x) && std::isfinite(g.origin_y) && std::isfinite(g.z_reference))) {
     return Status::InvalidArgument("origin and z_reference must be finite");
   }
+  if (!(g.edge_margin >= 0 && g.edge_margin <= 0.5 * g.spacing)) {
+    return Status::InvalidArgument("edge_margin must be in [0, spacing / 2]");
+  }
+  if (info->filled_nodes < 0 || info->filled_nodes > int64_t(g.nodes_x) * g.nodes_y) {
+    return Status::InvalidArgument("filled_nodes must be in [0, nodes]");
+  }
   int64_t id = 0;
   Status s = Atomically("creating terrain", [&]() -> Status {
     {
@@ -404,6 +415,16 @@ StatusOr<uint32_t> Store::CreateTerrain(TerrainInfo* info) {
     VTIM_RETURN_IF_ERROR(s.Run());
     id = sqlite3_last_insert_rowid(db_);
     // Under older schema versions (migration tests) the later tables do not exist yet.
+    if (schema_version_ >= 6) {
+      Stmt i(db_, "UPDATE terrain SET interpolation = ?, edge_margin = ?, filled_nodes = ? WHERE id = ?");
+      i.Bind(1, std::string_view(InterpolationName(g.interpolation))).Bind(2, g.edge_margin);
+      i.Bind(3, int64_t(info->filled_nodes)).Bind(4, id);
+      VTIM_RETURN_IF_ERROR(i.Run());
+    } else if (g.interpolation != BaseInterpolation::kBicubic || g.edge_margin != 0 || info->filled_nodes != 0) {
+      return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                        " keeps only bicubic terrains without edge margin or filled nodes; "
+                                        "version 6 is needed");
+    }
     if (schema_version_ >= 3) {
       Stmt p(db_, "INSERT INTO snapshot(terrain_id, name, version) VALUES (?, ?, 0)");
       p.Bind(1, id).Bind(2, std::string_view(kPristineSnapshot));
@@ -443,6 +464,20 @@ Status Store::ReadTerrainLocked(uint32_t id, TerrainInfo* info) {
   t.min_height = s.Double(10);
   t.max_height = s.Double(11);
   t.nurbs_patch_count = s.Int(12);
+  if (schema_version_ >= 6) {
+    Stmt i(db_, "SELECT interpolation, edge_margin, filled_nodes FROM terrain WHERE id = ?");
+    i.Bind(1, int64_t(id));
+    if (i.Step()) {
+      const std::string name = i.Text(0);
+      if (name == "bilinear") t.grid.interpolation = BaseInterpolation::kBilinear;
+      else if (name != "bicubic") {
+        return Status::Corruption("terrain " + std::to_string(id) + ": interpolation '" + name + "'");
+      }
+      t.grid.edge_margin = i.Double(1);
+      t.filled_nodes = i.Int(2);
+    }
+    VTIM_RETURN_IF_ERROR(i.status());
+  }
   if (schema_version_ >= 2) {
     Stmt g(db_, "SELECT spacing, columns_per_tile FROM soil_grid WHERE terrain_id = ?");
     g.Bind(1, int64_t(id));
@@ -534,6 +569,33 @@ Status Store::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
   Status d = DecodeSurfaceTile(s.Blob(0), key, out);
   if (!d.ok()) return d.WithContext(TileName(key));
   return Status::Ok();
+}
+
+Status Store::PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < 6) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no filled nodes; version 6 is needed");
+  }
+  return Atomically("writing filled nodes", [&]() -> Status {
+    Stmt s(db_, "INSERT OR REPLACE INTO filled_node(terrain_id, tx, ty, bits) VALUES (?, ?, ?, ?)");
+    s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+    s.BindBlob(4, std::string_view(reinterpret_cast<const char*>(bits.data()), bits.size()));
+    return s.Run();
+  });
+}
+
+Status Store::ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) {
+  bits->clear();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < 6) return Status::Ok();
+  Stmt s(db_, "SELECT bits FROM filled_node WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+  if (s.Step()) {
+    const std::string_view b = s.Blob(0);
+    bits->assign(b.begin(), b.end());
+  }
+  return s.status().WithContext(TileName(key));
 }
 
 Status Store::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {

@@ -391,6 +391,79 @@ TEST(Store, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
   EXPECT_EQ(store->LastStepTag("s3").status().code(), Status::Code::kNotFound);
 }
 
+// Version 6 (issue 14): a terrain says how its base grid is interpolated, how far its
+// served extent reaches beyond its outer nodes, and which nodes were filled. Terrains
+// of an older file stay as they were served (bicubic, no margin, all measured); an
+// older file cannot keep the new kinds.
+TEST(Store, MigratesAVersionFiveFileForwardKeepingItsTerrainsAsServed) {
+  TempDir dir;
+  const std::string path = dir.File("v5.sqlite");
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 5;
+    auto store = OpenOrDie(path, o);
+    ASSERT_EQ(store->schema_version(), 5);
+    WriteTerrain(store.get(), "v4");
+    TerrainInfo road = MakeInfo("road", 9, 9, 0.5, 8);
+    road.grid.interpolation = BaseInterpolation::kBilinear;
+    const StatusOr<uint32_t> refused = store->CreateTerrain(&road);
+    EXPECT_EQ(refused.status().code(), Status::Code::kFailedPrecondition) << refused.status().ToString();
+    TerrainInfo dem = MakeInfo("dem", 9, 9, 0.5, 8);
+    dem.grid.edge_margin = 0.25;
+    EXPECT_EQ(store->CreateTerrain(&dem).status().code(), Status::Code::kFailedPrecondition);
+    EXPECT_EQ(store->PutFilledNodes(TileKey{1, 0, 0}, {1}).code(), Status::Code::kFailedPrecondition);
+  }
+  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM sqlite_master WHERE name = 'filled_node'"), "0");
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(store->schema_version(), 6);
+  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "6");
+  StatusOr<TerrainInfo> old = store->FindTerrain("v4");
+  ASSERT_TRUE(old.ok()) << old.status().ToString();
+  EXPECT_EQ(old->grid.interpolation, BaseInterpolation::kBicubic);
+  EXPECT_EQ(old->grid.edge_margin, 0.0);
+  EXPECT_EQ(old->filled_nodes, 0);
+  std::vector<uint8_t> bits = {9};
+  ASSERT_TRUE(store->ReadFilledNodes(TileKey{old->grid.terrain, 0, 0}, &bits).ok());
+  EXPECT_TRUE(bits.empty());
+  TerrainInfo road = MakeInfo("road", 9, 9, 0.5, 8);
+  road.grid.interpolation = BaseInterpolation::kBilinear;
+  ASSERT_TRUE(store->CreateTerrain(&road).ok());
+  TerrainInfo dem = MakeInfo("dem", 9, 9, 0.5, 8);
+  dem.grid.edge_margin = 0.25;
+  dem.filled_nodes = 2;
+  ASSERT_TRUE(store->CreateTerrain(&dem).ok());
+  const std::vector<uint8_t> mask = {0x05, 0x00, 0x80};
+  ASSERT_TRUE(store->PutFilledNodes(TileKey{dem.grid.terrain, 0, 0}, mask).ok());
+  // Out of bounds: a margin beyond half a cell, more filled nodes than nodes.
+  TerrainInfo wide = MakeInfo("wide", 9, 9, 0.5, 8);
+  wide.grid.edge_margin = 0.3;
+  EXPECT_EQ(store->CreateTerrain(&wide).status().code(), Status::Code::kInvalidArgument);
+  wide.grid.edge_margin = 0;
+  wide.filled_nodes = 82;
+  EXPECT_EQ(store->CreateTerrain(&wide).status().code(), Status::Code::kInvalidArgument);
+  store.reset();
+  StoreOptions ro;
+  ro.read_only = true;
+  store = OpenOrDie(path, ro);
+  EXPECT_EQ(store->FindTerrain("road")->grid.interpolation, BaseInterpolation::kBilinear);
+  EXPECT_EQ(store->FindTerrain("v4")->grid.interpolation, BaseInterpolation::kBicubic);
+  StatusOr<TerrainInfo> back = store->FindTerrain("dem");
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->grid.edge_margin, 0.25);
+  EXPECT_EQ(back->filled_nodes, 2);
+  ASSERT_TRUE(store->ReadFilledNodes(TileKey{back->grid.terrain, 0, 0}, &bits).ok());
+  EXPECT_EQ(bits, mask);
+  EXPECT_TRUE(FilledNodeBit(bits, 8, 0, 0));
+  EXPECT_FALSE(FilledNodeBit(bits, 8, 1, 0));
+  EXPECT_TRUE(FilledNodeBit(bits, 8, 2, 0));
+  EXPECT_TRUE(FilledNodeBit(bits, 8, 5, 2));  // bit 23 = 2 * 9 + 5
+  EXPECT_FALSE(FilledNodeBit(bits, 8, 8, 8));  // beyond the stored bytes: measured
+  ASSERT_TRUE(store->ReadFilledNodes(TileKey{back->grid.terrain, 1, 0}, &bits).ok());
+  EXPECT_TRUE(bits.empty());
+  EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
 TEST(Store, SessionRecordsAreReplacedByIdAndListedByTerrain) {
   TempDir dir;
   const std::string path = dir.File("t.sqlite");

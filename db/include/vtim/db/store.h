@@ -32,7 +32,7 @@ struct sqlite3;
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 5;
+constexpr int kSchemaVersion = 6;
 
 // Readers' name for a terrain's present soil state, beside its snapshots' names.
 constexpr const char* kCurrentState = "current";
@@ -89,6 +89,9 @@ class Store : public TileSource {
 
   // --- Surface tiles and detail patches ------------------------------------------
   Status PutSurfaceTile(const SurfaceTile& tile);
+  // Stores the filled-node mask of a surface tile (TileSource::ReadFilledNodes gives
+  // the layout); the importer writes one only for tiles with filled nodes. Schema 6.
+  Status PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits);
   // Stores a validated patch and indexes its rectangle; sets patch->id.
   Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch);
 
@@ -129,6 +132,7 @@ class Store : public TileSource {
   // --- TileSource ----------------------------------------------------------------
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
+  Status ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
   // The tiles, the meta row `durable_step` and the sessions' step tags (table

@@ -41,6 +41,12 @@ struct LocalBox {
   double min_x = 0, min_y = 0, max_x = 0, max_y = 0;
 };
 
+// Bit (i, j) of a tile's filled-node mask of N cells a side (TileSource::ReadFilledNodes).
+inline bool FilledNodeBit(const std::vector<uint8_t>& bits, int32_t cells, int32_t i, int32_t j) {
+  const size_t b = size_t(j) * size_t(cells + 1) + size_t(i);
+  return b / 8 < bits.size() && ((bits[b / 8] >> (b % 8)) & 1u) != 0;
+}
+
 class TileSource {
  public:
   virtual ~TileSource() = default;
@@ -51,6 +57,16 @@ class TileSource {
   // The surface tile at `key`. NotFound when the source has no such tile; Corruption
   // (naming terrain and tile) when it fails its checks.
   virtual Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) = 0;
+
+  // Which nodes of the surface tile at `key` were filled rather than measured: one bit
+  // per node (i, j) in [0, N] x [0, N] of the tile's own nodes (N = tile_cells), bit
+  // j * (N + 1) + i, least significant bit of each byte first (FilledNodeBit). Empty
+  // when every node of the tile was measured. The default: every node measured.
+  virtual Status ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) {
+    (void)key;
+    bits->clear();
+    return Status::Ok();
+  }
 
   // The detail patches of `terrain` whose rectangle overlaps `box`, ordered by id.
   virtual Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) = 0;
