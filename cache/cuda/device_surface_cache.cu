@@ -147,7 +147,7 @@ __global__ void EvaluateKernel(EvalArgs a) {
   const int cells = a.grid.tile_cells, stride = HeightStride(cells);
   SurfaceTileView view;
   view.base = HaloGridView{a.height + size_t(slot) * size_t(stride) * size_t(stride), stride, kHaloLow, cells,
-                           float(a.grid.spacing)};
+                           float(a.grid.spacing), a.grid.interpolation};
   view.origin_x = float(tx * a.grid.tile_size());
   view.origin_y = float(ty * a.grid.tile_size());
   const SlotMeta m = a.meta[slot];

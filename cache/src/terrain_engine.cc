@@ -262,14 +262,18 @@ Status TerrainEngine::Query(const QueryBatch& batch, QueryResult* result) {
     }
     lx[i] = x - grid.origin_x;
     ly[i] = y - grid.origin_y;
-    if (!grid.ContainsLocal(lx[i], ly[i])) {
+    if (!grid.ContainsServed(lx[i], ly[i])) {
       std::ostringstream m;
       m.precision(12);
       m << Point(i, x, y) << " is outside terrain '" << terrain->name << "', whose extent is x in ["
-        << grid.origin_x << ", " << grid.origin_x + grid.width() << "], y in [" << grid.origin_y << ", "
-        << grid.origin_y + grid.height() << "]";
+        << grid.served_min_x() << ", " << grid.served_max_x() << "], y in [" << grid.served_min_y() << ", "
+        << grid.served_max_y() << "]";
       return Status::OutOfRange(m.str());
     }
+    // In the edge margin (a DEM's outer half pixel) the ground is the edge's, carried
+    // outward: the point is answered as the nearest point of the nodes' rectangle.
+    lx[i] = std::clamp(lx[i], 0.0, grid.width());
+    ly[i] = std::clamp(ly[i], 0.0, grid.height());
   }
   Status s = QueryLocal(*terrain, lx.data(), ly.data(), n, batch.fields == 0 ? kQueryAll : batch.fields, true, result);
   if (!s.ok()) {
@@ -326,7 +330,7 @@ Status TerrainEngine::EvaluateOnHost(const TerrainGrid& grid, const SurfacePoint
       if (u < first || u >= last) return;
       const Slot& slot = slots_[slot_of[u]];  // pinned: unchanged while it is read
       SurfaceTileView view;
-      view.base = HaloGridView{slot.tile.height.data(), HeightStride(cells), kHaloLow, cells, h};
+      view.base = HaloGridView{slot.tile.height.data(), HeightStride(cells), kHaloLow, cells, h, grid.interpolation};
       view.origin_x = float(slot.key.tx * grid.tile_size());
       view.origin_y = float(slot.key.ty * grid.tile_size());
       view.patch_count = int(slot.patch_headers.size());
@@ -379,6 +383,7 @@ Status TerrainEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, c
   points.rci = (fields & kQueryRci) ? result->rci.data() : nullptr;
   points.uscs = (fields & kQueryUscs) ? result->uscs.data() : nullptr;
   VTIM_RETURN_IF_ERROR(EvaluateSurface(grid, points));
+  if (fields & kQueryGroundFilled) VTIM_RETURN_IF_ERROR(GroundFilled(terrain, lx, ly, n, &result->ground_filled));
   if (!heights) return Status::Ok();
   // The soil state's change in height and its slopes, where loads have been.
   std::vector<float> change(n, 0.0f);
@@ -410,6 +415,37 @@ Status TerrainEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, c
       result->normal_y[i] = nrm.y;
       result->normal_z[i] = nrm.z;
     }
+  }
+  return Status::Ok();
+}
+
+Status TerrainEngine::GroundFilled(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n,
+                                  std::vector<uint8_t>* out) {
+  out->assign(n, 0);
+  if (terrain.filled_nodes == 0) return Status::Ok();  // every node measured
+  const TerrainGrid& g = terrain.grid;
+  const int32_t N = g.tile_cells;
+  // The masks of the tiles these points touch (points come in runs on one tile).
+  TileKey last_key{g.terrain, -1, -1};
+  std::shared_ptr<const std::vector<uint8_t>> mask;
+  for (size_t k = 0; k < n; ++k) {
+    // The nearest node: for a DEM, the pixel whose square holds the point.
+    const int32_t i = std::clamp(int32_t(std::lround(lx[k] / g.spacing)), 0, g.nodes_x - 1);
+    const int32_t j = std::clamp(int32_t(std::lround(ly[k] / g.spacing)), 0, g.nodes_y - 1);
+    const TileKey key{g.terrain, std::min(i / N, g.tiles_x() - 1), std::min(j / N, g.tiles_y() - 1)};
+    if (!mask || !(key == last_key)) {
+      std::lock_guard<std::mutex> lock(filled_mu_);
+      auto it = filled_masks_.find(key);
+      if (it == filled_masks_.end()) {
+        auto bits = std::make_shared<std::vector<uint8_t>>();
+        VTIM_RETURN_IF_ERROR(source_->ReadFilledNodes(key, bits.get()));
+        if (filled_masks_.size() >= kMaxFilledMasks) filled_masks_.clear();
+        it = filled_masks_.emplace(key, std::move(bits)).first;
+      }
+      mask = it->second;
+      last_key = key;
+    }
+    (*out)[k] = FilledNodeBit(*mask, N, i - key.tx * N, j - key.ty * N) ? 1 : 0;
   }
   return Status::Ok();
 }

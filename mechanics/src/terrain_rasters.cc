@@ -28,6 +28,26 @@ SurfaceTile CutSurfaceTile(const TerrainGrid& grid, const TerrainRasters& r, int
   return t;
 }
 
+std::vector<uint8_t> CutFilledNodes(const TerrainGrid& grid, const TerrainRasters& r, int32_t tx, int32_t ty) {
+  if (r.filled.empty()) return {};
+  const int n = grid.tile_cells;
+  const int i0 = tx * n, j0 = ty * n;
+  std::vector<uint8_t> bits((size_t(n + 1) * size_t(n + 1) + 7) / 8, 0);
+  bool any = false;
+  for (int j = 0; j <= n; ++j) {
+    const int gj = std::min(j0 + j, r.nodes_y - 1);  // beyond the terrain: its edge node
+    for (int i = 0; i <= n; ++i) {
+      const int gi = std::min(i0 + i, r.nodes_x - 1);
+      if (!r.filled[size_t(gj) * r.nodes_x + gi]) continue;
+      const size_t b = size_t(j) * size_t(n + 1) + size_t(i);
+      bits[b / 8] |= uint8_t(1u << (b % 8));
+      any = true;
+    }
+  }
+  if (!any) bits.clear();
+  return bits;
+}
+
 void PasteSurfaceTile(const TerrainGrid& grid, const SurfaceTile& t, TerrainRasters* r) {
   const int n = grid.tile_cells;
   const int i0 = t.key.tx * n, j0 = t.key.ty * n;

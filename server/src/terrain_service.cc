@@ -18,10 +18,10 @@ void ToProto(const TerrainInfo& t, v1::TerrainInfo* out) {
   out->set_crs(t.crs);
   out->set_description(t.description);
   v1::Extent* e = out->mutable_extent();
-  e->set_min_x(t.grid.origin_x);
-  e->set_min_y(t.grid.origin_y);
-  e->set_max_x(t.grid.origin_x + t.grid.width());
-  e->set_max_y(t.grid.origin_y + t.grid.height());
+  e->set_min_x(t.grid.served_min_x());
+  e->set_min_y(t.grid.served_min_y());
+  e->set_max_x(t.grid.served_max_x());
+  e->set_max_y(t.grid.served_max_y());
   out->set_base_spacing(t.grid.spacing);
   out->set_nodes_x(uint32_t(t.grid.nodes_x));
   out->set_nodes_y(uint32_t(t.grid.nodes_y));
@@ -92,6 +92,8 @@ grpc::Status TerrainService::Query(grpc::ServerContext*, const v1::QueryRequest*
   response->mutable_rci()->Assign(r.rci.begin(), r.rci.end());
   response->mutable_uscs()->Reserve(int(r.uscs.size()));
   for (uint8_t c : r.uscs) response->add_uscs(v1::UscsClass(c));
+  response->mutable_ground_filled()->Reserve(int(r.ground_filled.size()));
+  for (uint8_t f : r.ground_filled) response->add_ground_filled(f != 0);
   return grpc::Status::OK;
 }
 

@@ -248,6 +248,7 @@ void Fixture::Run(Method method, const uint8_t* data, size_t size) {
       expect(kQueryNormal, resp.normal_z_size(), "normal_z");
       expect(kQueryRci, resp.rci_size(), "rci");
       expect(kQueryUscs, resp.uscs_size(), "uscs");
+      expect(kQueryGroundFilled, resp.ground_filled_size(), "ground_filled");
       for (double h : resp.height()) {
         if (!Finite(h)) Fail("Query: a height that is not finite");
       }

@@ -104,6 +104,38 @@ TEST(Bicubic, SlopesMatchFiniteDifferences) {
   }
 }
 
+// OpenCRG's evaluation: a step from one node to the next is a straight ramp across
+// the cell, with no overshoot in the cells beside it, and the grid's own choice.
+TEST(Bilinear, KeepsAStepARampWithoutOvershoot) {
+  auto step = [](double x, double) { return x >= 2.0 ? 0.2 : 0.0; };
+  Block b(8, 0.5f, step);
+  b.view.interpolation = BaseInterpolation::kBilinear;
+  for (float x = 0.0f; x <= 4.0f; x += 0.05f) {
+    const double want = x <= 1.5f ? 0.0 : (x >= 2.0f ? 0.2 : 0.2 * (x - 1.5) / 0.5);
+    EXPECT_NEAR(SampleBase(b.view, x, 1.3f).height, want, 1e-6) << x;
+    EXPECT_NEAR(SampleBilinear(b.view, x, 1.3f).dhdy, 0.0, 1e-6) << x;
+  }
+  EXPECT_NEAR(SampleBilinear(b.view, 1.7f, 1.3f).dhdx, 0.4, 1e-5);
+  // The bicubic default overshoots the same step by 2/27 of its height.
+  b.view.interpolation = BaseInterpolation::kBicubic;
+  EXPECT_NEAR(SampleBase(b.view, 2.0f + 0.5f / 3, 1.3f).height, 0.2 + 0.2 * 2 / 27, 1e-5);
+}
+
+TEST(Bilinear, ReproducesABilinearFunctionWithItsSlopes) {
+  auto f = [](double x, double y) { return 1.0 + 0.2 * x - 0.1 * y + 0.05 * x * y; };
+  Block b(4, 1.0f, f);
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (int k = 0; k < 200; ++k) {
+    // Within one cell, where the function is bilinear in the cell's own coordinates.
+    const float x = 1.0f + u(rng), y = 2.0f + u(rng);
+    const SurfaceSample s = SampleBilinear(b.view, x, y);
+    EXPECT_NEAR(s.height, f(x, y), 1e-5);
+    EXPECT_NEAR(s.dhdx, 0.2 + 0.05 * y, 1e-5);
+    EXPECT_NEAR(s.dhdy, -0.1 + 0.05 * x, 1e-5);
+  }
+}
+
 TEST(SurfaceNormal, IsUnitAndUpward) {
   const Normal n = SurfaceNormal(SurfaceSample{0, 0.5f, -0.25f});
   EXPECT_NEAR(n.x * n.x + n.y * n.y + n.z * n.z, 1.0, 1e-6);

@@ -162,6 +162,9 @@ StatusOr<TerrainRasters> RastersFromCrg(const CrgRoad& road, const CrgReferenceL
   g.nodes_x = int32_t(cells_x) + 1;
   g.nodes_y = int32_t(cells_y) + 1;
   g.z_reference = std::round(h_sum / double(h.size()));
+  // Between the nodes, as OpenCRG evaluates a road: bilinearly, so that a step stays a
+  // ramp across one cell (a bicubic grid overshoots it by 7 % of its height).
+  g.interpolation = BaseInterpolation::kBilinear;
   const int gx = g.nodes_x, gy = g.nodes_y;
   std::vector<double> height(size_t(gx) * gy, 0.0);
   std::vector<uint8_t> on_road(height.size(), 0);
@@ -213,6 +216,12 @@ StatusOr<TerrainRasters> RastersFromCrg(const CrgRoad& road, const CrgReferenceL
   TerrainRasters rasters;
   rasters.Resize(gx, gy);
   for (size_t n = 0; n < height.size(); ++n) rasters.height[n] = float(height[n] - g.z_reference);
+  // The ground around the road is not measured: marked filled (Query's ground_filled).
+  info->filled_nodes = int64_t(height.size() - road_nodes);
+  if (road_nodes < height.size()) {
+    rasters.filled.resize(height.size());
+    for (size_t n = 0; n < height.size(); ++n) rasters.filled[n] = on_road[n] ? 0 : 1;
+  }
   const auto [lo, hi] = std::minmax_element(h.begin(), h.end());
   std::ostringstream m;
   m.precision(10);

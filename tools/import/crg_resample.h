@@ -32,8 +32,9 @@ struct CrgGridOptions {
 };
 
 // Fills info->grid (origin, spacing, nodes, z_reference: the mean road height,
-// rounded to whole metres) and returns the heights (RCI and USCS zero). Adds report
+// rounded to whole metres; bilinear interpolation, as OpenCRG's) and returns the heights (RCI and USCS zero). Adds report
 // lines: nodes on the road, nodes filled around it and the farthest fill distance.
+// The nodes around the road are marked filled (rasters.filled, info->filled_nodes).
 StatusOr<TerrainRasters> RastersFromCrg(const CrgRoad& road, const CrgReferenceLine& line,
                                         const CrgGridOptions& options, TerrainInfo* info, std::string* report);
 

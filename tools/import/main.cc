@@ -22,12 +22,14 @@ const char* kUsage = R"(usage: vtim-import COMMAND --db FILE [options]
 commands:
   demo       [--terrain NAME]            the built-in demo terrain (default name "demo")
   dem        --terrain NAME --file RASTER [--band N] [--epsg CODE] [--assign-epsg CODE]
-             [--target-epsg CODE] [--tile-cells N]
+             [--target-epsg CODE] [--tile-cells N] [--nodata fill|refuse]
              [--rci VALUE] [--uscs CLASS]
                                          a new terrain from a DEM GDAL reads (GeoTIFF, ESRI
-                                         ASCII grid, ...); pixel centres become grid nodes
+                                         ASCII grid, ...); pixel centres become grid nodes,
+                                         the raster's extent is served; NODATA is filled
+                                         (and marked) or, with refuse, an error
   xyz        --terrain NAME --file POINTS.csv --spacing M [--epsg CODE] [--tile-cells N]
-             [--rci VALUE] [--uscs CLASS]
+             [--nodata fill|refuse] [--rci VALUE] [--uscs CLASS]
                                          a new terrain from scattered x,y,z points, gridded
                                          by linear interpolation
   rci        --terrain NAME (--file RASTER | --value V)     Rating Cone Index
@@ -155,9 +157,9 @@ Status StoreNewTerrain(Store* store, const Args& args, TerrainInfo* info, Terrai
   std::ostringstream m;
   m.precision(10);
   m << "terrain '" << info->name << "' (" << info->crs << "): " << info->grid.nodes_x << " x " << info->grid.nodes_y
-    << " nodes at " << info->grid.spacing << " m, x in [" << info->grid.origin_x << ", "
-    << info->grid.origin_x + info->grid.width() << "], y in [" << info->grid.origin_y << ", "
-    << info->grid.origin_y + info->grid.height() << "], heights " << info->min_height << " to " << info->max_height
+    << " nodes at " << info->grid.spacing << " m, x in [" << info->grid.served_min_x() << ", "
+    << info->grid.served_max_x() << "], y in [" << info->grid.served_min_y() << ", " << info->grid.served_max_y()
+    << "], heights " << info->min_height << " to " << info->max_height
     << " m, " << info->grid.tiles_x() * info->grid.tiles_y() << " tiles\n";
   *report += m.str();
   return Status::Ok();
@@ -167,7 +169,15 @@ Status NewTerrain(Store* store, const Args& args, const Raster& dem, std::string
   TerrainInfo info;
   VTIM_RETURN_IF_ERROR(TerrainOptions(args, &info));
   info.description = "imported from " + std::filesystem::path(dem.path).filename().string();
-  StatusOr<TerrainRasters> r = RastersFromDem(dem, &info, report);
+  NodataPolicy nodata = NodataPolicy::kFill;
+  if (args.count("nodata")) {
+    if (args.at("nodata") == "refuse") {
+      nodata = NodataPolicy::kRefuse;
+    } else if (args.at("nodata") != "fill") {
+      return Status::InvalidArgument("--nodata takes 'fill' or 'refuse', not '" + args.at("nodata") + "'");
+    }
+  }
+  StatusOr<TerrainRasters> r = RastersFromDem(dem, &info, report, nodata);
   if (!r.ok()) return r.status();
   return StoreNewTerrain(store, args, &info, &*r, report);
 }
@@ -265,7 +275,7 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
     }
     if (command == "dem") {
       VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "band", "epsg", "assign-epsg", "target-epsg",
-                                             "tile-cells", "rci", "uscs"}));
+                                             "tile-cells", "rci", "uscs", "nodata"}));
       VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
       VTIM_RETURN_IF_ERROR(Require(args, "file"));
       int band = 1;
@@ -287,7 +297,8 @@ Status Run(const std::string& command, const Args& args, std::string* report) {
       return NewTerrain(store, args, *dem, report);
     }
     if (command == "xyz") {
-      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "spacing", "epsg", "tile-cells", "rci", "uscs"}));
+      VTIM_RETURN_IF_ERROR(CheckKnown(args, {"db", "terrain", "file", "spacing", "epsg", "tile-cells", "rci", "uscs",
+                                             "nodata"}));
       VTIM_RETURN_IF_ERROR(Require(args, "terrain"));
       VTIM_RETURN_IF_ERROR(Require(args, "file"));
       VTIM_RETURN_IF_ERROR(Require(args, "spacing"));

@@ -51,7 +51,8 @@ std::string Pixel(const Raster& r, int col, int row) {
 
 }  // namespace
 
-StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, std::string* report) {
+StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, std::string* report,
+                                        NodataPolicy nodata) {
   for (double t : dem.transform) {
     if (!std::isfinite(t)) {
       return Status::InvalidArgument(dem.path + ": the raster's origin or pixel size is not finite (" +
@@ -88,9 +89,28 @@ StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, st
     }
   }
   if (count == 0) return Status::InvalidArgument(dem.path + ": every pixel is NODATA");
+  const size_t missing = v.size() - count;
+  if (missing > 0 && nodata == NodataPolicy::kRefuse) {
+    // The first NODATA pixel in the raster's own order (row 0 north, columns east).
+    int col = 0, row = 0;
+    for (int r = 0, found = 0; r < ny && !found; ++r) {
+      for (int c = 0; c < nx && !found; ++c) {
+        if (!valid[size_t(ny - 1 - r) * nx + c]) {
+          col = c;
+          row = r;
+          found = 1;
+        }
+      }
+    }
+    return Status::InvalidArgument(dem.path + ": " + std::to_string(missing) + " of " + std::to_string(v.size()) +
+                                   " pixels are NODATA, the first at (column " + std::to_string(col) + ", row " +
+                                   std::to_string(row) + "); --nodata refuse keeps them out (--nodata fill "
+                                   "fills them from their neighbours and marks them filled)");
+  }
+  std::vector<uint8_t> measured = valid;
   const size_t filled = FillNodata(nx, ny, &v, &valid);
   if (filled > 0) {
-    *report += "filled " + std::to_string(filled) + " NODATA nodes from their neighbours\n";
+    *report += "filled " + std::to_string(filled) + " NODATA nodes from their neighbours (marked filled)\n";
   }
   TerrainGrid& g = info->grid;
   g.spacing = dx;
@@ -98,6 +118,9 @@ StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, st
   g.nodes_y = ny;
   g.origin_x = dem.transform[0] + 0.5 * dx;
   g.origin_y = dem.transform[3] - (ny - 0.5) * dy;
+  // Pixel-is-area: each pixel's value stands for its whole square, so the terrain
+  // serves the raster's extent, half a pixel beyond the outer pixel centres.
+  g.edge_margin = 0.5 * dx;
   g.z_reference = std::round(sum / double(count));
   // The DEM's own CRS (the file's, an assigned one, or the one it was warped to) wins;
   // --epsg names it only where the file has none (ReadDem refused a contradiction).
@@ -105,6 +128,11 @@ StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, st
   TerrainRasters r;
   r.Resize(nx, ny);
   for (size_t k = 0; k < v.size(); ++k) r.height[k] = float(v[k] - g.z_reference);
+  info->filled_nodes = int64_t(filled);
+  if (filled > 0) {
+    r.filled.resize(v.size());
+    for (size_t k = 0; k < v.size(); ++k) r.filled[k] = measured[k] ? 0 : 1;
+  }
   return r;
 }
 
@@ -123,6 +151,13 @@ Status WriteNewTerrain(Store* store, TerrainInfo* info, const TerrainRasters& ra
     return id.status();
   }
   Status s = RewriteTiles(store, *info, rasters);
+  const TerrainGrid& g = info->grid;
+  for (int32_t ty = 0; s.ok() && ty < g.tiles_y(); ++ty) {
+    for (int32_t tx = 0; s.ok() && tx < g.tiles_x(); ++tx) {
+      const std::vector<uint8_t> bits = CutFilledNodes(g, rasters, tx, ty);
+      if (!bits.empty()) s = store->PutFilledNodes(TileKey{g.terrain, tx, ty}, bits);
+    }
+  }
   if (s.ok()) return store->Commit();
   store->Rollback();
   return s;

@@ -11,12 +11,21 @@
 
 namespace vtim::tools {
 
-// The base grid of a DEM: pixel centres become nodes, NODATA nodes are filled from
-// their valid neighbours (the count is added to *report). Sets info->grid (origin,
-// spacing, nodes, z_reference) and info->crs unless the caller set a CRS.
-StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, std::string* report);
+// What an import does with NODATA pixels: fill them from their valid neighbours and
+// mark them filled (the default), or refuse the raster.
+enum class NodataPolicy { kFill, kRefuse };
 
-// Creates the terrain and writes all its tiles and its height range.
+// The base grid of a DEM: pixel centres become nodes and the served extent is the
+// raster's own (edge_margin half a pixel: pixels are areas). NODATA nodes are filled
+// from their valid neighbours (the count is added to *report) and marked in
+// rasters.filled and info->filled_nodes; with kRefuse a raster with NODATA is
+// InvalidArgument naming the file, the count and the first pixel. Sets info->grid
+// (origin, spacing, nodes, z_reference, edge_margin) and info->crs unless the
+// caller set a CRS.
+StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, std::string* report,
+                                        NodataPolicy nodata = NodataPolicy::kFill);
+
+// Creates the terrain and writes all its tiles, its filled-node masks and its height range.
 Status WriteNewTerrain(Store* store, TerrainInfo* info, const TerrainRasters& rasters);
 
 // Reads every surface tile of a stored terrain back into rasters.

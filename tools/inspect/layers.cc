@@ -31,9 +31,37 @@ float ColumnLayerValue(const SoilTile& tile, size_t c, const LayerSpec& spec, co
       return float((v.vertical_energy + v.horizontal_energy) / area);
     }
     case Layer::kRelief:
+    case Layer::kFilled:
       break;
   }
   return 0.0f;
+}
+
+// The filled layer: 1 where the node nearest the pixel centre (the DEM pixel holding
+// it) was filled at import, as the server's Query answers ground_filled.
+Status ReadFilled(const SoilView& view, const std::vector<double>& lx, const std::vector<double>& ly, Raster* out) {
+  const TerrainInfo& t = view.terrain();
+  if (t.filled_nodes == 0) return Status::Ok();  // every node measured: all 0
+  const TerrainGrid& g = t.grid;
+  const int32_t N = g.tile_cells;
+  std::vector<std::pair<std::pair<int32_t, int32_t>, std::vector<uint8_t>>> masks;
+  for (size_t j = 0; j < ly.size(); ++j) {
+    const int32_t nj = std::clamp(int32_t(std::lround(ly[j] / g.spacing)), 0, g.nodes_y - 1);
+    for (size_t i = 0; i < lx.size(); ++i) {
+      const int32_t ni = std::clamp(int32_t(std::lround(lx[i] / g.spacing)), 0, g.nodes_x - 1);
+      const std::pair<int32_t, int32_t> tile{std::min(ni / N, g.tiles_x() - 1), std::min(nj / N, g.tiles_y() - 1)};
+      auto it = std::find_if(masks.begin(), masks.end(), [&](const auto& m) { return m.first == tile; });
+      if (it == masks.end()) {
+        std::vector<uint8_t> bits;
+        VTIM_RETURN_IF_ERROR(view.store()->ReadFilledNodes(TileKey{g.terrain, tile.first, tile.second}, &bits));
+        masks.emplace_back(tile, std::move(bits));
+        it = masks.end() - 1;
+      }
+      const bool filled = FilledNodeBit(it->second, N, ni - tile.first * N, nj - tile.second * N);
+      out->values[j * size_t(out->grid.nx) + i] = filled ? 1.0f : 0.0f;
+    }
+  }
+  return Status::Ok();
 }
 
 }  // namespace
@@ -50,6 +78,8 @@ const char* LayerName(Layer layer) {
       return "energy";
     case Layer::kRelief:
       return "relief";
+    case Layer::kFilled:
+      return "filled";
   }
   return "?";
 }
@@ -64,13 +94,15 @@ const char* LayerUnit(Layer layer) {
       return "kg/m^3";
     case Layer::kEnergy:
       return "J/m^2";
+    case Layer::kFilled:
+      return "1 = filled";
   }
   return "";
 }
 
 StatusOr<LayerSpec> ParseLayer(const std::string& name, const std::string& depth, const TerrainInfo& terrain) {
   LayerSpec spec;
-  const Layer all[] = {Layer::kDz, Layer::kBerm, Layer::kDensity, Layer::kEnergy, Layer::kRelief};
+  const Layer all[] = {Layer::kDz, Layer::kBerm, Layer::kDensity, Layer::kEnergy, Layer::kRelief, Layer::kFilled};
   bool found = false;
   for (Layer l : all) {
     if (name == LayerName(l)) {
@@ -78,7 +110,7 @@ StatusOr<LayerSpec> ParseLayer(const std::string& name, const std::string& depth
       found = true;
     }
   }
-  if (!found) return Status::InvalidArgument("--layer '" + name + "' is not one of dz, berm, density, energy, relief");
+  if (!found) return Status::InvalidArgument("--layer '" + name + "' is not one of dz, berm, density, energy, relief, filled");
   if (!depth.empty() && spec.layer != Layer::kDensity) {
     return Status::InvalidArgument("--depth is for --layer density only");
   }
@@ -143,11 +175,19 @@ StatusOr<RasterGrid> GridFor(const SoilView& view, const TouchedBox& touched, co
     grid.px = *px;
   }
   WorldBox box;
-  if (args.count("bbox")) {
+  if (args.count("grid")) {
+    if (args.at("grid") != "source") return Status::InvalidArgument("--grid takes 'source', not '" + args.at("grid") + "'");
+    if (args.count("bbox") || args.count("px")) {
+      return Status::InvalidArgument("--grid source sets the box and the pixel size: leave out --bbox and --px");
+    }
+    // Pixel i's centre at served_min_x + (i + 1/2) spacing: on node i of a DEM.
+    grid.px = g.spacing;
+    box = WorldBox{g.served_min_x(), g.served_min_y(), g.served_max_x(), g.served_max_y()};
+  } else if (args.count("bbox")) {
     StatusOr<WorldBox> b = ParseBox("bbox", args.at("bbox"));
     if (!b.ok()) return b.status();
     box = *b;
-    const double ex0 = g.origin_x, ey0 = g.origin_y, ex1 = g.origin_x + g.width(), ey1 = g.origin_y + g.height();
+    const double ex0 = g.served_min_x(), ey0 = g.served_min_y(), ex1 = g.served_max_x(), ey1 = g.served_max_y();
     if (box.x0 < ex0 || box.y0 < ey0 || box.x1 > ex1 || box.y1 > ey1) {
       return Status::OutOfRange("--bbox " + args.at("bbox") + " reaches outside terrain '" + view.terrain().name +
                                 "', whose extent is " + view.ExtentText());
@@ -155,7 +195,7 @@ StatusOr<RasterGrid> GridFor(const SoilView& view, const TouchedBox& touched, co
   } else {
     if (!touched.valid) {
       return Status::FailedPrecondition("terrain '" + view.terrain().name + "' has no disturbed soil in '" +
-                                        view.state_name() + "': give --bbox x0,y0,x1,y1");
+                                        view.state_name() + "': give --bbox x0,y0,x1,y1 or --grid source");
     }
     // The touched columns' squares, widened by the margin in whole columns, in the extent.
     const int32_t m = int32_t(std::ceil(kDefaultMargin / s - 1e-9));
@@ -230,11 +270,14 @@ Status ReadLayer(const SoilView& view, SurfaceSampler* surface, const LayerSpec&
   out->values.assign(size_t(grid.nx) * size_t(grid.ny), 0.0f);
   const TerrainGrid& g = view.terrain().grid;
   const double s = view.spacing();
-  // Local pixel centres, clamped into the extent (a box edge on the extent's edge).
+  // Local pixel centres, clamped into the nodes' rectangle (a box edge on the
+  // extent's edge; in a DEM's outer half pixel the ground is the edge's, as served).
   std::vector<double> lx(size_t(grid.nx)), ly(size_t(grid.ny));
-  for (int32_t i = 0; i < grid.nx; ++i) lx[size_t(i)] = std::min(grid.x0 + (i + 0.5) * grid.px - g.origin_x, g.width());
+  for (int32_t i = 0; i < grid.nx; ++i)
+    lx[size_t(i)] = std::clamp(grid.x0 + (i + 0.5) * grid.px - g.origin_x, 0.0, g.width());
   for (int32_t j = 0; j < grid.ny; ++j)
-    ly[size_t(j)] = std::min(grid.y0 + (j + 0.5) * grid.px - g.origin_y, g.height());
+    ly[size_t(j)] = std::clamp(grid.y0 + (j + 0.5) * grid.px - g.origin_y, 0.0, g.height());
+  if (spec.layer == Layer::kFilled) return ReadFilled(view, lx, ly, out);
   if (spec.layer == Layer::kRelief) {
     ChangeWindow change;
     VTIM_RETURN_IF_ERROR(ReadChangeWindow(view, lx.front(), ly.front(), lx.back(), ly.back(), &change));

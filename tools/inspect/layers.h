@@ -25,6 +25,7 @@ enum class Layer {
   kDensity,  // density change at a depth, kg/m^3: density - initial density of that layer
   kEnergy,   // energy spent per area, J/m^2: the column's compaction, shear and bulldozing energy / s^2
   kRelief,   // deformed surface height, world z, m (maps shade it)
+  kFilled,   // 1 where the ground was filled at import (a DEM's NODATA), 0 where measured
 };
 
 struct LayerSpec {
@@ -64,7 +65,10 @@ constexpr int32_t kMaxRasterSide = 16384;
 
 // The raster grid of a command: --bbox (which must lie inside the extent) or the
 // touched columns widened by kDefaultMargin and clamped to the extent; --px or the
-// soil spacing. FailedPrecondition when there is no box: nothing touched, no --bbox.
+// soil spacing. `--grid source` instead: the source's own grid, the served extent at
+// the base-grid spacing, so that a DEM's pixels and its nodes coincide (not with
+// --bbox or --px). FailedPrecondition when there is no box: nothing touched, no
+// --bbox, no --grid.
 StatusOr<RasterGrid> GridFor(const SoilView& view, const TouchedBox& touched, const Args& args);
 
 // The layer's values on the grid.

@@ -31,21 +31,23 @@ commands:
            terrains, snapshots, touched area, rut depth, displaced and berm volume,
            compaction, energy, and the sessions the server recorded
   map      --terrain NAME --layer LAYER [--depth M] [--z-factor F] [--snapshot SNAP]
-           [--bbox x0,y0,x1,y1] [--px M] --out FILE.png
+           [--bbox x0,y0,x1,y1] [--px M | --grid source] --out FILE.png
            LAYER: dz (change in height), berm, density (change at --depth),
-           energy (per area), relief (the deformed surface shaded, heights x F)
+           energy (per area), relief (the deformed surface shaded, heights x F),
+           filled (1 where the ground was filled at import, not measured)
   profile  --terrain NAME --from x,y --to x,y [--step M] [--snapshot SNAP] --out PREFIX
            surface before and after and density by depth: PREFIX.csv, PREFIX.png
   diff     --terrain NAME --a SNAP --b SNAP --layer dz|berm|density|energy [--depth M]
            [--bbox x0,y0,x1,y1] [--px M] --out FILE.png        the map of b - a
   export   --terrain NAME --format geotiff --layer LAYER [--depth M] [--snapshot SNAP]
-           [--bbox x0,y0,x1,y1] [--px M] --out FILE.tif
+           [--bbox x0,y0,x1,y1] [--px M | --grid source] --out FILE.tif
   export   --terrain NAME --format vtk [--encoding base64|ascii] [--snapshot SNAP]
            [--bbox x0,y0,x1,y1] [--px M] --out FILE.vti      layered soil density
   serve    [--listen 127.0.0.1:PORT]         a live web view of the database (loopback only;
            default 127.0.0.1:8080, :0 a free port): layers, profiles, snapshots
 The default box is the disturbed columns and 1 m around them; --px defaults to the
-soil column spacing. Exit status: 0 done, 1 failed, 2 bad command line.
+soil column spacing. --grid source: the source's own grid (a DEM's origin and pixel
+size; its pixel centres are the terrain's nodes) over the whole terrain. Exit status: 0 done, 1 failed, 2 bad command line.
 )";
 
 std::string G(double v, int digits = 6) {
@@ -120,7 +122,7 @@ Status Map(Store* store, const Args& args, std::ostream& report) {
     z_factor = *z;
   }
   TouchedBox touched;
-  if (!args.count("bbox")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
+  if (!args.count("bbox") && !args.count("grid")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
   StatusOr<RasterGrid> grid = GridFor(*view, touched, args);
   if (!grid.ok()) return grid.status();
   SurfaceSampler surface(store, view->terrain());
@@ -234,7 +236,7 @@ Status Export(Store* store, const Args& args, std::ostream& report) {
     if (args.count("depth")) return Status::InvalidArgument("--depth: --format vtk writes every layer");
   }
   TouchedBox touched;
-  if (!args.count("bbox")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
+  if (!args.count("bbox") && !args.count("grid")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
   StatusOr<RasterGrid> grid = GridFor(*view, touched, args);
   if (!grid.ok()) return grid.status();
   SurfaceSampler surface(store, view->terrain());
@@ -292,7 +294,7 @@ struct Command {
 const Command kCommands[] = {
     {"summary", {"db", "terrain", "snapshot"}, {"db"}, Summary},
     {"map",
-     {"db", "terrain", "layer", "depth", "z-factor", "snapshot", "bbox", "px", "out"},
+     {"db", "terrain", "layer", "depth", "z-factor", "snapshot", "bbox", "px", "grid", "out"},
      {"db", "terrain", "layer", "out"},
      Map},
     {"profile",
@@ -304,7 +306,7 @@ const Command kCommands[] = {
      {"db", "terrain", "a", "b", "layer", "out"},
      Diff},
     {"export",
-     {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "out"},
+     {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "grid", "out"},
      {"db", "terrain", "format", "out"},
      Export},
     {"serve", {"db", "listen"}, {"db"}, Serve},

@@ -111,8 +111,8 @@ std::string SoilView::ExtentText() const {
   std::ostringstream m;
   m.precision(12);
   const TerrainGrid& g = terrain_.grid;
-  m << "x in [" << g.origin_x << ", " << g.origin_x + g.width() << "], y in [" << g.origin_y << ", "
-    << g.origin_y + g.height() << "]";
+  m << "x in [" << g.served_min_x() << ", " << g.served_max_x() << "], y in [" << g.served_min_y() << ", "
+    << g.served_max_y() << "]";
   return m.str();
 }
 

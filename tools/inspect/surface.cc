@@ -40,7 +40,7 @@ StatusOr<double> SurfaceSampler::Undisturbed(double lx, double ly) {
   if (!t.ok()) return t.status();
   const SurfaceTile& s = (*t)->surface;
   SurfaceTileView view;
-  view.base = HaloGridView{s.height.data(), HeightStride(s.cells), kHaloLow, s.cells, float(g.spacing)};
+  view.base = HaloGridView{s.height.data(), HeightStride(s.cells), kHaloLow, s.cells, float(g.spacing), g.interpolation};
   view.origin_x = float(s.key.tx * g.tile_size());
   view.origin_y = float(s.key.ty * g.tile_size());
   view.patch_count = int((*t)->headers.size());

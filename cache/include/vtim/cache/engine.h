@@ -31,7 +31,8 @@ enum QueryField : uint32_t {
   kQueryNormal = 1u << 3,            // unit upward normal of the deformed surface
   kQueryRci = 1u << 4,               // Rating Cone Index
   kQueryUscs = 1u << 5,              // USCS class code (vtim::Uscs)
-  kQueryAll = (1u << 6) - 1,
+  kQueryGroundFilled = 1u << 6,      // 1 where the point's ground was filled, not measured
+  kQueryAll = (1u << 7) - 1,
 };
 
 struct QueryBatch {
@@ -50,6 +51,9 @@ struct QueryResult {
   std::vector<float> normal_x, normal_y, normal_z;
   std::vector<float> rci;
   std::vector<uint8_t> uscs;
+  // 1 where the base-grid node nearest the point (the pixel holding it, for a DEM)
+  // was filled at import rather than measured, else 0.
+  std::vector<uint8_t> ground_filled;
 };
 
 struct EngineOptions {

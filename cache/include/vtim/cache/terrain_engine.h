@@ -20,8 +20,8 @@
 #include <chrono>
 #include <condition_variable>
 #include <functional>
-#include <memory>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <unordered_map>
 #include <vector>
@@ -101,6 +101,9 @@ class TerrainEngine : public Engine {
   };
 
   StatusOr<TerrainInfo> TerrainById(uint32_t id);
+  // Per point (local, in the nodes' rectangle), 1 where its nearest node was filled.
+  Status GroundFilled(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n,
+                      std::vector<uint8_t>* out);
   // Evaluates points given in local coordinates (REQUIRES: inside the extent); with
   // with_soil, adds the soil state's change in height (takes soil_mu_).
   Status QueryLocal(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, uint32_t fields,
@@ -179,6 +182,12 @@ class TerrainEngine : public Engine {
   std::vector<Slot> slots_;            // metadata GUARDED_BY(mu_)
   uint64_t clock_ = 0;                 // GUARDED_BY(mu_)
   CacheStats stats_;                   // GUARDED_BY(mu_)
+
+  // Filled-node masks of surface tiles (ReadFilledNodes; empty = all measured), read
+  // once: an import never runs beside a server. At most kMaxFilledMasks, then cleared.
+  static constexpr size_t kMaxFilledMasks = 4096;  // about 2 MiB at 64 cells a tile
+  std::mutex filled_mu_;
+  std::map<TileKey, std::shared_ptr<const std::vector<uint8_t>>> filled_masks_;  // GUARDED_BY(filled_mu_)
 
   std::mutex step_mu_;                 // one soil step at a time, each whole
   mutable std::mutex soil_mu_;         // guards the soil state below

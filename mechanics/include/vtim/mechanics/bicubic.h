@@ -4,12 +4,17 @@
 // through every node, its first derivatives are continuous across cell edges (C1),
 // it reproduces polynomials up to degree 2 exactly, and its error for a smooth
 // surface is O(h^3). Each point reads a 4 x 4 block of nodes. Host and device.
+//
+// SampleBilinear is the alternative a terrain may choose (TerrainGrid::interpolation):
+// OpenCRG's evaluation, continuous but with slopes that jump at cell edges.
+// SampleBase picks the grid's one.
 #pragma once
 
 #include <cmath>
 
 #include "vtim/base/hostdev.h"
 #include "vtim/mechanics/surface_sample.h"
+#include "vtim/tile/terrain_grid.h"
 
 namespace vtim {
 
@@ -34,6 +39,7 @@ struct HaloGridView {
   int halo = 1;       // halo nodes before node 0
   int cells = 0;      // cells per side of the block
   float spacing = 1;  // m between nodes
+  BaseInterpolation interpolation = BaseInterpolation::kBicubic;  // what SampleBase does
 };
 
 // Height and slopes at (x, y), metres from the block's node (0, 0). Points outside
@@ -64,6 +70,35 @@ VTIM_HOSTDEV VTIM_INLINE SurfaceSample SampleBicubic(const HaloGridView& g, floa
   s.dhdx *= inv_h;
   s.dhdy *= inv_h;
   return s;
+}
+
+// Height and slopes at (x, y) from the cell's 4 nodes, bilinearly; clamped to the
+// block's edge cells as SampleBicubic, and level beyond them. On a cell edge the slope
+// is the upper cell's.
+VTIM_HOSTDEV VTIM_INLINE SurfaceSample SampleBilinear(const HaloGridView& g, float x, float y) {
+  const float inv_h = 1.0f / g.spacing;
+  const float fx = x * inv_h, fy = y * inv_h;
+  int ci = int(floorf(fx)), cj = int(floorf(fy));
+  ci = ci < 0 ? 0 : (ci > g.cells - 1 ? g.cells - 1 : ci);
+  cj = cj < 0 ? 0 : (cj > g.cells - 1 ? g.cells - 1 : cj);
+  // Beyond the block's edge the edge value holds (no linear extrapolation).
+  float t = fx - float(ci), u = fy - float(cj);
+  t = t < 0.0f ? 0.0f : (t > 1.0f ? 1.0f : t);
+  u = u < 0.0f ? 0.0f : (u > 1.0f ? 1.0f : u);
+  const float* row0 = g.data + (cj + g.halo) * g.stride + (ci + g.halo);
+  const float* row1 = row0 + g.stride;
+  const float h00 = row0[0], h10 = row0[1], h01 = row1[0], h11 = row1[1];
+  const float south = h00 + t * (h10 - h00), north = h01 + t * (h11 - h01);
+  SurfaceSample s;
+  s.height = south + u * (north - south);
+  s.dhdx = ((1.0f - u) * (h10 - h00) + u * (h11 - h01)) * inv_h;
+  s.dhdy = (north - south) * inv_h;
+  return s;
+}
+
+// The grid's own interpolation (HaloGridView::interpolation).
+VTIM_HOSTDEV VTIM_INLINE SurfaceSample SampleBase(const HaloGridView& g, float x, float y) {
+  return g.interpolation == BaseInterpolation::kBilinear ? SampleBilinear(g, x, y) : SampleBicubic(g, x, y);
 }
 
 }  // namespace vtim

@@ -1,4 +1,4 @@
-// The undisturbed surface of one tile: bicubic base heights plus the NURBS detail
+// The undisturbed surface of one tile: bicubic (or bilinear) base heights plus the NURBS detail
 // patches that overlap the tile. Host and device: the CPU backend calls this per point
 // and a kernel will call it per thread.
 #pragma once
@@ -22,7 +22,7 @@ struct SurfaceTileView {
 
 // Undisturbed height (relative to z_reference) and slopes at local (x, y).
 VTIM_HOSTDEV VTIM_INLINE SurfaceSample EvaluateUndisturbed(const SurfaceTileView& t, float x, float y) {
-  SurfaceSample s = SampleBicubic(t.base, x - t.origin_x, y - t.origin_y);
+  SurfaceSample s = SampleBase(t.base, x - t.origin_x, y - t.origin_y);
   for (int p = 0; p < t.patch_count; ++p) s += EvaluateNurbsPatch(*t.patch_headers[p], t.patch_data[p], x, y);
   return s;
 }

@@ -17,6 +17,9 @@ struct TerrainRasters {
   std::vector<float> height;  // nodes_x * nodes_y, m relative to z_reference, rows north
   std::vector<float> rci;     // (nodes_x - 1) * (nodes_y - 1), per cell
   std::vector<uint8_t> uscs;  // per cell, Uscs codes
+  // Per node, 1 where the height was filled (a DEM's NODATA), not measured; empty
+  // when every node was measured. Resize empties it.
+  std::vector<uint8_t> filled;
 
   void Resize(int32_t nx, int32_t ny) {
     nodes_x = nx;
@@ -24,6 +27,7 @@ struct TerrainRasters {
     height.assign(size_t(nx) * ny, 0.0f);
     rci.assign(size_t(nx - 1) * (ny - 1), 0.0f);
     uscs.assign(size_t(nx - 1) * (ny - 1), 0);
+    filled.clear();
   }
   int32_t cells_x() const { return nodes_x - 1; }
   int32_t cells_y() const { return nodes_y - 1; }
@@ -35,6 +39,10 @@ struct TerrainRasters {
 // beyond the terrain; cells beyond it copy the nearest cell).
 // REQUIRES: rasters match grid's nodes_x and nodes_y.
 SurfaceTile CutSurfaceTile(const TerrainGrid& grid, const TerrainRasters& rasters, int32_t tx, int32_t ty);
+
+// The filled-node mask of tile (tx, ty) (TileSource::ReadFilledNodes's layout); empty
+// when no node of the tile was filled.
+std::vector<uint8_t> CutFilledNodes(const TerrainGrid& grid, const TerrainRasters& rasters, int32_t tx, int32_t ty);
 
 // Writes `tile` back into `rasters` (the inverse of CutSurfaceTile over the tile's
 // own nodes and cells).
