@@ -67,12 +67,18 @@ void AddCommands(CLI::App* app) {
       ->check(cli::Integer(kEpsg.lo, kEpsg.hi));
   Opt(c, "target-epsg", "CODE", "warp a geographic DEM to this projected EPSG code")
       ->check(cli::Integer(kEpsg.lo, kEpsg.hi));
+  Opt(c, "nodata", "fill|refuse",
+      "NODATA pixels: filled from the measured ground around them and marked filled (default), or refused")
+      ->check(CLI::IsMember({"fill", "refuse"}));
 
   c = cli::AddCommand(app, "xyz", "a new terrain from scattered x,y,z points, gridded by linear interpolation");
   DbAndTerrain(c, true, "the new terrain's name");
   Opt(c, "file", "POINTS.csv", "x,y,z per line")->required();
   Opt(c, "spacing", "M", "the grid's spacing, m")->required()->check(cli::Positive("m"));
   NewTerrainOptions(c, true);
+  Opt(c, "nodata", "fill|refuse",
+      "NODATA pixels: filled from the measured ground around them and marked filled (default), or refused")
+      ->check(CLI::IsMember({"fill", "refuse"}));
 
   c = cli::AddCommand(app, "crg",
                       "a new terrain from an ASAM OpenCRG road (text or binary), resampled to a grid with --margin m\n"
@@ -196,9 +202,9 @@ Status StoreNewTerrain(Store* store, const Args& args, TerrainInfo* info, Terrai
   std::ostringstream m;
   m.precision(10);
   m << "terrain '" << info->name << "' (" << info->crs << "): " << info->grid.nodes_x << " x " << info->grid.nodes_y
-    << " nodes at " << info->grid.spacing << " m, x in [" << info->grid.origin_x << ", "
-    << info->grid.origin_x + info->grid.width() << "], y in [" << info->grid.origin_y << ", "
-    << info->grid.origin_y + info->grid.height() << "], heights " << info->min_height << " to " << info->max_height
+    << " nodes at " << info->grid.spacing << " m, x in [" << info->grid.served_min_x() << ", "
+    << info->grid.served_max_x() << "], y in [" << info->grid.served_min_y() << ", " << info->grid.served_max_y()
+    << "], heights " << info->min_height << " to " << info->max_height
     << " m, " << info->grid.tiles_x() * info->grid.tiles_y() << " tiles\n";
   *report += m.str();
   return Status::Ok();
@@ -208,7 +214,15 @@ Status NewTerrain(Store* store, const Args& args, const Raster& dem, std::string
   TerrainInfo info;
   VTIM_RETURN_IF_ERROR(TerrainOptions(args, &info));
   info.description = "imported from " + std::filesystem::path(dem.path).filename().string();
-  StatusOr<TerrainRasters> r = RastersFromDem(dem, &info, report);
+  NodataPolicy nodata = NodataPolicy::kFill;
+  if (args.count("nodata")) {
+    if (args.at("nodata") == "refuse") {
+      nodata = NodataPolicy::kRefuse;
+    } else if (args.at("nodata") != "fill") {
+      return Status::InvalidArgument("--nodata takes 'fill' or 'refuse', not '" + args.at("nodata") + "'");
+    }
+  }
+  StatusOr<TerrainRasters> r = RastersFromDem(dem, &info, report, nodata);
   if (!r.ok()) return r.status();
   return StoreNewTerrain(store, args, &info, &*r, report);
 }

@@ -40,11 +40,14 @@ const OptionHelp kOptions[] = {
     {"db", "FILE", "the terrain database (opened read-only)"},
     {"terrain", "NAME", "the terrain"},
     {"snapshot", "SNAP", "a snapshot, or current (default)"},
-    {"layer", "LAYER", "dz (change in height), berm, density (change at --depth), energy (per area), relief"},
+    {"layer", "LAYER",
+     "dz (change in height), berm, density (change at --depth), energy (per area), relief, filled (1 where the "
+     "ground was filled at import, not measured)"},
     {"depth", "M", "the depth of --layer density, m", OptionHelp::kNumber},
     {"z-factor", "F", "--layer relief: heights times F, in (0, 1000] (default 1)", OptionHelp::kPositive},
     {"bbox", "x0,y0,x1,y1", "the box to draw, world m"},
     {"px", "M", "pixel size, m", OptionHelp::kPositive},
+    {"grid", "source", "source: the source's own grid (a DEM's origin and pixel size) over the whole terrain"},
     {"out", "FILE", "the file to write (profile: a PREFIX of PREFIX.csv and PREFIX.png)"},
     {"from", "x,y", "the profile's start, world m"},
     {"to", "x,y", "the profile's end, world m"},
@@ -128,7 +131,7 @@ Status Map(Store* store, const Args& args, std::ostream& report) {
     z_factor = *z;
   }
   TouchedBox touched;
-  if (!args.count("bbox")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
+  if (!args.count("bbox") && !args.count("grid")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
   StatusOr<RasterGrid> grid = GridFor(*view, touched, args);
   if (!grid.ok()) return grid.status();
   SurfaceSampler surface(store, view->terrain());
@@ -242,7 +245,7 @@ Status Export(Store* store, const Args& args, std::ostream& report) {
     if (args.count("depth")) return Status::InvalidArgument("--depth: --format vtk writes every layer");
   }
   TouchedBox touched;
-  if (!args.count("bbox")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
+  if (!args.count("bbox") && !args.count("grid")) VTIM_RETURN_IF_ERROR(FindTouched(*view, &touched));
   StatusOr<RasterGrid> grid = GridFor(*view, touched, args);
   if (!grid.ok()) return grid.status();
   SurfaceSampler surface(store, view->terrain());
@@ -307,7 +310,7 @@ const Command kCommands[] = {
      Summary},
     {"map",
      "a map of one layer as PNG (relief: the deformed surface shaded, heights x --z-factor)",
-     {"db", "terrain", "layer", "depth", "z-factor", "snapshot", "bbox", "px", "out"},
+     {"db", "terrain", "layer", "depth", "z-factor", "snapshot", "bbox", "px", "grid", "out"},
      {"db", "terrain", "layer", "out"},
      Map},
     {"profile",
@@ -322,7 +325,7 @@ const Command kCommands[] = {
      Diff},
     {"export",
      "--format geotiff: one layer as a GeoTIFF (FILE.tif); --format vtk: layered soil density (FILE.vti)",
-     {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "out"},
+     {"db", "terrain", "layer", "depth", "format", "encoding", "snapshot", "bbox", "px", "grid", "out"},
      {"db", "terrain", "format", "out"},
      Export},
     {"serve",
