@@ -330,8 +330,8 @@ TEST(DemNodata, RefusingNodataNamesTheFileTheCountAndTheFirstPixel) {
   EXPECT_NE(r.output.find(holes + ": 36 of 400 pixels are NODATA, the first at (column 7, row 7)"), std::string::npos)
       << r.output;
   const CommandResult bad = Import("dem --db " + db + " --terrain holes --file " + holes + " --nodata drop");
-  EXPECT_EQ(bad.code, 1) << bad.output;
-  EXPECT_NE(bad.output.find("--nodata takes 'fill' or 'refuse'"), std::string::npos) << bad.output;
+  EXPECT_EQ(bad.code, 2) << "a bad value is a bad command line: " << bad.output;
+  EXPECT_NE(bad.output.find("--nodata: drop not in {fill,refuse}"), std::string::npos) << bad.output;
   auto store = testing::Open(db);
   EXPECT_EQ(store->FindTerrain("holes").status().code(), Status::Code::kNotFound);
   StatusOr<TerrainInfo> first = store->FindTerrain("first");
