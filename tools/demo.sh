@@ -40,7 +40,16 @@ else
        "10 cm that keeps the drive at about real time here (it prints its real-time factor)"
 fi
 cat "$out/server.log"
-/usr/bin/python3 tools/python/vtim_query_line.py --target "$address" --terrain demo \
+# The Python client (clients/python, the vtim package) in a virtual environment in
+# build/, with Debian's gRPC and protobuf (no network), built from a copy so that the
+# source folder stays clean.
+venv=build/demo-python
+rm -rf build/demo-python-src
+cp -r clients/python build/demo-python-src
+[ -x "$venv/bin/python" ] || /usr/bin/python3 -m venv --system-site-packages "$venv"
+VTIM_PROTO_DIR="$PWD/proto" "$venv/bin/python" -m pip install --no-index --no-build-isolation --quiet \
+  build/demo-python-src >"$out/python-install.log" 2>&1 || { cat "$out/python-install.log"; exit 1; }
+"$venv/bin/python" tools/python/vtim_query_line.py --target "$address" --terrain demo \
   --from 5 150 --to 395 150 --points 40 >"$out/query-line.csv"
 
 # The drive: the 8x8 on a coarser tire (12 rings x 72 elements, its stiffness scaled
