@@ -138,13 +138,17 @@ grpc::Status Refused(const std::string& m) { return grpc::Status(grpc::StatusCod
 
 const char* CallName(bool loads) { return loads ? "ApplyLoads" : "StepWheels"; }
 
-// The rule of numbered steps (docs/API.md, "Steps applied exactly once"). OK with
-// *replay set when `sequence` is the session's last applied step (its answer is in
-// s.last_answer); OK when it is the next one, the session's first numbered step, or
-// 0 in a session that numbers none;
-// FailedPrecondition naming both numbers otherwise. REQUIRES: s.step_mu held.
-grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, size_t request, bool* replay) {
+// The rule of numbered steps (docs/API.md, "Steps applied exactly once"), for
+// `request` (a StepWheels or, with `loads`, an ApplyLoads request) numbered
+// `sequence`. OK with *replay set and *response the recorded answer when it is the
+// session's last applied step sent again; OK when it is the next one, the session's
+// first numbered step, or 0 in a session that numbers none; FailedPrecondition naming
+// both numbers otherwise. *digest: the request's hash, for RecordStep.
+// REQUIRES: s.step_mu held.
+grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, const google::protobuf::Message& request,
+                           google::protobuf::Message* response, size_t* digest, bool* replay) {
   *replay = false;
+  *digest = sequence ? std::hash<std::string>()(request.SerializeAsString()) : 0;
   const std::string last = std::to_string(s.last_sequence);
   if (sequence == 0) {
     if (s.last_sequence == 0) return grpc::Status::OK;
@@ -161,11 +165,12 @@ grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, size
     // Sent again, a step is the same request; another one under its number (a
     // client that gave the number back after a call whose outcome it never learnt)
     // is not answered with the old step's answer.
-    if (s.last_request != request) {
+    if (s.last_request != *digest) {
       return Refused("sequence: " + given + " is this session's last applied step, sent then with another request; "
                      "that one was applied: number this one " + std::to_string(sequence + 1));
     }
     *replay = true;
+    response->ParseFromString(s.last_answer);
     return grpc::Status::OK;
   }
   // A session's first numbered step may be any number (a client may count across
@@ -177,6 +182,16 @@ grpc::Status CheckSequence(const Session& s, uint64_t sequence, bool loads, size
   }
   return Refused("sequence: " + given + " after " + last + " leaves a gap; the next is " +
                  std::to_string(s.last_sequence + 1));
+}
+
+// Keeps an applied numbered step's answer for its retry (CheckSequence).
+// REQUIRES: s.step_mu held.
+void RecordStep(Session& s, uint64_t sequence, bool loads, size_t digest, const google::protobuf::Message& response) {
+  if (sequence == 0) return;
+  s.last_sequence = sequence;
+  s.last_was_loads = loads;
+  s.last_answer = response.SerializeAsString();
+  s.last_request = digest;
 }
 
 // The engine's one bound (kMaxStepDt), checked before any work.
@@ -292,12 +307,11 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
   if (grpc::Status mine = Owned(s, caller); !mine.ok()) return mine;
   std::lock_guard<std::mutex> lock(s.step_mu);
   bool replay = false;
-  const size_t digest = request.sequence() ? std::hash<std::string>()(request.SerializeAsString()) : 0;
-  if (grpc::Status order = CheckSequence(s, request.sequence(), false, digest, &replay); !order.ok()) return order;
-  if (replay) {
-    response->ParseFromString(s.last_answer);
-    return grpc::Status::OK;
+  size_t digest = 0;
+  if (grpc::Status order = CheckSequence(s, request.sequence(), false, request, response, &digest, &replay); !order.ok()) {
+    return order;
   }
+  if (replay) return grpc::Status::OK;
   if (size_t(request.wheels_size()) != s.tires.size()) {
     return Invalid("wheels: " + std::to_string(request.wheels_size()) + " given, the session has " +
                    std::to_string(s.tires.size()));
@@ -363,12 +377,7 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
   response->set_energy(energy);
   response->set_power(energy / request.dt());
   sessions_->CountStep(*found, energy);
-  if (request.sequence() != 0) {
-    s.last_sequence = request.sequence();
-    s.last_was_loads = false;
-    s.last_answer = response->SerializeAsString();
-    s.last_request = digest;
-  }
+  RecordStep(s, request.sequence(), false, digest, *response);
   return grpc::Status::OK;
 }
 
@@ -412,12 +421,11 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
   if (grpc::Status mine = Owned(s, Caller(ctx)); !mine.ok()) return mine;
   std::lock_guard<std::mutex> lock(s.step_mu);
   bool replay = false;
-  const size_t digest = request->sequence() ? std::hash<std::string>()(request->SerializeAsString()) : 0;
-  if (grpc::Status order = CheckSequence(s, request->sequence(), true, digest, &replay); !order.ok()) return order;
-  if (replay) {
-    response->ParseFromString(s.last_answer);
-    return grpc::Status::OK;
+  size_t digest = 0;
+  if (grpc::Status order = CheckSequence(s, request->sequence(), true, *request, response, &digest, &replay); !order.ok()) {
+    return order;
   }
+  if (replay) return grpc::Status::OK;
   std::vector<SurfaceLoad> loads;
   for (int i = 0; i < request->loads_size(); ++i) {
     const v1::SurfaceLoad& l = request->loads(i);
@@ -460,12 +468,7 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
   response->set_max_sinkage(r.totals.max_sinkage);
   response->set_max_stress(r.totals.max_stress);
   response->set_sequence(request->sequence());
-  if (request->sequence() != 0) {
-    s.last_sequence = request->sequence();
-    s.last_was_loads = true;
-    s.last_answer = response->SerializeAsString();
-    s.last_request = digest;
-  }
+  RecordStep(s, request->sequence(), true, digest, *response);
   return grpc::Status::OK;
 }
 

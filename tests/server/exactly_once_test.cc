@@ -124,9 +124,9 @@ TEST(ExactlyOnce, ARetriedStepIsAnsweredAsBeforeAndChangesNothingAndGapsAndOlder
   EXPECT_EQ(Steps(stub.get()), steps + 3);
 }
 
-// Loads every 0.9 m over 21 m x 21 m from (x0, y0): one region of 600,000 soil
-// nodes, a step of seconds on two cores (as in admission_test.cc).
-constexpr int kField = 24;
+// Loads every 0.9 m over 35 m x 35 m from (x0, y0): one region of about 1.6e6 soil
+// nodes, a step of about a second or more on two cores.
+constexpr int kField = 40;
 constexpr double kPitch = 0.9;
 
 v1::ApplyLoadsRequest Field(const std::string& session, double x0, double y0, uint64_t sequence) {
@@ -190,7 +190,7 @@ TEST(ExactlyOnce, AStepCutOffBySigtermIsAnsweredOnRetryAfterTheRestartAsTheFileH
       v1::ApplyLoadsResponse resp;
       cut = Loads(stub.get(), Field(session, x0, y0, 1), &resp);
     });
-    std::this_thread::sleep_for(std::chrono::milliseconds(400));  // the step is under way
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));  // the step is under way
     EXPECT_EQ(server.Stop(SIGTERM), 0) << server.log();
     client.join();
   }
