@@ -4,7 +4,9 @@
 // the CPU engine on all cores of the same machine. Regions are each wheel's contact
 // widened by 0.15 m (the 0.6 m square of gpu_soil_bench). Prints the time of a step
 // on each, their ratio, and the gap to the 1 ms target.
-//   gpu_step_bench [--steps N] [--cpu-steps N] [--cpu-only 1]
+//   gpu_step_bench [--steps N] [--cpu-steps N] [--cpu-only 1] [--trace 1]
+// --trace 1 (or VTIM_STEP_TRACE=1) also prints where each engine's step went, span by
+// span (vtim/cache/step_trace.h), ms a step.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -14,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "vtim/cache/step_trace.h"
 #include "vtim/cache/terrain_engine.h"
 #include "support/synthetic.h"
 #include "vtim/cache/memory_tile_source.h"
@@ -51,7 +54,17 @@ struct Timing {
   int loads = 0;
   int queried = 0;        // tire elements whose ground was queried, all wheels
   StepPhaseTimes phases;  // per timed step, ms
+  std::vector<StepTraceEntry> trace;  // per timed step, s in all
 };
+
+void PrintTrace(const char* engine, const Timing& t, int steps) {
+  if (t.trace.empty()) return;
+  std::printf("  %s spans, ms a step (calls a step):", engine);
+  for (const StepTraceEntry& e : t.trace) {
+    std::printf(" %s %.3f (%.3g);", e.name.c_str(), 1e3 * e.seconds / (steps - 1), double(e.count) / (steps - 1));
+  }
+  std::printf("\n");
+}
 
 // "surface 1.2, tire 3.4, ..." ms per step.
 std::string Phases(const StepPhaseTimes& p) {
@@ -66,7 +79,10 @@ bool Drive(Engine* e, uint32_t terrain, int steps, Timing* t) {
   double total = 0;
   StepPhaseTimes before;
   for (int s = 0; s < steps; ++s) {
-    if (s == 1) before = e->stats().phases;
+    if (s == 1) {
+      before = e->stats().phases;
+      ResetStepTrace();
+    }
     std::vector<WheelInput> w = v.Wheels(5.0);
     std::vector<WheelResult> out;
     ApplyResult soil;
@@ -93,6 +109,7 @@ bool Drive(Engine* e, uint32_t terrain, int steps, Timing* t) {
     v.x += 5.0 * 1e-3;
   }
   t->mean_ms = steps > 1 ? total / (steps - 1) : 0;
+  if (StepTraceOn()) t->trace = StepTraceSnapshot();
   const StepPhaseTimes after = e->stats().phases;
   const double k = steps > 1 ? 1e3 / (steps - 1) : 0;  // s in all -> ms a step
   t->phases = StepPhaseTimes{(after.surface - before.surface) * k, (after.tire - before.tire) * k,
@@ -111,6 +128,7 @@ int main(int argc, char** argv) {
     if (std::strcmp(argv[i], "--steps") == 0) steps = std::max(2, std::atoi(argv[i + 1]));
     if (std::strcmp(argv[i], "--cpu-steps") == 0) cpu_steps = std::max(2, std::atoi(argv[i + 1]));
     if (std::strcmp(argv[i], "--cpu-only") == 0) cpu_only = std::atoi(argv[i + 1]) != 0;
+    if (std::strcmp(argv[i], "--trace") == 0) SetStepTrace(std::atoi(argv[i + 1]) != 0);
   }
   std::string device;
   if (!cpu_only && !CudaBackendAvailable(&device)) {
@@ -136,6 +154,7 @@ int main(int argc, char** argv) {
                 "total Fz %.0f N, soil energy %.4g J\n",
                 c.loads, c.mean_ms, c.best_ms, cpu_steps - 1, std::thread::hardware_concurrency(), c.fz, c.energy);
     std::printf("  cpu phases, ms a step: %s; %d tire elements queried\n", Phases(c.phases).c_str(), c.queried);
+    PrintTrace("cpu", c, cpu_steps);
     return 0;
   }
   auto gpu = MakeEngine(Backend::kCuda, &gpu_source, o);
@@ -173,6 +192,9 @@ int main(int argc, char** argv) {
   std::printf("  cuda walking the cluster tree: %.2f ms per step (best %.2f), Fz %.0f N, soil energy %.4g J; phases: %s\n",
               w.mean_ms, w.best_ms, w.fz, w.energy, Phases(w.phases).c_str());
   std::printf("  cpu phases, ms a step: %s\n", Phases(c.phases).c_str());
+  PrintTrace("cuda", g, steps);
+  PrintTrace("cuda walking", w, steps);
+  PrintTrace("cpu", c, cpu_steps);
   const CacheStats st = (*gpu)->stats();
   std::printf("  cuda soil on the device: %u tiles, %.1f MB; %llu fetches, %llu evictions\n", st.device_soil_tiles,
               double(st.device_soil_bytes) / 1e6, (unsigned long long)st.device_soil_fetches,

@@ -8,9 +8,11 @@
 #include <thread>
 
 #include "cuda_support.h"
+#include "vtim/cache/step_trace.h"
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/contact_step.h"
 #include "vtim/mechanics/subsoil_stress.h"
+#include "vtim/mechanics/thread_pool.h"
 
 namespace vtim {
 namespace {
@@ -691,6 +693,7 @@ struct DeviceSoilState::Impl {
   };
   std::vector<std::unique_ptr<Work>> work;
   size_t pending = 0;  // regions stepped and not yet committed
+  std::unique_ptr<ThreadPool> pool;  // the regions' cluster trees, a region a task
   ~Impl() {
     work.clear();
     for (SoilNode* p : slot_ptr) cudaFree(p);
@@ -771,18 +774,20 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     VTIM_RETURN_IF_ERROR(m.work.back()->w.Init());
   }
   out->assign(regions.size(), RegionResult());
-  // The regions' cluster trees on the host, a thread each where there are several.
-  {
-    std::vector<std::thread> pool;
-    for (size_t r = 1; r < regions.size(); ++r) {
-      pool.emplace_back([&, r] { m.work[r]->h = BuildClusterHierarchy(loads[r], cluster_ratio); });
-    }
-    if (!regions.empty()) m.work[0]->h = BuildClusterHierarchy(loads[0], cluster_ratio);
-    for (std::thread& t : pool) t.join();
+  // The regions' cluster trees on the host, on a pool (a region a task).
+  StepTraceSpan trees_span("vertical.trees");
+  if (regions.size() > 1) {
+    if (!m.pool) m.pool = std::make_unique<ThreadPool>(int(std::min<unsigned>(16, std::thread::hardware_concurrency())));
+    m.pool->ParallelFor(regions.size(), [&](size_t r, int) { m.work[r]->h = BuildClusterHierarchy(loads[r], cluster_ratio); });
+  } else if (!regions.empty()) {
+    m.work[0]->h = BuildClusterHierarchy(loads[0], cluster_ratio);
   }
+  trees_span.End();
   // Every region's inputs in one copy, its kernels, and its results back, each on
   // its own stream; one wait for all of them at the end (also when a launch failed:
   // nothing may still run on the buffers when this returns).
+  const bool trace = StepTraceOn();  // the kernels' times too, by events on each stream
+  StepTraceSpan launch_span("vertical.launch");
   Status launched = [&]() -> Status {
     for (size_t r = 0; r < regions.size(); ++r) {
       const Region& g = regions[r];
@@ -830,6 +835,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       VTIM_RETURN_IF_ERROR(w.Get(7, &d_contacts, contacts));
       VTIM_RETURN_IF_ERROR(k.out.Reserve(k.at_columns + columns * sizeof(SoilColumn)));
       cudaStream_t stream = w.stream;
+      if (trace) cudaEventRecord(w.ev[0], stream);
       VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
       VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
       // ContactStep writes the contacts' forces and energy; the rest of each response
@@ -842,6 +848,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
                             static_cast<SoilNode* const*>(in(at_tiles))};
       const unsigned node_blocks = unsigned((nodes + kDepthThreads - 1) / kDepthThreads);
       GatherRegionNodes<<<node_blocks, kDepthThreads, 0, stream>>>(k.tiles, k.d_nodes);
+      if (trace) cudaEventRecord(w.ev[1], stream);
       const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
                             k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
                             static_cast<const SoilConstants*>(in(at_const))};
@@ -856,6 +863,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
                                           int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
                                           nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,
                                           &d_head->sums));
+      if (trace) cudaEventRecord(w.ev[2], stream);
       RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
       // Shear and bulldozing on the columns, with the sinkage the compaction left.
       SoilRegionView cv = v;
@@ -872,6 +880,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
         ApplyContactMoves<<<blocks, kContactThreads, 0, stream>>>(cv, d_moves, int(contacts), &d_head->bulldozed_volume);
       }
       VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
+      if (trace) cudaEventRecord(w.ev[3], stream);
       char* host = static_cast<char*>(k.out.p);
       VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
       VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
@@ -889,12 +898,30 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     }
     return Status::Ok();
   }();
+  launch_span.End();
+  StepTraceSpan wait_span("vertical.wait");
   Status failed = launched;
   for (size_t r = 0; r < regions.size(); ++r) {
     const cudaError_t e = cudaStreamSynchronize(m.work[r]->w.stream);
     if (e != cudaSuccess && failed.ok()) failed = CudaError(e, "synchronize");
   }
+  wait_span.End();
   VTIM_RETURN_IF_ERROR(failed);
+  if (trace) {
+    for (size_t r = 0; r < regions.size(); ++r) {
+      const cudaEvent_t* ev = m.work[r]->w.ev;
+      float in_ms = 0, stress_ms = 0, contacts_ms = 0, first_ms = 0;
+      cudaEventElapsedTime(&in_ms, ev[0], ev[1]);
+      cudaEventElapsedTime(&stress_ms, ev[1], ev[2]);
+      cudaEventElapsedTime(&contacts_ms, ev[2], ev[3]);
+      AddStepTrace("device.region_in_and_gather", 1e-3 * in_ms);
+      AddStepTrace("device.region_stress", 1e-3 * stress_ms);
+      AddStepTrace("device.region_contacts", 1e-3 * contacts_ms);
+      if (r > 0) cudaEventElapsedTime(&first_ms, m.work[0]->w.ev[0], ev[0]);
+      AddStepTrace("device.region_start_after_first", 1e-3 * first_ms);
+    }
+  }
+  StepTraceSpan results_span("vertical.results");
   for (size_t r = 0; r < regions.size(); ++r) {
     Impl::Work& k = *m.work[r];
     const char* host = static_cast<const char*>(k.out.p);

@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "cuda_support.h"
+#include "vtim/cache/step_trace.h"
 
 namespace vtim {
 namespace {
@@ -92,6 +93,7 @@ Status DeviceTires::Contacts(const std::vector<TireContactJob>& jobs, float dt,
     widest = std::max(widest, std::max(d.count, d.elements));
   }
   if (total == 0) return Status::Ok();
+  StepTraceSpan pack_span("tire.pack");
   // The candidates, their samples and their elements' state, flat.
   std::vector<int32_t> candidates;
   std::vector<TerrainSample> samples;
@@ -119,6 +121,8 @@ Status DeviceTires::Contacts(const std::vector<TireContactJob>& jobs, float dt,
   VTIM_RETURN_IF_ERROR(m.w.Get(1, &d_length, elements));
   VTIM_RETURN_IF_ERROR(m.w.Get(2, &d_out, total));
   cudaStream_t stream = m.w.stream;
+  pack_span.End();
+  StepTraceSpan device_span("tire.device");
   VTIM_CUDA_OK(cudaMemcpyAsync(d_in, m.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy the tires' inputs");
   const auto* d_wheels = reinterpret_cast<const DeviceWheel*>(d_in + at_wheels);
   const auto* d_candidates = reinterpret_cast<const int32_t*>(d_in + at_candidates);
@@ -132,6 +136,8 @@ Status DeviceTires::Contacts(const std::vector<TireContactJob>& jobs, float dt,
   VTIM_CUDA_OK(cudaMemcpyAsync(m.out.p, d_out, total * sizeof(ElementContact), cudaMemcpyDeviceToHost, stream),
                "copy the contacts");
   VTIM_CUDA_OK(cudaStreamSynchronize(stream), "synchronize");
+  device_span.End();
+  StepTraceSpan unpack_span("tire.unpack");
   const auto* back = static_cast<const ElementContact*>(m.out.p);
   for (size_t w = 0; w < jobs.size(); ++w) {
     (*out)[w].assign(back + wheels[w].first, back + wheels[w].first + wheels[w].count);

@@ -16,6 +16,10 @@
 namespace vtim {
 namespace {
 
+// Queries of this many points sample the soil on the query pool, in blocks.
+constexpr size_t kPooledSoilPoints = 4096;
+constexpr size_t kSoilPointBlock = 1024;
+
 // The column's change in height; its compaction sinkage from `sinkage` where given
 // (the entry's kept sinkage), else from the nodes.
 float ColumnChange(const std::vector<float>& h0, const SoilTile& tile, const float* sinkage, size_t column) {
@@ -100,61 +104,135 @@ StatusOr<SoilEntry*> TerrainEngine::SoilEntryFor(const TerrainInfo& terrain, con
   return &e;
 }
 
-Status TerrainEngine::SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change,
-                                     float* dx, float* dy) {
-  *change = *dx = *dy = 0;
+Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n,
+                                          float* change, float* slope_x, float* slope_y) {
+  if (n == 0) return Status::Ok();
   const double s = terrain.soil_grid_spacing;
   const int32_t C = terrain.soil_columns_per_tile, nx = SoilColumnsX(terrain), ny = SoilColumnsY(terrain);
-  // Bilinear between the four column centres around the point (edge columns held).
-  const double u = lx / s - 0.5, v = ly / s - 0.5;
-  const int32_t i0 = int32_t(std::floor(u)), j0 = int32_t(std::floor(v));
-  const float fu = float(u - i0), fv = float(v - j0);
-  float h[2][2];
-  const bool same = memo->has_last && memo->last_i0 == i0 && memo->last_j0 == j0;
-  for (int b = 0; b < 2 && same; ++b) {
-    for (int a = 0; a < 2; ++a) h[b][a] = memo->last_h[b][a];
+  // A point reads the columns (i0, j0) to (i0 + 1, j0 + 1), clamped to the grid.
+  auto corner = [&](size_t p, int32_t* i0, int32_t* j0, float* fu, float* fv) {
+    const double u = lx[p] / s - 0.5, v = ly[p] / s - 0.5;
+    *i0 = int32_t(std::floor(u));
+    *j0 = int32_t(std::floor(v));
+    *fu = float(u - *i0);
+    *fv = float(v - *j0);
+  };
+  auto clamp_i = [&](int32_t i) { return std::clamp(i, 0, nx - 1); };
+  auto clamp_j = [&](int32_t j) { return std::clamp(j, 0, ny - 1); };
+  // 1. The tiles the points read, in the box of tiles around them.
+  int32_t tx0 = INT32_MAX, tx1 = INT32_MIN, ty0 = INT32_MAX, ty1 = INT32_MIN;
+  for (size_t p = 0; p < n; ++p) {
+    int32_t i0, j0;
+    float fu, fv;
+    corner(p, &i0, &j0, &fu, &fv);
+    tx0 = std::min(tx0, clamp_i(i0) / C);
+    tx1 = std::max(tx1, clamp_i(i0 + 1) / C);
+    ty0 = std::min(ty0, clamp_j(j0) / C);
+    ty1 = std::max(ty1, clamp_j(j0 + 1) / C);
   }
-  for (int b = 0; b < 2 && !same; ++b) {
-    for (int a = 0; a < 2; ++a) {
-      const int32_t I = std::clamp(i0 + a, 0, nx - 1), J = std::clamp(j0 + b, 0, ny - 1);
-      const TileKey key{terrain.grid.terrain, I / C, J / C};
-      if (!memo->presence) {
-        Presence(terrain, key);  // sizes the map
-        memo->presence = &presence_[terrain.grid.terrain];
-        memo->tiles_x = (nx + C - 1) / C;
-        memo->tiles_y = (ny + C - 1) / C;
-      }
-      if ((*memo->presence)[size_t(key.ty) * size_t(memo->tiles_x) + size_t(key.tx)] == 1) {
-        h[b][a] = 0.0f;  // no load has been on this tile
-        continue;
-      }
-      const uint64_t packed = PackTileKey(key);
-      const size_t slot = size_t((I / C) & 3) * 2 + size_t((J / C) & 1);
-      SoilEntry* e = memo->entry[slot];
-      if (!e || memo->key[slot] != packed) {
-        StatusOr<SoilEntry*> found = SoilEntryFor(terrain, key, false);
-        if (!found.ok()) return found.status();
-        e = memo->entry[slot] = *found;
-        memo->key[slot] = packed;
-      }
-      if (memo->thickness.empty()) memo->thickness = Thickness(terrain);
-      // A query reads four columns a point; each would sum all its layers again.
-      if (e->exists) KeepSinkage(e, memo->thickness.data());
-      h[b][a] = e->exists ? ColumnChange(memo->thickness, e->tile, e->sinkage.data(), size_t(J % C) * C + size_t(I % C))
-                          : 0.0f;
+  const size_t box_x = size_t(tx1 - tx0 + 1), box = box_x * size_t(ty1 - ty0 + 1);
+  // A dense box where the points fill it; a sorted list of the tiles read where they
+  // are scattered over a large one.
+  const bool dense = box <= 2 * n + 256;
+  std::vector<SoilEntry*> dense_entries(dense ? box : 0, nullptr);
+  std::vector<uint8_t> read(dense ? box : 0, 0);
+  struct Read {
+    uint64_t packed;
+    int32_t tx, ty;
+    SoilEntry* entry;
+  };
+  std::vector<Read> sparse;
+  auto each_tile = [&](size_t p, auto&& f) {
+    int32_t i0, j0;
+    float fu, fv;
+    corner(p, &i0, &j0, &fu, &fv);
+    const int32_t a0 = clamp_i(i0) / C, a1 = clamp_i(i0 + 1) / C, b0 = clamp_j(j0) / C, b1 = clamp_j(j0 + 1) / C;
+    f(a0, b0);
+    if (a1 != a0) f(a1, b0);
+    if (b1 != b0) {
+      f(a0, b1);
+      if (a1 != a0) f(a1, b1);
     }
+  };
+  for (size_t p = 0; p < n; ++p) {
+    each_tile(p, [&](int32_t tx, int32_t ty) {
+      if (dense) {
+        read[size_t(ty - ty0) * box_x + size_t(tx - tx0)] = 1;
+      } else {
+        sparse.push_back(Read{PackTileKey(TileKey{terrain.grid.terrain, tx, ty}), tx, ty, nullptr});
+      }
+    });
   }
-  if (!same) {
-    for (int b = 0; b < 2; ++b) {
-      for (int a = 0; a < 2; ++a) memo->last_h[b][a] = h[b][a];
+  if (!dense) {
+    std::sort(sparse.begin(), sparse.end(), [](const Read& a, const Read& b) { return a.packed < b.packed; });
+    sparse.erase(std::unique(sparse.begin(), sparse.end(), [](const Read& a, const Read& b) { return a.packed == b.packed; }),
+                 sparse.end());
+  }
+  const std::vector<float> thickness = Thickness(terrain);
+  // Each tile read: its entry where it holds soil state (its kept sinkage current),
+  // else null (no load has been there).
+  auto resolve = [&](int32_t tx, int32_t ty, SoilEntry** out) -> Status {
+    const TileKey key{terrain.grid.terrain, tx, ty};
+    const uint8_t* presence = Presence(terrain, key);
+    if (presence && *presence == 1) return Status::Ok();
+    StatusOr<SoilEntry*> found = SoilEntryFor(terrain, key, false);
+    if (!found.ok()) return found.status();
+    if (!(*found)->exists) return Status::Ok();
+    KeepSinkage(*found, thickness.data());
+    *out = *found;
+    return Status::Ok();
+  };
+  if (dense) {
+    for (size_t b = 0; b < box; ++b) {
+      if (!read[b]) continue;
+      VTIM_RETURN_IF_ERROR(resolve(tx0 + int32_t(b % box_x), ty0 + int32_t(b / box_x), &dense_entries[b]));
     }
-    memo->has_last = true;
-    memo->last_i0 = i0;
-    memo->last_j0 = j0;
+  } else {
+    for (Read& r : sparse) VTIM_RETURN_IF_ERROR(resolve(r.tx, r.ty, &r.entry));
   }
-  *change = (1 - fv) * ((1 - fu) * h[0][0] + fu * h[0][1]) + fv * ((1 - fu) * h[1][0] + fu * h[1][1]);
-  *dx = float(((1 - fv) * (h[0][1] - h[0][0]) + fv * (h[1][1] - h[1][0])) / s);
-  *dy = float(((1 - fu) * (h[1][0] - h[0][0]) + fu * (h[1][1] - h[0][1])) / s);
+  auto entry_of = [&](int32_t tx, int32_t ty) -> const SoilEntry* {
+    if (dense) return dense_entries[size_t(ty - ty0) * box_x + size_t(tx - tx0)];
+    const uint64_t packed = PackTileKey(TileKey{terrain.grid.terrain, tx, ty});
+    auto it = std::lower_bound(sparse.begin(), sparse.end(), packed,
+                               [](const Read& r, uint64_t k) { return r.packed < k; });
+    return it->entry;
+  };
+  // 2. Every point from the tiles, which nothing changes while the lock is held.
+  auto sample = [&](size_t first, size_t last) {
+    bool has_last = false;
+    int32_t last_i0 = 0, last_j0 = 0;
+    float h[2][2] = {};
+    for (size_t p = first; p < last; ++p) {
+      int32_t i0, j0;
+      float fu, fv;
+      corner(p, &i0, &j0, &fu, &fv);
+      // A tire's candidates lie close together: most points fall between the same
+      // four columns as the one before.
+      if (!has_last || i0 != last_i0 || j0 != last_j0) {
+        for (int b = 0; b < 2; ++b) {
+          for (int a = 0; a < 2; ++a) {
+            const int32_t I = clamp_i(i0 + a), J = clamp_j(j0 + b);
+            const SoilEntry* e = entry_of(I / C, J / C);
+            h[b][a] = e ? ColumnChange(thickness, e->tile, e->sinkage.data(), size_t(J % C) * C + size_t(I % C)) : 0.0f;
+          }
+        }
+        has_last = true;
+        last_i0 = i0;
+        last_j0 = j0;
+      }
+      change[p] = (1 - fv) * ((1 - fu) * h[0][0] + fu * h[0][1]) + fv * ((1 - fu) * h[1][0] + fu * h[1][1]);
+      slope_x[p] += float(((1 - fv) * (h[0][1] - h[0][0]) + fv * (h[1][1] - h[1][0])) / s);
+      slope_y[p] += float(((1 - fu) * (h[1][0] - h[0][0]) + fu * (h[1][1] - h[0][1])) / s);
+    }
+  };
+  if (n < kPooledSoilPoints) {
+    sample(0, n);
+  } else {
+    const size_t blocks = (n + kSoilPointBlock - 1) / kSoilPointBlock;
+    query_pool_->ParallelFor(blocks, [&](size_t b, int) {
+      sample(b * kSoilPointBlock, std::min(n, (b + 1) * kSoilPointBlock));
+    });
+  }
   return Status::Ok();
 }
 

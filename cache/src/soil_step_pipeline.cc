@@ -12,6 +12,7 @@
 #include <unordered_map>
 
 #include "soil_grid.h"
+#include "vtim/cache/step_trace.h"
 #include "vtim/cache/terrain_engine.h"
 
 namespace vtim {
@@ -152,10 +153,21 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
     StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
     if (!model.ok()) return model.status();
     const double s = t.soil_grid_spacing;
+    StepTraceSpan tiles_span("gather.tiles");
+    for (size_t r = 0; r < R; ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, *plans[r], &regions[r]));
+    tiles_span.End();
+    StepTraceSpan columns_span("gather.columns");
+    if (R > 1) {
+      pool_->ParallelFor(R, [&](size_t r, int) { CopyRegionColumns(&regions[r]); });
+    } else if (R == 1) {
+      CopyRegionColumns(&regions[0]);
+    }
+    columns_span.End();
     for (size_t r = 0; r < R; ++r) {
       RegionBuffers& b = regions[r];
-      VTIM_RETURN_IF_ERROR(GatherRegion(t, *plans[r], &b));
+      StepTraceSpan nodes_span("gather.nodes");
       VTIM_RETURN_IF_ERROR(backend_->GatherNodes(in.attempt, &b));
+      nodes_span.End();
       const std::vector<SurfaceLoad>& loads = *pass[owner[r]].loads;
       step_.parts[r].clear();
       for (size_t i : plans[r]->loads) step_.parts[r].push_back(loads[i]);
@@ -178,7 +190,10 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   phases->vertical += since(t_vertical);
   const Clock::time_point t_finish = Clock::now();
   for (size_t r = 0; r < R; ++r) step_.views[r].column_sinkage = step_.steps[r].vertical.column_sinkage.data();
+  StepTraceSpan contacts_span("finish.contacts");
   VTIM_RETURN_IF_ERROR(backend_->StepContacts(in, &step_.steps));
+  contacts_span.End();
+  StepTraceSpan totals_span("finish.totals");
   for (SoilPassStep& k : pass) k.out->loads.assign(k.loads->size(), LoadResponse());
   for (size_t r = 0; r < R; ++r) {
     RegionStep& done = step_.steps[r];
@@ -196,6 +211,7 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
     sum.max_stress = std::max(sum.max_stress, totals.max_stress);
     sum.stress_pairs += totals.stress_pairs;
   }
+  totals_span.End();
   phases->finish += since(t_finish);
 
   // 3. Commit: the nodes, the columns and the kept sinkage into their tiles; then
@@ -203,14 +219,19 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   const Clock::time_point t_scatter = Clock::now();
   std::lock_guard<std::mutex> lock(soil_mu_);
   if (committing) *committing = true;  // from here a failure may have changed tiles
+  StepTraceSpan commit_span("scatter.commit");
   VTIM_RETURN_IF_ERROR(backend_->CommitNodes(regions));
+  commit_span.End();
+  StepTraceSpan columns_span("scatter.columns");
   for (size_t r = 0; r < R; ++r) ScatterRegion(regions[r], step_.steps[r]);
+  columns_span.End();
   for (SoilPassStep& k : pass) {
     k.out->step = ++soil_stats_.steps;
     if (k.tag && k.tag->sequence != 0) unwritten_tags_[k.tag->session] = {k.tag->session, k.tag->sequence, k.out->step};
   }
   ++soil_stats_.soil_passes;
   phases->scatter += since(t_scatter);
+  StepTraceSpan evict_span("scatter.evict");
   return EvictSoil();
 }
 
@@ -304,13 +325,16 @@ Status TerrainEngine::GatherRegion(const TerrainInfo& t, const StepPlan& p, Regi
       out->tiles.push_back(*e);
     }
   }
-  out->columns.resize(size_t(out->nx) * out->ny);
-  out->classes.resize(size_t(out->nx) * out->ny);
-  out->ForEach([&](size_t r, SoilTile& tile, size_t c) {
-    out->columns[r] = tile.column[c];
-    out->classes[r] = tile.soil_class[c];
-  });
   return Status::Ok();
+}
+
+void TerrainEngine::CopyRegionColumns(RegionBuffers* b) {
+  b->columns.resize(size_t(b->nx) * b->ny);
+  b->classes.resize(size_t(b->nx) * b->ny);
+  b->ForEach([&](size_t r, SoilTile& tile, size_t c) {
+    b->columns[r] = tile.column[c];
+    b->classes[r] = tile.soil_class[c];
+  });
 }
 
 void TerrainEngine::ScatterRegion(RegionBuffers& b, const RegionStep& step) {

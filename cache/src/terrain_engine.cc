@@ -1,14 +1,13 @@
 #include "vtim/cache/terrain_engine.h"
 
-#include "vtim/base/quote.h"
-
-#include "vtim/cache/cpu_backend.h"
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <sstream>
 
+#include "vtim/base/quote.h"
+#include "vtim/cache/cpu_backend.h"
+#include "vtim/cache/step_trace.h"
 #include "vtim/mechanics/surface.h"
 
 namespace vtim {
@@ -382,23 +381,22 @@ Status TerrainEngine::QueryLocal(const TerrainInfo& terrain, const double* lx, c
   points.slope_y = heights ? slope_y.data() : nullptr;
   points.rci = (fields & kQueryRci) ? result->rci.data() : nullptr;
   points.uscs = (fields & kQueryUscs) ? result->uscs.data() : nullptr;
+  StepTraceSpan evaluate_span("query.evaluate");
   VTIM_RETURN_IF_ERROR(EvaluateSurface(grid, points));
+  evaluate_span.End();
   if (fields & kQueryGroundFilled) VTIM_RETURN_IF_ERROR(GroundFilled(terrain, lx, ly, n, &result->ground_filled));
   if (!heights) return Status::Ok();
   // The soil state's change in height and its slopes, where loads have been.
   std::vector<float> change(n, 0.0f);
   const bool has_soil_grid = terrain.soil_grid_spacing > 0 && terrain.soil_columns_per_tile > 0 &&
                              !terrain.layer_thickness.empty();
+  StepTraceSpan soil_span("query.soil");
   if (with_soil && has_soil_grid) {
     std::lock_guard<std::mutex> lock(soil_mu_);
-    SoilMemo memo;
-    for (size_t i = 0; i < n; ++i) {
-      float dx = 0, dy = 0;
-      VTIM_RETURN_IF_ERROR(SampleHeightChange(terrain, lx[i], ly[i], &memo, &change[i], &dx, &dy));
-      slope_x[i] += dx;
-      slope_y[i] += dy;
-    }
+    VTIM_RETURN_IF_ERROR(SampleHeightChanges(terrain, lx, ly, n, change.data(), slope_x.data(), slope_y.data()));
   }
+  soil_span.End();
+  StepTraceSpan assemble_span("query.assemble");
   if (fields & kQueryHeight) {
     result->height.resize(n);
     for (size_t i = 0; i < n; ++i) result->height[i] = base[i] + double(change[i]);

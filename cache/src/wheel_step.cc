@@ -14,6 +14,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "vtim/cache/step_trace.h"
 #include "vtim/cache/terrain_engine.h"
 
 namespace vtim {
@@ -138,7 +139,9 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
     const Clock::time_point t_tire = Clock::now();
     jobs.clear();
     for (size_t m : members) jobs.insert(jobs.end(), step_.wheels[m].jobs.begin(), step_.wheels[m].jobs.end());
+    StepTraceSpan contacts_span("tire.contacts");
     const Status touched = jobs.empty() ? Status::Ok() : backend_->TireContacts(jobs, first.dt, &contacts);
+    contacts_span.End();
     size_t at = 0;
     for (size_t m : members) {
       WheelStage& stage = step_.wheels[m];
@@ -159,7 +162,10 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
       SoilPassStep soil;
       s.status = touched;
       if (s.status.ok()) {
+        StepTraceSpan forces("tire.forces");
         ForceStage(s, &stage);
+        forces.End();
+        StepTraceSpan plan("tire.plan");
         s.status = PlanSoil(*s.terrain, stage.loads, s.dt, &soil.plans, &phases);
       }
       if (!s.status.ok()) {
@@ -201,6 +207,7 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
     } else {
       for (size_t m : stepping) batch[m]->status = applied;
     }
+    StepTraceSpan finish("wheels.finish");
     for (size_t m : stepping) {
       WheelStep& s = *batch[m];
       if (s.status.ok()) {
@@ -240,11 +247,16 @@ Status TerrainEngine::SurfaceStage(WheelStep& step, WheelStage* stage, StepPhase
     cy[w] = std::clamp(wheels[w].state.center[1], 0.0, t.grid.height());
   }
   QueryResult centre;
+  StepTraceSpan centre_span("surface.centre");
   VTIM_RETURN_IF_ERROR(QueryLocal(t, cx.data(), cy.data(), W, kQueryHeight | kQueryUscs, true, &centre));
+  centre_span.End();
+  StepTraceSpan candidates_span("surface.candidates");
   ForEachWheel(pool_.get(), W, pooled, [&](size_t w) {
     const double highest = ActivityHeightBound(*wheels[w].tire, centre.height[w] - t.grid.z_reference);
     TireCandidates(*wheels[w].tire, wheels[w].state, highest, &k.candidates[w], &k.cand_x[w], &k.cand_y[w]);
   });
+  candidates_span.End();
+  StepTraceSpan points_span("surface.points");
   std::vector<double> qx, qy;
   std::vector<size_t> first(W);
   for (size_t w = 0; w < W; ++w) {
@@ -274,12 +286,16 @@ Status TerrainEngine::SurfaceStage(WheelStep& step, WheelStage* stage, StepPhase
                         int64_t(std::floor(y0 / s)) - m, int64_t(std::floor(y1 / s)) + m};
   }
   // 2. The deformed surface under every candidate of every wheel, in one query.
+  points_span.End();
   QueryResult under;
+  StepTraceSpan query_span("surface.query");
   if (!qx.empty()) {
     VTIM_RETURN_IF_ERROR(QueryLocal(t, qx.data(), qy.data(), qx.size(), kQueryHeight | kQueryNormal, true, &under));
   }
+  query_span.End();
   phases->surface += std::chrono::duration<double>(Clock::now() - t_surface).count();
   // 3. Each wheel's contact job for the backend.
+  StepTraceSpan jobs_span("wheels.jobs");
   const SoilModel* model = nullptr;
   {
     std::lock_guard<std::mutex> lock(soil_mu_);

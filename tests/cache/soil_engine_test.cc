@@ -89,6 +89,44 @@ TEST_F(SoilEngineTest, LoadsMakeARutThatQueriesSee) {
   EXPECT_EQ(source_.soil_tile_count(), 0u) << "nothing written before a checkpoint";
 }
 
+// A large query samples the soil on the query pool from tiles looked up once, a few
+// scattered points from a sorted list of them: both give every point what a query of
+// that point alone gives (the four columns around it, bilinear), to the bit.
+TEST_F(SoilEngineTest, ALargeOrScatteredQuerySeesTheSoilAsOnePointAtATime) {
+  auto engine = MakeCpu();
+  ApplyResult r;
+  for (int k = 0; k < 5; ++k) {
+    ASSERT_TRUE(engine->ApplyLoads(terrain_, Patch(10, 10), 0.05f, &r).ok());
+    ASSERT_TRUE(engine->ApplyLoads(terrain_, Patch(30.02f, 29.97f), 0.05f, &r).ok());
+  }
+  auto compare = [&](const std::vector<double>& x, const std::vector<double>& y, const char* what) {
+    const QueryResult all = At(engine.get(), x, y);
+    ASSERT_EQ(all.height_change.size(), x.size());
+    int rutted = 0;
+    for (size_t i = 0; i < x.size(); ++i) {
+      const QueryResult one = At(engine.get(), {x[i]}, {y[i]});
+      ASSERT_EQ(all.height_change[i], one.height_change[0]) << what << " point " << i;
+      ASSERT_EQ(all.normal_x[i], one.normal_x[0]) << what << " point " << i;
+      ASSERT_EQ(all.normal_y[i], one.normal_y[0]) << what << " point " << i;
+      rutted += all.height_change[i] < -1e-5f;
+    }
+    EXPECT_GT(rutted, 0) << what << ": some points lie in the ruts";
+  };
+  // 2 x 6,400 points over both ruts and between them (more than a pool block).
+  std::vector<double> x, y;
+  for (int c = 0; c < 2; ++c) {
+    for (int j = 0; j < 80; ++j) {
+      for (int i = 0; i < 80; ++i) {
+        x.push_back((c ? 29.6 : 9.6) + 0.01 * i);
+        y.push_back((c ? 29.6 : 9.6) + 0.01 * j);
+      }
+    }
+  }
+  compare(x, y, "large");
+  // Five points over most of the terrain's tiles: the sparse list.
+  compare({10.0, 0.3, 39.7, 30.02, 20.0}, {10.0, 39.7, 0.3, 29.97, 20.0}, "scattered");
+}
+
 // Found by server_request_fuzzer (tests/fuzz/regressions/server_request_fuzzer/
 // read_region_box_beyond_int): a box's far corner at 1e104 m went through int32_t
 // before it was clamped to the terrain (undefined; INT_MIN on x86, so the box read as

@@ -110,22 +110,12 @@ class TerrainEngine : public Engine {
                     bool with_soil, QueryResult* result);
   // --- soil state (soil_cache.cc); REQUIRES: soil_mu_ held ---
   StatusOr<SoilEntry*> SoilEntryFor(const TerrainInfo& terrain, const TileKey& key, bool create);
-  // Entries looked up during one locked pass (points come in runs on one tile).
-  struct SoilMemo {
-    uint64_t key[8];
-    SoilEntry* entry[8] = {};
-    std::vector<uint8_t>* presence = nullptr;  // the terrain's presence map, found once
-    int32_t tiles_x = 0, tiles_y = 0;
-    std::vector<float> thickness;  // the terrain's layers' initial thickness
-    // The four columns' changes of the last point (a tire's candidates lie close
-    // together: most points of a query fall between the same four columns as the one
-    // before). The soil lock is held for the memo's life, so they cannot change.
-    bool has_last = false;
-    int32_t last_i0 = 0, last_j0 = 0;
-    float last_h[2][2] = {};
-  };
-  Status SampleHeightChange(const TerrainInfo& terrain, double lx, double ly, SoilMemo* memo, float* change, float* dx,
-                            float* dy);
+  // The soil's change in height at n local points into change[i], its slopes added
+  // to slope_x[i] and slope_y[i]: bilinear between the four column centres around
+  // each point (edge columns held). The tiles the points read are looked up once,
+  // then large queries sample on the query pool (the lock held keeps the tiles still).
+  Status SampleHeightChanges(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, float* change,
+                             float* slope_x, float* slope_y);
   StatusOr<const SoilModel*> ModelFor(uint32_t terrain);
   // Writes the entries with the durable step; records a failure in write_error_ (and
   // clears it on success), saying so on stderr when the state changes.
@@ -141,7 +131,11 @@ class TerrainEngine : public Engine {
                                        const std::vector<size_t>& group, double margin);
   // --- the soil step (soil_step_pipeline.cc) ---
   // REQUIRES: soil_mu_ held.
+  // A region's tiles (created on the first load) and sizes; then its columns and
+  // classes copied out of them (CopyRegionColumns: no lock needed beyond the one
+  // that keeps the tiles still, so regions may copy in parallel).
   Status GatherRegion(const TerrainInfo& t, const StepPlan& plan, RegionBuffers* out);
+  static void CopyRegionColumns(RegionBuffers* b);
   // The region's columns and each column's kept sinkage into its tiles, marked dirty.
   // REQUIRES: soil_mu_ held.
   void ScatterRegion(RegionBuffers& buffers, const RegionStep& step);
