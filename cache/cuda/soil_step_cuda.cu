@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <thread>
 
@@ -19,6 +21,7 @@ namespace {
 
 constexpr int kThreads = kSoilPatch * kSoilPatch;  // per block: one patch of one layer
 constexpr int kDepthThreads = 256;
+constexpr int kNearCache = 16;  // near pairs a node keeps for its energy pass
 constexpr size_t kMaxFrontierBytes = 96 * 1024;  // dynamic shared memory of the walk
 
 struct DeviceRegion {
@@ -357,7 +360,8 @@ struct NodeSums {
 __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
                                     int total, float ratio, const float* layer_z, float dt, float* stress,
                                     float* compression, float* energy_out, double* share, int* error,
-                                    unsigned long long* pairs, NodeSums* sums) {
+                                    unsigned long long* pairs, NodeSums* sums, long long* block_cycles) {
+  const long long started = clock64();
   __shared__ int list[kList];
   __shared__ int count;
   __shared__ int warp_counts[kThreads / 32];
@@ -400,12 +404,19 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
       ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, consume);
     }
   };
+  // The first near pairs' stresses, for the energy pass (a near pair integrates the
+  // square over 48 rays: the top layer's nodes spend most of their time there). Both
+  // passes walk the same clusters in the same order, so the k-th near pair of the
+  // second is the k-th of the first.
+  float near_stress[kNearCache];
+  int near_count = 0;
   walk([&](const int* l, int n) {
     used_here += n;
     if (!live) return;
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
       const float p = LoadStress(L, v, vt, cx - L.x, cy - L.y, depth);
+      if (near_count < kNearCache && NearFieldPair(L.area, cx - L.x, cy - L.y, depth)) near_stress[near_count++] = p;
       sigma += p;
       positive += fmaxf(p, 0.0f);
     }
@@ -435,18 +446,31 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   }
   const int live_columns = __syncthreads_count(live);
   if (threadIdx.x == 0) atomicAdd(pairs, (unsigned long long)used_here * (unsigned long long)live_columns);
+  // Where profiled: each block's cycles and clusters (VTIM_STRESS_PROFILE).
+  const size_t block = size_t(blockIdx.y) * gridDim.x + blockIdx.x;
+  if (block_cycles && threadIdx.x == 0) {
+    block_cycles[3 * block] = clock64() - started;
+    block_cycles[3 * block + 1] = used_here;
+    block_cycles[3 * block + 2] = 0;
+  }
   // The energy's shares: a second pass over the clusters, only in blocks with energy.
   if (!__syncthreads_or(energy > 0.0f)) return;
   const float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
+  int near_seen = 0;
   walk([&](const int* l, int n) {
     for (int m = 0; m < n; ++m) {
       const SurfaceLoad& L = loads[l[m]];
       float part = 0;
-      if (scale > 0.0f) part = scale * fmaxf(LoadStress(L, v, vt, cx - L.x, cy - L.y, depth), 0.0f);
+      if (scale > 0.0f) {
+        const float dx = cx - L.x, dy = cy - L.y;
+        const bool cached = near_seen < near_count && NearFieldPair(L.area, dx, dy, depth);
+        part = scale * fmaxf(cached ? near_stress[near_seen++] : LoadStress(L, v, vt, dx, dy, depth), 0.0f);
+      }
       for (int offset = 16; offset > 0; offset >>= 1) part += __shfl_down_sync(0xffffffffu, part, offset);
       if ((threadIdx.x & 31) == 0 && part > 0.0f) atomicAdd(&share[l[m]], double(part));
     }
   });
+  if (block_cycles && threadIdx.x == 0) block_cycles[3 * block + 2] = clock64() - started - block_cycles[3 * block];
 }
 
 // Entries of the patches' cluster ranges (PatchClusterRanges: patches x clusters), or
@@ -487,7 +511,7 @@ int WalkCapacity(const SoilRegionView& r, const ClusterHierarchy& h, float ratio
 Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_depth, const SurfaceLoad* d_loads,
                       const ClusterTree& tree, int total, float ratio, const float* d_layer_z, float dt,
                       float* d_stress, float* d_compression, float* d_energy, double* d_share, int* d_error,
-                      unsigned long long* d_pairs, NodeSums* d_sums) {
+                      unsigned long long* d_pairs, NodeSums* d_sums, long long* d_block_cycles = nullptr) {
   const size_t nodes = size_t(dr.nx) * dr.ny * dr.layers;
   NodeDepths<<<unsigned((nodes + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_depth);
   const SoilRegionView grid_view = GridOf(dr);
@@ -504,7 +528,7 @@ Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_dept
   }
   StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
                                                            d_stress, d_compression, d_energy, d_share, d_error,
-                                                           d_pairs, d_sums);
+                                                           d_pairs, d_sums, d_block_cycles);
   VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
   return Status::Ok();
 }
@@ -690,7 +714,44 @@ struct DeviceSoilState::Impl {
     size_t columns = 0;
     size_t at_share = 0;  // where the clusters' energy lies in `out`, after the head and sinkage
     size_t at_contacts = 0, at_columns = 0;  // then the contacts' responses, then the columns
+    long long* d_cycles = nullptr;  // VTIM_STRESS_PROFILE: 3 per block (cycles, clusters, energy pass cycles)
+    size_t profiled_blocks = 0, profiled_patches = 0;
   };
+  // The stress kernel's blocks of every region, summed by layer (VTIM_STRESS_PROFILE).
+  static void PrintStressProfile(const std::vector<std::unique_ptr<Work>>& work, size_t regions) {
+    size_t layers = 0;
+    for (size_t r = 0; r < regions; ++r) {
+      if (work[r]->profiled_patches) layers = std::max(layers, work[r]->profiled_blocks / work[r]->profiled_patches);
+    }
+    std::vector<double> sum(layers), sum2(layers), clusters(layers);
+    std::vector<long long> peak(layers), peak2(layers);
+    std::vector<size_t> blocks(layers);
+    double all = 0;
+    for (size_t r = 0; r < regions; ++r) {
+      const Work& k = *work[r];
+      if (!k.profiled_blocks) continue;
+      std::vector<long long> c(3 * k.profiled_blocks);
+      if (cudaMemcpy(c.data(), k.d_cycles, c.size() * sizeof(long long), cudaMemcpyDeviceToHost) != cudaSuccess) return;
+      for (size_t b = 0; b < k.profiled_blocks; ++b) {
+        const size_t layer = b / k.profiled_patches;
+        sum[layer] += double(c[3 * b]);
+        sum2[layer] += double(c[3 * b + 2]);
+        clusters[layer] += double(c[3 * b + 1]);
+        peak[layer] = std::max(peak[layer], c[3 * b]);
+        peak2[layer] = std::max(peak2[layer], c[3 * b + 2]);
+        ++blocks[layer];
+        all += double(c[3 * b] + c[3 * b + 2]);
+      }
+    }
+    std::fprintf(stderr, "stress kernel, %zu regions: %.3g block-cycles in all\n", regions, all);
+    std::fprintf(stderr, "  layer blocks | mean cycles  max cycles | energy pass mean  max | mean clusters | share\n");
+    for (size_t l = 0; l < layers; ++l) {
+      if (!blocks[l]) continue;
+      const double n = double(blocks[l]);
+      std::fprintf(stderr, "  %5zu %6zu | %11.0f %11lld | %16.0f %5lld | %13.1f | %5.1f %%\n", l, blocks[l], sum[l] / n,
+                   peak[l], sum2[l] / n, peak2[l], clusters[l] / n, 100.0 * (sum[l] + sum2[l]) / all);
+    }
+  }
   std::vector<std::unique_ptr<Work>> work;
   size_t pending = 0;  // regions stepped and not yet committed
   std::unique_ptr<ThreadPool> pool;  // the regions' cluster trees, a region a task
@@ -774,130 +835,153 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     VTIM_RETURN_IF_ERROR(m.work.back()->w.Init());
   }
   out->assign(regions.size(), RegionResult());
-  // The regions' cluster trees on the host, on a pool (a region a task).
-  StepTraceSpan trees_span("vertical.trees");
+  const bool trace = StepTraceOn();  // the kernels' times too, by events on each stream
+  // VTIM_STRESS_PROFILE=N: every Nth step prints how the stress kernel's work fell
+  // on its blocks, by layer (cycles from clock64), to stderr.
+  static const int profile_every = [] {
+    const char* e = std::getenv("VTIM_STRESS_PROFILE");
+    return e ? std::max(0, std::atoi(e)) : 0;
+  }();
+  static int profile_calls = 0;
+  const bool profile = profile_every > 0 && ++profile_calls % profile_every == 0;
+  // Each region a task of the pool: its cluster tree (on the host), its inputs in
+  // one copy, its kernels and its results' copies, on its own stream, so that a
+  // region's kernels start as soon as its own tree and inputs are ready (the
+  // runtime's calls are thread-safe; the regions share nothing). One wait for all of
+  // them at the end (also when a launch failed: nothing may still run on the
+  // buffers when this returns).
+  auto launch = [&](size_t r) -> Status {
+    {
+      StepTraceSpan tree_span("vertical.region_tree");
+      m.work[r]->h = BuildClusterHierarchy(loads[r], cluster_ratio);
+    }
+    const Region& g = regions[r];
+    const SoilRegionView& v = g.view;
+    Impl::Work& k = *m.work[r];
+    Workspace& w = k.w;
+    const size_t nodes = v.node_count(), columns = v.column_count();
+    k.columns = columns;
+    const ClusterHierarchy& h = k.h;
+    const size_t contacts = loads[r].size();
+    auto align = [](size_t at) { return (at + 15) & ~size_t(15); };
+    k.at_share = align(sizeof(RegionHead) + columns * sizeof(float));
+    k.at_contacts = align(k.at_share + h.loads.size() * sizeof(double));
+    k.at_columns = align(k.at_contacts + contacts * sizeof(LoadResponse));
+    const std::vector<float> layer_z = LayerMidDepths(v);
+    std::vector<SoilNode*> tile_ptr(g.slots.size());
+    for (size_t t = 0; t < g.slots.size(); ++t) tile_ptr[t] = m.slot_ptr[size_t(g.slots[t])];
+    Packer pack;
+    const size_t at_loads = pack.Add(h.loads.data(), h.loads.size());
+    const size_t at_cells = pack.Add(h.cells.data(), h.cells.size());
+    const size_t at_first = pack.Add(h.child_first.data(), h.child_first.size());
+    const size_t at_count = pack.Add(h.child_count.data(), h.child_count.size());
+    const size_t at_z = pack.Add(layer_z.data(), layer_z.size());
+    const size_t at_thick = pack.Add(v.layer_thickness, size_t(v.layers));
+    const size_t at_class = pack.Add(v.soil_class, columns);
+    const size_t at_const = pack.Add(v.constants, size_t(kUscsCount));
+    const size_t at_tiles = pack.Add(tile_ptr.data(), tile_ptr.size());
+    const size_t at_contact_loads = pack.Add(loads[r].data(), contacts);
+    const size_t at_columns = pack.Add(v.columns, columns);  // stepped in place there
+    VTIM_RETURN_IF_ERROR(k.in.Reserve(pack.size()));
+    pack.CopyTo(static_cast<char*>(k.in.p));
+    char* d_in;
+    float *d_depth, *d_sinkage;
+    double* d_share;
+    RegionHead* d_head;
+    VTIM_RETURN_IF_ERROR(w.Get(0, &k.d_nodes, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(1, &d_in, pack.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(2, &d_depth, nodes));
+    VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
+    VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
+    VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
+    ContactMove* d_moves;
+    LoadResponse* d_contacts;
+    VTIM_RETURN_IF_ERROR(w.Get(6, &d_moves, contacts));
+    VTIM_RETURN_IF_ERROR(w.Get(7, &d_contacts, contacts));
+    VTIM_RETURN_IF_ERROR(k.out.Reserve(k.at_columns + columns * sizeof(SoilColumn)));
+    cudaStream_t stream = w.stream;
+    if (trace) cudaEventRecord(w.ev[0], stream);
+    VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
+    VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
+    // ContactStep writes the contacts' forces and energy; the rest of each response
+    // is zero (the host fills in the vertical energy, sinkage and power).
+    VTIM_CUDA_OK(cudaMemsetAsync(d_contacts, 0, std::max<size_t>(1, contacts) * sizeof(LoadResponse), stream),
+                 "memset");
+    VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
+    auto in = [&](size_t at) { return static_cast<void*>(d_in + at); };
+    k.tiles = RegionTiles{v.nx, v.ny, v.layers, g.I0, g.J0, g.C, g.tile_x0, g.tile_y0, g.tiles_x,
+                          static_cast<SoilNode* const*>(in(at_tiles))};
+    const unsigned node_blocks = unsigned((nodes + kDepthThreads - 1) / kDepthThreads);
+    GatherRegionNodes<<<node_blocks, kDepthThreads, 0, stream>>>(k.tiles, k.d_nodes);
+    if (trace) cudaEventRecord(w.ev[1], stream);
+    const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
+                          k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
+                          static_cast<const SoilConstants*>(in(at_const))};
+    const int cap = WalkCapacity(v, h, cluster_ratio, walk_cluster_tree);
+    int2* d_ranges;
+    int* d_range_count;
+    RangeBuffers(w, 8, v, h.loads.size(), cap, &d_ranges, &d_range_count);
+    const ClusterTree tree{static_cast<const ClusterCell*>(in(at_cells)), static_cast<const int*>(in(at_first)),
+                           static_cast<const int*>(in(at_count)), h.top_first, h.top_count, cap, d_ranges,
+                           d_range_count};
+    long long* d_cycles = nullptr;
+    k.profiled_blocks = 0;
+    if (profile) {
+      k.profiled_blocks = size_t(SoilPatchesX(v)) * size_t(SoilPatchesY(v)) * size_t(v.layers);
+      k.profiled_patches = size_t(SoilPatchesX(v)) * size_t(SoilPatchesY(v));
+      VTIM_RETURN_IF_ERROR(w.Get(20, &d_cycles, 3 * k.profiled_blocks));
+      k.d_cycles = d_cycles;
+    }
+    VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, static_cast<const SurfaceLoad*>(in(at_loads)), tree,
+                                        int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
+                                        nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,
+                                        &d_head->sums, d_cycles));
+    if (trace) cudaEventRecord(w.ev[2], stream);
+    RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
+    // Shear and bulldozing on the columns, with the sinkage the compaction left.
+    SoilRegionView cv = v;
+    cv.layer_thickness = dr.layer_thickness;
+    cv.nodes = k.d_nodes;  // the top layers' densities, for the mass of bulldozed soil
+    cv.columns = static_cast<SoilColumn*>(in(at_columns));
+    cv.soil_class = dr.soil_class;
+    cv.constants = dr.constants;
+    cv.column_sinkage = d_sinkage;
+    const SurfaceLoad* d_contact_loads = static_cast<const SurfaceLoad*>(in(at_contact_loads));
+    if (contacts > 0) {
+      const unsigned blocks = unsigned((contacts + kContactThreads - 1) / kContactThreads);
+      ContactKernel<<<blocks, kContactThreads, 0, stream>>>(cv, d_contact_loads, int(contacts), d_moves, d_contacts);
+      ApplyContactMoves<<<blocks, kContactThreads, 0, stream>>>(cv, d_moves, int(contacts), &d_head->bulldozed_volume);
+    }
+    VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
+    if (trace) cudaEventRecord(w.ev[3], stream);
+    char* host = static_cast<char*>(k.out.p);
+    VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
+    VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
+                                 stream), "copy sinkage");
+    if (!h.loads.empty()) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
+                                   stream), "copy shares");
+    }
+    if (contacts > 0) {
+      VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_contacts, d_contacts, contacts * sizeof(LoadResponse),
+                                   cudaMemcpyDeviceToHost, stream), "copy contacts");
+    }
+    VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_columns, in(at_columns), columns * sizeof(SoilColumn),
+                                 cudaMemcpyDeviceToHost, stream), "copy columns");
+    return Status::Ok();
+  };
+  StepTraceSpan launch_span("vertical.launch");
+  std::vector<Status> launches(regions.size());
   if (regions.size() > 1) {
     if (!m.pool) m.pool = std::make_unique<ThreadPool>(int(std::min<unsigned>(16, std::thread::hardware_concurrency())));
-    m.pool->ParallelFor(regions.size(), [&](size_t r, int) { m.work[r]->h = BuildClusterHierarchy(loads[r], cluster_ratio); });
+    m.pool->ParallelFor(regions.size(), [&](size_t r, int) { launches[r] = launch(r); });
   } else if (!regions.empty()) {
-    m.work[0]->h = BuildClusterHierarchy(loads[0], cluster_ratio);
+    launches[0] = launch(0);
   }
-  trees_span.End();
-  // Every region's inputs in one copy, its kernels, and its results back, each on
-  // its own stream; one wait for all of them at the end (also when a launch failed:
-  // nothing may still run on the buffers when this returns).
-  const bool trace = StepTraceOn();  // the kernels' times too, by events on each stream
-  StepTraceSpan launch_span("vertical.launch");
-  Status launched = [&]() -> Status {
-    for (size_t r = 0; r < regions.size(); ++r) {
-      const Region& g = regions[r];
-      const SoilRegionView& v = g.view;
-      Impl::Work& k = *m.work[r];
-      Workspace& w = k.w;
-      const size_t nodes = v.node_count(), columns = v.column_count();
-      k.columns = columns;
-      const ClusterHierarchy& h = k.h;
-      const size_t contacts = loads[r].size();
-      auto align = [](size_t at) { return (at + 15) & ~size_t(15); };
-      k.at_share = align(sizeof(RegionHead) + columns * sizeof(float));
-      k.at_contacts = align(k.at_share + h.loads.size() * sizeof(double));
-      k.at_columns = align(k.at_contacts + contacts * sizeof(LoadResponse));
-      const std::vector<float> layer_z = LayerMidDepths(v);
-      std::vector<SoilNode*> tile_ptr(g.slots.size());
-      for (size_t t = 0; t < g.slots.size(); ++t) tile_ptr[t] = m.slot_ptr[size_t(g.slots[t])];
-      Packer pack;
-      const size_t at_loads = pack.Add(h.loads.data(), h.loads.size());
-      const size_t at_cells = pack.Add(h.cells.data(), h.cells.size());
-      const size_t at_first = pack.Add(h.child_first.data(), h.child_first.size());
-      const size_t at_count = pack.Add(h.child_count.data(), h.child_count.size());
-      const size_t at_z = pack.Add(layer_z.data(), layer_z.size());
-      const size_t at_thick = pack.Add(v.layer_thickness, size_t(v.layers));
-      const size_t at_class = pack.Add(v.soil_class, columns);
-      const size_t at_const = pack.Add(v.constants, size_t(kUscsCount));
-      const size_t at_tiles = pack.Add(tile_ptr.data(), tile_ptr.size());
-      const size_t at_contact_loads = pack.Add(loads[r].data(), contacts);
-      const size_t at_columns = pack.Add(v.columns, columns);  // stepped in place there
-      VTIM_RETURN_IF_ERROR(k.in.Reserve(pack.size()));
-      pack.CopyTo(static_cast<char*>(k.in.p));
-      char* d_in;
-      float *d_depth, *d_sinkage;
-      double* d_share;
-      RegionHead* d_head;
-      VTIM_RETURN_IF_ERROR(w.Get(0, &k.d_nodes, nodes));
-      VTIM_RETURN_IF_ERROR(w.Get(1, &d_in, pack.size()));
-      VTIM_RETURN_IF_ERROR(w.Get(2, &d_depth, nodes));
-      VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
-      VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
-      VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
-      ContactMove* d_moves;
-      LoadResponse* d_contacts;
-      VTIM_RETURN_IF_ERROR(w.Get(6, &d_moves, contacts));
-      VTIM_RETURN_IF_ERROR(w.Get(7, &d_contacts, contacts));
-      VTIM_RETURN_IF_ERROR(k.out.Reserve(k.at_columns + columns * sizeof(SoilColumn)));
-      cudaStream_t stream = w.stream;
-      if (trace) cudaEventRecord(w.ev[0], stream);
-      VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
-      VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
-      // ContactStep writes the contacts' forces and energy; the rest of each response
-      // is zero (the host fills in the vertical energy, sinkage and power).
-      VTIM_CUDA_OK(cudaMemsetAsync(d_contacts, 0, std::max<size_t>(1, contacts) * sizeof(LoadResponse), stream),
-                   "memset");
-      VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
-      auto in = [&](size_t at) { return static_cast<void*>(d_in + at); };
-      k.tiles = RegionTiles{v.nx, v.ny, v.layers, g.I0, g.J0, g.C, g.tile_x0, g.tile_y0, g.tiles_x,
-                            static_cast<SoilNode* const*>(in(at_tiles))};
-      const unsigned node_blocks = unsigned((nodes + kDepthThreads - 1) / kDepthThreads);
-      GatherRegionNodes<<<node_blocks, kDepthThreads, 0, stream>>>(k.tiles, k.d_nodes);
-      if (trace) cudaEventRecord(w.ev[1], stream);
-      const DeviceRegion dr{v.nx, v.ny, v.layers, v.spacing, v.origin_x, v.origin_y, static_cast<const float*>(in(at_thick)),
-                            k.d_nodes, static_cast<const uint8_t*>(in(at_class)),
-                            static_cast<const SoilConstants*>(in(at_const))};
-      const int cap = WalkCapacity(v, h, cluster_ratio, walk_cluster_tree);
-      int2* d_ranges;
-      int* d_range_count;
-      RangeBuffers(w, 8, v, h.loads.size(), cap, &d_ranges, &d_range_count);
-      const ClusterTree tree{static_cast<const ClusterCell*>(in(at_cells)), static_cast<const int*>(in(at_first)),
-                             static_cast<const int*>(in(at_count)), h.top_first, h.top_count, cap, d_ranges,
-                             d_range_count};
-      VTIM_RETURN_IF_ERROR(LaunchVertical(stream, dr, d_depth, static_cast<const SurfaceLoad*>(in(at_loads)), tree,
-                                          int(h.loads.size()), cluster_ratio, static_cast<const float*>(in(at_z)), dt,
-                                          nullptr, nullptr, nullptr, d_share, &d_head->error, &d_head->pairs,
-                                          &d_head->sums));
-      if (trace) cudaEventRecord(w.ev[2], stream);
-      RegionSinkage<<<unsigned((columns + kDepthThreads - 1) / kDepthThreads), kDepthThreads, 0, stream>>>(dr, d_sinkage);
-      // Shear and bulldozing on the columns, with the sinkage the compaction left.
-      SoilRegionView cv = v;
-      cv.layer_thickness = dr.layer_thickness;
-      cv.nodes = k.d_nodes;  // the top layers' densities, for the mass of bulldozed soil
-      cv.columns = static_cast<SoilColumn*>(in(at_columns));
-      cv.soil_class = dr.soil_class;
-      cv.constants = dr.constants;
-      cv.column_sinkage = d_sinkage;
-      const SurfaceLoad* d_contact_loads = static_cast<const SurfaceLoad*>(in(at_contact_loads));
-      if (contacts > 0) {
-        const unsigned blocks = unsigned((contacts + kContactThreads - 1) / kContactThreads);
-        ContactKernel<<<blocks, kContactThreads, 0, stream>>>(cv, d_contact_loads, int(contacts), d_moves, d_contacts);
-        ApplyContactMoves<<<blocks, kContactThreads, 0, stream>>>(cv, d_moves, int(contacts), &d_head->bulldozed_volume);
-      }
-      VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
-      if (trace) cudaEventRecord(w.ev[3], stream);
-      char* host = static_cast<char*>(k.out.p);
-      VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
-      VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
-                                   stream), "copy sinkage");
-      if (!h.loads.empty()) {
-        VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
-                                     stream), "copy shares");
-      }
-      if (contacts > 0) {
-        VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_contacts, d_contacts, contacts * sizeof(LoadResponse),
-                                     cudaMemcpyDeviceToHost, stream), "copy contacts");
-      }
-      VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_columns, in(at_columns), columns * sizeof(SoilColumn),
-                                   cudaMemcpyDeviceToHost, stream), "copy columns");
-    }
-    return Status::Ok();
-  }();
+  Status launched;
+  for (const Status& st : launches) {
+    if (!st.ok() && launched.ok()) launched = st;
+  }
   launch_span.End();
   StepTraceSpan wait_span("vertical.wait");
   Status failed = launched;
@@ -921,13 +1005,19 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       AddStepTrace("device.region_start_after_first", 1e-3 * first_ms);
     }
   }
+  if (profile) Impl::PrintStressProfile(m.work, regions.size());
   StepTraceSpan results_span("vertical.results");
   for (size_t r = 0; r < regions.size(); ++r) {
+    RegionHead head;
+    std::memcpy(&head, m.work[r]->out.p, sizeof head);
+    if (head.error != 0) return Status::Internal("the cluster walk's frontier passed its bound (FrontierBound)");
+  }
+  // Each region's results from its own staging, a region a task.
+  auto results = [&](size_t r) {
     Impl::Work& k = *m.work[r];
     const char* host = static_cast<const char*>(k.out.p);
     RegionHead head;
     std::memcpy(&head, host, sizeof head);
-    if (head.error != 0) return Status::Internal("the cluster walk's frontier passed its bound (FrontierBound)");
     RegionResult& res = (*out)[r];
     res.sinkage.resize(k.columns);
     std::memcpy(res.sinkage.data(), host + sizeof(RegionHead), k.columns * sizeof(float));
@@ -945,12 +1035,13 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
       std::memcpy(res.contacts.data(), host + k.at_contacts, res.contacts.size() * sizeof(LoadResponse));
     }
     res.bulldozed_volume = head.bulldozed_volume;
-  }
-  // Every region succeeded: the stepped columns into the host's region buffers.
-  for (size_t r = 0; r < regions.size(); ++r) {
-    const Impl::Work& k = *m.work[r];
-    std::memcpy(regions[r].view.columns, static_cast<const char*>(k.out.p) + k.at_columns,
-                k.columns * sizeof(SoilColumn));
+    // The stepped columns into the host's region buffer (every region succeeded).
+    std::memcpy(regions[r].view.columns, host + k.at_columns, k.columns * sizeof(SoilColumn));
+  };
+  if (regions.size() > 1) {
+    m.pool->ParallelFor(regions.size(), [&](size_t r, int) { results(r); });
+  } else if (!regions.empty()) {
+    results(0);
   }
   m.pending = regions.size();
   return Status::Ok();

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "soil_grid.h"
+#include "vtim/cache/step_trace.h"
 #include "vtim/cache/terrain_engine.h"
 #include "vtim/mechanics/compaction.h"
 
@@ -109,26 +110,45 @@ Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const doub
   if (n == 0) return Status::Ok();
   const double s = terrain.soil_grid_spacing;
   const int32_t C = terrain.soil_columns_per_tile, nx = SoilColumnsX(terrain), ny = SoilColumnsY(terrain);
-  // A point reads the columns (i0, j0) to (i0 + 1, j0 + 1), clamped to the grid.
-  auto corner = [&](size_t p, int32_t* i0, int32_t* j0, float* fu, float* fv) {
-    const double u = lx[p] / s - 0.5, v = ly[p] / s - 0.5;
-    *i0 = int32_t(std::floor(u));
-    *j0 = int32_t(std::floor(v));
-    *fu = float(u - *i0);
-    *fv = float(v - *j0);
+  const bool pooled = n >= kPooledSoilPoints;
+  auto in_blocks = [&](auto&& f) {  // f(first, last) over [0, n)
+    if (!pooled) return f(size_t(0), n);
+    query_pool_->ParallelFor((n + kSoilPointBlock - 1) / kSoilPointBlock, [&](size_t b, int) {
+      f(b * kSoilPointBlock, std::min(n, (b + 1) * kSoilPointBlock));
+    });
   };
   auto clamp_i = [&](int32_t i) { return std::clamp(i, 0, nx - 1); };
   auto clamp_j = [&](int32_t j) { return std::clamp(j, 0, ny - 1); };
+  // A point reads the columns (i0, j0) to (i0 + 1, j0 + 1), clamped to the grid, at
+  // fractions fu, fv between them; they lie in the tiles (ta, tb) to (ta + 1, tb + 1)
+  // where bit 0 (1) of `across` says that the second column (row) is the next tile's.
+  StepTraceSpan corners_span("soil.corners");
+  std::vector<int32_t> ci(n), cj(n), ta(n), tb(n);
+  std::vector<float> cu(n), cv(n);
+  std::vector<uint8_t> across(n);
+  in_blocks([&](size_t first, size_t last) {
+    for (size_t p = first; p < last; ++p) {
+      const double u = lx[p] / s - 0.5, v = ly[p] / s - 0.5;
+      const int32_t i0 = int32_t(std::floor(u)), j0 = int32_t(std::floor(v));
+      ci[p] = i0;
+      cj[p] = j0;
+      cu[p] = float(u - i0);
+      cv[p] = float(v - j0);
+      const int32_t a0 = clamp_i(i0) / C, a1 = clamp_i(i0 + 1) / C, b0 = clamp_j(j0) / C, b1 = clamp_j(j0 + 1) / C;
+      ta[p] = a0;
+      tb[p] = b0;
+      across[p] = uint8_t((a1 != a0 ? 1 : 0) | (b1 != b0 ? 2 : 0));
+    }
+  });
+  corners_span.End();
   // 1. The tiles the points read, in the box of tiles around them.
+  StepTraceSpan tiles_span("soil.tiles");
   int32_t tx0 = INT32_MAX, tx1 = INT32_MIN, ty0 = INT32_MAX, ty1 = INT32_MIN;
   for (size_t p = 0; p < n; ++p) {
-    int32_t i0, j0;
-    float fu, fv;
-    corner(p, &i0, &j0, &fu, &fv);
-    tx0 = std::min(tx0, clamp_i(i0) / C);
-    tx1 = std::max(tx1, clamp_i(i0 + 1) / C);
-    ty0 = std::min(ty0, clamp_j(j0) / C);
-    ty1 = std::max(ty1, clamp_j(j0 + 1) / C);
+    tx0 = std::min(tx0, ta[p]);
+    tx1 = std::max(tx1, ta[p] + (across[p] & 1));
+    ty0 = std::min(ty0, tb[p]);
+    ty1 = std::max(ty1, tb[p] + (across[p] >> 1));
   }
   const size_t box_x = size_t(tx1 - tx0 + 1), box = box_x * size_t(ty1 - ty0 + 1);
   // A dense box where the points fill it; a sorted list of the tiles read where they
@@ -142,11 +162,11 @@ Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const doub
     SoilEntry* entry;
   };
   std::vector<Read> sparse;
+  int32_t last_tiles[3] = {-1, -1, -1};  // the tiles of the point before
   auto each_tile = [&](size_t p, auto&& f) {
-    int32_t i0, j0;
-    float fu, fv;
-    corner(p, &i0, &j0, &fu, &fv);
-    const int32_t a0 = clamp_i(i0) / C, a1 = clamp_i(i0 + 1) / C, b0 = clamp_j(j0) / C, b1 = clamp_j(j0 + 1) / C;
+    const int32_t a0 = ta[p], b0 = tb[p], a1 = a0 + (across[p] & 1), b1 = b0 + (across[p] >> 1);
+    if (a0 == last_tiles[0] && b0 == last_tiles[1] && across[p] == last_tiles[2]) return;
+    last_tiles[0] = a0, last_tiles[1] = b0, last_tiles[2] = across[p];
     f(a0, b0);
     if (a1 != a0) f(a1, b0);
     if (b1 != b0) {
@@ -168,6 +188,8 @@ Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const doub
     sparse.erase(std::unique(sparse.begin(), sparse.end(), [](const Read& a, const Read& b) { return a.packed == b.packed; }),
                  sparse.end());
   }
+  tiles_span.End();
+  StepTraceSpan resolve_span("soil.resolve");
   const std::vector<float> thickness = Thickness(terrain);
   // Each tile read: its entry where it holds soil state (its kept sinkage current),
   // else null (no load has been there).
@@ -197,15 +219,16 @@ Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const doub
                                [](const Read& r, uint64_t k) { return r.packed < k; });
     return it->entry;
   };
+  resolve_span.End();
   // 2. Every point from the tiles, which nothing changes while the lock is held.
+  StepTraceSpan sample_span("soil.sample");
   auto sample = [&](size_t first, size_t last) {
     bool has_last = false;
     int32_t last_i0 = 0, last_j0 = 0;
     float h[2][2] = {};
     for (size_t p = first; p < last; ++p) {
-      int32_t i0, j0;
-      float fu, fv;
-      corner(p, &i0, &j0, &fu, &fv);
+      const int32_t i0 = ci[p], j0 = cj[p];
+      const float fu = cu[p], fv = cv[p];
       // A tire's candidates lie close together: most points fall between the same
       // four columns as the one before.
       if (!has_last || i0 != last_i0 || j0 != last_j0) {
@@ -225,14 +248,7 @@ Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const doub
       slope_y[p] += float(((1 - fu) * (h[1][0] - h[0][0]) + fu * (h[1][1] - h[0][1])) / s);
     }
   };
-  if (n < kPooledSoilPoints) {
-    sample(0, n);
-  } else {
-    const size_t blocks = (n + kSoilPointBlock - 1) / kSoilPointBlock;
-    query_pool_->ParallelFor(blocks, [&](size_t b, int) {
-      sample(b * kSoilPointBlock, std::min(n, (b + 1) * kSoilPointBlock));
-    });
-  }
+  in_blocks(sample);
   return Status::Ok();
 }
 

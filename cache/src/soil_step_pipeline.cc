@@ -6,8 +6,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <functional>
-#include <map>
 #include <sstream>
 #include <unordered_map>
 
@@ -223,7 +221,16 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   VTIM_RETURN_IF_ERROR(backend_->CommitNodes(regions));
   commit_span.End();
   StepTraceSpan columns_span("scatter.columns");
-  for (size_t r = 0; r < R; ++r) ScatterRegion(regions[r], step_.steps[r]);
+  // Regions share no column (PlanSoil), so they write theirs in parallel; a tile two
+  // regions share is marked dirty after.
+  if (R > 1) {
+    pool_->ParallelFor(R, [&](size_t r, int) { ScatterRegion(regions[r], step_.steps[r]); });
+  } else if (R == 1) {
+    ScatterRegion(regions[0], step_.steps[0]);
+  }
+  for (RegionBuffers& b : regions) {
+    for (SoilEntry* e : b.tiles) e->dirty = true;
+  }
   columns_span.End();
   for (SoilPassStep& k : pass) {
     k.out->step = ++soil_stats_.steps;
@@ -239,44 +246,79 @@ std::vector<std::vector<size_t>> TerrainEngine::GroupLoads(const std::vector<Sur
   // Union-find over cells of side `margin`: each cell's loads form one box; two cells
   // join when their boxes, each widened by the margin, would overlap (their regions
   // must not share a column in one step). Such cells are at most two cells apart.
-  std::vector<size_t> parent(loads.size());
-  for (size_t i = 0; i < parent.size(); ++i) parent[i] = i;
-  std::function<size_t(size_t)> find = [&](size_t i) { return parent[i] == i ? i : parent[i] = find(parent[i]); };
+  // A step's loads come wheel by wheel, so most fall in the cell of the load before;
+  // the cells are few (a wheel covers a few), the loads many: nothing is allocated
+  // per load.
+  const size_t n = loads.size();
+  std::vector<uint32_t> parent(n);
+  for (size_t i = 0; i < n; ++i) parent[i] = uint32_t(i);
+  auto find = [&](uint32_t i) {
+    while (parent[i] != i) {
+      parent[i] = parent[parent[i]];
+      i = parent[i];
+    }
+    return i;
+  };
+  auto unite = [&](uint32_t a, uint32_t b) {
+    a = find(a);
+    b = find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  };
   struct Cell {
-    size_t load;  // one load of the cell
+    int64_t cx, cy;
+    uint32_t load;  // the cell's first load
     float x0, y0, x1, y1;
   };
-  std::unordered_map<uint64_t, Cell> cells;
+  std::vector<Cell> cells;
+  std::unordered_map<uint64_t, uint32_t> cell_of;  // by key: index in cells
   auto key = [](int64_t cx, int64_t cy) { return (uint64_t(cx + (1 << 30)) << 32) | uint64_t(cy + (1 << 30)); };
-  for (size_t i = 0; i < loads.size(); ++i) {
+  uint32_t last = UINT32_MAX;  // the cell of the load before
+  for (size_t i = 0; i < n; ++i) {
     const float x = loads[i].x, y = loads[i].y;
-    const uint64_t k = key(int64_t(std::floor(x / margin)), int64_t(std::floor(y / margin)));
-    auto [it, fresh] = cells.emplace(k, Cell{i, x, y, x, y});
-    if (fresh) continue;
-    Cell& c = it->second;
-    parent[find(i)] = find(c.load);
-    c.x0 = std::min(c.x0, x);
-    c.x1 = std::max(c.x1, x);
-    c.y0 = std::min(c.y0, y);
-    c.y1 = std::max(c.y1, y);
+    const int64_t cx = int64_t(std::floor(x / margin)), cy = int64_t(std::floor(y / margin));
+    uint32_t c = last;
+    if (c == UINT32_MAX || cells[c].cx != cx || cells[c].cy != cy) {
+      auto it = cell_of.find(key(cx, cy));
+      if (it == cell_of.end()) {
+        c = uint32_t(cells.size());
+        cell_of.emplace(key(cx, cy), c);
+        cells.push_back(Cell{cx, cy, uint32_t(i), x, y, x, y});
+        last = c;
+        continue;
+      }
+      c = it->second;
+    }
+    last = c;
+    Cell& cell = cells[c];
+    unite(uint32_t(i), cell.load);
+    cell.x0 = std::min(cell.x0, x);
+    cell.x1 = std::max(cell.x1, x);
+    cell.y0 = std::min(cell.y0, y);
+    cell.y1 = std::max(cell.y1, y);
   }
-  for (const auto& [k, a] : cells) {
-    const int64_t cx = int64_t(k >> 32) - (1 << 30), cy = int64_t(k & 0xffffffffu) - (1 << 30);
+  for (const Cell& a : cells) {
     for (int64_t dy = -2; dy <= 2; ++dy) {
       for (int64_t dx = -2; dx <= 2; ++dx) {
-        auto it = cells.find(key(cx + dx, cy + dy));
-        if (it == cells.end()) continue;
-        const Cell& b = it->second;
+        auto it = cell_of.find(key(a.cx + dx, a.cy + dy));
+        if (it == cell_of.end()) continue;
+        const Cell& b = cells[it->second];
         const double gap = std::max({0.0, double(std::max(a.x0, b.x0) - std::min(a.x1, b.x1)),
                                      double(std::max(a.y0, b.y0) - std::min(a.y1, b.y1))});
-        if (gap < 2 * margin) parent[find(a.load)] = find(b.load);
+        if (gap < 2 * margin) unite(a.load, b.load);
       }
     }
   }
-  std::map<size_t, std::vector<size_t>> by_root;
-  for (size_t i = 0; i < loads.size(); ++i) by_root[find(i)].push_back(i);
+  // The groups in the order of their first loads, each in the loads' order.
+  std::vector<uint32_t> group_of(n, UINT32_MAX);
   std::vector<std::vector<size_t>> groups;
-  for (auto& [root, g] : by_root) groups.push_back(std::move(g));
+  for (size_t i = 0; i < n; ++i) {
+    const uint32_t r = find(uint32_t(i));
+    if (group_of[r] == UINT32_MAX) {
+      group_of[r] = uint32_t(groups.size());
+      groups.emplace_back();
+    }
+    groups[group_of[r]].push_back(i);
+  }
   return groups;
 }
 
@@ -345,7 +387,6 @@ void TerrainEngine::ScatterRegion(RegionBuffers& b, const RegionStep& step) {
     // always there where the nodes are the backend's).
     if (e->sinkage.size() == e->tile.column.size()) e->sinkage[c] = sinkage[r];
   });
-  for (SoilEntry* e : b.tiles) e->dirty = true;
 }
 
 }  // namespace vtim

@@ -156,6 +156,19 @@ TEST(LoadStress, SingleAreaLoadMatchesItsIntegralAcrossTheNearFieldBoundary) {
   }
 }
 
+// The near field's ray directions are a table (the same on host and device): each
+// entry the float nearest the cosine or sine of its float angle, and their reciprocals.
+TEST(LoadStress, TheNearFieldsRayTableHoldsTheRoundedCosinesAndSines) {
+  for (int k = 0; k < kNearFieldRays; ++k) {
+    const float th = (k + 0.5f) * (2.0f * kPi / kNearFieldRays);
+    const NearFieldRays& rays = NearFieldRayTable();
+    EXPECT_EQ(rays.cos[k], float(std::cos(double(th)))) << "ray " << k;
+    EXPECT_EQ(rays.sin[k], float(std::sin(double(th)))) << "ray " << k;
+    EXPECT_EQ(rays.inv_cos[k], 1.0f / rays.cos[k]) << "ray " << k;
+    EXPECT_EQ(rays.inv_sin[k], 1.0f / rays.sin[k]) << "ray " << k;
+  }
+}
+
 TEST(LoadStress, HasNoSingularityUnderALoad) {
   SurfaceLoad L;
   L.fz = 1000;

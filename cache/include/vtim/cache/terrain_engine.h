@@ -136,9 +136,10 @@ class TerrainEngine : public Engine {
   // that keeps the tiles still, so regions may copy in parallel).
   Status GatherRegion(const TerrainInfo& t, const StepPlan& plan, RegionBuffers* out);
   static void CopyRegionColumns(RegionBuffers* b);
-  // The region's columns and each column's kept sinkage into its tiles, marked dirty.
+  // The region's columns and each column's kept sinkage into its tiles (the caller
+  // marks them dirty; regions that share no column may scatter in parallel).
   // REQUIRES: soil_mu_ held.
-  void ScatterRegion(RegionBuffers& buffers, const RegionStep& step);
+  static void ScatterRegion(RegionBuffers& buffers, const RegionStep& step);
   // One whole soil step of the loads (validated here); nothing changes when it
   // fails. Adds its phases' wall time to *phases. REQUIRES: step_mu_ held, soil_mu_ not.
   Status StepSoil(const TerrainInfo& terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,

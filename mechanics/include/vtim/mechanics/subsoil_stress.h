@@ -88,27 +88,94 @@ struct SurfaceLoad {
 // however shallow the node is.
 constexpr int kNearFieldRays = 48;
 
-// Narrows [t1, t2] to where the ray coordinate t * dir lies in [lo, hi]; false when
-// the ray runs parallel to the slab outside it.
-VTIM_HOSTDEV VTIM_INLINE bool ClipToSlab(float lo, float hi, float dir, float* t1, float* t2) {
-  if (fabsf(dir) <= 1e-12f) return lo <= 0.0f && hi >= 0.0f;
-  const float u = lo / dir, w = hi / dir;
+// The rays' directions: cos and sin of th_k = (k + 1/2) 2 pi / kNearFieldRays, th_k
+// rounded to float as (k + 0.5f) * (2 * kPi / kNearFieldRays) rounds, each value the
+// float nearest the exact cosine or sine of it, and the reciprocals of those floats
+// as 1.0f / x rounds. A table, so that host and device use the same directions and a
+// ray spends no sine, cosine or division on them (the top layer's nodes each have
+// about six near pairs of 48 rays; on the device they were most of its time).
+#define VTIM_NEAR_FIELD_RAY_COS \
+  0.997858942f, 0.980785251f, 0.94693011f, 0.896872759f, 0.831469595f, 0.751839757f, \
+  0.659345806f, 0.555570185f, 0.442288667f, 0.321439475f, 0.195090234f, 0.065403074f, \
+  -0.0654031634f, -0.195090324f, -0.321439564f, -0.442288637f, -0.555570364f, -0.659345925f, \
+  -0.751839876f, -0.831469655f, -0.896872759f, -0.94693017f, -0.98078531f, -0.997858942f, \
+  -0.997858882f, -0.980785251f, -0.94693011f, -0.896872699f, -0.831469536f, -0.751839757f, \
+  -0.659345806f, -0.555570006f, -0.442288697f, -0.321439266f, -0.195090383f, -0.0654029846f, \
+  0.0654034838f, 0.195090413f, 0.321439743f, 0.442288727f, 0.555570424f, 0.659345806f, \
+  0.751839936f, 0.831469595f, 0.896872818f, 0.94693023f, 0.98078531f, 0.997858942f
+#define VTIM_NEAR_FIELD_RAY_SIN \
+  0.0654031336f, 0.195090324f, 0.321439445f, 0.442288727f, 0.555570245f, 0.659345865f, \
+  0.751839817f, 0.831469655f, 0.896872759f, 0.94693011f, 0.98078531f, 0.997858942f, \
+  0.997858942f, 0.980785251f, 0.94693011f, 0.896872759f, 0.831469536f, 0.751839697f, \
+  0.659345746f, 0.555570185f, 0.442288637f, 0.321439445f, 0.195090309f, 0.0654031485f, \
+  -0.0654033199f, -0.195090488f, -0.321439594f, -0.442288786f, -0.555570304f, -0.659345865f, \
+  -0.751839817f, -0.831469774f, -0.896872759f, -0.94693017f, -0.980785251f, -0.997858942f, \
+  -0.997858882f, -0.980785251f, -0.946930051f, -0.896872699f, -0.831469476f, -0.751839817f, \
+  -0.659345686f, -0.555570304f, -0.442288548f, -0.321439117f, -0.195090234f, -0.0654028207f
+#define VTIM_NEAR_FIELD_RAY_INV_COS \
+  1.00214565f, 1.01959121f, 1.0560441f, 1.11498535f, 1.20268977f, 1.33007061f, \
+  1.51665485f, 1.79995263f, 2.26096678f, 3.11100554f, 5.12583303f, 15.2898016f, \
+  -15.2897806f, -5.12583065f, -3.11100483f, -2.26096702f, -1.79995203f, -1.51665461f, \
+  -1.3300705f, -1.20268977f, -1.11498535f, -1.0560441f, -1.01959109f, -1.00214565f, \
+  -1.00214577f, -1.01959121f, -1.0560441f, -1.11498547f, -1.20268989f, -1.33007061f, \
+  -1.51665485f, -1.79995322f, -2.26096678f, -3.11100769f, -5.12582922f, -15.2898226f, \
+  15.2897053f, 5.12582827f, 3.11100292f, 2.26096654f, 1.79995179f, 1.51665485f, \
+  1.33007038f, 1.20268977f, 1.11498535f, 1.05604398f, 1.01959109f, 1.00214565f
+#define VTIM_NEAR_FIELD_RAY_INV_SIN \
+  15.2897873f, 5.12583065f, 3.11100578f, 2.26096654f, 1.79995239f, 1.51665473f, \
+  1.3300705f, 1.20268977f, 1.11498535f, 1.0560441f, 1.01959109f, 1.00214565f, \
+  1.00214565f, 1.01959121f, 1.0560441f, 1.11498535f, 1.20268989f, 1.33007073f, \
+  1.51665497f, 1.79995263f, 2.26096702f, 3.11100578f, 5.12583113f, 15.2897835f, \
+  -15.2897434f, -5.12582636f, -3.11100435f, -2.2609663f, -1.79995227f, -1.51665473f, \
+  -1.3300705f, -1.20268953f, -1.11498535f, -1.0560441f, -1.01959121f, -1.00214565f, \
+  -1.00214577f, -1.01959121f, -1.05604422f, -1.11498547f, -1.20269001f, -1.3300705f, \
+  -1.51665509f, -1.79995227f, -2.26096749f, -3.11100912f, -5.12583303f, -15.2898607f
+struct NearFieldRays {
+  float cos[kNearFieldRays], sin[kNearFieldRays], inv_cos[kNearFieldRays], inv_sin[kNearFieldRays];
+};
+namespace detail {
+#if defined(__CUDACC__)
+static __constant__ NearFieldRays kDeviceRays = {{VTIM_NEAR_FIELD_RAY_COS}, {VTIM_NEAR_FIELD_RAY_SIN},
+                                                 {VTIM_NEAR_FIELD_RAY_INV_COS}, {VTIM_NEAR_FIELD_RAY_INV_SIN}};
+#endif
+inline constexpr NearFieldRays kHostRays = {{VTIM_NEAR_FIELD_RAY_COS}, {VTIM_NEAR_FIELD_RAY_SIN},
+                                            {VTIM_NEAR_FIELD_RAY_INV_COS}, {VTIM_NEAR_FIELD_RAY_INV_SIN}};
+}  // namespace detail
+#undef VTIM_NEAR_FIELD_RAY_COS
+#undef VTIM_NEAR_FIELD_RAY_SIN
+#undef VTIM_NEAR_FIELD_RAY_INV_COS
+#undef VTIM_NEAR_FIELD_RAY_INV_SIN
+
+VTIM_HOSTDEV VTIM_INLINE const NearFieldRays& NearFieldRayTable() {
+#if defined(__CUDA_ARCH__)
+  return detail::kDeviceRays;
+#else
+  return detail::kHostRays;
+#endif
+}
+
+// Narrows [t1, t2] to where the ray coordinate t * dir lies in [lo, hi] (inv_dir =
+// 1 / dir; no direction of the table is near zero).
+VTIM_HOSTDEV VTIM_INLINE void ClipToSlab(float lo, float hi, float inv_dir, float* t1, float* t2) {
+  const float u = lo * inv_dir, w = hi * inv_dir;
   *t1 = fmaxf(*t1, fminf(u, w));
   *t2 = fminf(*t2, fmaxf(u, w));
-  return true;
 }
 VTIM_HOSTDEV VTIM_INLINE float FrohlichSquareStress(float v, float q, float side, float dx, float dy, float z) {
   // The square in coordinates centred on the point.
   const float ax = -0.5f * side - dx, bx = 0.5f * side - dx, ay = -0.5f * side - dy, by = 0.5f * side - dy;
   const float z2 = z * z, half_v = 0.5f * v;
   float sum = 0;
+  const NearFieldRays& rays = NearFieldRayTable();
   for (int k = 0; k < kNearFieldRays; ++k) {
-    const float th = (k + 0.5f) * (2.0f * kPi / kNearFieldRays);
-    const float c = cosf(th), s = sinf(th);
-    // Slab intersection of the ray t (c, s), t >= 0, with the square.
+    // Slab intersection of the ray t (cos, sin), t >= 0, with the square.
     float t1 = 0.0f, t2 = INFINITY;
-    if (!ClipToSlab(ax, bx, c, &t1, &t2) || !ClipToSlab(ay, by, s, &t1, &t2) || t2 <= t1) continue;
-    sum += expf(half_v * logf(z2 / (t1 * t1 + z2))) - expf(half_v * logf(z2 / (t2 * t2 + z2)));
+    ClipToSlab(ax, bx, rays.inv_cos[k], &t1, &t2);
+    ClipToSlab(ay, by, rays.inv_sin[k], &t1, &t2);
+    if (t2 <= t1) continue;
+    // From inside the square the ray starts at t1 = 0, where the term is exactly 1.
+    const float from = t1 > 0.0f ? expf(half_v * logf(z2 / (t1 * t1 + z2))) : 1.0f;
+    sum += from - expf(half_v * logf(z2 / (t2 * t2 + z2)));
   }
   return q * sum * (1.0f / kNearFieldRays);
 }
@@ -122,10 +189,20 @@ VTIM_HOSTDEV VTIM_INLINE float FrohlichSquareStress(float v, float q, float side
 // mean of the kernel, K + (A / 24) lap K (the horizontal Laplacian; the next term is of
 // order (A / R^2)^2): the centre value alone made a grid of area loads dip by up to
 // 5 % at depths of 1.2 to 1.8 sides, where neighbours switch to point loads.
+//
+// Whether a pair is near (the square) or far (the corrected point load) is
+// NearFieldPair's answer, computed the same way everywhere (no fused products), so
+// that a caller may tell beforehand which pairs LoadStress integrates.
+VTIM_HOSTDEV VTIM_INLINE bool NearFieldPair(float area, float dx, float dy, float z) {
+  const float side = sqrtf(area);
+  const float d2 = AddRn(MulRn(dx, dx), MulRn(dy, dy));
+  return !(AddRn(d2, MulRn(z, z)) >= MulRn(4.0f, MulRn(side, side)));
+}
+
 VTIM_HOSTDEV VTIM_INLINE float LoadStress(const SurfaceLoad& L, float v, float vt, float dx, float dy, float z) {
   const float side = sqrtf(L.area);
   const float d2 = dx * dx + dy * dy;
-  if (d2 + z * z >= 4.0f * side * side) {
+  if (!NearFieldPair(L.area, dx, dy, z)) {
     // Eqs. 5 and 12 share (z/R)^v / R^2: one logarithm and one exponential per pair.
     float inv_R2;
     const float p = PowerRatio(v, d2, z, &inv_R2) * inv_R2 * (1.0f / (2.0f * kPi));
