@@ -7,7 +7,8 @@ target_link_libraries(vtim_cache PUBLIC vtim_mechanics Threads::Threads)
 
 # The CUDA backend's device code (built where nvcc is found; sm_90).
 if(VTIM_HAVE_CUDA)
-  add_library(vtim_cuda STATIC cuda/soil_step_cuda.cu cuda/tire_cuda.cu cuda/device_surface_cache.cu
+  add_library(vtim_cuda STATIC cuda/soil_kernels.cu cuda/soil_step_cuda.cu cuda/device_soil_state.cu cuda/tire_cuda.cu
+              cuda/device_surface_cache.cu
               cuda/cuda_backend.cc)
   target_include_directories(vtim_cuda PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/cuda)
   target_link_libraries(vtim_cuda PUBLIC vtim_cache CUDA::cudart)
