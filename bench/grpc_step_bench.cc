@@ -6,8 +6,13 @@
 // to a file, so that two servers (cpu and cuda) can be compared step by step.
 // A client of the public API only: it links gRPC and the generated code, nothing of
 // the engine, so it runs where the server runs.
+// With --fleet, the simulators of issue 13's target instead: for each count in the
+// list, that many simulators at once, each a vehicle of --wheels wheels of the tire
+// --preset (the paper's by default), stepping as fast as its replies come.
 //   grpc_step_bench --server HOST:PORT [--seconds S]
 //   grpc_step_bench --server HOST:PORT --trace FILE [--steps N] [--y Y]
+//   grpc_step_bench --server HOST:PORT --fleet 1,4,16,64 [--wheels 8] [--preset paper] [--seconds S]
+//                   [--warmup STEPS]   (untimed steps of each simulator first; 20 with --fleet)
 #include <grpcpp/grpcpp.h>
 
 #include <algorithm>
@@ -18,6 +23,7 @@
 #include <cstring>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "vtim/v1/terrain.grpc.pb.h"
 
@@ -25,7 +31,6 @@ namespace {
 
 using vtim::v1::Terrain;
 
-constexpr double kRadius = 0.316;  // the passenger-car preset's radius, m
 constexpr double kSpeed = 5.0;     // m/s
 constexpr double kDt = 1e-3;
 
@@ -39,12 +44,13 @@ constexpr double kDt = 1e-3;
 // under its wheels is asked for in chunks, outside the timed steps.
 class Vehicle {
  public:
-  Vehicle(Terrain::Stub* stub, const std::string& name, int wheels, double x0, double y0)
-      : stub_(stub), wheels_(wheels), x_(x0), y0_(y0) {
+  Vehicle(Terrain::Stub* stub, const std::string& name, int wheels, double x0, double y0,
+          const std::string& preset = "passenger-car")
+      : stub_(stub), wheels_(wheels), x_(x0), y0_(y0), radius_(preset == "paper" ? 0.4572 : 0.316) {
     vtim::v1::OpenSessionRequest open;
     open.set_name(name);
     open.set_terrain("demo");
-    for (int w = 0; w < wheels; ++w) open.add_wheels()->mutable_tire()->set_preset("passenger-car");
+    for (int w = 0; w < wheels; ++w) open.add_wheels()->mutable_tire()->set_preset(preset);
     vtim::v1::OpenSessionResponse session;
     grpc::ClientContext ctx;
     const grpc::Status s = stub_->OpenSession(&ctx, open, &session);
@@ -64,10 +70,10 @@ class Vehicle {
       vtim::v1::WheelState* s = req.add_wheels();
       s->set_x(WheelX(w, step_));
       s->set_y(WheelY(w));
-      s->set_z(ground_[base + size_t(w)] + kRadius - 0.02);
+      s->set_z(ground_[base + size_t(w)] + radius_ - 0.02);
       s->set_qw(1);
       s->set_vx(kSpeed);
-      s->set_wy(kSpeed / (kRadius - 0.02));
+      s->set_wy(kSpeed / (radius_ - 0.02));
     }
     ++step_;
     return req;
@@ -96,6 +102,7 @@ class Vehicle {
   Terrain::Stub* stub_;
   int wheels_;
   double x_, y0_;
+  double radius_;  // the preset's, m
   std::string session_;
   uint64_t step_ = 0;
   std::vector<double> ground_;
@@ -107,7 +114,10 @@ struct Run {
   double seconds = 0, p50_ms = 0, p99_ms = 0;
 };
 
-Run Measure(const std::string& address, int wheels, int simulators, double seconds, double y0) {
+// Each simulator first steps `warmup` times untimed (its first steps create the soil
+// tiles under it), then all step together for `seconds`.
+Run Measure(const std::string& address, int wheels, int simulators, double seconds, double y0,
+            const std::string& preset = "passenger-car", int warmup = 0) {
   Run run{wheels, simulators};
   std::vector<std::vector<double>> latency(static_cast<size_t>(simulators));
   std::atomic<uint64_t> steps{0};
@@ -118,8 +128,15 @@ Run Measure(const std::string& address, int wheels, int simulators, double secon
   for (int k = 0; k < simulators; ++k) {
     threads.emplace_back([&, k] {
       auto stub = Terrain::NewStub(grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
-      Vehicle v(stub.get(), "bench " + std::to_string(k), wheels, 20 + 22.0 * (k % 16), y0 + 8.0 * (k / 16));
+      Vehicle v(stub.get(), "bench " + std::to_string(k), wheels, 20 + 22.0 * (k % 16), y0 + 8.0 * (k / 16), preset);
       vtim::v1::StepWheelsRequest req = v.Next();
+      for (int w = 0; w < warmup; ++w) {
+        vtim::v1::StepWheelsResponse resp;
+        grpc::ClientContext ctx;
+        const grpc::Status s = stub->StepWheels(&ctx, req, &resp);
+        if (!s.ok()) Fail("StepWheels (warm-up)", s);
+        req = v.Next();
+      }
       ++ready;
       while (!go) std::this_thread::yield();
       while (std::chrono::steady_clock::now() - start < std::chrono::duration<double>(seconds)) {
@@ -191,9 +208,9 @@ int Trace(const std::string& address, const std::string& file, int steps, double
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string server, trace;
+  std::string server, trace, fleet, preset = "paper";
   double seconds = 3, y = 60;
-  int steps = 300;
+  int steps = 300, fleet_wheels = 8, warmup = -1;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i], v = argv[i + 1];
     if (a == "--server") server = v;
@@ -201,6 +218,10 @@ int main(int argc, char** argv) {
     else if (a == "--trace") trace = v;
     else if (a == "--steps") steps = std::atoi(v.c_str());
     else if (a == "--y") y = std::atof(v.c_str());
+    else if (a == "--fleet") fleet = v;
+    else if (a == "--wheels") fleet_wheels = std::atoi(v.c_str());
+    else if (a == "--preset") preset = v;
+    else if (a == "--warmup") warmup = std::atoi(v.c_str());
     else {
       std::fprintf(stderr, "grpc_step_bench: unknown option %s\n", a.c_str());
       return 2;
@@ -221,11 +242,26 @@ int main(int argc, char** argv) {
   }
   std::printf("| wheels per vehicle | simulators | steps | steps/s (all) | steps/s per simulator | p50 ms | p99 ms |\n");
   std::printf("|---|---|---|---|---|---|---|\n");
-  const std::pair<int, int> cases[] = {{4, 1}, {8, 1}, {4, 4}, {4, 16}};
+  std::vector<std::pair<int, int>> cases = {{4, 1}, {8, 1}, {4, 4}, {4, 16}};
+  std::string tires = "passenger-car";
+  if (!fleet.empty()) {
+    cases.clear();
+    tires = preset;
+    for (size_t at = 0; at < fleet.size();) {
+      const size_t comma = std::min(fleet.find(',', at), fleet.size());
+      const int n = std::atoi(fleet.substr(at, comma - at).c_str());
+      if (n < 1 || n > 256) {
+        std::fprintf(stderr, "grpc_step_bench: --fleet: each count must be in [1, 256]\n");
+        return 2;
+      }
+      cases.emplace_back(fleet_wheels, n);
+      at = comma + 1;
+    }
+  }
   double y0 = 100;
   for (auto [wheels, sims] : cases) {
-    const Run r = Measure(server, wheels, sims, seconds, y0);
-    y0 += 30;  // fresh ground for the next case
+    const Run r = Measure(server, wheels, sims, seconds, y0, tires, warmup >= 0 ? warmup : fleet.empty() ? 0 : 20);
+    y0 += 8.0 * ((sims + 15) / 16) + 22;  // fresh ground for the next case
     std::printf("| %d | %d | %llu | %.1f | %.1f | %.2f | %.2f |\n", r.wheels, r.simulators,
                 static_cast<unsigned long long>(r.steps), double(r.steps) / r.seconds,
                 double(r.steps) / r.seconds / r.simulators, r.p50_ms, r.p99_ms);
