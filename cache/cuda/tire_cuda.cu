@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <vector>
 
 #include "cuda_support.h"
 #include "vtim/cache/step_trace.h"
@@ -60,6 +61,11 @@ __global__ void ElementContacts(const DeviceWheel* wheels, const int32_t* candid
 struct DeviceTires::Impl {
   Workspace w;
   PinnedBuffer in, out;
+  // Kept between steps, so that a step of the same size allocates nothing.
+  std::vector<DeviceWheel> wheels;
+  std::vector<int32_t> candidates;
+  std::vector<TerrainSample> samples;
+  std::vector<TireElementState> before;
 };
 
 StatusOr<std::unique_ptr<DeviceTires>> DeviceTires::Create() {
@@ -74,8 +80,10 @@ DeviceTires::~DeviceTires() = default;
 Status DeviceTires::Contacts(const std::vector<TireContactJob>& jobs, float dt,
                              std::vector<std::vector<ElementContact>>* out) {
   Impl& m = *impl_;
-  out->assign(jobs.size(), {});
-  std::vector<DeviceWheel> wheels(jobs.size());
+  out->resize(jobs.size());  // each wheel's vector keeps its room
+  for (std::vector<ElementContact>& o : *out) o.clear();
+  std::vector<DeviceWheel>& wheels = m.wheels;
+  wheels.resize(jobs.size());
   size_t total = 0, elements = 0;
   int32_t widest = 0;
   for (size_t w = 0; w < jobs.size(); ++w) {
@@ -95,9 +103,12 @@ Status DeviceTires::Contacts(const std::vector<TireContactJob>& jobs, float dt,
   if (total == 0) return Status::Ok();
   StepTraceSpan pack_span("tire.pack");
   // The candidates, their samples and their elements' state, flat.
-  std::vector<int32_t> candidates;
-  std::vector<TerrainSample> samples;
-  std::vector<TireElementState> before;
+  std::vector<int32_t>& candidates = m.candidates;
+  std::vector<TerrainSample>& samples = m.samples;
+  std::vector<TireElementState>& before = m.before;
+  candidates.clear();
+  samples.clear();
+  before.clear();
   candidates.reserve(total);
   samples.reserve(total);
   before.reserve(total);
