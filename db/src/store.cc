@@ -1,4 +1,4 @@
-#include "vtim/db/store.h"
+#include "sqlite_store.h"
 
 #include "vtim/base/quote.h"
 
@@ -157,7 +157,7 @@ Status OpenForReading(const std::string& path, sqlite3** db) {
 
 }  // namespace
 
-StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const StoreOptions& options) {
+StatusOr<std::unique_ptr<Store>> SqliteStore::Open(const std::string& path, const StoreOptions& options) {
   if (options.read_only && options.create_if_missing) {
     return Status::InvalidArgument("a store cannot be both read-only and created");
   }
@@ -182,7 +182,7 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     sqlite3_close(db);
     return s;
   }
-  std::unique_ptr<Store> store(new Store(db, path, options.read_only));
+  std::unique_ptr<SqliteStore> store(new SqliteStore(db, path, options.read_only));
   store->writer_lock_ = std::move(writer);
   store->busy_timeout_ms_ = options.busy_timeout_ms;
   // SQLite opens a file it may not write for reading only; say so, and why.
@@ -226,15 +226,15 @@ StatusOr<std::unique_ptr<Store>> Store::Open(const std::string& path, const Stor
     }
     VTIM_RETURN_IF_ERROR(store->Migrate(target).WithContext(path));
   }
-  return store;
+  return std::unique_ptr<Store>(std::move(store));
 }
 
-Store::Store(sqlite3* db, std::string path, bool read_only)
+SqliteStore::SqliteStore(sqlite3* db, std::string path, bool read_only)
     : db_(db), path_(std::move(path)), read_only_(read_only) {}
 
-Store::~Store() { sqlite3_close(db_); }
+SqliteStore::~SqliteStore() { sqlite3_close(db_); }
 
-Status Store::Migrate(int target) {
+Status SqliteStore::Migrate(int target) {
   while (schema_version_ < target) {
     const int next = schema_version_ + 1;
     const char* sql = schema::MigrationSql(next);
@@ -263,7 +263,7 @@ Status Store::Migrate(int target) {
   return Status::Ok();
 }
 
-Status Store::Configure(sqlite3* db, bool write, int busy_timeout_ms) {
+Status SqliteStore::Configure(sqlite3* db, bool write, int busy_timeout_ms) {
   sqlite3_busy_timeout(db, busy_timeout_ms);
   sqlite3_extended_result_codes(db, 1);
   VTIM_RETURN_IF_ERROR(Exec(db, "PRAGMA foreign_keys = ON"));
@@ -274,14 +274,14 @@ Status Store::Configure(sqlite3* db, bool write, int busy_timeout_ms) {
   return Status::Ok();
 }
 
-Status Store::CheckWritable() {
+Status SqliteStore::CheckWritable() {
   if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only (as asked): writes are refused");
   if (!not_writable_.load(std::memory_order_acquire)) return Status::Ok();
   std::lock_guard<std::mutex> lock(mu_);
   return CheckWritableLocked();
 }
 
-Status Store::CheckWritableLocked() {
+Status SqliteStore::CheckWritableLocked() {
   if (read_only_) return Status::FailedPrecondition(path_ + " is open read-only (as asked): writes are refused");
   if (!not_writable_.load(std::memory_order_acquire)) return Status::Ok();
   const auto now = std::chrono::steady_clock::now();
@@ -314,7 +314,7 @@ Status Store::CheckWritableLocked() {
 }
 
 template <typename F>
-Status Store::Atomically(const char* name, F&& body) {
+Status SqliteStore::Atomically(const char* name, F&& body) {
   VTIM_RETURN_IF_ERROR(CheckWritableLocked());
   const bool outer = sqlite3_get_autocommit(db_) != 0;
   VTIM_RETURN_IF_ERROR(Exec(db_, outer ? "BEGIN IMMEDIATE" : "SAVEPOINT w"));
@@ -332,25 +332,25 @@ Status Store::Atomically(const char* name, F&& body) {
   return s.WithContext(name);
 }
 
-Status Store::BeginWrite() {
+Status SqliteStore::BeginWrite() {
   std::lock_guard<std::mutex> lock(mu_);
   VTIM_RETURN_IF_ERROR(CheckWritableLocked());
   return Exec(db_, "BEGIN IMMEDIATE");
 }
 
-Status Store::Commit() {
+Status SqliteStore::Commit() {
   std::lock_guard<std::mutex> lock(mu_);
   Status s = Exec(db_, "COMMIT");
   if (!s.ok()) Exec(db_, "ROLLBACK");
   return s;
 }
 
-void Store::Rollback() {
+void SqliteStore::Rollback() {
   std::lock_guard<std::mutex> lock(mu_);
   if (!sqlite3_get_autocommit(db_)) Exec(db_, "ROLLBACK");
 }
 
-Status Store::WriteDefaultSoil(uint32_t terrain) {
+Status SqliteStore::WriteDefaultSoil(uint32_t terrain) {
   {
     Stmt s(db_, "INSERT INTO soil_grid(terrain_id, spacing, columns_per_tile) VALUES (?, ?, ?)");
     s.Bind(1, int64_t(terrain)).Bind(2, kDefaultSoilGridSpacing).Bind(3, int64_t(kDefaultSoilColumnsPerTile));
@@ -375,7 +375,7 @@ Status Store::WriteDefaultSoil(uint32_t terrain) {
   return Status::Ok();
 }
 
-StatusOr<uint32_t> Store::CreateTerrain(TerrainInfo* info) {
+StatusOr<uint32_t> SqliteStore::CreateTerrain(TerrainInfo* info) {
   std::lock_guard<std::mutex> lock(mu_);
   const TerrainGrid& g = info->grid;
   if (info->name.empty() || info->name.size() > 128) {
@@ -418,7 +418,7 @@ StatusOr<uint32_t> Store::CreateTerrain(TerrainInfo* info) {
   return uint32_t(id);
 }
 
-Status Store::ReadTerrainLocked(uint32_t id, TerrainInfo* info) {
+Status SqliteStore::ReadTerrainLocked(uint32_t id, TerrainInfo* info) {
   Stmt s(db_,
          "SELECT name, crs, description, origin_x, origin_y, z_reference, spacing, nodes_x, nodes_y, tile_cells, "
          "min_height, max_height, (SELECT count(*) FROM nurbs_patch p WHERE p.terrain_id = t.id) "
@@ -460,14 +460,14 @@ Status Store::ReadTerrainLocked(uint32_t id, TerrainInfo* info) {
   return Status::Ok();
 }
 
-StatusOr<TerrainInfo> Store::GetTerrain(uint32_t id) {
+StatusOr<TerrainInfo> SqliteStore::GetTerrain(uint32_t id) {
   std::lock_guard<std::mutex> lock(mu_);
   TerrainInfo info;
   VTIM_RETURN_IF_ERROR(ReadTerrainLocked(id, &info));
   return info;
 }
 
-StatusOr<TerrainInfo> Store::FindTerrain(const std::string& name) {
+StatusOr<TerrainInfo> SqliteStore::FindTerrain(const std::string& name) {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_, "SELECT id FROM terrain WHERE name = ?");
   s.Bind(1, name);
@@ -480,7 +480,7 @@ StatusOr<TerrainInfo> Store::FindTerrain(const std::string& name) {
   return info;
 }
 
-Status Store::ListTerrains(std::vector<TerrainInfo>* out) {
+Status SqliteStore::ListTerrains(std::vector<TerrainInfo>* out) {
   std::lock_guard<std::mutex> lock(mu_);
   out->clear();
   std::vector<uint32_t> ids;
@@ -495,7 +495,7 @@ Status Store::ListTerrains(std::vector<TerrainInfo>* out) {
   return Status::Ok();
 }
 
-Status Store::SetHeightRange(uint32_t terrain, double min_height, double max_height) {
+Status SqliteStore::SetHeightRange(uint32_t terrain, double min_height, double max_height) {
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("setting height range", [&]() -> Status {
     Stmt s(db_, "UPDATE terrain SET min_height = ?, max_height = ? WHERE id = ?");
@@ -504,7 +504,7 @@ Status Store::SetHeightRange(uint32_t terrain, double min_height, double max_hei
   });
 }
 
-std::string Store::TileName(const TileKey& key) {
+std::string SqliteStore::TileName(const TileKey& key) {
   std::string name = "#" + std::to_string(key.terrain);
   Stmt s(db_, "SELECT name FROM terrain WHERE id = ?");
   s.Bind(1, int64_t(key.terrain));
@@ -512,7 +512,7 @@ std::string Store::TileName(const TileKey& key) {
   return "terrain " + Quote(name) + " tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ")";
 }
 
-Status Store::PutSurfaceTile(const SurfaceTile& tile) {
+Status SqliteStore::PutSurfaceTile(const SurfaceTile& tile) {
   const std::string payload = EncodeSurfaceTile(tile);
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("writing surface tile", [&]() -> Status {
@@ -523,7 +523,7 @@ Status Store::PutSurfaceTile(const SurfaceTile& tile) {
   });
 }
 
-Status Store::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
+Status SqliteStore::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_, "SELECT payload FROM surface_tile WHERE terrain_id = ? AND tx = ? AND ty = ?");
   s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
@@ -536,7 +536,7 @@ Status Store::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
   return Status::Ok();
 }
 
-Status Store::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
+Status SqliteStore::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
   VTIM_RETURN_IF_ERROR(ValidateNurbsPatch(*patch));
   const std::string payload = EncodeNurbsPatch(*patch);
   std::lock_guard<std::mutex> lock(mu_);
@@ -553,7 +553,7 @@ Status Store::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
   });
 }
 
-Status Store::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) {
+Status SqliteStore::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) {
   std::lock_guard<std::mutex> lock(mu_);
   out->clear();
   Stmt s(db_,
@@ -571,7 +571,7 @@ Status Store::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<Nur
   return s.status();
 }
 
-Status Store::ReadSoilTile(const TileKey& key, SoilTile* out) {
+Status SqliteStore::ReadSoilTile(const TileKey& key, SoilTile* out) {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_,
          "SELECT payload FROM soil_tile WHERE terrain_id = ?1 AND tx = ?2 AND ty = ?3 AND version <= "
@@ -586,7 +586,7 @@ Status Store::ReadSoilTile(const TileKey& key, SoilTile* out) {
   return Status::Ok();
 }
 
-Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
+Status SqliteStore::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
                              const std::vector<StepTag>& tags) {
   std::vector<std::string> payloads;
   payloads.reserve(tiles.size());
@@ -619,7 +619,7 @@ Status Store::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t
   });
 }
 
-StatusOr<StepTag> Store::LastStepTag(const std::string& session) {
+StatusOr<StepTag> SqliteStore::LastStepTag(const std::string& session) {
   std::lock_guard<std::mutex> lock(mu_);
   if (schema_version_ < 5) return Status::NotFound("no numbered steps in schema version " + std::to_string(schema_version_));
   Stmt s(db_, "SELECT sequence, step FROM step_tag WHERE session = ?");
@@ -635,7 +635,7 @@ StatusOr<StepTag> Store::LastStepTag(const std::string& session) {
   return t;
 }
 
-StatusOr<uint64_t> Store::DurableStep() {
+StatusOr<uint64_t> SqliteStore::DurableStep() {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_, "SELECT value FROM meta WHERE key = 'durable_step'");
   if (!s.Step()) {
@@ -652,7 +652,7 @@ StatusOr<uint64_t> Store::DurableStep() {
   return uint64_t(v);
 }
 
-Status Store::CreateSnapshot(uint32_t terrain, const std::string& name) {
+Status SqliteStore::CreateSnapshot(uint32_t terrain, const std::string& name) {
   if (name.empty() || name.size() > 128) return Status::InvalidArgument("name: 1 to 128 characters");
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("creating snapshot", [&]() -> Status {
@@ -670,7 +670,7 @@ Status Store::CreateSnapshot(uint32_t terrain, const std::string& name) {
   });
 }
 
-Status Store::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) {
+Status SqliteStore::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) {
   std::lock_guard<std::mutex> lock(mu_);
   out->clear();
   Stmt s(db_, "SELECT name, version, created_utc FROM snapshot WHERE terrain_id = ? ORDER BY version, name");
@@ -679,7 +679,7 @@ Status Store::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) {
   return s.status();
 }
 
-Status Store::ResetToSnapshot(uint32_t terrain, const std::string& name) {
+Status SqliteStore::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("resetting to snapshot", [&]() -> Status {
     Stmt f(db_, "SELECT version FROM snapshot WHERE terrain_id = ? AND name = ?");
@@ -705,7 +705,7 @@ Status Store::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   });
 }
 
-Status Store::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) {
+Status SqliteStore::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) {
   out->clear();
   for (int c = 0; c < kUscsCount; ++c) out->push_back(DefaultSoilParameters(Uscs(c)));
   std::lock_guard<std::mutex> lock(mu_);
@@ -719,7 +719,7 @@ Status Store::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out
   return s.status();
 }
 
-Status Store::SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) {
+Status SqliteStore::SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) {
   if (!(std::isfinite(spacing) && spacing > 0 && spacing <= 1.0)) {
     return Status::InvalidArgument("soil grid spacing must be in (0, 1] m");
   }
@@ -760,7 +760,7 @@ Status Store::SetSoilGrid(uint32_t terrain, double spacing, const std::vector<do
   });
 }
 
-Status Store::PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params) {
+Status SqliteStore::PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params) {
   VTIM_RETURN_IF_ERROR(params.Validate().WithContext(std::string("soil class ") + std::string(UscsName(code))));
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("writing soil class", [&]() -> Status {
@@ -775,7 +775,7 @@ Status Store::PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& pa
   });
 }
 
-StatusOr<SoilParameters> Store::GetSoilClass(uint32_t terrain, Uscs code) {
+StatusOr<SoilParameters> SqliteStore::GetSoilClass(uint32_t terrain, Uscs code) {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_, (std::string("SELECT ") + kSoilColumns + " FROM soil_class WHERE terrain_id = ? AND uscs = ?").c_str());
   s.Bind(1, int64_t(terrain)).Bind(2, int64_t(code));
@@ -786,7 +786,7 @@ StatusOr<SoilParameters> Store::GetSoilClass(uint32_t terrain, Uscs code) {
   return ReadSoil(s, 0);
 }
 
-StatusOr<int64_t> Store::SoilVersion(uint32_t terrain, const std::string& snapshot) {
+StatusOr<int64_t> SqliteStore::SoilVersion(uint32_t terrain, const std::string& snapshot) {
   std::lock_guard<std::mutex> lock(mu_);
   if (snapshot == kCurrentState) {
     Stmt s(db_, "SELECT soil_version FROM terrain WHERE id = ?");
@@ -802,7 +802,7 @@ StatusOr<int64_t> Store::SoilVersion(uint32_t terrain, const std::string& snapsh
   return Status::NotFound("no snapshot named " + QuoteUserText(snapshot));
 }
 
-Status Store::ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileKey>* out) {
+Status SqliteStore::ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileKey>* out) {
   std::lock_guard<std::mutex> lock(mu_);
   out->clear();
   Stmt s(db_,
@@ -814,7 +814,7 @@ Status Store::ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileK
   return s.status();
 }
 
-Status Store::ReadSoilTileAt(const TileKey& key, int64_t version, SoilTile* out) {
+Status SqliteStore::ReadSoilTileAt(const TileKey& key, int64_t version, SoilTile* out) {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_,
          "SELECT payload FROM soil_tile WHERE terrain_id = ? AND tx = ? AND ty = ? AND version <= ? "
@@ -829,7 +829,7 @@ Status Store::ReadSoilTileAt(const TileKey& key, int64_t version, SoilTile* out)
   return Status::Ok();
 }
 
-Status Store::RecordSessions(const std::vector<SessionRecord>& records) {
+Status SqliteStore::RecordSessions(const std::vector<SessionRecord>& records) {
   std::lock_guard<std::mutex> lock(mu_);
   if (schema_version_ < 4) return Status::FailedPrecondition(path_ + ": schema version " +
                                                              std::to_string(schema_version_) + " has no session table");
@@ -846,7 +846,7 @@ Status Store::RecordSessions(const std::vector<SessionRecord>& records) {
   });
 }
 
-Status Store::ListSessions(uint32_t terrain, std::vector<SessionRecord>* out) {
+Status SqliteStore::ListSessions(uint32_t terrain, std::vector<SessionRecord>* out) {
   std::lock_guard<std::mutex> lock(mu_);
   out->clear();
   if (schema_version_ < 4) return Status::Ok();
@@ -870,7 +870,7 @@ Status Store::ListSessions(uint32_t terrain, std::vector<SessionRecord>* out) {
   return s.status();
 }
 
-StatusOr<int64_t> Store::CountSoilStateTiles(uint32_t terrain) {
+StatusOr<int64_t> SqliteStore::CountSoilStateTiles(uint32_t terrain) {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_,
          "SELECT count(*) FROM soil_tile o WHERE terrain_id = ?1 AND payload IS NOT NULL AND version = "
@@ -881,7 +881,7 @@ StatusOr<int64_t> Store::CountSoilStateTiles(uint32_t terrain) {
   return s.Int(0);
 }
 
-Status Store::CheckIntegrity() {
+Status SqliteStore::CheckIntegrity() {
   std::lock_guard<std::mutex> lock(mu_);
   Stmt s(db_, "PRAGMA integrity_check");
   std::string report;
@@ -889,6 +889,70 @@ Status Store::CheckIntegrity() {
   VTIM_RETURN_IF_ERROR(s.status());
   if (report != "ok\n") return Status::Corruption(path_ + ": integrity check: " + report.substr(0, 400));
   return Status::Ok();
+}
+
+Status SqliteStore::ScanTiles(uint32_t terrain, TileTable table,
+                              const std::function<Status(const StoredTile&)>& visit) {
+  std::lock_guard<std::mutex> lock(mu_);
+  Stmt s(db_, table == TileTable::kSurface
+                  ? "SELECT tx, ty, 0, 1, payload FROM surface_tile WHERE terrain_id = ? ORDER BY ty, tx"
+                  : "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = ? "
+                    "ORDER BY ty, tx, version");
+  s.Bind(1, int64_t(terrain));
+  StoredTile row;
+  while (s.Step()) {
+    row.tx = int32_t(s.Int(0));
+    row.ty = int32_t(s.Int(1));
+    row.version = s.Int(2);
+    row.has_payload = s.Int(3) != 0;
+    row.payload.assign(s.Blob(4));
+    VTIM_RETURN_IF_ERROR(visit(row));
+  }
+  return s.status().WithContext(path_);
+}
+
+Status SqliteStore::PutStoredTiles(uint32_t terrain, TileTable table, const std::vector<StoredTile>& tiles) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("writing stored tiles", [&]() -> Status {
+    for (const StoredTile& t : tiles) {
+      if (table == TileTable::kSurface) {
+        Stmt s(db_, "INSERT OR REPLACE INTO surface_tile(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+        s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).BindBlob(4, t.payload);
+        VTIM_RETURN_IF_ERROR(s.Run());
+      } else {
+        Stmt s(db_,
+               "INSERT OR REPLACE INTO soil_tile(terrain_id, tx, ty, version, payload) "
+               "VALUES (?, ?, ?, ?, CASE WHEN ? THEN ? END)");
+        s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).Bind(4, t.version);
+        s.Bind(5, int64_t(t.has_payload)).BindBlob(6, t.payload);
+        VTIM_RETURN_IF_ERROR(s.Run());
+      }
+    }
+    return Status::Ok();
+  });
+}
+
+Status SqliteStore::PutSnapshotRecord(uint32_t terrain, const SnapshotInfo& snapshot) {
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("writing snapshot", [&]() -> Status {
+    Stmt s(db_,
+           "INSERT OR REPLACE INTO snapshot(terrain_id, name, version, created_utc) "
+           "VALUES (?, ?, ?, coalesce(NULLIF(?, ''), strftime('%Y-%m-%dT%H:%M:%SZ', 'now')))");
+    s.Bind(1, int64_t(terrain)).Bind(2, snapshot.name).Bind(3, snapshot.version).Bind(4, snapshot.created_utc);
+    return s.Run();
+  });
+}
+
+Status SqliteStore::SetSoilVersion(uint32_t terrain, int64_t version) {
+  if (version < 1) return Status::InvalidArgument("soil version must be >= 1");
+  std::lock_guard<std::mutex> lock(mu_);
+  return Atomically("setting soil version", [&]() -> Status {
+    Stmt s(db_, "UPDATE terrain SET soil_version = ? WHERE id = ?");
+    s.Bind(1, version).Bind(2, int64_t(terrain));
+    VTIM_RETURN_IF_ERROR(s.Run());
+    if (sqlite3_changes(db_) != 1) return Status::NotFound("no terrain with id " + std::to_string(terrain));
+    return Status::Ok();
+  });
 }
 
 }  // namespace vtim

@@ -1,25 +1,30 @@
-// Store: one terrain database, a single SQLite file (WAL mode, foreign keys on,
-// versioned schema with forward migrations). It may hold several terrains. The Store
-// is the cache's TileSource and the importers' writer; docs/STORE.md documents the
-// schema and the tile payloads so that another program can read the file.
+// Store: one terrain database, which may hold several terrains: the cache's
+// TileSource and the importers' writer. Two implementations share its meaning (the
+// same tables, tile payloads, checksums, schema versions and versioned soil tiles):
+//  - a single SQLite file (WAL mode, foreign keys on), the embedded default
+//    (db/src/store.cc);
+//  - a PostgreSQL database, named by a URI "postgresql://..." or "postgres://..."
+//    (db/src/pg_store.cc; built where libpqxx is found).
+// Open() picks one by the name it is given. docs/STORE.md documents both schemas and
+// the tile payloads so that another program can read them.
 //
-// Thread safety: all methods may be called from any thread; the Store serialises
-// them on its one connection. Writes made between BeginWrite() and Commit() form one
+// Thread safety: all methods may be called from any thread; a Store serialises them
+// on its one connection. Writes made between BeginWrite() and Commit() form one
 // transaction; a write method called outside such a pair is its own transaction.
-// Every failed write leaves the file as it was before the call (or, inside a
+// Every failed write leaves the database as it was before the call (or, inside a
 // transaction, the transaction may be rolled back to leave it as before BeginWrite).
+// A writer (not read_only) is the database's only one: a second is refused, naming
+// the holder (a lock file beside an SQLite file; an advisory lock in PostgreSQL).
 //
-// A file that cannot be written (permissions, a read-only file system) opens for
-// reading: every write then fails with FailedPrecondition naming the file and the
+// An SQLite file that cannot be written (permissions, a read-only file system) opens
+// for reading: every write then fails with FailedPrecondition naming the file and the
 // cause, and the Store opens the file again for writing, at most every
 // kWritableRetryMs, until it can (CheckWritable).
 #pragma once
 
-#include <atomic>
-#include <chrono>
 #include <cstdint>
+#include <functional>
 #include <memory>
-#include <mutex>
 #include <string>
 #include <vector>
 
@@ -27,8 +32,6 @@
 #include "vtim/db/session_record.h"
 #include "vtim/mechanics/soil_parameters.h"
 #include "vtim/tile/tile_source.h"
-
-struct sqlite3;
 
 namespace vtim {
 
@@ -38,13 +41,16 @@ constexpr int kSchemaVersion = 5;
 constexpr const char* kCurrentState = "current";
 
 struct StoreOptions {
-  // Create the file (and its schema) when it does not exist.
+  // Create the file (and its schema) when it does not exist; for PostgreSQL, create
+  // the schema in an empty database, and the database itself where it is missing.
   bool create_if_missing = false;
   // Open read-only: no migration, no writes (an inspector beside a running server).
-  // Otherwise the store takes the database's writer lock (PATH.lock) for its life:
-  // a second writer (server or importer) is refused, naming the holder.
+  // Otherwise the store takes the database's writer lock (PATH.lock; PostgreSQL: an
+  // advisory lock of its connection) for its life: a second writer (server or
+  // importer) is refused, naming the holder.
   bool read_only = false;
-  // How long a call waits for another connection's lock before it fails, ms.
+  // How long a call waits for another connection's lock before it fails, ms (SQLite's
+  // busy timeout; PostgreSQL's lock_timeout).
   int busy_timeout_ms = 5000;
   // Migrate no further than this version (tests of migration); 0 = kSchemaVersion.
   int target_schema_version = 0;
@@ -58,118 +64,108 @@ constexpr double kDefaultLayerThickness = 0.0254; // m
 constexpr int kDefaultSoilColumnsPerTile = 64;
 constexpr double kMinSoilDepth = 0.6;             // m, the shallowest profile allowed
 
-class WriterLock;
+// A stored tile row as its bytes, for moving a terrain between stores byte for byte
+// (vtim-import copy): the payload is the encoded tile of docs/STORE.md, its checksum
+// included, and is neither decoded nor re-encoded on the way.
+enum class TileTable { kSurface, kSoil };
+struct StoredTile {
+  int32_t tx = 0, ty = 0;
+  int64_t version = 0;       // soil tiles: the soil version of the row; surface tiles: 0
+  bool has_payload = true;   // soil tiles: false for a row that clears the tile's state
+  std::string payload;       // empty where !has_payload
+};
+
+// True for a PostgreSQL connection URI ("postgresql://..." or "postgres://...").
+bool IsPostgresUri(const std::string& name);
+// The URI without its password ("postgresql://u:secret@h/db" -> "postgresql://u@h/db",
+// a password=... query parameter dropped); any other name as it is. For messages.
+std::string RedactUriPassword(const std::string& name);
 
 class Store : public TileSource {
  public:
+  // Opens the SQLite file at `path`, or the PostgreSQL database a URI names.
+  // Unimplemented for a URI where this build has no PostgreSQL support.
   static StatusOr<std::unique_ptr<Store>> Open(const std::string& path, const StoreOptions& options = {});
-  ~Store() override;
+  ~Store() override = default;
   Store(const Store&) = delete;
   Store& operator=(const Store&) = delete;
 
-  const std::string& path() const { return path_; }
-  int schema_version() const { return schema_version_; }
-  // Ok when writes can be tried; FailedPrecondition (naming the file and why) while
-  // the file opened for writing could only be opened for reading. Cheap; from any thread.
-  Status CheckWritable() override;
+  // The file's path, or the URI without its password: for messages.
+  virtual const std::string& path() const = 0;
+  virtual int schema_version() const = 0;
+  // "sqlite" or "postgresql".
+  virtual const char* backend() const = 0;
   static constexpr int kWritableRetryMs = 250;
 
   // --- Transactions --------------------------------------------------------------
-  Status BeginWrite();
-  Status Commit();
-  void Rollback();
+  virtual Status BeginWrite() = 0;
+  virtual Status Commit() = 0;
+  virtual void Rollback() = 0;
 
   // --- Terrains ------------------------------------------------------------------
   // Creates a terrain with the default soil grid, layer profile and soil classes;
   // returns its id (also stored in info->grid.terrain). AlreadyExists for a taken name.
-  StatusOr<uint32_t> CreateTerrain(TerrainInfo* info);
-  StatusOr<TerrainInfo> FindTerrain(const std::string& name);
-  StatusOr<TerrainInfo> GetTerrain(uint32_t id);
-  Status SetHeightRange(uint32_t terrain, double min_height, double max_height);
+  virtual StatusOr<uint32_t> CreateTerrain(TerrainInfo* info) = 0;
+  virtual StatusOr<TerrainInfo> FindTerrain(const std::string& name) = 0;
+  virtual StatusOr<TerrainInfo> GetTerrain(uint32_t id) = 0;
+  virtual Status SetHeightRange(uint32_t terrain, double min_height, double max_height) = 0;
 
   // --- Surface tiles and detail patches ------------------------------------------
-  Status PutSurfaceTile(const SurfaceTile& tile);
+  virtual Status PutSurfaceTile(const SurfaceTile& tile) = 0;
   // Stores a validated patch and indexes its rectangle; sets patch->id.
-  Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch);
+  virtual Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) = 0;
 
   // --- Soil ----------------------------------------------------------------------
   // Sets the soil column spacing (m) and layer thicknesses (m, top first; total at
   // least kMinSoilDepth). FailedPrecondition once soil state exists for the terrain.
-  Status SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers);
-  Status PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params);
-  StatusOr<SoilParameters> GetSoilClass(uint32_t terrain, Uscs code);
-  StatusOr<int64_t> CountSoilStateTiles(uint32_t terrain);  // tiles with soil state now
+  virtual Status SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) = 0;
+  virtual Status PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& params) = 0;
+  virtual StatusOr<SoilParameters> GetSoilClass(uint32_t terrain, Uscs code) = 0;
+  virtual StatusOr<int64_t> CountSoilStateTiles(uint32_t terrain) = 0;  // tiles with soil state now
 
   // --- Soil state at a version (readers of snapshots) -----------------------------
   // The soil version a name stands for: "current" is the terrain's present
   // soil_version, any other name a snapshot's version. NotFound for an unknown name.
-  StatusOr<int64_t> SoilVersion(uint32_t terrain, const std::string& snapshot);
+  virtual StatusOr<int64_t> SoilVersion(uint32_t terrain, const std::string& snapshot) = 0;
   // The soil tiles that have state at `version` (their row of largest version <=
   // `version` has a payload), ordered by ty, then tx.
-  Status ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileKey>* out);
+  virtual Status ListSoilTiles(uint32_t terrain, int64_t version, std::vector<TileKey>* out) = 0;
   // The tile's state at `version`; NotFound where it has none then.
-  Status ReadSoilTileAt(const TileKey& key, int64_t version, SoilTile* out);
+  virtual Status ReadSoilTileAt(const TileKey& key, int64_t version, SoilTile* out) = 0;
 
   // --- Sessions (schema version 4) -------------------------------------------------
   // Inserts or replaces the records (keyed by id) in one transaction.
-  Status RecordSessions(const std::vector<SessionRecord>& records);
+  virtual Status RecordSessions(const std::vector<SessionRecord>& records) = 0;
   // The sessions recorded on a terrain, by opening time.
-  Status ListSessions(uint32_t terrain, std::vector<SessionRecord>* out);
+  virtual Status ListSessions(uint32_t terrain, std::vector<SessionRecord>* out) = 0;
 
-  // --- Snapshots ----------------------------------------------------------------
-  // Names the terrain's present soil state (as stored: checkpoint first). Later
-  // writes make new tile versions; untouched tiles are shared. AlreadyExists for a
-  // taken name.
-  Status CreateSnapshot(uint32_t terrain, const std::string& name) override;
-  Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
-  // Makes the snapshot's soil state the present one (copying only the tiles changed
-  // since it). NotFound for an unknown name.
-  Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;
+  // --- Snapshots (TileSource) -----------------------------------------------------
+  // CreateSnapshot names the terrain's present soil state (as stored: checkpoint
+  // first); later writes make new tile versions; untouched tiles are shared.
+  // AlreadyExists for a taken name. ResetToSnapshot makes the snapshot's soil state
+  // the present one (copying only the tiles changed since it); NotFound for an
+  // unknown name.
 
-  // --- TileSource ----------------------------------------------------------------
-  Status ListTerrains(std::vector<TerrainInfo>* out) override;
-  Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
-  Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
-  Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
-  // The tiles, the meta row `durable_step` and the sessions' step tags (table
-  // step_tag) in one transaction.
-  using TileSource::WriteSoilTiles;
-  Status WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64_t durable_step,
-                        const std::vector<StepTag>& tags) override;
-  // The row of table step_tag for `session`; NotFound when there is none.
-  StatusOr<StepTag> LastStepTag(const std::string& session) override;
-  // The meta row `durable_step` (0 when there is none).
-  StatusOr<uint64_t> DurableStep() override;
-  Status ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* out) override;
+  // --- Rows as stored (vtim-import copy) -------------------------------------------
+  // Calls `visit` with every row of the terrain's surface or soil tiles (soil: every
+  // version), ordered by ty, tx, version; stops at the first error `visit` returns.
+  // `visit` runs with the store locked: it must not call this store.
+  virtual Status ScanTiles(uint32_t terrain, TileTable table,
+                           const std::function<Status(const StoredTile&)>& visit) = 0;
+  // Inserts or replaces the rows, payloads as given (not checked here).
+  virtual Status PutStoredTiles(uint32_t terrain, TileTable table, const std::vector<StoredTile>& tiles) = 0;
+  // Inserts or replaces a snapshot row (name, version, created_utc as given).
+  virtual Status PutSnapshotRecord(uint32_t terrain, const SnapshotInfo& snapshot) = 0;
+  // Sets the terrain's present soil version (rows above it are not read as current).
+  virtual Status SetSoilVersion(uint32_t terrain, int64_t version) = 0;
 
-  // Runs PRAGMA integrity_check; Corruption with its first lines when not "ok".
-  Status CheckIntegrity();
+  // SQLite: PRAGMA integrity_check. PostgreSQL: every stored payload decodes (magic,
+  // version, checksum) and every soil version row belongs to a terrain. Corruption
+  // with the first findings otherwise.
+  virtual Status CheckIntegrity() = 0;
 
- private:
-  Store(sqlite3* db, std::string path, bool read_only);
-  // Connection settings of every open: busy timeout, extended codes, foreign keys
-  // and, for writing, WAL and synchronous = FULL.
-  static Status Configure(sqlite3* db, bool write, int busy_timeout_ms);
-  Status Migrate(int target);                           // REQUIRES: mu_ held
-  Status ReadTerrainLocked(uint32_t id, TerrainInfo* info);  // REQUIRES: mu_ held
-  Status WriteDefaultSoil(uint32_t terrain);            // REQUIRES: mu_ held
-  std::string TileName(const TileKey& key);             // REQUIRES: mu_ held
-  Status CheckWritableLocked();                         // REQUIRES: mu_ held
-  // Runs `body` inside a savepoint: released on success, rolled back on failure.
-  template <typename F>
-  Status Atomically(const char* name, F&& body);
-
-  std::mutex mu_;
-  sqlite3* db_;  // GUARDED_BY(mu_)
-  std::string path_;
-  bool read_only_;
-  int busy_timeout_ms_ = 5000;
-  // Opened for writing but the file could only be read; why, and when last retried.
-  std::atomic<bool> not_writable_{false};
-  std::string not_writable_reason_;                      // GUARDED_BY(mu_)
-  std::chrono::steady_clock::time_point writable_tried_; // GUARDED_BY(mu_)
-  int schema_version_ = 0;
-  std::unique_ptr<WriterLock> writer_lock_;  // released after the connection closes
+ protected:
+  Store() = default;
 };
 
 }  // namespace vtim
