@@ -6,6 +6,8 @@
 # python3-venv and python3-setuptools install clients/python into a virtual environment
 # (tests/python); python3-numpy gives its arrays. libcpp-httplib-dev serves vtim-inspect's
 # web view; chromium (headless) tests the page.
+# libpqxx-dev builds the PostgreSQL store; postgresql gives the tests initdb, pg_ctl
+# and psql (they start their own server; the service Debian starts is not used).
 set -euo pipefail
 packages=(
   build-essential cmake ninja-build ccache pkg-config git
@@ -16,6 +18,7 @@ packages=(
   libgdal-dev gdal-bin nlohmann-json3-dev libpng-dev libcpp-httplib-dev chromium
   python3 python3-grpcio python3-protobuf python3-venv python3-setuptools python3-numpy
   clang libclang-rt-14-dev llvm-14
+  libpqxx-dev postgresql
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <fstream>
 
+#include "support/pg_server.h"
 #include "support/synthetic.h"
 #include "support/temp_dir.h"
 #include "vtim/cache/terrain_engine.h"
@@ -16,6 +17,7 @@ namespace {
 
 using testing::MakeInfo;
 using testing::MakeRasters;
+using testing::PgServer;
 using testing::TempDir;
 
 double Slope(double x, double y) { return 0.1 * x - 0.05 * y; }
@@ -60,9 +62,64 @@ std::string Pragma(const std::string& path, const char* pragma) {
   return out;
 }
 
-TEST(Store, OpeningAMissingFileWithoutCreateIsNotFound) {
-  TempDir dir;
-  EXPECT_EQ(Store::Open(dir.File("none.sqlite")).status().code(), Status::Code::kNotFound);
+// The tests of both backends: each runs on an SQLite file and on a PostgreSQL
+// database of a server the test starts (skipped, with the reason, where PostgreSQL
+// is not installed). Name() is a database name Store::Open takes; Scalar() runs SQL
+// beside the store, as another program would.
+class StoreTest : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    if (pg()) {
+      std::string why;
+      server_ = PgServer::Get(&why);
+      if (!server_) GTEST_SKIP() << "PostgreSQL: " << why;
+    }
+  }
+  bool pg() const { return GetParam() == "postgresql"; }
+  // A new database: a file in the test's folder, or a PostgreSQL database not made yet.
+  std::string Name(const std::string& file = "t.sqlite") {
+    return pg() ? server_->NewDatabaseUri(file.substr(0, file.find('.'))) : dir_.File(file);
+  }
+  std::string Scalar(const std::string& name, const std::string& sql) {
+    return pg() ? server_->Query(name, sql) : Pragma(name, sql.c_str());
+  }
+  std::string Version(const std::string& name) {
+    return Scalar(name, pg() ? "SELECT value FROM meta WHERE key = 'schema_version'" : "PRAGMA user_version");
+  }
+  void SetVersion(const std::string& name, int v) {
+    Scalar(name, pg() ? "UPDATE meta SET value = '" + std::to_string(v) + "' WHERE key = 'schema_version'"
+                      : "PRAGMA user_version = " + std::to_string(v));
+  }
+  std::string TableCount(const std::string& name, const std::string& table) {
+    return Scalar(name, pg() ? "SELECT count(*) FROM pg_tables WHERE schemaname = current_schema() AND tablename = '" +
+                                   table + "'"
+                             : "SELECT count(*) FROM sqlite_master WHERE name = '" + table + "'");
+  }
+
+  TempDir dir_;
+  PgServer* server_ = nullptr;
+};
+
+INSTANTIATE_TEST_SUITE_P(Backends, StoreTest, ::testing::Values("sqlite", "postgresql"),
+                         [](const ::testing::TestParamInfo<std::string>& i) { return i.param; });
+
+TEST_P(StoreTest, OpeningAMissingDatabaseWithoutCreateIsNotFound) {
+  const std::string name = Name("none.sqlite");
+  Status s = Store::Open(name).status();
+  EXPECT_EQ(s.code(), Status::Code::kNotFound) << s.ToString();
+  EXPECT_NE(s.message().find(RedactUriPassword(name)), std::string::npos) << s.message();
+}
+
+TEST_P(StoreTest, NewDatabaseIsAtTheCurrentSchemaVersion) {
+  const std::string name = Name();
+  {
+    auto store = Create(name);
+    ASSERT_TRUE(store);
+    EXPECT_EQ(store->schema_version(), kSchemaVersion);
+    EXPECT_STREQ(store->backend(), GetParam().c_str());
+    EXPECT_TRUE(store->CheckIntegrity().ok());
+  }
+  EXPECT_EQ(Version(name), std::to_string(kSchemaVersion));
 }
 
 TEST(Store, NewFileIsInWalModeAtTheCurrentSchemaVersion) {
@@ -78,9 +135,8 @@ TEST(Store, NewFileIsInWalModeAtTheCurrentSchemaVersion) {
   EXPECT_EQ(Pragma(path, "PRAGMA user_version"), std::to_string(kSchemaVersion));
 }
 
-TEST(Store, TilesAndTerrainSurviveReopen) {
-  TempDir dir;
-  const std::string path = dir.File("t.sqlite");
+TEST_P(StoreTest, TilesAndTerrainSurviveReopen) {
+  const std::string path = Name();
   TerrainInfo written;
   {
     auto store = Create(path);
@@ -104,9 +160,8 @@ TEST(Store, TilesAndTerrainSurviveReopen) {
   EXPECT_EQ(*store->CountSoilStateTiles(info->grid.terrain), 0);
 }
 
-TEST(Store, ADuplicateTerrainNameIsRefusedAndNothingChanges) {
-  TempDir dir;
-  auto store = Create(dir.File("t.sqlite"));
+TEST_P(StoreTest, ADuplicateTerrainNameIsRefusedAndNothingChanges) {
+  auto store = Create(Name());
   WriteTerrain(store.get());
   TerrainInfo again = MakeInfo("slope", 5, 5, 1.0);
   EXPECT_EQ(store->CreateTerrain(&again).status().code(), Status::Code::kAlreadyExists);
@@ -115,9 +170,8 @@ TEST(Store, ADuplicateTerrainNameIsRefusedAndNothingChanges) {
   EXPECT_EQ(all.size(), 1u);
 }
 
-TEST(Store, ARolledBackImportLeavesNoTrace) {
-  TempDir dir;
-  auto store = Create(dir.File("t.sqlite"));
+TEST_P(StoreTest, ARolledBackImportLeavesNoTrace) {
+  auto store = Create(Name());
   ASSERT_TRUE(store->BeginWrite().ok());
   TerrainInfo info = MakeInfo("gone", 9, 9, 1.0, 8);
   ASSERT_TRUE(store->CreateTerrain(&info).ok());
@@ -128,15 +182,21 @@ TEST(Store, ARolledBackImportLeavesNoTrace) {
   EXPECT_EQ(store->ReadSurfaceTile(TileKey{info.grid.terrain, 0, 0}, &t).code(), Status::Code::kNotFound);
 }
 
-TEST(Store, ACorruptTileIsReportedWithItsTerrainAndTileAndTheRestStillServes) {
-  TempDir dir;
-  const std::string path = dir.File("t.sqlite");
+TEST_P(StoreTest, ACorruptTileIsReportedWithItsTerrainAndTileAndTheRestStillServes) {
+  const std::string path = Name();
   TerrainInfo info;
   {
     auto store = Create(path);
     info = WriteTerrain(store.get());
   }
-  {  // Flip one byte of tile (1, 0)'s heights behind the store's back.
+  if (pg()) {  // Flip one byte of tile (1, 0)'s heights behind the store's back.
+    bool ok = false;
+    server_->Query(path,
+                   "UPDATE surface_tile SET payload = set_byte(payload, 100, get_byte(payload, 100) # 4) "
+                   "WHERE tx = 1 AND ty = 0",
+                   &ok);
+    ASSERT_TRUE(ok);
+  } else {
     sqlite3* db = nullptr;
     ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
     sqlite3_stmt* st = nullptr;
@@ -152,6 +212,11 @@ TEST(Store, ACorruptTileIsReportedWithItsTerrainAndTileAndTheRestStillServes) {
     sqlite3_close(db);
   }
   auto store = OpenOrDie(path);
+  if (pg()) {  // PostgreSQL's integrity check decodes every payload
+    Status check = store->CheckIntegrity();
+    EXPECT_EQ(check.code(), Status::Code::kCorruption);
+    EXPECT_NE(check.message().find("terrain 'slope' tile (1, 0)"), std::string::npos) << check.message();
+  }
   SurfaceTile t;
   Status s = store->ReadSurfaceTile(TileKey{info.grid.terrain, 1, 0}, &t);
   EXPECT_EQ(s.code(), Status::Code::kCorruption);
@@ -168,9 +233,8 @@ TEST(Store, ACorruptTileIsReportedWithItsTerrainAndTileAndTheRestStillServes) {
   EXPECT_NEAR(r.height[0], 50.0 + Slope(2, 3), 1e-5);
 }
 
-TEST(Store, MigratesAVersionOneFileForward) {
-  TempDir dir;
-  const std::string path = dir.File("old.sqlite");
+TEST_P(StoreTest, MigratesAVersionOneDatabaseForward) {
+  const std::string path = Name("old.sqlite");
   {
     StoreOptions o;
     o.create_if_missing = true;
@@ -179,7 +243,7 @@ TEST(Store, MigratesAVersionOneFileForward) {
     ASSERT_EQ(store->schema_version(), 1);
     WriteTerrain(store.get(), "old");
   }
-  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "1");
+  EXPECT_EQ(Version(path), "1");
   {  // Read-only cannot migrate.
     StoreOptions ro;
     ro.read_only = true;
@@ -198,14 +262,10 @@ TEST(Store, MigratesAVersionOneFileForward) {
   EXPECT_TRUE(store->CheckIntegrity().ok());
 }
 
-TEST(Store, RefusesAFileFromANewerVersion) {
-  TempDir dir;
-  const std::string path = dir.File("new.sqlite");
+TEST_P(StoreTest, RefusesADatabaseFromANewerVersion) {
+  const std::string path = Name("new.sqlite");
   Create(path);
-  sqlite3* db = nullptr;
-  sqlite3_open(path.c_str(), &db);
-  sqlite3_exec(db, "PRAGMA user_version = 99", nullptr, nullptr, nullptr);
-  sqlite3_close(db);
+  SetVersion(path, 99);
   Status s = Store::Open(path).status();
   EXPECT_EQ(s.code(), Status::Code::kFailedPrecondition);
   EXPECT_NE(s.message().find("99"), std::string::npos);
@@ -220,23 +280,29 @@ TEST(Store, RefusesAFileThatIsNotADatabase) {
   EXPECT_NE(s.message().find(path), std::string::npos) << s.message();
 }
 
-TEST(Store, RefusesAnotherProgramsSqliteFile) {
-  TempDir dir;
-  const std::string path = dir.File("other.sqlite");
-  sqlite3* db = nullptr;
-  sqlite3_open(path.c_str(), &db);
-  sqlite3_exec(db, "CREATE TABLE accounts(id INTEGER)", nullptr, nullptr, nullptr);
-  sqlite3_close(db);
-  Status s = Store::Open(path).status();
-  EXPECT_EQ(s.code(), Status::Code::kFailedPrecondition);
-  EXPECT_NE(s.message().find("not a vtim terrain database"), std::string::npos) << s.message();
-  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "0");
-  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM sqlite_master"), "1") << "nothing was added";
+TEST_P(StoreTest, RefusesAnotherProgramsDatabase) {
+  const std::string path = Name("other.sqlite");
+  if (pg()) {
+    const size_t at = path.find("@/") + 2;
+    const std::string db = path.substr(at, path.find('?') - at);
+    bool ok = false;
+    server_->Query(server_->UriFor("postgres"), "CREATE DATABASE " + db, &ok);
+    ASSERT_TRUE(ok);
+  }
+  Scalar(path, "CREATE TABLE accounts(id INTEGER)");
+  for (bool create : {false, true}) {
+    StoreOptions o;
+    o.create_if_missing = create;
+    Status s = Store::Open(path, o).status();
+    EXPECT_EQ(s.code(), Status::Code::kFailedPrecondition);
+    EXPECT_NE(s.message().find("not a vtim terrain database"), std::string::npos) << s.message();
+  }
+  EXPECT_EQ(TableCount(path, "accounts"), "1");
+  EXPECT_EQ(TableCount(path, "meta"), "0") << "nothing was added";
 }
 
-TEST(Store, FindsOnlyThePatchesThatOverlapABox) {
-  TempDir dir;
-  auto store = Create(dir.File("t.sqlite"));
+TEST_P(StoreTest, FindsOnlyThePatchesThatOverlapABox) {
+  auto store = Create(Name());
   TerrainInfo info = WriteTerrain(store.get());
   for (float x0 : {1.0f, 10.0f, 20.0f}) {
     NurbsPatch p;
@@ -259,9 +325,8 @@ TEST(Store, FindsOnlyThePatchesThatOverlapABox) {
   EXPECT_EQ(store->AddNurbsPatch(info.grid.terrain, &bad).code(), Status::Code::kInvalidArgument);
 }
 
-TEST(Store, SoilGridAndClassesValidateAndRoundTrip) {
-  TempDir dir;
-  auto store = Create(dir.File("t.sqlite"));
+TEST_P(StoreTest, SoilGridAndClassesValidateAndRoundTrip) {
+  auto store = Create(Name());
   TerrainInfo info = WriteTerrain(store.get());
   const uint32_t id = info.grid.terrain;
   Status shallow = store->SetSoilGrid(id, 0.05, {0.1, 0.1});
@@ -290,13 +355,9 @@ SoilTile Soil(uint32_t terrain, int tx, float density) {
   return t;
 }
 
-int64_t Rows(const std::string& path) {
-  return std::stoll(Pragma(path, "SELECT count(*) FROM soil_tile"));
-}
-
-TEST(Store, SnapshotsShareUntouchedTilesAndResetBringsTheirStateBack) {
-  TempDir dir;
-  const std::string path = dir.File("t.sqlite");
+TEST_P(StoreTest, SnapshotsShareUntouchedTilesAndResetBringsTheirStateBack) {
+  const std::string path = Name();
+  auto Rows = [&](const std::string& name) { return std::stoll(Scalar(name, "SELECT count(*) FROM soil_tile")); };
   auto store = Create(path);
   const uint32_t id = WriteTerrain(store.get()).grid.terrain;
   const SoilTile a1 = Soil(id, 0, 1300), b1 = Soil(id, 1, 1310);
@@ -331,9 +392,8 @@ TEST(Store, SnapshotsShareUntouchedTilesAndResetBringsTheirStateBack) {
   EXPECT_TRUE(store->CheckIntegrity().ok());
 }
 
-TEST(Store, MigratesAVersionThreeFileForwardWithAnEmptySessionTable) {
-  TempDir dir;
-  const std::string path = dir.File("v3.sqlite");
+TEST_P(StoreTest, MigratesAVersionThreeDatabaseForwardWithAnEmptySessionTable) {
+  const std::string path = Name("v3.sqlite");
   uint32_t id = 0;
   {
     StoreOptions o;
@@ -346,12 +406,12 @@ TEST(Store, MigratesAVersionThreeFileForwardWithAnEmptySessionTable) {
     ASSERT_TRUE(store->WriteSoilTiles({&a}, 1).ok());
     EXPECT_EQ(store->RecordSessions({SessionRecord{}}).code(), Status::Code::kFailedPrecondition);
   }
-  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), "3");
-  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM sqlite_master WHERE name = 'session'"), "0");
+  EXPECT_EQ(Version(path), "3");
+  EXPECT_EQ(TableCount(path, "session"), "0");
   auto store = OpenOrDie(path);
   EXPECT_EQ(store->schema_version(), kSchemaVersion);
-  EXPECT_EQ(Pragma(path, "PRAGMA user_version"), std::to_string(kSchemaVersion));
-  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM step_tag"), "0");
+  EXPECT_EQ(Version(path), std::to_string(kSchemaVersion));
+  EXPECT_EQ(Scalar(path, "SELECT count(*) FROM step_tag"), "0");
   EXPECT_EQ(store->LastStepTag("a session").status().code(), Status::Code::kNotFound);
   std::vector<SessionRecord> sessions;
   ASSERT_TRUE(store->ListSessions(id, &sessions).ok());
@@ -362,14 +422,11 @@ TEST(Store, MigratesAVersionThreeFileForwardWithAnEmptySessionTable) {
   EXPECT_TRUE(store->CheckIntegrity().ok());
 }
 
-TEST(Store, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
-  TempDir dir;
-  const std::string path = dir.File("tags.sqlite");
-  StoreOptions o;
-  o.create_if_missing = true;
+TEST_P(StoreTest, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
+  const std::string path = Name("tags.sqlite");
   uint32_t id = 0;
   {
-    auto store = OpenOrDie(path, o);
+    auto store = Create(path);
     id = WriteTerrain(store.get(), "tags").grid.terrain;
     const SoilTile a = Soil(id, 0, 1320);
     ASSERT_TRUE(store->WriteSoilTiles({&a}, 5, {StepTag{"s1", 3, 5}, StepTag{"s2", 9, 4}}).ok());
@@ -391,9 +448,8 @@ TEST(Store, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
   EXPECT_EQ(store->LastStepTag("s3").status().code(), Status::Code::kNotFound);
 }
 
-TEST(Store, SessionRecordsAreReplacedByIdAndListedByTerrain) {
-  TempDir dir;
-  const std::string path = dir.File("t.sqlite");
+TEST_P(StoreTest, SessionRecordsAreReplacedByIdAndListedByTerrain) {
+  const std::string path = Name();
   auto store = Create(path);
   const uint32_t a = WriteTerrain(store.get(), "a").grid.terrain;
   const uint32_t b = WriteTerrain(store.get(), "b").grid.terrain;
@@ -416,10 +472,10 @@ TEST(Store, SessionRecordsAreReplacedByIdAndListedByTerrain) {
   EXPECT_EQ(list[0].closed_utc, "2026-12-12T10:10:00Z");
   EXPECT_EQ(list[0].end_reason, "closed");
   // An open session is stored with NULL close fields, and read back empty.
-  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM session WHERE closed_utc IS NULL"), "0");
+  EXPECT_EQ(Scalar(path, "SELECT count(*) FROM session WHERE closed_utc IS NULL"), "0");
   SessionRecord half{"s-3", a, "", "2026-12-12T11:00:00Z", "", "", 0, 0, 0};
   ASSERT_TRUE(store->RecordSessions({half}).ok());
-  EXPECT_EQ(Pragma(path, "SELECT count(*) FROM session WHERE closed_utc IS NULL AND end_reason IS NULL"), "1");
+  EXPECT_EQ(Scalar(path, "SELECT count(*) FROM session WHERE closed_utc IS NULL AND end_reason IS NULL"), "1");
   // A record for no terrain is refused whole: the good one beside it is not written.
   SessionRecord orphan{"s-4", 999, "", "2026-12-12T12:00:00Z", "", "", 0, 0, 0};
   SessionRecord fine{"s-5", a, "", "2026-12-12T12:00:00Z", "", "", 0, 0, 0};
@@ -428,9 +484,8 @@ TEST(Store, SessionRecordsAreReplacedByIdAndListedByTerrain) {
   EXPECT_EQ(list.size(), 2u);
 }
 
-TEST(Store, SoilTilesAreReadAtASnapshotsVersion) {
-  TempDir dir;
-  auto store = Create(dir.File("t.sqlite"));
+TEST_P(StoreTest, SoilTilesAreReadAtASnapshotsVersion) {
+  auto store = Create(Name());
   const uint32_t id = WriteTerrain(store.get()).grid.terrain;
   const SoilTile a1 = Soil(id, 0, 1300);
   ASSERT_TRUE(store->WriteSoilTiles({&a1}, 1).ok());
@@ -463,15 +518,165 @@ TEST(Store, SoilTilesAreReadAtASnapshotsVersion) {
   EXPECT_EQ(keys.size(), 1u);
 }
 
-TEST(Store, AReadOnlyStoreRefusesWrites) {
-  TempDir dir;
-  const std::string path = dir.File("t.sqlite");
+TEST_P(StoreTest, AReadOnlyStoreRefusesWrites) {
+  const std::string path = Name();
   Create(path);
   StoreOptions ro;
   ro.read_only = true;
   auto store = OpenOrDie(path, ro);
   TerrainInfo info = MakeInfo("x", 5, 5, 1.0);
   EXPECT_EQ(store->CreateTerrain(&info).status().code(), Status::Code::kFailedPrecondition);
+  EXPECT_EQ(store->CheckWritable().code(), Status::Code::kFailedPrecondition);
+}
+
+TEST_P(StoreTest, ASecondWriterIsRefusedNamingTheHolderAndReadersAreNot) {
+  const std::string path = Name();
+  auto first = Create(path);
+  ASSERT_TRUE(first);
+  WriteTerrain(first.get());
+  Status second = Store::Open(path).status();
+  EXPECT_EQ(second.code(), Status::Code::kFailedPrecondition) << second.ToString();
+  EXPECT_NE(second.message().find("pid " + std::to_string(getpid())), std::string::npos) << second.message();
+  StoreOptions ro;
+  ro.read_only = true;
+  auto reader = OpenOrDie(path, ro);
+  ASSERT_TRUE(reader);
+  EXPECT_TRUE(reader->FindTerrain("slope").ok());
+  first.reset();  // the lock goes with the writer
+  EXPECT_TRUE(Store::Open(path).ok());
+}
+
+TEST_P(StoreTest, StoredRowsRoundTripByteForByte) {
+  const std::string path = Name();
+  auto store = Create(path);
+  const uint32_t id = WriteTerrain(store.get()).grid.terrain;
+  const SoilTile a1 = Soil(id, 0, 1300);
+  ASSERT_TRUE(store->WriteSoilTiles({&a1}, 7).ok());
+  ASSERT_TRUE(store->CreateSnapshot(id, "one").ok());
+  ASSERT_TRUE(store->ResetToSnapshot(id, kPristineSnapshot).ok());  // a row without payload
+  std::vector<StoredTile> soil, surface;
+  ASSERT_TRUE(store->ScanTiles(id, TileTable::kSoil, [&](const StoredTile& t) {
+    soil.push_back(t);
+    return Status::Ok();
+  }).ok());
+  ASSERT_TRUE(store->ScanTiles(id, TileTable::kSurface, [&](const StoredTile& t) {
+    surface.push_back(t);
+    return Status::Ok();
+  }).ok());
+  ASSERT_EQ(soil.size(), 2u);
+  EXPECT_TRUE(soil[0].has_payload);
+  EXPECT_EQ(soil[0].payload, EncodeSoilTile(a1));
+  EXPECT_FALSE(soil[1].has_payload);
+  EXPECT_GT(soil[1].version, soil[0].version);
+  ASSERT_EQ(surface.size(), 6u);
+  EXPECT_EQ(surface[1].tx, 1);  // ordered by ty, then tx
+
+  // Into a second database, where the terrain gets the same id: the payloads name it.
+  const std::string other = Name("other.sqlite");
+  auto dest = Create(other);
+  ASSERT_TRUE(dest);
+  TerrainInfo copy = MakeInfo("slope", 25, 17, 1.0, 8);
+  ASSERT_TRUE(dest->CreateTerrain(&copy).ok());
+  const uint32_t c = copy.grid.terrain;
+  ASSERT_EQ(c, id);
+  ASSERT_TRUE(dest->PutStoredTiles(c, TileTable::kSoil, soil).ok());
+  ASSERT_TRUE(dest->PutStoredTiles(c, TileTable::kSurface, surface).ok());
+  ASSERT_TRUE(dest->PutSnapshotRecord(c, SnapshotInfo{"one", *store->SoilVersion(id, "one"), "2026-12-21T10:00:00Z"})
+                  .ok());
+  ASSERT_TRUE(dest->SetSoilVersion(c, *store->SoilVersion(id, kCurrentState)).ok());
+  SoilTile got;
+  EXPECT_EQ(dest->ReadSoilTile(TileKey{c, 0, 0}, &got).code(), Status::Code::kNotFound) << "reset to pristine";
+  ASSERT_TRUE(dest->ReadSoilTileAt(TileKey{c, 0, 0}, *dest->SoilVersion(c, "one"), &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1300);
+  SurfaceTile a, b;
+  ASSERT_TRUE(store->ReadSurfaceTile(TileKey{id, 2, 1}, &a).ok());
+  ASSERT_TRUE(dest->ReadSurfaceTile(TileKey{c, 2, 1}, &b).ok());
+  EXPECT_EQ(a.height, b.height);
+  std::vector<SnapshotInfo> snaps;
+  ASSERT_TRUE(dest->ListSnapshots(c, &snaps).ok());
+  ASSERT_EQ(snaps.size(), 2u);
+  EXPECT_EQ(snaps[1].created_utc, "2026-12-21T10:00:00Z");
+  std::vector<StoredTile> back;
+  ASSERT_TRUE(dest->ScanTiles(c, TileTable::kSoil, [&](const StoredTile& t) {
+    back.push_back(t);
+    return Status::Ok();
+  }).ok());
+  ASSERT_EQ(back.size(), soil.size());
+  EXPECT_EQ(back[0].payload, soil[0].payload);
+  EXPECT_FALSE(back[1].has_payload);
+  EXPECT_EQ(store->SetSoilVersion(999, 3).code(), Status::Code::kNotFound);
+  EXPECT_EQ(*store->DurableStep(), 7u);
+}
+
+// A writer whose connection ends (a server restart, a network cut, an administrator's
+// pg_terminate_backend) has lost its advisory lock: it must not write again, even if
+// libpqxx could connect again, since another writer may have the database by then.
+TEST(PostgresStore, AWriterWhoseConnectionEndedWritesNothingMore) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  const std::string uri = pg->NewDatabaseUri("cut");
+  StoreOptions o;
+  o.create_if_missing = true;
+  StatusOr<std::unique_ptr<Store>> first = Store::Open(uri, o);
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  TerrainInfo info = WriteTerrain(first->get());
+  bool ok = false;
+  pg->Query(uri,
+            "SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = current_database() AND "
+            "application_name LIKE 'vtim pid %'",
+            &ok);
+  ASSERT_TRUE(ok);
+  StatusOr<std::unique_ptr<Store>> second = Store::Open(uri);
+  ASSERT_TRUE(second.ok()) << "the lock ended with the connection: " << second.status().ToString();
+  const SoilTile t = [&] {
+    SoilTile s;
+    s.key = TileKey{info.grid.terrain, 0, 0};
+    s.Resize(4, 3);
+    for (SoilNode& n : s.nodes) n = RestingNode(1300);
+    return s;
+  }();
+  Status w = (*first)->WriteSoilTiles({&t}, 5);
+  EXPECT_FALSE(w.ok());
+  EXPECT_FALSE((*first)->WriteSoilTiles({&t}, 6).ok()) << "and not after trying again either";
+  EXPECT_FALSE((*first)->CheckWritable().ok());
+  EXPECT_EQ(*(*second)->CountSoilStateTiles(info.grid.terrain), 0);
+  EXPECT_EQ(*(*second)->DurableStep(), 0u);
+  EXPECT_TRUE((*second)->WriteSoilTiles({&t}, 7).ok());
+}
+
+// An empty PostgreSQL database (made by createdb) is not a terrain database until a
+// store made with create gives it the schema: opened without, it is NotFound.
+TEST(PostgresStore, AnEmptyDatabaseIsNotFoundUntilCreateGivesItTheSchema) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  const std::string uri = pg->NewDatabaseUri("empty");
+  const size_t at = uri.find("@/") + 2;
+  bool ok = false;
+  pg->Query(pg->UriFor("postgres"), "CREATE DATABASE " + uri.substr(at, uri.find('?') - at), &ok);
+  ASSERT_TRUE(ok);
+  StoreOptions ro;
+  ro.read_only = true;
+  for (const StoreOptions& o : {StoreOptions{}, ro}) {
+    Status s = Store::Open(uri, o).status();
+    EXPECT_EQ(s.code(), Status::Code::kNotFound) << s.ToString();
+    EXPECT_NE(s.message().find("holds no vtim terrain tables"), std::string::npos) << s.message();
+  }
+  EXPECT_EQ(pg->Query(uri, "SELECT count(*) FROM pg_tables WHERE schemaname = 'public'"), "0");
+  StoreOptions create;
+  create.create_if_missing = true;
+  EXPECT_TRUE(Store::Open(uri, create).ok());
+  EXPECT_EQ(pg->Query(uri, "SELECT value FROM meta WHERE key = 'schema_version'"), std::to_string(kSchemaVersion));
+}
+
+TEST(StoreNames, APostgresUriIsToldFromAFileAndItsPasswordIsNotRepeated) {
+  EXPECT_TRUE(IsPostgresUri("postgresql://h/db"));
+  EXPECT_TRUE(IsPostgresUri("postgres:///db?host=/tmp"));
+  EXPECT_FALSE(IsPostgresUri("site.sqlite"));
+  EXPECT_FALSE(IsPostgresUri("./postgresql://x"));
+  EXPECT_EQ(RedactUriPassword("postgresql://ann:s3cret@db.example:5432/site"), "postgresql://ann@db.example:5432/site");
+  EXPECT_EQ(RedactUriPassword("postgresql://db/site?password=s3cret&sslmode=require"),
+            "postgresql://db/site?sslmode=require");
+  EXPECT_EQ(RedactUriPassword("postgresql:///site?password=x"), "postgresql:///site");
+  EXPECT_EQ(RedactUriPassword("postgresql://ann@h/site"), "postgresql://ann@h/site");
+  EXPECT_EQ(RedactUriPassword("a:b@c.sqlite"), "a:b@c.sqlite");
 }
 
 }  // namespace
