@@ -20,8 +20,8 @@ vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/range_allocator_test.
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(db_test SOURCES db/store_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)
   vtim_test(import_test SOURCES import/import_test.cc import/crg_import_test.cc import/crg_damaged_file_test.cc
-                                    import/soil_map_import_test.cc
-            LIBS vtim_import_lib vtim_cache)
+                                    import/soil_map_import_test.cc import/copy_test.cc
+            LIBS vtim_import_lib vtim_cache SQLite::SQLite3)
   # The tests' own folder by an absolute path (__FILE__ may be relative: ccache's base_dir).
   target_compile_definitions(import_test PRIVATE VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>"
                                                  VTIM_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}")

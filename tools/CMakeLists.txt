@@ -2,7 +2,7 @@
 add_library(vtim_import_lib STATIC import/raster.cc import/terrain_import.cc import/nurbs_json.cc
                                    import/demo_terrain.cc import/opencrg.cc import/crg_data.cc
                                    import/crg_line_ends.cc import/crg_reference_line.cc import/crg_resample.cc
-                                   import/soil_map.cc)
+                                   import/soil_map.cc import/copy_terrain.cc)
 target_include_directories(vtim_import_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/import)
 target_link_libraries(vtim_import_lib PUBLIC vtim_db GDAL::GDAL nlohmann_json::nlohmann_json)
 

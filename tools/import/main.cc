@@ -7,6 +7,7 @@
 #include <sstream>
 #include <string>
 
+#include "copy_terrain.h"
 #include "crg_resample.h"
 #include "demo_terrain.h"
 #include "nurbs_json.h"
@@ -18,7 +19,8 @@
 namespace vtim::tools {
 namespace {
 
-const char* kUsage = R"(usage: vtim-import COMMAND --db FILE [options]
+const char* kUsage = R"(usage: vtim-import COMMAND --db DB [options]
+DB is an SQLite file, or a PostgreSQL database: postgresql://[user@]host[:port]/name
 commands:
   demo       [--terrain NAME]            the built-in demo terrain (default name "demo")
   dem        --terrain NAME --file RASTER [--band N] [--epsg CODE] [--assign-epsg CODE]
@@ -44,6 +46,10 @@ commands:
                                          USCS class and RCI from polygons (any vector file
                                          GDAL reads); later features win where they overlap
   nurbs      --terrain NAME --file PATCHES.json             NURBS detail patches
+  copy       --from DB --to DB [--terrain NAME]
+                                         terrains whole (every terrain when no --terrain)
+                                         into another database, made where missing;
+                                         verified by checksums and a digest before commit
   soil-grid  --terrain NAME --spacing M --layers SPEC       soil columns and layers;
                                          SPEC is "24x0.0254" or "0.02,0.03,0.05,..." (m)
 )";
@@ -249,9 +255,17 @@ Status ChangeLayer(Store* store, const Args& args, bool rci, std::string* report
 }
 
 Status Run(const std::string& command, const Args& args, std::string* report) {
+  if (command == "copy") {
+    VTIM_RETURN_IF_ERROR(CheckKnown(args, {"from", "to", "terrain"}));
+    VTIM_RETURN_IF_ERROR(Require(args, "from"));
+    VTIM_RETURN_IF_ERROR(Require(args, "to"));
+    std::vector<std::string> names;
+    if (args.count("terrain")) names.push_back(args.at("terrain"));
+    return RunCopy(args.at("from"), args.at("to"), names, report);
+  }
   VTIM_RETURN_IF_ERROR(Require(args, "db"));
   const std::string db = args.at("db");
-  const bool existed = std::filesystem::exists(db);
+  const bool existed = IsPostgresUri(db) || std::filesystem::exists(db);
   const bool creates = command == "demo" || command == "dem" || command == "xyz" || command == "crg";
   StoreOptions options;
   options.create_if_missing = creates;
