@@ -8,5 +8,5 @@ target_link_libraries(vtim_server_lib PUBLIC vtim_engine vtim_proto
                                       PRIVATE vtim_db gRPC::grpc++_reflection OpenSSL::Crypto)
 
 add_executable(vtim-server src/main.cc)
-target_link_libraries(vtim-server PRIVATE vtim_server_lib)
+target_link_libraries(vtim-server PRIVATE vtim_server_lib vtim_db)
 set_target_properties(vtim-server PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

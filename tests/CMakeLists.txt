@@ -52,6 +52,7 @@ endif()
 
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(crash_test SOURCES server/crash_test.cc server/one_writer_test.cc server/exactly_once_test.cc
+                                   server/pg_server_test.cc
             LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
                                                 VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")

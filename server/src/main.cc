@@ -11,6 +11,7 @@
 #include <string>
 #include <thread>
 
+#include "vtim/db/store.h"
 #include "vtim/server/server.h"
 
 namespace {
@@ -22,7 +23,8 @@ const char* kUsage =
     "                   [--tls-cert FILE --tls-key FILE [--tls-client-ca FILE]] [--tokens FILE]\n"
     "                   [--max-sessions N] [--max-inflight-steps N] [--shutdown-grace S] [--read-only]\n"
     "                   [--memory-budget-mb N]\n"
-    "  --db FILE        terrain database made by vtim-import\n"
+    "  --db FILE        terrain database made by vtim-import: an SQLite file, or a\n"
+    "                   PostgreSQL database postgresql://[user@]host[:port]/name\n"
     "  --read-only      serve FILE without writing it: reads work, steps and other writes are refused\n"
     "  --memory-budget-mb N     memory for caches, sessions and a step's regions (default: half the\n"
     "                           machine's memory); what would pass it is refused\n"
@@ -156,7 +158,8 @@ int main(int argc, char** argv) {
     return 1;
   }
   const std::string note = (*server)->backend_note();
-  std::cout << "vtim-server: serving " << options.db_path << " with the " << (*server)->backend_name() << " backend"
+  std::cout << "vtim-server: serving " << vtim::RedactUriPassword(options.db_path) << " with the "
+            << (*server)->backend_name() << " backend"
             << (note.empty() ? "" : " (" + note + ")") << "; " << (*server)->security() << "\nlistening on " << (*server)->address() << std::endl;
   int received = 0;
   sigwait(&signals, &received);

@@ -22,8 +22,9 @@
 namespace vtim::inspect {
 namespace {
 
-const char* kUsage = R"(usage: vtim-inspect COMMAND --db FILE [options]
-Reads a vtim terrain database read-only (safe while vtim-server runs). Positions are
+const char* kUsage = R"(usage: vtim-inspect COMMAND --db DB [options]
+Reads a vtim terrain database read-only (safe while vtim-server runs): an SQLite file,
+or a PostgreSQL database postgresql://[user@]host[:port]/name. Positions are
 world coordinates in m; SNAP is a snapshot's name or "current" (the present state as
 last written by the server; the default).
 commands:

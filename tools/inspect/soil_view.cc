@@ -31,7 +31,8 @@ StatusOr<std::unique_ptr<Store>> OpenReadOnly(const std::string& path, int busy_
   if (!store.ok()) {
     const std::string& m = store.status().message();
     if (m.find("database is locked") != std::string::npos || m.find("(sqlite 5)") != std::string::npos) {
-      return Status::IOError("--db " + path + ": the file is locked by another program (waited " +
+      return Status::IOError("--db " + RedactUriPassword(path) +
+                             ": the file is locked by another program (waited " +
                              std::to_string(busy_timeout_ms) + " ms): " + m);
     }
     return store.status().WithContext("--db");
@@ -43,10 +44,11 @@ StatusOr<std::unique_ptr<Store>> OpenReadOnly(const std::string& path, int busy_
   if (!s.ok()) {
     if (s.message().find("database is locked") != std::string::npos ||
         s.message().find("(sqlite 5)") != std::string::npos) {
-      return Status::IOError("--db " + path + ": the file is locked by another program (waited " +
+      return Status::IOError("--db " + RedactUriPassword(path) +
+                             ": the file is locked by another program (waited " +
                              std::to_string(busy_timeout_ms) + " ms): " + s.message());
     }
-    return s.WithContext("--db " + path);
+    return s.WithContext("--db " + RedactUriPassword(path));
   }
   return store;
 }
