@@ -5,6 +5,11 @@ if(NOT VTIM_DEVICE_ONLY AND benchmark_FOUND)
   target_link_libraries(query_bench PRIVATE vtim_server_lib vtim_import_lib vtim_proto benchmark::benchmark)
   set_target_properties(query_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
+  add_executable(store_bench store_bench.cc)
+  target_include_directories(store_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(store_bench PRIVATE vtim_import_lib benchmark::benchmark)
+  set_target_properties(store_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
   add_executable(step_bench step_bench.cc)
   target_include_directories(step_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(step_bench PRIVATE vtim_server_lib vtim_import_lib vtim_proto)
