@@ -6,61 +6,51 @@
 #include "pg_store.h"
 #include "pg_util.h"
 #include "vtim/base/quote.h"
+#include "vtim/db/soil_columns.h"
 #include "vtim/tile/tile_codec.h"
 
 namespace vtim {
 namespace pg {
 namespace {
 
-constexpr const char* kSoilColumns =
-    "min_dry_density, max_dry_density, vcc_density, vcc_stress, compression_index, saturation_slope, "
-    "reference_saturation, saturation, recompression_index, rebound_constant, compression_time, rebound_time, "
-    "concentration_mode, concentration_factor, cohesion, friction_angle, shear_modulus, bulldozing_modulus, "
-    "unit_weight";
-
-// The soil columns' values in kSoilColumns' order, as statement parameters.
-std::vector<std::string> SoilValues(const SoilParameters& p) {
+// The soil columns' values (kSoilClassColumns, as far as schema_version has them), as
+// statement parameters.
+std::vector<std::string> SoilValues(const SoilParameters& p, int schema_version) {
   std::vector<std::string> v;
-  for (double x : {p.min_dry_density, p.max_dry_density, p.vcc_density, p.vcc_stress, p.compression_index,
-                   p.saturation_slope, p.reference_saturation, p.saturation, p.recompression_index,
-                   p.rebound_constant, p.compression_time, p.rebound_time}) {
-    v.push_back(pqxx::to_string(x));
-  }
-  v.push_back(std::to_string(int(p.concentration_mode)));
-  for (double x : {p.concentration_factor, p.cohesion, p.friction_angle, p.shear_modulus, p.bulldozing_modulus,
-                   p.unit_weight}) {
-    v.push_back(pqxx::to_string(x));
+  for (const SoilClassColumn& c : kSoilClassColumns) {
+    if (c.schema_version > schema_version) continue;
+    v.push_back(c.integer ? std::to_string(int64_t(c.get(p))) : pqxx::to_string(c.get(p)));
   }
   return v;
 }
 
-SoilParameters ReadSoil(const pqxx::row& r, int first) {
+SoilParameters ReadSoil(const pqxx::row& r, int first, int schema_version) {
   SoilParameters p;
   int i = first;
-  double* v[] = {&p.min_dry_density, &p.max_dry_density, &p.vcc_density, &p.vcc_stress, &p.compression_index,
-                 &p.saturation_slope, &p.reference_saturation, &p.saturation, &p.recompression_index,
-                 &p.rebound_constant, &p.compression_time, &p.rebound_time};
-  for (double* x : v) *x = r[i++].as<double>();
-  p.concentration_mode = ConcentrationMode(r[i++].as<int>());
-  double* w[] = {&p.concentration_factor, &p.cohesion, &p.friction_angle, &p.shear_modulus, &p.bulldozing_modulus,
-                 &p.unit_weight};
-  for (double* x : w) *x = r[i++].as<double>();
+  for (const SoilClassColumn& c : kSoilClassColumns) {
+    if (c.schema_version > schema_version) continue;
+    c.set(&p, c.integer ? double(r[i++].as<int64_t>()) : r[i++].as<double>());
+  }
   return p;
 }
 
-// "INSERT ... soil_class(terrain_id, uscs, code, <soil columns>) VALUES ($1, ..., $22)"
-std::string SoilClassInsert() {
-  std::string sql = std::string("INSERT INTO soil_class(terrain_id, uscs, code, ") + kSoilColumns + ") VALUES ($1";
-  for (int k = 2; k <= 22; ++k) sql += ", $" + std::to_string(k);
-  return sql + ") ON CONFLICT (terrain_id, uscs) DO UPDATE SET (code, " + kSoilColumns + ") = (EXCLUDED.code" +
-         [] {
-           std::string cols, c = kSoilColumns;
-           std::stringstream in(c);
-           std::string name;
-           while (std::getline(in, name, ',')) cols += ", EXCLUDED." + name.substr(name.find_first_not_of(' '));
-           return cols;
-         }() +
-         ")";
+// "INSERT ... soil_class(terrain_id, uscs, code, <soil columns>) VALUES ($1, ...)
+//  ON CONFLICT ... DO UPDATE" of the columns schema_version has.
+std::string SoilClassInsert(int schema_version) {
+  const std::string columns = SoilClassColumnNames(schema_version);
+  std::string sql = "INSERT INTO soil_class(terrain_id, uscs, code, " + columns + ") VALUES ($1";
+  const int n = 3 + SoilClassColumnCount(schema_version);
+  for (int k = 2; k <= n; ++k) sql += ", $" + std::to_string(k);
+  sql += ") ON CONFLICT (terrain_id, uscs) DO UPDATE SET (code, " + columns + ") = (EXCLUDED.code";
+  for (const SoilClassColumn& c : kSoilClassColumns) {
+    if (c.schema_version <= schema_version) sql += std::string(", EXCLUDED.") + c.name;
+  }
+  return sql + ")";
+}
+
+// The terrain.interpolation column's words (schema version 7).
+const char* InterpolationName(BaseInterpolation i) {
+  return i == BaseInterpolation::kBilinear ? "bilinear" : "bicubic";
 }
 
 // "terrain 'name' tile (tx, ty)"
@@ -94,6 +84,20 @@ Status ReadTerrain(Tx& tx, uint32_t id, int schema_version, TerrainInfo* info) {
   t.min_height = s[10].as<double>();
   t.max_height = s[11].as<double>();
   t.nurbs_patch_count = s[12].as<int64_t>();
+  if (schema_version >= kGeometrySchema) {
+    const pqxx::result g =
+        tx.exec_params("SELECT interpolation, edge_margin, filled_nodes FROM terrain WHERE id = $1", int64_t(id));
+    if (!g.empty()) {
+      const std::string name = g[0][0].c_str();
+      if (name == "bilinear") {
+        t.grid.interpolation = BaseInterpolation::kBilinear;
+      } else if (name != "bicubic") {
+        return Status::Corruption("terrain " + std::to_string(id) + ": interpolation '" + name + "'");
+      }
+      t.grid.edge_margin = g[0][1].as<double>();
+      t.filled_nodes = g[0][2].as<int64_t>();
+    }
+  }
   if (schema_version >= 2) {
     const pqxx::result g =
         tx.exec_params("SELECT spacing, columns_per_tile FROM soil_grid WHERE terrain_id = $1", int64_t(id));
@@ -112,16 +116,16 @@ Status ReadTerrain(Tx& tx, uint32_t id, int schema_version, TerrainInfo* info) {
 
 }  // namespace
 
-Status WriteDefaultSoil(Tx& tx, int64_t terrain) {
+Status WriteDefaultSoil(Tx& tx, int64_t terrain, int schema_version) {
   tx.exec_params("INSERT INTO soil_grid(terrain_id, spacing, columns_per_tile) VALUES ($1, $2, $3)", terrain,
                  kDefaultSoilGridSpacing, kDefaultSoilColumnsPerTile);
   tx.exec_params("INSERT INTO soil_layer(terrain_id, layer, thickness) SELECT $1, g, $2 FROM generate_series(0, $3) g",
                  terrain, kDefaultLayerThickness, kDefaultLayerCount - 1);
-  const std::string insert = SoilClassInsert();
+  const std::string insert = SoilClassInsert(schema_version);
   for (int c = 0; c < kUscsCount; ++c) {
     std::vector<std::string> values = {std::to_string(terrain), std::to_string(c),
                                        c == 0 ? std::string("NONE") : std::string(UscsName(Uscs(c)))};
-    for (std::string& v : SoilValues(DefaultSoilParameters(Uscs(c)))) values.push_back(std::move(v));
+    for (std::string& v : SoilValues(DefaultSoilParameters(Uscs(c)), schema_version)) values.push_back(std::move(v));
     tx.exec_params(insert, pqxx::prepare::make_dynamic_params(values));
   }
   return Status::Ok();
@@ -144,6 +148,12 @@ StatusOr<uint32_t> PgStore::CreateTerrain(TerrainInfo* info) {
   if (!(std::isfinite(g.origin_x) && std::isfinite(g.origin_y) && std::isfinite(g.z_reference))) {
     return Status::InvalidArgument("origin and z_reference must be finite");
   }
+  if (!(g.edge_margin >= 0 && g.edge_margin <= 0.5 * g.spacing)) {
+    return Status::InvalidArgument("edge_margin must be in [0, spacing / 2]");
+  }
+  if (info->filled_nodes < 0 || info->filled_nodes > int64_t(g.nodes_x) * g.nodes_y) {
+    return Status::InvalidArgument("filled_nodes must be in [0, nodes]");
+  }
   std::lock_guard<std::mutex> lock(mu_);
   int64_t id = 0;
   Status s = Atomically("creating terrain", [&](Tx& tx) -> Status {
@@ -157,11 +167,21 @@ StatusOr<uint32_t> PgStore::CreateTerrain(TerrainInfo* info) {
                info->name, info->crs, info->description, g.origin_x, g.origin_y, g.z_reference, g.spacing, g.nodes_x,
                g.nodes_y, g.tile_cells, info->min_height, info->max_height)[0]
              .as<int64_t>();
+    // Under older schema versions (migration tests) the later columns do not exist yet.
+    if (schema_version_ >= pg::kGeometrySchema) {
+      tx.exec_params("UPDATE terrain SET interpolation = $1, edge_margin = $2, filled_nodes = $3 WHERE id = $4",
+                     std::string(pg::InterpolationName(g.interpolation)), g.edge_margin,
+                     int64_t(info->filled_nodes), id);
+    } else if (g.interpolation != BaseInterpolation::kBicubic || g.edge_margin != 0 || info->filled_nodes != 0) {
+      return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                        " keeps only bicubic terrains without edge margin or filled nodes; "
+                                        "version 7 is needed");
+    }
     if (schema_version_ >= 3) {
       tx.exec_params("INSERT INTO snapshot(terrain_id, name, version) VALUES ($1, $2, 0)", id,
                      std::string(kPristineSnapshot));
     }
-    return schema_version_ >= 2 ? pg::WriteDefaultSoil(tx, id) : Status::Ok();
+    return schema_version_ >= 2 ? pg::WriteDefaultSoil(tx, id, schema_version_) : Status::Ok();
   });
   if (!s.ok()) return s;
   info->grid.terrain = uint32_t(id);
@@ -232,6 +252,38 @@ Status PgStore::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
     if (r.empty()) return Status::NotFound(pg::TileName(tx, key) + " is not stored");
     Status d = DecodeSurfaceTile(FieldBytes(r[0][0]), key, out);
     return d.ok() ? d : d.WithContext(pg::TileName(tx, key));
+  });
+}
+
+Status PgStore::PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < pg::kGeometrySchema) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no filled nodes; version 7 is needed");
+  }
+  return Atomically("writing filled nodes", [&](Tx& tx) -> Status {
+    tx.exec_params(
+        "INSERT INTO filled_node(terrain_id, tx, ty, bits) VALUES ($1, $2, $3, $4) "
+        "ON CONFLICT (terrain_id, tx, ty) DO UPDATE SET bits = EXCLUDED.bits",
+        int64_t(key.terrain), key.tx, key.ty,
+        Bytes(std::string(reinterpret_cast<const char*>(bits.data()), bits.size())));
+    return Status::Ok();
+  });
+}
+
+Status PgStore::ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) {
+  bits->clear();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < pg::kGeometrySchema) return Status::Ok();
+  return Read("reading filled nodes", [&](Tx& tx) -> Status {
+    const pqxx::result r = tx.exec_params(
+        "SELECT bits FROM filled_node WHERE terrain_id = $1 AND tx = $2 AND ty = $3", int64_t(key.terrain), key.tx,
+        key.ty);
+    if (!r.empty()) {
+      const std::string b = FieldBytes(r[0][0]);
+      bits->assign(b.begin(), b.end());
+    }
+    return Status::Ok();
   });
 }
 
@@ -417,10 +469,10 @@ Status PgStore::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* o
   if (schema_version_ < 2) return Status::Ok();
   return Read("reading soil classes", [&](Tx& tx) -> Status {
     for (const pqxx::row& r : tx.exec_params(
-             std::string("SELECT uscs, ") + pg::kSoilColumns + " FROM soil_class WHERE terrain_id = $1",
+             "SELECT uscs, " + SoilClassColumnNames(schema_version_) + " FROM soil_class WHERE terrain_id = $1",
              int64_t(terrain))) {
       const int64_t code = r[0].as<int64_t>();
-      if (code >= 0 && code < kUscsCount) (*out)[size_t(code)] = pg::ReadSoil(r, 1);
+      if (code >= 0 && code < kUscsCount) (*out)[size_t(code)] = pg::ReadSoil(r, 1, schema_version_);
     }
     return Status::Ok();
   });
@@ -466,10 +518,15 @@ Status PgStore::PutSoilClass(uint32_t terrain, Uscs code, const SoilParameters& 
   VTIM_RETURN_IF_ERROR(params.Validate().WithContext(std::string("soil class ") + std::string(UscsName(code))));
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("writing soil class", [&](Tx& tx) -> Status {
+    if (const SoilClassColumn* c = UnstorableSoilField(params, schema_version_)) {
+      return Status::FailedPrecondition("soil class " + std::string(UscsName(code)) + ": " + c->name +
+                                        " needs schema version " + std::to_string(c->schema_version) +
+                                        ", the database has " + std::to_string(schema_version_));
+    }
     std::vector<std::string> values = {std::to_string(terrain), std::to_string(int(code)),
                                        code == Uscs::kNone ? std::string("NONE") : std::string(UscsName(code))};
-    for (std::string& v : pg::SoilValues(params)) values.push_back(std::move(v));
-    tx.exec_params(pg::SoilClassInsert(), pqxx::prepare::make_dynamic_params(values));
+    for (std::string& v : pg::SoilValues(params, schema_version_)) values.push_back(std::move(v));
+    tx.exec_params(pg::SoilClassInsert(schema_version_), pqxx::prepare::make_dynamic_params(values));
     return Status::Ok();
   });
 }
@@ -479,14 +536,14 @@ StatusOr<SoilParameters> PgStore::GetSoilClass(uint32_t terrain, Uscs code) {
   SoilParameters p;
   VTIM_RETURN_IF_ERROR(Read("reading soil class", [&](Tx& tx) -> Status {
     const pqxx::result r =
-        tx.exec_params(std::string("SELECT ") + pg::kSoilColumns +
+        tx.exec_params("SELECT " + SoilClassColumnNames(schema_version_) +
                            " FROM soil_class WHERE terrain_id = $1 AND uscs = $2",
                        int64_t(terrain), int(code));
     if (r.empty()) {
       return Status::NotFound("no soil class " + std::string(UscsName(code)) + " for terrain #" +
                               std::to_string(terrain));
     }
-    p = pg::ReadSoil(r[0], 0);
+    p = pg::ReadSoil(r[0], 0, schema_version_);
     return Status::Ok();
   }));
   return p;

@@ -141,7 +141,29 @@ CREATE TABLE step_tag (
 );
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5};
+// Version 6: a soil class's form of the tangential load's stress (schema.cc's kV6).
+constexpr const char* kV6 = R"sql(
+ALTER TABLE soil_class ADD COLUMN cerruti_form INTEGER NOT NULL DEFAULT 0 CHECK (cerruti_form IN (0, 1));
+)sql";
+
+// Version 7: the source's geometry (schema.cc's kV7): how the base grid is
+// interpolated, the served extent beyond the outer nodes, the filled nodes' count
+// and, per tile with filled nodes, their mask.
+constexpr const char* kV7 = R"sql(
+ALTER TABLE terrain ADD COLUMN interpolation TEXT NOT NULL DEFAULT 'bicubic'
+  CHECK (interpolation IN ('bicubic', 'bilinear'));
+ALTER TABLE terrain ADD COLUMN edge_margin DOUBLE PRECISION NOT NULL DEFAULT 0 CHECK (edge_margin >= 0);
+ALTER TABLE terrain ADD COLUMN filled_nodes BIGINT NOT NULL DEFAULT 0 CHECK (filled_nodes >= 0);
+CREATE TABLE filled_node (
+  terrain_id BIGINT NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx         INTEGER NOT NULL,
+  ty         INTEGER NOT NULL,
+  bits       BYTEA NOT NULL,
+  PRIMARY KEY (terrain_id, tx, ty)
+);
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7};
 
 }  // namespace
 

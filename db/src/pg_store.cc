@@ -208,7 +208,7 @@ Status PgStore::Migrate(int target) {
       if (next == 2) {
         // Terrains made under version 1 get the default soil grid, profile and classes.
         for (const pqxx::row& r : w.exec("SELECT id FROM terrain ORDER BY id")) {
-          VTIM_RETURN_IF_ERROR(pg::WriteDefaultSoil(w, r[0].as<int64_t>()));
+          VTIM_RETURN_IF_ERROR(pg::WriteDefaultSoil(w, r[0].as<int64_t>(), next));
         }
       }
       w.exec_params(

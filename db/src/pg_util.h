@@ -50,9 +50,13 @@ Status Guarded(const std::string& context, F&& f) {
   }
 }
 
-// Inserts the default soil grid, layer profile and soil classes of a new terrain
-// (pg_rows.cc).
-Status WriteDefaultSoil(Tx& tx, int64_t terrain);
+// The schema version that added the source's geometry (terrain.interpolation,
+// edge_margin, filled_nodes and the filled_node table).
+constexpr int kGeometrySchema = 7;
+
+// Inserts the default soil grid, layer profile and soil classes of a new terrain, in
+// the columns of a database at schema_version (pg_rows.cc).
+Status WriteDefaultSoil(Tx& tx, int64_t terrain, int schema_version);
 
 }  // namespace vtim::pg
 

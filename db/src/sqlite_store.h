@@ -39,6 +39,7 @@ class SqliteStore final : public Store {
   Status SetHeightRange(uint32_t terrain, double min_height, double max_height) override;
 
   Status PutSurfaceTile(const SurfaceTile& tile) override;
+  Status PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) override;
   Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) override;
 
   Status SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) override;
@@ -59,6 +60,7 @@ class SqliteStore final : public Store {
 
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
+  Status ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
   using TileSource::WriteSoilTiles;
@@ -82,7 +84,8 @@ class SqliteStore final : public Store {
   static Status Configure(sqlite3* db, bool write, int busy_timeout_ms);
   Status Migrate(int target);                           // REQUIRES: mu_ held
   Status ReadTerrainLocked(uint32_t id, TerrainInfo* info);  // REQUIRES: mu_ held
-  Status WriteDefaultSoil(uint32_t terrain);            // REQUIRES: mu_ held
+  // The default soil rows of a terrain, in the columns of `schema_version`.
+  Status WriteDefaultSoil(uint32_t terrain, int schema_version);  // REQUIRES: mu_ held
   std::string TileName(const TileKey& key);             // REQUIRES: mu_ held
   Status CheckWritableLocked();                         // REQUIRES: mu_ held
   // Runs `body` inside a savepoint: released on success, rolled back on failure.

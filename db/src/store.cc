@@ -1,6 +1,7 @@
 #include "sqlite_store.h"
 
 #include "vtim/base/quote.h"
+#include "vtim/db/soil_columns.h"
 
 #include "writer_lock.h"
 
@@ -28,35 +29,44 @@ using sqlite::Stmt;
 
 namespace {
 
-constexpr const char* kSoilColumns =
-    "min_dry_density, max_dry_density, vcc_density, vcc_stress, compression_index, saturation_slope, "
-    "reference_saturation, saturation, recompression_index, rebound_constant, compression_time, rebound_time, "
-    "concentration_mode, concentration_factor, cohesion, friction_angle, shear_modulus, bulldozing_modulus, "
-    "unit_weight";
+// The schema version that added the source's geometry (terrain.interpolation,
+// edge_margin, filled_nodes and the filled_node table).
+constexpr int kGeometrySchema = 7;
 
-void BindSoil(Stmt& s, int first, const SoilParameters& p) {
-  const double v[] = {p.min_dry_density, p.max_dry_density, p.vcc_density, p.vcc_stress, p.compression_index,
-                      p.saturation_slope, p.reference_saturation, p.saturation, p.recompression_index,
-                      p.rebound_constant, p.compression_time, p.rebound_time};
-  int i = first;
-  for (double x : v) s.Bind(i++, x);
-  s.Bind(i++, int64_t(p.concentration_mode));
-  const double w[] = {p.concentration_factor, p.cohesion, p.friction_angle, p.shear_modulus, p.bulldozing_modulus,
-                      p.unit_weight};
-  for (double x : w) s.Bind(i++, x);
+// The terrain.interpolation column's words (schema version 7).
+const char* InterpolationName(BaseInterpolation i) {
+  return i == BaseInterpolation::kBilinear ? "bilinear" : "bicubic";
 }
 
-SoilParameters ReadSoil(const Stmt& s, int first) {
+// The soil_class columns of SoilParameters under a schema version (kSoilClassColumns), and
+// as many ", ?" marks after the three key columns.
+std::string SoilColumns(int schema_version) { return SoilClassColumnNames(schema_version); }
+
+std::string SoilMarks(int schema_version) {
+  std::string marks;
+  for (int k = 0; k < SoilClassColumnCount(schema_version); ++k) marks += ", ?";
+  return marks;
+}
+
+void BindSoil(Stmt& s, int first, const SoilParameters& p, int schema_version) {
+  int i = first;
+  for (const SoilClassColumn& c : kSoilClassColumns) {
+    if (c.schema_version > schema_version) continue;
+    if (c.integer) {
+      s.Bind(i++, int64_t(c.get(p)));
+    } else {
+      s.Bind(i++, c.get(p));
+    }
+  }
+}
+
+SoilParameters ReadSoil(const Stmt& s, int first, int schema_version) {
   SoilParameters p;
   int i = first;
-  double* v[] = {&p.min_dry_density, &p.max_dry_density, &p.vcc_density, &p.vcc_stress, &p.compression_index,
-                 &p.saturation_slope, &p.reference_saturation, &p.saturation, &p.recompression_index,
-                 &p.rebound_constant, &p.compression_time, &p.rebound_time};
-  for (double* x : v) *x = s.Double(i++);
-  p.concentration_mode = ConcentrationMode(s.Int(i++));
-  double* w[] = {&p.concentration_factor, &p.cohesion, &p.friction_angle, &p.shear_modulus, &p.bulldozing_modulus,
-                 &p.unit_weight};
-  for (double* x : w) *x = s.Double(i++);
+  for (const SoilClassColumn& c : kSoilClassColumns) {
+    if (c.schema_version > schema_version) continue;
+    c.set(&p, c.integer ? double(s.Int(i++)) : s.Double(i++));
+  }
   return p;
 }
 
@@ -247,7 +257,7 @@ Status SqliteStore::Migrate(int target) {
       Stmt q(db_, "SELECT id FROM terrain ORDER BY id");
       while (q.Step()) ids.push_back(uint32_t(q.Int(0)));
       s = q.status();
-      for (size_t i = 0; s.ok() && i < ids.size(); ++i) s = WriteDefaultSoil(ids[i]);
+      for (size_t i = 0; s.ok() && i < ids.size(); ++i) s = WriteDefaultSoil(ids[i], next);
     }
     if (s.ok()) s = Exec(db_, ("PRAGMA user_version = " + std::to_string(next)).c_str());
     if (s.ok() && next == 1) {
@@ -350,7 +360,7 @@ void SqliteStore::Rollback() {
   if (!sqlite3_get_autocommit(db_)) Exec(db_, "ROLLBACK");
 }
 
-Status SqliteStore::WriteDefaultSoil(uint32_t terrain) {
+Status SqliteStore::WriteDefaultSoil(uint32_t terrain, int schema_version) {
   {
     Stmt s(db_, "INSERT INTO soil_grid(terrain_id, spacing, columns_per_tile) VALUES (?, ?, ?)");
     s.Bind(1, int64_t(terrain)).Bind(2, kDefaultSoilGridSpacing).Bind(3, int64_t(kDefaultSoilColumnsPerTile));
@@ -362,14 +372,12 @@ Status SqliteStore::WriteDefaultSoil(uint32_t terrain) {
     VTIM_RETURN_IF_ERROR(s.Run());
   }
   for (int c = 0; c < kUscsCount; ++c) {
-    std::string marks;
-    for (int k = 0; k < 19; ++k) marks += ", ?";
-    Stmt s(db_, (std::string("INSERT INTO soil_class(terrain_id, uscs, code, ") + kSoilColumns + ") VALUES (?, ?, ?" +
-                 marks + ")")
+    Stmt s(db_, ("INSERT INTO soil_class(terrain_id, uscs, code, " + SoilColumns(schema_version) +
+                 ") VALUES (?, ?, ?" + SoilMarks(schema_version) + ")")
                     .c_str());
     const Uscs code = Uscs(c);
     s.Bind(1, int64_t(terrain)).Bind(2, int64_t(c)).Bind(3, c == 0 ? std::string_view("NONE") : UscsName(code));
-    BindSoil(s, 4, DefaultSoilParameters(code));
+    BindSoil(s, 4, DefaultSoilParameters(code), schema_version);
     VTIM_RETURN_IF_ERROR(s.Run());
   }
   return Status::Ok();
@@ -386,6 +394,12 @@ StatusOr<uint32_t> SqliteStore::CreateTerrain(TerrainInfo* info) {
   if (g.tile_cells < 4 || g.tile_cells > 1024) return Status::InvalidArgument("tile_cells must be in [4, 1024]");
   if (!(std::isfinite(g.origin_x) && std::isfinite(g.origin_y) && std::isfinite(g.z_reference))) {
     return Status::InvalidArgument("origin and z_reference must be finite");
+  }
+  if (!(g.edge_margin >= 0 && g.edge_margin <= 0.5 * g.spacing)) {
+    return Status::InvalidArgument("edge_margin must be in [0, spacing / 2]");
+  }
+  if (info->filled_nodes < 0 || info->filled_nodes > int64_t(g.nodes_x) * g.nodes_y) {
+    return Status::InvalidArgument("filled_nodes must be in [0, nodes]");
   }
   int64_t id = 0;
   Status s = Atomically("creating terrain", [&]() -> Status {
@@ -404,12 +418,22 @@ StatusOr<uint32_t> SqliteStore::CreateTerrain(TerrainInfo* info) {
     VTIM_RETURN_IF_ERROR(s.Run());
     id = sqlite3_last_insert_rowid(db_);
     // Under older schema versions (migration tests) the later tables do not exist yet.
+    if (schema_version_ >= kGeometrySchema) {
+      Stmt i(db_, "UPDATE terrain SET interpolation = ?, edge_margin = ?, filled_nodes = ? WHERE id = ?");
+      i.Bind(1, std::string_view(InterpolationName(g.interpolation))).Bind(2, g.edge_margin);
+      i.Bind(3, int64_t(info->filled_nodes)).Bind(4, id);
+      VTIM_RETURN_IF_ERROR(i.Run());
+    } else if (g.interpolation != BaseInterpolation::kBicubic || g.edge_margin != 0 || info->filled_nodes != 0) {
+      return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                        " keeps only bicubic terrains without edge margin or filled nodes; "
+                                        "version 7 is needed");
+    }
     if (schema_version_ >= 3) {
       Stmt p(db_, "INSERT INTO snapshot(terrain_id, name, version) VALUES (?, ?, 0)");
       p.Bind(1, id).Bind(2, std::string_view(kPristineSnapshot));
       VTIM_RETURN_IF_ERROR(p.Run());
     }
-    return schema_version_ >= 2 ? WriteDefaultSoil(uint32_t(id)) : Status::Ok();
+    return schema_version_ >= 2 ? WriteDefaultSoil(uint32_t(id), schema_version_) : Status::Ok();
   });
   if (!s.ok()) return s;
   info->grid.terrain = uint32_t(id);
@@ -443,6 +467,20 @@ Status SqliteStore::ReadTerrainLocked(uint32_t id, TerrainInfo* info) {
   t.min_height = s.Double(10);
   t.max_height = s.Double(11);
   t.nurbs_patch_count = s.Int(12);
+  if (schema_version_ >= kGeometrySchema) {
+    Stmt i(db_, "SELECT interpolation, edge_margin, filled_nodes FROM terrain WHERE id = ?");
+    i.Bind(1, int64_t(id));
+    if (i.Step()) {
+      const std::string name = i.Text(0);
+      if (name == "bilinear") t.grid.interpolation = BaseInterpolation::kBilinear;
+      else if (name != "bicubic") {
+        return Status::Corruption("terrain " + std::to_string(id) + ": interpolation '" + name + "'");
+      }
+      t.grid.edge_margin = i.Double(1);
+      t.filled_nodes = i.Int(2);
+    }
+    VTIM_RETURN_IF_ERROR(i.status());
+  }
   if (schema_version_ >= 2) {
     Stmt g(db_, "SELECT spacing, columns_per_tile FROM soil_grid WHERE terrain_id = ?");
     g.Bind(1, int64_t(id));
@@ -534,6 +572,33 @@ Status SqliteStore::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
   Status d = DecodeSurfaceTile(s.Blob(0), key, out);
   if (!d.ok()) return d.WithContext(TileName(key));
   return Status::Ok();
+}
+
+Status SqliteStore::PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < kGeometrySchema) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no filled nodes; version 7 is needed");
+  }
+  return Atomically("writing filled nodes", [&]() -> Status {
+    Stmt s(db_, "INSERT OR REPLACE INTO filled_node(terrain_id, tx, ty, bits) VALUES (?, ?, ?, ?)");
+    s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+    s.BindBlob(4, std::string_view(reinterpret_cast<const char*>(bits.data()), bits.size()));
+    return s.Run();
+  });
+}
+
+Status SqliteStore::ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) {
+  bits->clear();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < kGeometrySchema) return Status::Ok();
+  Stmt s(db_, "SELECT bits FROM filled_node WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+  if (s.Step()) {
+    const std::string_view b = s.Blob(0);
+    bits->assign(b.begin(), b.end());
+  }
+  return s.status().WithContext(TileName(key));
 }
 
 Status SqliteStore::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
@@ -710,11 +775,11 @@ Status SqliteStore::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters
   for (int c = 0; c < kUscsCount; ++c) out->push_back(DefaultSoilParameters(Uscs(c)));
   std::lock_guard<std::mutex> lock(mu_);
   if (schema_version_ < 2) return Status::Ok();
-  Stmt s(db_, (std::string("SELECT uscs, ") + kSoilColumns + " FROM soil_class WHERE terrain_id = ?").c_str());
+  Stmt s(db_, ("SELECT uscs, " + SoilColumns(schema_version_) + " FROM soil_class WHERE terrain_id = ?").c_str());
   s.Bind(1, int64_t(terrain));
   while (s.Step()) {
     const int64_t code = s.Int(0);
-    if (code >= 0 && code < kUscsCount) (*out)[size_t(code)] = ReadSoil(s, 1);
+    if (code >= 0 && code < kUscsCount) (*out)[size_t(code)] = ReadSoil(s, 1, schema_version_);
   }
   return s.status();
 }
@@ -764,26 +829,29 @@ Status SqliteStore::PutSoilClass(uint32_t terrain, Uscs code, const SoilParamete
   VTIM_RETURN_IF_ERROR(params.Validate().WithContext(std::string("soil class ") + std::string(UscsName(code))));
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("writing soil class", [&]() -> Status {
-    std::string marks;
-    for (int k = 0; k < 19; ++k) marks += ", ?";
-    Stmt s(db_, (std::string("INSERT OR REPLACE INTO soil_class(terrain_id, uscs, code, ") + kSoilColumns +
-                 ") VALUES (?, ?, ?" + marks + ")")
+    if (const SoilClassColumn* c = UnstorableSoilField(params, schema_version_)) {
+      return Status::FailedPrecondition("soil class " + std::string(UscsName(code)) + ": " + c->name +
+                                        " needs schema version " + std::to_string(c->schema_version) +
+                                        ", the file has " + std::to_string(schema_version_));
+    }
+    Stmt s(db_, ("INSERT OR REPLACE INTO soil_class(terrain_id, uscs, code, " + SoilColumns(schema_version_) +
+                 ") VALUES (?, ?, ?" + SoilMarks(schema_version_) + ")")
                     .c_str());
     s.Bind(1, int64_t(terrain)).Bind(2, int64_t(code)).Bind(3, code == Uscs::kNone ? "NONE" : UscsName(code));
-    BindSoil(s, 4, params);
+    BindSoil(s, 4, params, schema_version_);
     return s.Run();
   });
 }
 
 StatusOr<SoilParameters> SqliteStore::GetSoilClass(uint32_t terrain, Uscs code) {
   std::lock_guard<std::mutex> lock(mu_);
-  Stmt s(db_, (std::string("SELECT ") + kSoilColumns + " FROM soil_class WHERE terrain_id = ? AND uscs = ?").c_str());
+  Stmt s(db_, ("SELECT " + SoilColumns(schema_version_) + " FROM soil_class WHERE terrain_id = ? AND uscs = ?").c_str());
   s.Bind(1, int64_t(terrain)).Bind(2, int64_t(code));
   if (!s.Step()) {
     VTIM_RETURN_IF_ERROR(s.status());
     return Status::NotFound("no soil class " + std::string(UscsName(code)) + " for terrain #" + std::to_string(terrain));
   }
-  return ReadSoil(s, 0);
+  return ReadSoil(s, 0, schema_version_);
 }
 
 StatusOr<int64_t> SqliteStore::SoilVersion(uint32_t terrain, const std::string& snapshot) {

@@ -90,6 +90,11 @@ class StoreTest : public ::testing::TestWithParam<std::string> {
     Scalar(name, pg() ? "UPDATE meta SET value = '" + std::to_string(v) + "' WHERE key = 'schema_version'"
                       : "PRAGMA user_version = " + std::to_string(v));
   }
+  std::string ColumnCount(const std::string& name, const std::string& table, const std::string& column) {
+    return Scalar(name, pg() ? "SELECT count(*) FROM information_schema.columns WHERE table_schema = current_schema() "
+                               "AND table_name = '" + table + "' AND column_name = '" + column + "'"
+                             : "SELECT count(*) FROM pragma_table_info('" + table + "') WHERE name = '" + column + "'");
+  }
   std::string TableCount(const std::string& name, const std::string& table) {
     return Scalar(name, pg() ? "SELECT count(*) FROM pg_tables WHERE schemaname = current_schema() AND tablename = '" +
                                    table + "'"
@@ -446,6 +451,120 @@ TEST_P(StoreTest, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
   EXPECT_EQ(store->LastStepTag("s1")->sequence, 5u) << "a session's row is replaced";
   EXPECT_EQ(store->LastStepTag("s2")->step, 4u);
   EXPECT_EQ(store->LastStepTag("s3").status().code(), Status::Code::kNotFound);
+}
+
+// SoilParameters::cerruti_form (schema version 6): stored and read back per class; a
+// version-5 database's classes read as the project's form, and a database not yet
+// migrated refuses the paper's form instead of dropping it.
+TEST_P(StoreTest, KeepsASoilClassesCerrutiFormAndMigratesVersionFiveClassesToTheDefault) {
+  const std::string path = Name("v5.sqlite");
+  uint32_t id = 0;
+  SoilParameters paper = DefaultSoilParameters(Uscs::kCL);
+  paper.cerruti_form = CerrutiForm::kPaper;
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 5;
+    auto store = OpenOrDie(path, o);
+    id = WriteTerrain(store.get(), "v5").grid.terrain;
+    Status refused = store->PutSoilClass(id, Uscs::kCL, paper);
+    EXPECT_EQ(refused.code(), Status::Code::kFailedPrecondition);
+    EXPECT_NE(refused.message().find("cerruti_form"), std::string::npos) << refused.message();
+    SoilParameters p = DefaultSoilParameters(Uscs::kCL);
+    p.cohesion = 1234;
+    ASSERT_TRUE(store->PutSoilClass(id, Uscs::kCL, p).ok());
+  }
+  EXPECT_EQ(ColumnCount(path, "soil_class", "cerruti_form"), "0");
+  auto store = OpenOrDie(path);
+  ASSERT_EQ(store->schema_version(), kSchemaVersion);
+  StatusOr<SoilParameters> migrated = store->GetSoilClass(id, Uscs::kCL);
+  ASSERT_TRUE(migrated.ok()) << migrated.status().ToString();
+  EXPECT_EQ(migrated->cerruti_form, CerrutiForm::kMomentEquilibrium);
+  EXPECT_DOUBLE_EQ(migrated->cohesion, 1234);
+  paper.cohesion = 1234;
+  ASSERT_TRUE(store->PutSoilClass(id, Uscs::kCL, paper).ok());
+  EXPECT_EQ(store->GetSoilClass(id, Uscs::kCL)->cerruti_form, CerrutiForm::kPaper);
+  std::vector<SoilParameters> classes;
+  ASSERT_TRUE(store->ReadSoilClasses(id, &classes).ok());
+  EXPECT_EQ(classes[size_t(Uscs::kCL)].cerruti_form, CerrutiForm::kPaper);
+  EXPECT_EQ(classes[size_t(Uscs::kSM)].cerruti_form, CerrutiForm::kMomentEquilibrium);
+  EXPECT_EQ(Scalar(path, "SELECT cerruti_form FROM soil_class WHERE uscs = " + std::to_string(int(Uscs::kCL))), "1");
+  paper.cerruti_form = CerrutiForm(2);
+  EXPECT_EQ(store->PutSoilClass(id, Uscs::kCL, paper).code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(store->GetSoilClass(id, Uscs::kCL)->cerruti_form, CerrutiForm::kPaper);
+  EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
+// Version 7 (issue 14): a terrain says how its base grid is interpolated, how far its
+// served extent reaches beyond its outer nodes, and which nodes were filled. Terrains
+// of an older database stay as they were served (bicubic, no margin, all measured); an
+// older database cannot keep the new kinds.
+TEST_P(StoreTest, MigratesAVersionSixDatabaseForwardKeepingItsTerrainsAsServed) {
+  const std::string path = Name("v6.sqlite");
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 6;
+    auto store = OpenOrDie(path, o);
+    ASSERT_EQ(store->schema_version(), 6);
+    WriteTerrain(store.get(), "v4");
+    TerrainInfo road = MakeInfo("road", 9, 9, 0.5, 8);
+    road.grid.interpolation = BaseInterpolation::kBilinear;
+    const StatusOr<uint32_t> refused = store->CreateTerrain(&road);
+    EXPECT_EQ(refused.status().code(), Status::Code::kFailedPrecondition) << refused.status().ToString();
+    TerrainInfo dem = MakeInfo("dem", 9, 9, 0.5, 8);
+    dem.grid.edge_margin = 0.25;
+    EXPECT_EQ(store->CreateTerrain(&dem).status().code(), Status::Code::kFailedPrecondition);
+    EXPECT_EQ(store->PutFilledNodes(TileKey{1, 0, 0}, {1}).code(), Status::Code::kFailedPrecondition);
+  }
+  EXPECT_EQ(TableCount(path, "filled_node"), "0");
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(store->schema_version(), 7);
+  EXPECT_EQ(Version(path), "7");
+  StatusOr<TerrainInfo> old = store->FindTerrain("v4");
+  ASSERT_TRUE(old.ok()) << old.status().ToString();
+  EXPECT_EQ(old->grid.interpolation, BaseInterpolation::kBicubic);
+  EXPECT_EQ(old->grid.edge_margin, 0.0);
+  EXPECT_EQ(old->filled_nodes, 0);
+  std::vector<uint8_t> bits = {9};
+  ASSERT_TRUE(store->ReadFilledNodes(TileKey{old->grid.terrain, 0, 0}, &bits).ok());
+  EXPECT_TRUE(bits.empty());
+  TerrainInfo road = MakeInfo("road", 9, 9, 0.5, 8);
+  road.grid.interpolation = BaseInterpolation::kBilinear;
+  ASSERT_TRUE(store->CreateTerrain(&road).ok());
+  TerrainInfo dem = MakeInfo("dem", 9, 9, 0.5, 8);
+  dem.grid.edge_margin = 0.25;
+  dem.filled_nodes = 2;
+  ASSERT_TRUE(store->CreateTerrain(&dem).ok());
+  const std::vector<uint8_t> mask = {0x05, 0x00, 0x80};
+  ASSERT_TRUE(store->PutFilledNodes(TileKey{dem.grid.terrain, 0, 0}, mask).ok());
+  // Out of bounds: a margin beyond half a cell, more filled nodes than nodes.
+  TerrainInfo wide = MakeInfo("wide", 9, 9, 0.5, 8);
+  wide.grid.edge_margin = 0.3;
+  EXPECT_EQ(store->CreateTerrain(&wide).status().code(), Status::Code::kInvalidArgument);
+  wide.grid.edge_margin = 0;
+  wide.filled_nodes = 82;
+  EXPECT_EQ(store->CreateTerrain(&wide).status().code(), Status::Code::kInvalidArgument);
+  store.reset();
+  StoreOptions ro;
+  ro.read_only = true;
+  store = OpenOrDie(path, ro);
+  EXPECT_EQ(store->FindTerrain("road")->grid.interpolation, BaseInterpolation::kBilinear);
+  EXPECT_EQ(store->FindTerrain("v4")->grid.interpolation, BaseInterpolation::kBicubic);
+  StatusOr<TerrainInfo> back = store->FindTerrain("dem");
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->grid.edge_margin, 0.25);
+  EXPECT_EQ(back->filled_nodes, 2);
+  ASSERT_TRUE(store->ReadFilledNodes(TileKey{back->grid.terrain, 0, 0}, &bits).ok());
+  EXPECT_EQ(bits, mask);
+  EXPECT_TRUE(FilledNodeBit(bits, 8, 0, 0));
+  EXPECT_FALSE(FilledNodeBit(bits, 8, 1, 0));
+  EXPECT_TRUE(FilledNodeBit(bits, 8, 2, 0));
+  EXPECT_TRUE(FilledNodeBit(bits, 8, 5, 2));  // bit 23 = 2 * 9 + 5
+  EXPECT_FALSE(FilledNodeBit(bits, 8, 8, 8));  // beyond the stored bytes: measured
+  ASSERT_TRUE(store->ReadFilledNodes(TileKey{back->grid.terrain, 1, 0}, &bits).ok());
+  EXPECT_TRUE(bits.empty());
+  EXPECT_TRUE(store->CheckIntegrity().ok());
 }
 
 TEST_P(StoreTest, SessionRecordsAreReplacedByIdAndListedByTerrain) {

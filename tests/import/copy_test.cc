@@ -193,7 +193,7 @@ TEST(ImportCopy, MissingOrSameDatabasesAreNamed) {
   EXPECT_EQ(r.code, 1);
   EXPECT_NE(r.output.find("nowhere"), std::string::npos) << r.output;
   r = Import("copy --from " + a);
-  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.code, 2) << "a bad command line, as in every tool";
   EXPECT_NE(r.output.find("--to is required"), std::string::npos) << r.output;
 }
 

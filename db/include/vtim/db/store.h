@@ -35,7 +35,7 @@
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 5;
+constexpr int kSchemaVersion = 7;
 
 // Readers' name for a terrain's present soil state, beside its snapshots' names.
 constexpr const char* kCurrentState = "current";
@@ -112,6 +112,11 @@ class Store : public TileSource {
 
   // --- Surface tiles and detail patches ------------------------------------------
   virtual Status PutSurfaceTile(const SurfaceTile& tile) = 0;
+  // Stores the filled-node mask of a surface tile (TileSource::ReadFilledNodes gives
+  // the layout); the importer writes one only for tiles with filled nodes. Schema 7.
+  virtual Status PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) = 0;
+  // TileSource's, which every store implements (empty for a tile without a mask).
+  Status ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) override = 0;
   // Stores a validated patch and indexes its rectangle; sets patch->id.
   virtual Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) = 0;
 
