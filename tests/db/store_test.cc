@@ -72,7 +72,7 @@ class StoreTest : public ::testing::TestWithParam<std::string> {
     if (pg()) {
       std::string why;
       server_ = PgServer::Get(&why);
-      if (!server_) GTEST_SKIP() << "PostgreSQL: " << why;
+      if (!server_) VTIM_NO_POSTGRES(why);
     }
   }
   bool pg() const { return GetParam() == "postgresql"; }

@@ -112,7 +112,7 @@ TEST(ImportCopy, ATerrainMovesWholeBetweenTwoSqliteFiles) {
 TEST(ImportCopy, ATerrainGoesToPostgresAndBackByteForByte) {
   std::string why;
   PgServer* pg = PgServer::Get(&why);
-  if (!pg) GTEST_SKIP() << "PostgreSQL: " << why;
+  if (!pg) VTIM_NO_POSTGRES(why);
   TempDir dir;
   const std::string a = dir.File("a.sqlite"), back = dir.File("back.sqlite");
   const std::string uri = pg->NewDatabaseUri("copy");
@@ -163,7 +163,11 @@ TEST(ImportCopy, ADamagedPayloadStopsTheCopyAndNothingIsWritten) {
   std::vector<std::string> targets = {dir.File("b.sqlite")};
   std::string why;
   PgServer* pg = PgServer::Get(&why);
-  if (pg) targets.push_back(pg->NewDatabaseUri("damaged"));
+  if (pg) {
+    targets.push_back(pg->NewDatabaseUri("damaged"));
+  } else if (PgServer::Required()) {
+    ADD_FAILURE() << "PostgreSQL: " << why << " (VTIM_PG_REQUIRED=1)";
+  }
   for (const std::string& to : targets) {
     const testing::CommandResult r = Import("copy --from " + a + " --to '" + to + "'");
     EXPECT_EQ(r.code, 1) << r.output;

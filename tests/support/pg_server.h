@@ -6,7 +6,7 @@
 // goes, when the test process ends, however it ends (a watchdog shell waits on it).
 //
 // Where PostgreSQL is not installed, Get() returns nullptr with the reason; tests then
-// GTEST_SKIP with it (VTIM_REQUIRE_POSTGRES). Not thread-safe: tests call it from
+// GTEST_SKIP with it (VTIM_REQUIRE_POSTGRES), or fail where VTIM_PG_REQUIRED=1. Not thread-safe: tests call it from
 // their main thread. Set VTIM_PG_BIN to the folder of initdb/pg_ctl to pick one.
 // The server runs with fsync off (tests do not test PostgreSQL's durability) unless
 // VTIM_PG_FSYNC=on (benchmarks of durable commits).
@@ -52,6 +52,11 @@ class PgServer {
     return "postgresql://vtim@/" + database + "?host=" + dir_;
   }
   const std::string& socket_dir() const { return dir_; }
+  // VTIM_PG_REQUIRED=1: a test that finds no PostgreSQL fails rather than skips.
+  static bool Required() {
+    const char* env = std::getenv("VTIM_PG_REQUIRED");
+    return env && std::string(env) == "1";
+  }
   const std::string& bin() const { return bin_; }
 
   // Runs `sql` through psql on `uri`; its unaligned, tuples-only output without the
@@ -180,8 +185,17 @@ class PgServer {
 
 }  // namespace vtim::testing
 
-// Skips the test, with the reason, where no PostgreSQL server can run here.
-#define VTIM_REQUIRE_POSTGRES(server_var)                                     \
-  std::string server_var##_why;                                               \
+// Skips the test, with the reason, where no PostgreSQL server can run here; fails it
+// instead where VTIM_PG_REQUIRED=1 (tools/test.sh, so that CI runs the PostgreSQL
+// tests rather than skipping them unseen). In a void function (a test body or SetUp).
+#define VTIM_NO_POSTGRES(why)                                                                     \
+  do {                                                                                            \
+    if (::vtim::testing::PgServer::Required()) {                                                  \
+      GTEST_FAIL() << "PostgreSQL: " << (why) << " (VTIM_PG_REQUIRED=1: the test may not skip)"; \
+    }                                                                                             \
+    GTEST_SKIP() << "PostgreSQL: " << (why);                                                      \
+  } while (0)
+#define VTIM_REQUIRE_POSTGRES(server_var)                                                     \
+  std::string server_var##_why;                                                               \
   ::vtim::testing::PgServer* server_var = ::vtim::testing::PgServer::Get(&server_var##_why); \
-  if (!server_var) GTEST_SKIP() << "PostgreSQL: " << server_var##_why
+  if (!server_var) VTIM_NO_POSTGRES(server_var##_why)
