@@ -7,6 +7,7 @@
 #include <fstream>
 
 #include "support/pg_server.h"
+#include "vtim/db/soil_columns.h"
 #include "support/synthetic.h"
 #include "support/temp_dir.h"
 #include "vtim/cache/terrain_engine.h"
@@ -565,6 +566,58 @@ TEST_P(StoreTest, MigratesAVersionSixDatabaseForwardKeepingItsTerrainsAsServed) 
   ASSERT_TRUE(store->ReadFilledNodes(TileKey{back->grid.terrain, 1, 0}, &bits).ok());
   EXPECT_TRUE(bits.empty());
   EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
+// The soil_class table of a new database has exactly the columns of
+// kSoilClassColumns, in its order, after its three key columns: a row added to the
+// list without its column in the backend's migrations (or the other way) fails here.
+TEST_P(StoreTest, SoilClassColumnsAreTheList) {
+  const std::string path = Name("columns.sqlite");
+  ASSERT_TRUE(Create(path));
+  const std::string keys = "'terrain_id', 'uscs', 'code'";
+  const std::string columns =
+      pg() ? Scalar(path, "SELECT string_agg(column_name, ', ' ORDER BY ordinal_position) FROM "
+                          "information_schema.columns WHERE table_schema = current_schema() AND "
+                          "table_name = 'soil_class' AND column_name NOT IN (" + keys + ")")
+           : Scalar(path, "SELECT group_concat(name, ', ') FROM (SELECT name FROM pragma_table_info('soil_class') "
+                          "WHERE name NOT IN (" + keys + ") ORDER BY cid)");
+  EXPECT_EQ(columns, SoilClassColumnNames(kSchemaVersion));
+  EXPECT_EQ(SoilClassColumnCount(kSchemaVersion), int(std::size(kSoilClassColumns)));
+}
+
+// Each column alone changed from the class's default comes back from both reads
+// (GetSoilClass, ReadSoilClasses) with every other column unchanged: a store that
+// drops a column or binds two in each other's places fails here.
+TEST_P(StoreTest, EverySoilClassColumnRoundTripsAlone) {
+  const std::string path = Name("soil_columns.sqlite");
+  auto store = Create(path);
+  const uint32_t id = WriteTerrain(store.get(), "columns").grid.terrain;
+  for (const SoilClassColumn& column : kSoilClassColumns) {
+    SCOPED_TRACE(column.name);
+    SoilParameters p = DefaultSoilParameters(Uscs::kCL);
+    const double was = column.get(p);
+    bool changed = false;
+    for (double v : column.integer ? std::vector<double>{was == 0 ? 1.0 : 0.0}
+                                   : std::vector<double>{was * 1.01, was * 0.99, was + 1e-3}) {
+      SoilParameters q = p;
+      column.set(&q, v);
+      if (column.get(q) != was && q.Validate().ok()) {
+        p = q;
+        changed = true;
+        break;
+      }
+    }
+    ASSERT_TRUE(changed) << "no valid value other than the default";
+    ASSERT_TRUE(store->PutSoilClass(id, Uscs::kCL, p).ok());
+    StatusOr<SoilParameters> got = store->GetSoilClass(id, Uscs::kCL);
+    ASSERT_TRUE(got.ok()) << got.status().ToString();
+    std::vector<SoilParameters> all;
+    ASSERT_TRUE(store->ReadSoilClasses(id, &all).ok());
+    for (const SoilClassColumn& c : kSoilClassColumns) {
+      EXPECT_EQ(c.get(*got), c.get(p)) << c.name << " read by GetSoilClass";
+      EXPECT_EQ(c.get(all[size_t(Uscs::kCL)]), c.get(p)) << c.name << " read by ReadSoilClasses";
+    }
+  }
 }
 
 TEST_P(StoreTest, SessionRecordsAreReplacedByIdAndListedByTerrain) {
