@@ -58,7 +58,7 @@ void NeverReconnect(pqxx::connection_base* conn) {
 }
 
 Status Connect(const std::string& uri, const std::string& name, bool create,
-               std::unique_ptr<pqxx::connection_base>* out) {
+               std::unique_ptr<pqxx::connection>* out) {
   try {
     *out = std::make_unique<pqxx::connection>(uri);
     NeverReconnect(out->get());
@@ -100,7 +100,7 @@ std::string HostName() {
 
 }  // namespace
 
-PgStore::PgStore(std::unique_ptr<pqxx::connection_base> conn, std::string name, bool read_only)
+PgStore::PgStore(std::unique_ptr<pqxx::connection> conn, std::string name, bool read_only)
     : conn_(std::move(conn)), name_(std::move(name)), read_only_(read_only) {}
 
 PgStore::~PgStore() {
@@ -125,7 +125,7 @@ StatusOr<std::unique_ptr<Store>> PgStore::Open(const std::string& uri, const Sto
     return Status::InvalidArgument("a store cannot be both read-only and created");
   }
   const std::string name = RedactUriPassword(uri);
-  std::unique_ptr<pqxx::connection_base> conn;
+  std::unique_ptr<pqxx::connection> conn;
   VTIM_RETURN_IF_ERROR(Connect(uri, name, options.create_if_missing, &conn));
   std::unique_ptr<PgStore> store(new PgStore(std::move(conn), name, options.read_only));
   std::lock_guard<std::mutex> lock(store->mu_);

@@ -12,15 +12,11 @@
 #include <atomic>
 #include <memory>
 #include <mutex>
+#include <pqxx/connection>
+#include <pqxx/dbtransaction>
 #include <string>
 
 #include "vtim/db/store.h"
-
-namespace pqxx {
-class connection_base;
-class dbtransaction;
-class transaction_base;
-}  // namespace pqxx
 
 namespace vtim {
 
@@ -87,7 +83,7 @@ class PgStore final : public Store {
   Status CheckIntegrity() override;
 
  private:
-  PgStore(std::unique_ptr<pqxx::connection_base> conn, std::string name, bool read_only);
+  PgStore(std::unique_ptr<pqxx::connection> conn, std::string name, bool read_only);
   Status Migrate(int target);  // REQUIRES: mu_ held
   // Runs body(tx) on the open write transaction, or else on a transaction of its
   // own that commits when body returns Ok (a subtransaction inside BeginWrite's).
@@ -100,7 +96,9 @@ class PgStore final : public Store {
   Status CheckWritableLocked();                   // REQUIRES: mu_ held
 
   std::mutex mu_;
-  std::unique_ptr<pqxx::connection_base> conn_;   // GUARDED_BY(mu_)
+  // The concrete type: pqxx 6's connection_base has no virtual destructor, and a
+  // connection deleted through it is never closed (nor its advisory lock released).
+  std::unique_ptr<pqxx::connection> conn_;        // GUARDED_BY(mu_)
   std::unique_ptr<pqxx::dbtransaction> tx_;       // GUARDED_BY(mu_): open from BeginWrite to Commit
   std::string name_;                              // the URI without its password
   bool read_only_;

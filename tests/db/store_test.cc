@@ -838,6 +838,33 @@ TEST(PostgresStore, AnEmptyDatabaseIsNotFoundUntilCreateGivesItTheSchema) {
   EXPECT_EQ(pg->Query(uri, "SELECT value FROM meta WHERE key = 'schema_version'"), std::to_string(kSchemaVersion));
 }
 
+// A store's connection ends when the store does (pqxx 6 closes a connection only
+// when it is deleted as its own type): a server or tool that opens and closes stores
+// does not pile up PostgreSQL backends, nor keep a writer's lock past its store.
+TEST(PostgresStore, AClosedStoreLeavesNoConnectionBehind) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  const std::string uri = pg->NewDatabaseUri("closed");
+  const std::string db = uri.substr(uri.find("@/") + 2, uri.find('?') - uri.find("@/") - 2);
+  const std::string count =
+      "SELECT count(*) FROM pg_stat_activity WHERE datname = '" + db + "' AND pid <> pg_backend_pid()";
+  for (bool read_only : {false, true}) {
+    {
+      StoreOptions o;
+      o.create_if_missing = !read_only;
+      o.read_only = read_only;
+      auto store = OpenOrDie(uri, o);
+      ASSERT_TRUE(store);
+      EXPECT_EQ(pg->Query(pg->UriFor("postgres"), count), "1") << "the store's own connection";
+    }
+    // The server ends a backend just after its client has gone.
+    std::string left;
+    for (int i = 0; i < 100 && (left = pg->Query(pg->UriFor("postgres"), count)) != "0"; ++i) {
+      usleep(20000);
+    }
+    EXPECT_EQ(left, "0") << (read_only ? "a reader's" : "a writer's") << " connection outlived its store";
+  }
+}
+
 TEST(StoreNames, APostgresUriIsToldFromAFileAndItsPasswordIsNotRepeated) {
   EXPECT_TRUE(IsPostgresUri("postgresql://h/db"));
   EXPECT_TRUE(IsPostgresUri("postgres:///db?host=/tmp"));
