@@ -661,12 +661,15 @@ StatusOr<int64_t> PgStore::CountSoilStateTiles(uint32_t terrain) {
 
 Status PgStore::ScanTiles(uint32_t terrain, TileTable table, const std::function<Status(const StoredTile&)>& visit) {
   std::lock_guard<std::mutex> lock(mu_);
+  if (table == TileTable::kFilledNodes && schema_version_ < pg::kGeometrySchema) return Status::Ok();
   return Read("reading stored tiles", [&](Tx& tx) -> Status {
     const pqxx::result r = tx.exec_params(
         table == TileTable::kSurface
             ? "SELECT tx, ty, 0, true, payload FROM surface_tile WHERE terrain_id = $1 ORDER BY ty, tx"
-            : "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = $1 "
-              "ORDER BY ty, tx, version",
+        : table == TileTable::kSoil
+            ? "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = $1 "
+              "ORDER BY ty, tx, version"
+            : "SELECT tx, ty, 0, true, bits FROM filled_node WHERE terrain_id = $1 ORDER BY ty, tx",
         int64_t(terrain));
     StoredTile t;
     for (const pqxx::row& row : r) {
@@ -683,9 +686,18 @@ Status PgStore::ScanTiles(uint32_t terrain, TileTable table, const std::function
 
 Status PgStore::PutStoredTiles(uint32_t terrain, TileTable table, const std::vector<StoredTile>& tiles) {
   std::lock_guard<std::mutex> lock(mu_);
+  if (table == TileTable::kFilledNodes && schema_version_ < pg::kGeometrySchema && !tiles.empty()) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no filled nodes; version 7 is needed");
+  }
   return Atomically("writing stored tiles", [&](Tx& tx) -> Status {
     for (const StoredTile& t : tiles) {
-      if (table == TileTable::kSurface) {
+      if (table == TileTable::kFilledNodes) {
+        tx.exec_params(
+            "INSERT INTO filled_node(terrain_id, tx, ty, bits) VALUES ($1, $2, $3, $4) "
+            "ON CONFLICT (terrain_id, tx, ty) DO UPDATE SET bits = EXCLUDED.bits",
+            int64_t(terrain), t.tx, t.ty, Bytes(t.payload));
+      } else if (table == TileTable::kSurface) {
         tx.exec_params(
             "INSERT INTO surface_tile(terrain_id, tx, ty, payload) VALUES ($1, $2, $3, $4) "
             "ON CONFLICT (terrain_id, tx, ty) DO UPDATE SET payload = EXCLUDED.payload",
@@ -710,6 +722,18 @@ Status PgStore::PutSnapshotRecord(uint32_t terrain, const SnapshotInfo& snapshot
         "coalesce(NULLIF($4, ''), to_char(now() AT TIME ZONE 'UTC', 'YYYY-MM-DD\"T\"HH24:MI:SS\"Z\"'))) "
         "ON CONFLICT (terrain_id, name) DO UPDATE SET version = EXCLUDED.version, created_utc = EXCLUDED.created_utc",
         int64_t(terrain), snapshot.name, snapshot.version, snapshot.created_utc);
+    return Status::Ok();
+  });
+}
+
+Status PgStore::ListStepTags(std::vector<StepTag>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  if (schema_version_ < 5) return Status::Ok();
+  return Read("listing step tags", [&](Tx& tx) -> Status {
+    for (const pqxx::row& r : tx.exec("SELECT session, sequence, step FROM step_tag ORDER BY session COLLATE \"C\"")) {
+      out->push_back(StepTag{r[0].c_str(), r[1].as<uint64_t>(), r[2].as<uint64_t>()});
+    }
     return Status::Ok();
   });
 }

@@ -74,6 +74,7 @@ class SqliteStore final : public Store {
   Status PutStoredTiles(uint32_t terrain, TileTable table, const std::vector<StoredTile>& tiles) override;
   Status PutSnapshotRecord(uint32_t terrain, const SnapshotInfo& snapshot) override;
   Status SetSoilVersion(uint32_t terrain, int64_t version) override;
+  Status ListStepTags(std::vector<StepTag>* out) override;
 
   Status CheckIntegrity() override;
 

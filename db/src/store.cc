@@ -962,10 +962,13 @@ Status SqliteStore::CheckIntegrity() {
 Status SqliteStore::ScanTiles(uint32_t terrain, TileTable table,
                               const std::function<Status(const StoredTile&)>& visit) {
   std::lock_guard<std::mutex> lock(mu_);
+  if (table == TileTable::kFilledNodes && schema_version_ < kGeometrySchema) return Status::Ok();
   Stmt s(db_, table == TileTable::kSurface
                   ? "SELECT tx, ty, 0, 1, payload FROM surface_tile WHERE terrain_id = ? ORDER BY ty, tx"
-                  : "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = ? "
-                    "ORDER BY ty, tx, version");
+              : table == TileTable::kSoil
+                  ? "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = ? "
+                    "ORDER BY ty, tx, version"
+                  : "SELECT tx, ty, 0, 1, bits FROM filled_node WHERE terrain_id = ? ORDER BY ty, tx");
   s.Bind(1, int64_t(terrain));
   StoredTile row;
   while (s.Step()) {
@@ -981,9 +984,17 @@ Status SqliteStore::ScanTiles(uint32_t terrain, TileTable table,
 
 Status SqliteStore::PutStoredTiles(uint32_t terrain, TileTable table, const std::vector<StoredTile>& tiles) {
   std::lock_guard<std::mutex> lock(mu_);
+  if (table == TileTable::kFilledNodes && schema_version_ < kGeometrySchema && !tiles.empty()) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no filled nodes; version 7 is needed");
+  }
   return Atomically("writing stored tiles", [&]() -> Status {
     for (const StoredTile& t : tiles) {
-      if (table == TileTable::kSurface) {
+      if (table == TileTable::kFilledNodes) {
+        Stmt s(db_, "INSERT OR REPLACE INTO filled_node(terrain_id, tx, ty, bits) VALUES (?, ?, ?, ?)");
+        s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).BindBlob(4, t.payload);
+        VTIM_RETURN_IF_ERROR(s.Run());
+      } else if (table == TileTable::kSurface) {
         Stmt s(db_, "INSERT OR REPLACE INTO surface_tile(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
         s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).BindBlob(4, t.payload);
         VTIM_RETURN_IF_ERROR(s.Run());
@@ -1009,6 +1020,15 @@ Status SqliteStore::PutSnapshotRecord(uint32_t terrain, const SnapshotInfo& snap
     s.Bind(1, int64_t(terrain)).Bind(2, snapshot.name).Bind(3, snapshot.version).Bind(4, snapshot.created_utc);
     return s.Run();
   });
+}
+
+Status SqliteStore::ListStepTags(std::vector<StepTag>* out) {
+  std::lock_guard<std::mutex> lock(mu_);
+  out->clear();
+  if (schema_version_ < 5) return Status::Ok();
+  Stmt s(db_, "SELECT session, sequence, step FROM step_tag ORDER BY session");
+  while (s.Step()) out->push_back(StepTag{s.Text(0), uint64_t(s.Int(1)), uint64_t(s.Int(2))});
+  return s.status().WithContext(path_);
 }
 
 Status SqliteStore::SetSoilVersion(uint32_t terrain, int64_t version) {

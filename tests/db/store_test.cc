@@ -780,6 +780,68 @@ TEST_P(StoreTest, StoredRowsRoundTripByteForByte) {
   EXPECT_EQ(*store->DurableStep(), 7u);
 }
 
+// Filled-node masks as stored rows (TileTable::kFilledNodes: the bits, version 0) and
+// the step tags as listed: what vtim-import copy reads from one store and writes into
+// another.
+TEST_P(StoreTest, FilledNodeRowsAndStepTagsRoundTripAsStored) {
+  auto store = Create(Name());
+  const uint32_t id = WriteTerrain(store.get()).grid.terrain;
+  const std::vector<uint8_t> m10 = {0x03, 0x00, 0xff}, m01 = {0x80};
+  ASSERT_TRUE(store->PutFilledNodes(TileKey{id, 1, 0}, m10).ok());
+  ASSERT_TRUE(store->PutFilledNodes(TileKey{id, 0, 1}, m01).ok());
+  const SoilTile a = Soil(id, 0, 1300);
+  ASSERT_TRUE(store->WriteSoilTiles({&a}, 9, {StepTag{"zeta", 4, 9}, StepTag{"alpha", 1, 8}}).ok());
+  std::vector<StoredTile> rows;
+  ASSERT_TRUE(store->ScanTiles(id, TileTable::kFilledNodes, [&](const StoredTile& t) {
+    rows.push_back(t);
+    return Status::Ok();
+  }).ok());
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].tx, 1);  // (1, 0) before (0, 1): by ty, then tx
+  EXPECT_EQ(rows[0].payload, std::string(m10.begin(), m10.end()));
+  EXPECT_EQ(rows[1].payload, std::string(m01.begin(), m01.end()));
+  std::vector<StepTag> tags;
+  ASSERT_TRUE(store->ListStepTags(&tags).ok());
+  ASSERT_EQ(tags.size(), 2u);
+  EXPECT_EQ(tags[0].session, "alpha");
+  EXPECT_EQ(tags[1].sequence, 4u);
+  EXPECT_EQ(tags[1].step, 9u);
+
+  auto dest = Create(Name("other.sqlite"));
+  ASSERT_TRUE(dest);
+  TerrainInfo copy = MakeInfo("slope", 25, 17, 1.0, 8);
+  ASSERT_TRUE(dest->CreateTerrain(&copy).ok());
+  ASSERT_TRUE(dest->PutStoredTiles(copy.grid.terrain, TileTable::kFilledNodes, rows).ok());
+  std::vector<uint8_t> bits;
+  ASSERT_TRUE(dest->ReadFilledNodes(TileKey{copy.grid.terrain, 1, 0}, &bits).ok());
+  EXPECT_EQ(bits, m10);
+  ASSERT_TRUE(dest->ReadFilledNodes(TileKey{copy.grid.terrain, 1, 1}, &bits).ok());
+  EXPECT_TRUE(bits.empty());
+  ASSERT_TRUE(dest->WriteSoilTiles({}, 9, tags).ok());
+  std::vector<StepTag> back;
+  ASSERT_TRUE(dest->ListStepTags(&back).ok());
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[1].session, "zeta");
+  EXPECT_EQ(dest->LastStepTag("alpha")->step, 8u);
+
+  // A database before schema 7 has no masks to give, and takes none.
+  auto old = [&] {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 6;
+    return OpenOrDie(Name("six.sqlite"), o);
+  }();
+  ASSERT_TRUE(old);
+  const uint32_t o = WriteTerrain(old.get()).grid.terrain;
+  EXPECT_EQ(old->PutStoredTiles(o, TileTable::kFilledNodes, rows).code(), Status::Code::kFailedPrecondition);
+  int seen = 0;
+  ASSERT_TRUE(old->ScanTiles(o, TileTable::kFilledNodes, [&](const StoredTile&) {
+    ++seen;
+    return Status::Ok();
+  }).ok());
+  EXPECT_EQ(seen, 0);
+}
+
 // A writer whose connection ends (a server restart, a network cut, an administrator's
 // pg_terminate_backend) has lost its advisory lock: it must not write again, even if
 // libpqxx could connect again, since another writer may have the database by then.

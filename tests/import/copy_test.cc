@@ -1,15 +1,19 @@
 // vtim-import copy: a terrain with soil state in several versions, snapshots, NURBS
-// patches and sessions moves whole from SQLite to PostgreSQL and back, byte for byte
-// (digests equal, tiles read back equal); a damaged payload or a taken name stops the
-// copy with nothing written.
+// patches, sessions and their step tags, a filled-node mask, and a terrain of schema
+// 7's geometry (bilinear, an edge margin, filled nodes) move whole from SQLite to
+// PostgreSQL and back, byte for byte (digests equal, tiles read back equal, the same
+// vtim-inspect summary on both); a damaged payload or a taken name stops the copy
+// with nothing written.
 #include <gtest/gtest.h>
 #include <sqlite3.h>
 
 #include <filesystem>
+#include <sstream>
 
 #include "copy_terrain.h"
 #include "import_support.h"
 #include "support/pg_server.h"
+#include "support/synthetic.h"
 #include "support/temp_dir.h"
 #include "vtim/mechanics/soil_state.h"
 #include "vtim/tile/tile_codec.h"
@@ -29,7 +33,12 @@ SoilTile Soil(uint32_t terrain, int tx, int ty, float density) {
   return t;
 }
 
-// The demo terrain, with soil state in three versions, a snapshot, a reset, sessions.
+// The filled-node mask of the demo's tile (1, 1) in MakeSource.
+const std::vector<uint8_t> kMask = {0x01, 0x80, 0x00, 0x11};
+
+// The demo terrain, with soil state in three versions, a snapshot, a reset, sessions
+// and their step tags (one of a session recorded on no terrain), a filled-node mask;
+// and a terrain "road" with schema 7's geometry.
 void MakeSource(const std::string& path) {
   ASSERT_EQ(Import("demo --db " + path).code, 0);
   StatusOr<std::unique_ptr<Store>> s = Store::Open(path);
@@ -40,7 +49,13 @@ void MakeSource(const std::string& path) {
   ASSERT_TRUE(store->WriteSoilTiles({&a, &b}, 40).ok());
   ASSERT_TRUE(store->CreateSnapshot(id, "morning").ok());
   const SoilTile a2 = Soil(id, 0, 0, 1400);
-  ASSERT_TRUE(store->WriteSoilTiles({&a2}, 41).ok());
+  ASSERT_TRUE(store->WriteSoilTiles({&a2}, 41, {StepTag{"s-1", 7, 41}, StepTag{"s-unrecorded", 2, 40}}).ok());
+  ASSERT_TRUE(store->PutFilledNodes(TileKey{id, 1, 1}, kMask).ok());
+  TerrainInfo road = testing::MakeInfo("road", 9, 9, 0.5, 8);
+  road.grid.interpolation = BaseInterpolation::kBilinear;
+  road.grid.edge_margin = 0.25;
+  road.filled_nodes = 3;
+  ASSERT_TRUE(store->CreateTerrain(&road).ok());
   ASSERT_TRUE(store->CreateSnapshot(id, "noon").ok());
   ASSERT_TRUE(store->ResetToSnapshot(id, "morning").ok());
   SoilParameters sm = DefaultSoilParameters(Uscs::kSM);
@@ -92,7 +107,42 @@ void ExpectSameContent(const std::string& a_name, const std::string& b_name) {
   ASSERT_EQ(sessions.size(), 1u);
   EXPECT_EQ(sessions[0].steps, 1200);
   EXPECT_EQ(*b->DurableStep(), 41u);
+  std::vector<uint8_t> bits;
+  ASSERT_TRUE(b->ReadFilledNodes(TileKey{tb.grid.terrain, 1, 1}, &bits).ok());
+  EXPECT_EQ(bits, kMask);
+  ASSERT_TRUE(b->ReadFilledNodes(TileKey{tb.grid.terrain, 0, 0}, &bits).ok());
+  EXPECT_TRUE(bits.empty());
+  StatusOr<StepTag> tag = b->LastStepTag("s-1");
+  ASSERT_TRUE(tag.ok()) << "the step tag of the demo's session is carried: " << tag.status().ToString();
+  EXPECT_EQ(tag->sequence, 7u);
+  EXPECT_EQ(tag->step, 41u);
   EXPECT_TRUE(b->CheckIntegrity().ok());
+}
+
+// The terrain "road" of MakeSource, as the copy `name` serves it.
+void ExpectRoad(const std::string& name) {
+  auto b = OpenRead(name);
+  ASSERT_TRUE(b);
+  StatusOr<TerrainInfo> road = b->FindTerrain("road");
+  ASSERT_TRUE(road.ok()) << road.status().ToString();
+  EXPECT_EQ(road->grid.interpolation, BaseInterpolation::kBilinear);
+  EXPECT_EQ(road->grid.edge_margin, 0.25);
+  EXPECT_EQ(road->filled_nodes, 3);
+}
+
+// vtim-inspect summary of the demo terrain's pristine state (the test's soil tiles
+// are smaller than its soil grid, which summary refuses): the same text from any copy.
+std::string Summary(const std::string& name) {
+  const testing::CommandResult r =
+      testing::Shell(std::string(VTIM_INSPECT_BIN) + " summary --db '" + name + "' --terrain demo --snapshot pristine");
+  EXPECT_EQ(r.code, 0) << r.output;
+  // Without the lines that name the database itself.
+  std::string out;
+  std::istringstream in(r.output);
+  for (std::string line; std::getline(in, line);) {
+    if (line.find(name) == std::string::npos) out += line + "\n";
+  }
+  return out;
 }
 
 TEST(ImportCopy, ATerrainMovesWholeBetweenTwoSqliteFiles) {
@@ -106,7 +156,32 @@ TEST(ImportCopy, ATerrainMovesWholeBetweenTwoSqliteFiles) {
   EXPECT_EQ(Digest(a, &counts), Digest(b));
   EXPECT_EQ(counts.soil_rows, 4) << "two tiles in version 1, one in 2, the reset's row in 3";
   EXPECT_EQ(counts.snapshots, 3);
+  EXPECT_EQ(counts.filled_tiles, 1);
+  EXPECT_NE(r.output.find("2 step tags"), std::string::npos) << "every terrain, every tag: " << r.output;
   ExpectSameContent(a, b);
+  ExpectRoad(b);
+  auto copy = OpenRead(b);
+  ASSERT_TRUE(copy);
+  EXPECT_EQ(copy->LastStepTag("s-unrecorded")->sequence, 2u);
+}
+
+// The digest covers the filled-node masks: a mask changed after a copy tells the copy
+// from its source.
+TEST(ImportCopy, TheDigestSeesAChangedFilledNodeMask) {
+  TempDir dir;
+  const std::string a = dir.File("a.sqlite"), b = dir.File("b.sqlite");
+  MakeSource(a);
+  ASSERT_EQ(Import("copy --from " + a + " --to " + b).code, 0);
+  ASSERT_EQ(Digest(a), Digest(b));
+  {
+    StatusOr<std::unique_ptr<Store>> s = Store::Open(b);
+    ASSERT_TRUE(s.ok()) << s.status().ToString();
+    const uint32_t id = (*s)->FindTerrain("demo")->grid.terrain;
+    std::vector<uint8_t> other = kMask;
+    other[1] ^= 0x02;
+    ASSERT_TRUE((*s)->PutFilledNodes(TileKey{id, 1, 1}, other).ok());
+  }
+  EXPECT_NE(Digest(a), Digest(b));
 }
 
 TEST(ImportCopy, ATerrainGoesToPostgresAndBackByteForByte) {
@@ -124,18 +199,23 @@ TEST(ImportCopy, ATerrainGoesToPostgresAndBackByteForByte) {
   EXPECT_NE(r.output.find("(id 1 -> 2)"), std::string::npos) << r.output;
   EXPECT_EQ(Digest(a), Digest(uri));
   ExpectSameContent(a, uri);
+  ExpectRoad(uri);
+  EXPECT_EQ(pg->Query(uri, "SELECT count(*) FROM step_tag"), "2");
+  EXPECT_EQ(Summary(uri), Summary(a)) << "vtim-inspect reads the PostgreSQL copy as the file";
   r = Import("copy --from '" + uri + "' --to " + back + " --terrain demo");
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("(id 2 -> 1)"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("1 step tags"), std::string::npos) << "the demo's session's tag only: " << r.output;
   EXPECT_EQ(Digest(a), Digest(back));
   ExpectSameContent(a, back);
+  EXPECT_EQ(Summary(back), Summary(a));
 
   // Again into the same database: the name is taken, and nothing changes there.
   r = Import("copy --from " + a + " --to '" + uri + "'");
   EXPECT_EQ(r.code, 1) << r.output;
   EXPECT_NE(r.output.find("already has a terrain named 'demo'"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("nothing was copied"), std::string::npos) << r.output;
-  EXPECT_EQ(pg->Query(uri, "SELECT count(*) FROM terrain"), "2");
+  EXPECT_EQ(pg->Query(uri, "SELECT count(*) FROM terrain"), "3") << "first, demo and road";
 }
 
 // A payload damaged in the source fails its checksum in the destination before the

@@ -1,12 +1,16 @@
 #include "copy_terrain.h"
 
+#include <algorithm>
 #include <cinttypes>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <map>
+#include <set>
 
 #include "vtim/base/quote.h"
+#include "vtim/db/soil_columns.h"
 #include "vtim/tile/tile_codec.h"
 
 namespace vtim::tools {
@@ -40,14 +44,16 @@ std::string Hex(uint64_t v) {
   return buf;
 }
 
-// The stored fields of a soil class (the soil_class columns), in their order; not
-// the struct's bytes, whose padding is indeterminate.
+// The stored fields of a soil class (the soil_class columns, kSoilClassColumns), in
+// their order; not the struct's bytes, whose padding is indeterminate.
 std::vector<double> SoilFields(const SoilParameters& p) {
-  return {p.min_dry_density, p.max_dry_density, p.vcc_density, p.vcc_stress, p.compression_index,
-          p.saturation_slope, p.reference_saturation, p.saturation, p.recompression_index, p.rebound_constant,
-          p.compression_time, p.rebound_time, double(int(p.concentration_mode)), p.concentration_factor, p.cohesion,
-          p.friction_angle, p.shear_modulus, p.bulldozing_modulus, p.unit_weight};
+  std::vector<double> v;
+  for (const SoilClassColumn& c : kSoilClassColumns) v.push_back(c.get(p));
+  return v;
 }
+
+// The tables of a terrain's stored rows, in the order they are copied and digested.
+constexpr TileTable kTables[] = {TileTable::kSurface, TileTable::kSoil, TileTable::kFilledNodes};
 
 // Every NURBS patch of a terrain, by id.
 Status AllPatches(Store* store, uint32_t terrain, std::vector<NurbsPatch>* out) {
@@ -77,7 +83,8 @@ Status CheckPayloads(Store* to, uint32_t terrain) {
 // and encoded again. The encoder writes back exactly the block it decoded, so only
 // those 8 bytes change.
 Status Rekey(TileTable table, uint32_t from, uint32_t to, StoredTile* t) {
-  if (from == to || !t->has_payload) return Status::Ok();
+  // A filled-node mask is bits only: no terrain field, no checksum.
+  if (from == to || !t->has_payload || table == TileTable::kFilledNodes) return Status::Ok();
   const TileKey key{from, t->tx, t->ty};
   if (table == TileTable::kSurface) {
     SurfaceTile tile;
@@ -121,7 +128,7 @@ Status CopyOne(Store* from, Store* to, const TerrainInfo& source, TerrainCopy* c
       VTIM_RETURN_IF_ERROR(to->PutSoilClass(dst, Uscs(c), classes[size_t(c)]));
     }
   }
-  for (TileTable table : {TileTable::kSurface, TileTable::kSoil}) {
+  for (TileTable table : kTables) {
     std::vector<StoredTile> batch;
     Status written;
     Status s = from->ScanTiles(src, table, [&](const StoredTile& t) {
@@ -161,6 +168,9 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
   d.Text(t.name);
   d.Text(t.crs);
   d.Text(t.description);
+  d.Int(int64_t(t.grid.interpolation));
+  d.Real(t.grid.edge_margin);
+  d.Int(t.filled_nodes);
   for (double v : {t.grid.origin_x, t.grid.origin_y, t.grid.z_reference, t.grid.spacing, t.min_height, t.max_height,
                    t.soil_grid_spacing}) {
     d.Real(v);
@@ -176,7 +186,7 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
     for (double v : SoilFields(p)) d.Real(v);
   }
   TerrainCopy n;
-  for (TileTable table : {TileTable::kSurface, TileTable::kSoil}) {
+  for (TileTable table : kTables) {
     d.Int(int64_t(table));
     Status s = store->ScanTiles(terrain, table, [&](const StoredTile& row) {
       d.Int(row.tx);
@@ -186,12 +196,12 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
       // Without the terrain id and the CRC over it (a copy may have a new id); the
       // CRC itself is checked where the copy decodes every payload.
       std::string payload = row.payload;
-      if (payload.size() >= 32) {
+      if (table != TileTable::kFilledNodes && payload.size() >= 32) {
         std::memset(&payload[12], 0, 4);
         std::memset(&payload[24], 0, 4);
       }
       d.Text(payload);
-      ++(table == TileTable::kSurface ? n.surface_tiles : n.soil_rows);
+      ++(table == TileTable::kSurface ? n.surface_tiles : table == TileTable::kSoil ? n.soil_rows : n.filled_tiles);
       return Status::Ok();
     });
     VTIM_RETURN_IF_ERROR(s);
@@ -223,6 +233,7 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
   if (counts) {
     counts->surface_tiles = n.surface_tiles;
     counts->soil_rows = n.soil_rows;
+    counts->filled_tiles = n.filled_tiles;
     counts->patches = n.patches;
     counts->snapshots = n.snapshots;
     counts->sessions = n.sessions;
@@ -230,7 +241,41 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
   return d.value();
 }
 
-Status CopyTerrains(Store* from, Store* to, const std::vector<std::string>& names, std::vector<TerrainCopy>* out) {
+// The step tags a copy carries: every one when every terrain is copied, else those
+// of the sessions recorded on the terrains copied (a tag names a session, not a
+// terrain).
+Status TagsToCarry(Store* from, const std::vector<TerrainInfo>& terrains, bool every_terrain,
+                   std::vector<StepTag>* out) {
+  VTIM_RETURN_IF_ERROR(from->ListStepTags(out));
+  if (every_terrain) return Status::Ok();
+  std::set<std::string> sessions;
+  for (const TerrainInfo& t : terrains) {
+    std::vector<SessionRecord> records;
+    VTIM_RETURN_IF_ERROR(from->ListSessions(t.grid.terrain, &records));
+    for (const SessionRecord& r : records) sessions.insert(r.id);
+  }
+  out->erase(std::remove_if(out->begin(), out->end(), [&](const StepTag& t) { return !sessions.count(t.session); }),
+             out->end());
+  return Status::Ok();
+}
+
+// Every tag of `want` is in `to` as it is in `want`.
+Status CheckTags(Store* to, const std::vector<StepTag>& want) {
+  std::vector<StepTag> got;
+  VTIM_RETURN_IF_ERROR(to->ListStepTags(&got));
+  std::map<std::string, StepTag> by_session;
+  for (const StepTag& t : got) by_session[t.session] = t;
+  for (const StepTag& t : want) {
+    auto it = by_session.find(t.session);
+    if (it == by_session.end() || it->second.sequence != t.sequence || it->second.step != t.step) {
+      return Status::Corruption("the step tag of session " + QuoteUserText(t.session) + " did not arrive as sent");
+    }
+  }
+  return Status::Ok();
+}
+
+Status CopyTerrains(Store* from, Store* to, const std::vector<std::string>& names, std::vector<TerrainCopy>* out,
+                    std::vector<StepTag>* tags_copied) {
   out->clear();
   std::vector<TerrainInfo> terrains;
   if (names.empty()) {
@@ -247,6 +292,8 @@ Status CopyTerrains(Store* from, Store* to, const std::vector<std::string>& name
   if (!from_step.ok()) return from_step.status();
   StatusOr<uint64_t> to_step = to->DurableStep();
   if (!to_step.ok()) return to_step.status();
+  std::vector<StepTag> tags;
+  VTIM_RETURN_IF_ERROR(TagsToCarry(from, terrains, names.empty(), &tags));
   VTIM_RETURN_IF_ERROR(to->BeginWrite());
   Status s = [&]() -> Status {
     for (const TerrainInfo& t : terrains) {
@@ -254,8 +301,14 @@ Status CopyTerrains(Store* from, Store* to, const std::vector<std::string>& name
       VTIM_RETURN_IF_ERROR(CopyOne(from, to, t, &copy).WithContext("copying terrain " + QuoteUserText(t.name)));
       out->push_back(copy);
     }
-    // Steps are numbered on from durable_step: the destination's must not go back.
-    if (*from_step > *to_step) VTIM_RETURN_IF_ERROR(to->WriteSoilTiles({}, *from_step));
+    // Steps are numbered on from durable_step: the destination's must not go back. The
+    // sessions' last numbered steps go with the soil state that holds them, so that a
+    // step retried against the copy is answered as the source would have answered it
+    // (docs/API.md, "Steps applied exactly once"), not applied a second time.
+    if (*from_step > *to_step || !tags.empty()) {
+      VTIM_RETURN_IF_ERROR(to->WriteSoilTiles({}, std::max(*from_step, *to_step), tags));
+    }
+    VTIM_RETURN_IF_ERROR(CheckTags(to, tags).WithContext("verifying the step tags in " + to->path()));
     // Verified before the commit, on the destination's own transaction.
     for (TerrainCopy& copy : *out) {
       const std::string what = "verifying terrain " + QuoteUserText(copy.name);
@@ -276,7 +329,9 @@ Status CopyTerrains(Store* from, Store* to, const std::vector<std::string>& name
     to->Rollback();
     return s.WithContext("nothing was copied");
   }
-  return to->Commit();
+  VTIM_RETURN_IF_ERROR(to->Commit());
+  if (tags_copied) *tags_copied = std::move(tags);
+  return Status::Ok();
 }
 
 Status RunCopy(const std::string& from, const std::string& to, const std::vector<std::string>& names,
@@ -292,7 +347,8 @@ Status RunCopy(const std::string& from, const std::string& to, const std::vector
   StatusOr<std::unique_ptr<Store>> dest = Store::Open(to, write);
   if (!dest.ok()) return dest.status().WithContext("--to");
   std::vector<TerrainCopy> copies;
-  Status s = CopyTerrains(source->get(), dest->get(), names, &copies);
+  std::vector<StepTag> tags;
+  Status s = CopyTerrains(source->get(), dest->get(), names, &copies, &tags);
   if (!s.ok()) {
     if (new_file) {  // a file made for the copy goes with it
       dest->reset();
@@ -304,10 +360,12 @@ Status RunCopy(const std::string& from, const std::string& to, const std::vector
   for (const TerrainCopy& c : copies) {
     *report += "copied terrain " + QuoteUserText(c.name) + " (id " + std::to_string(c.from_id) + " -> " +
                std::to_string(c.to_id) + "): " + std::to_string(c.surface_tiles) + " surface tiles, " +
-               std::to_string(c.soil_rows) + " soil tile rows, " + std::to_string(c.patches) + " NURBS patches, " +
+               std::to_string(c.soil_rows) + " soil tile rows, " + std::to_string(c.filled_tiles) +
+               " filled-node masks, " + std::to_string(c.patches) + " NURBS patches, " +
                std::to_string(c.snapshots) + " snapshots, " + std::to_string(c.sessions) +
                " sessions; every payload's checksum verified, digest " + Hex(c.digest) + " equals the source's\n";
   }
+  *report += std::to_string(tags.size()) + " step tags (the sessions' last numbered steps) carried\n";
   *report += "from " + (*source)->path() + " to " + (*dest)->path() + "\n";
   return Status::Ok();
 }

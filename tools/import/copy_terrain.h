@@ -1,8 +1,9 @@
 // Copying terrains whole between stores (vtim-import copy): SQLite to PostgreSQL and
 // back, or between two files. Every row a terrain has is carried: the terrain and its
 // grid, soil grid, layers and classes, surface tiles and every version of its soil
-// tiles byte for byte (payloads and their checksums are not re-encoded), NURBS
-// patches, snapshots, the present soil version and the session records. A terrain
+// tiles byte for byte (payloads and their checksums are not re-encoded), the
+// filled-node masks, NURBS patches, snapshots, the present soil version, the session
+// records and the sessions' step tags. A terrain
 // that gets another id in the destination has its payloads re-keyed: their terrain
 // field and CRC are rewritten, nothing else.
 //
@@ -25,7 +26,7 @@ namespace vtim::tools {
 struct TerrainCopy {
   std::string name;
   uint32_t from_id = 0, to_id = 0;
-  int64_t surface_tiles = 0, soil_rows = 0, patches = 0, snapshots = 0, sessions = 0;
+  int64_t surface_tiles = 0, soil_rows = 0, filled_tiles = 0, patches = 0, snapshots = 0, sessions = 0;
   uint64_t digest = 0;
 };
 
@@ -36,8 +37,12 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
 
 // Copies the terrains named (every terrain of `from` when empty) into `to`, in one
 // transaction of `to`, verified as above. AlreadyExists where `to` has a terrain of
-// the same name; nothing is written then.
-Status CopyTerrains(Store* from, Store* to, const std::vector<std::string>& names, std::vector<TerrainCopy>* out);
+// the same name; nothing is written then. The sessions' step tags go with the
+// terrains (every tag when every terrain is copied, else those of the sessions
+// recorded on the terrains copied; a tag `to` has for the same session is replaced)
+// and are read back before the commit; *tags_copied lists them when given.
+Status CopyTerrains(Store* from, Store* to, const std::vector<std::string>& names, std::vector<TerrainCopy>* out,
+                    std::vector<StepTag>* tags_copied = nullptr);
 
 // vtim-import copy --from SRC --to DST [--terrain NAME]: opens SRC read-only and DST
 // (made where missing), copies, and says what it copied into *report.

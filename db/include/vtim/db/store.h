@@ -67,7 +67,9 @@ constexpr double kMinSoilDepth = 0.6;             // m, the shallowest profile a
 // A stored tile row as its bytes, for moving a terrain between stores byte for byte
 // (vtim-import copy): the payload is the encoded tile of docs/STORE.md, its checksum
 // included, and is neither decoded nor re-encoded on the way.
-enum class TileTable { kSurface, kSoil };
+// kFilledNodes: the filled_node rows (schema 7), their payload the mask's bits (no
+// header, no checksum), version 0.
+enum class TileTable { kSurface, kSoil, kFilledNodes };
 struct StoredTile {
   int32_t tx = 0, ty = 0;
   int64_t version = 0;       // soil tiles: the soil version of the row; surface tiles: 0
@@ -163,6 +165,9 @@ class Store : public TileSource {
   virtual Status PutSnapshotRecord(uint32_t terrain, const SnapshotInfo& snapshot) = 0;
   // Sets the terrain's present soil version (rows above it are not read as current).
   virtual Status SetSoilVersion(uint32_t terrain, int64_t version) = 0;
+  // Every row of table step_tag (they name sessions, not terrains), by session; none
+  // under schema versions before 5. Written back with WriteSoilTiles({}, step, tags).
+  virtual Status ListStepTags(std::vector<StepTag>* out) = 0;
 
   // SQLite: PRAGMA integrity_check. PostgreSQL: every stored payload decodes (magic,
   // version, checksum) and every soil version row belongs to a terrain. Corruption
