@@ -112,7 +112,7 @@ PgStore::~PgStore() {
     // the client has gone: a writer opened right after this one could still find it.
     if (!read_only_ && conn_->is_open()) {
       pqxx::nontransaction n(*conn_);
-      n.exec_params("SELECT pg_advisory_unlock($1)", kWriterLockKey);
+      n.exec("SELECT pg_advisory_unlock_all()");  // the writer lock and every tile claimed
     }
     return Status::Ok();
   });
@@ -128,6 +128,7 @@ StatusOr<std::unique_ptr<Store>> PgStore::Open(const std::string& uri, const Sto
   std::unique_ptr<pqxx::connection> conn;
   VTIM_RETURN_IF_ERROR(Connect(uri, name, options.create_if_missing, &conn));
   std::unique_ptr<PgStore> store(new PgStore(std::move(conn), name, options.read_only));
+  store->shared_writer_ = options.shared_writer && !options.read_only;
   std::lock_guard<std::mutex> lock(store->mu_);
   bool empty_schema = false;
   Status s = Guarded(name, [&]() -> Status {
@@ -137,7 +138,9 @@ StatusOr<std::unique_ptr<Store>> PgStore::Open(const std::string& uri, const Sto
     n.exec("SET lock_timeout = " + std::to_string(std::max(0, options.busy_timeout_ms)));
     if (options.read_only) n.exec("SET default_transaction_read_only = on");
     if (!options.read_only) {
-      const pqxx::row got = n.exec_params1("SELECT pg_try_advisory_lock($1)", kWriterLockKey);
+      const pqxx::row got = n.exec_params1(store->shared_writer_ ? "SELECT pg_try_advisory_lock_shared($1)"
+                                                                 : "SELECT pg_try_advisory_lock($1)",
+                                           kWriterLockKey);
       if (!got[0].as<bool>()) {
         const pqxx::result holder = n.exec_params(
             "SELECT a.application_name, a.pid, coalesce(host(a.client_addr), 'a local socket'), "
@@ -152,7 +155,9 @@ StatusOr<std::unique_ptr<Store>> PgStore::Open(const std::string& uri, const Sto
                 holder[0][2].c_str() + ", connected " + holder[0][3].c_str() + ")";
         }
         return Status::FailedPrecondition(name + ": another writer has this database: " + who +
-                                          "; stop it, or open this one read-only");
+                                          (store->shared_writer_
+                                               ? " (not shared); stop it, or open this one read-only"
+                                               : "; stop it, or open this one read-only"));
       }
     }
     const pqxx::row meta = n.exec1("SELECT to_regclass('meta') IS NOT NULL");
@@ -222,6 +227,54 @@ Status PgStore::Migrate(int target) {
     schema_version_ = next;
   }
   return Status::Ok();
+}
+
+StatusOr<std::pair<int32_t, int32_t>> PgStore::TileLockKey(const TileKey& key) {
+  if (key.tx < 0 || key.tx > 65535 || key.ty < 0 || key.ty > 65535) {
+    return Status::InvalidArgument("tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) +
+                                   "): tiles owned by servers are numbered 0 to 65535 a side");
+  }
+  return std::make_pair(int32_t(key.terrain), int32_t((uint32_t(key.ty) << 16) | uint32_t(key.tx)));
+}
+
+Status PgStore::ClaimTile(const TileKey& key) {
+  StatusOr<std::pair<int32_t, int32_t>> k = TileLockKey(key);
+  if (!k.ok()) return k.status();
+  std::lock_guard<std::mutex> lock(mu_);
+  VTIM_RETURN_IF_ERROR(CheckWritableLocked());
+  if (!shared_writer_ || claimed_.count({key.terrain, key.tx, key.ty})) return Status::Ok();
+  const std::string tile = "tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ") of terrain #" +
+                           std::to_string(key.terrain);
+  std::string holder;
+  Status s = Read("claiming a tile", [&](Tx& tx) -> Status {
+    if (tx.exec_params1("SELECT pg_try_advisory_lock($1, $2)", k->first, k->second)[0].as<bool>()) {
+      return Status::Ok();
+    }
+    // Who has it: the lock's holder and its application_name (a server's address).
+    const pqxx::result r = tx.exec_params(
+        "SELECT a.application_name, a.pid FROM pg_locks l JOIN pg_stat_activity a ON a.pid = l.pid "
+        "WHERE l.locktype = 'advisory' AND l.granted AND l.objsubid = 2 AND l.classid = $1::oid "
+        "AND l.objid = $2::oid AND l.database = (SELECT oid FROM pg_database WHERE datname = current_database())",
+        std::to_string(uint32_t(k->first)), std::to_string(uint32_t(k->second)));
+    holder = r.empty() ? std::string("another connection (gone meanwhile)")
+                       : QuoteUserText(r[0][0].c_str()) + " (PostgreSQL backend " + r[0][1].c_str() + ")";
+    return Status::FailedPrecondition(name_ + ": " + tile + " is owned by " + holder);
+  });
+  if (s.ok()) claimed_.insert({key.terrain, key.tx, key.ty});
+  return s;
+}
+
+Status PgStore::ReleaseTile(const TileKey& key) {
+  StatusOr<std::pair<int32_t, int32_t>> k = TileLockKey(key);
+  if (!k.ok()) return k.status();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (!claimed_.count({key.terrain, key.tx, key.ty})) return Status::Ok();
+  Status s = Read("giving a tile back", [&](Tx& tx) -> Status {
+    tx.exec_params("SELECT pg_advisory_unlock($1, $2)", k->first, k->second);
+    return Status::Ok();
+  });
+  if (s.ok()) claimed_.erase({key.terrain, key.tx, key.ty});
+  return s;
 }
 
 // Called before every step: it does not wait for mu_, which a checkpoint may hold.

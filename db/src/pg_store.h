@@ -14,7 +14,10 @@
 #include <mutex>
 #include <pqxx/connection>
 #include <pqxx/dbtransaction>
+#include <set>
 #include <string>
+#include <tuple>
+#include <utility>
 
 #include "vtim/db/store.h"
 
@@ -83,6 +86,13 @@ class PgStore final : public Store {
 
   Status CheckIntegrity() override;
 
+  // The advisory lock a tile's owner holds: pg_try_advisory_lock(key1, key2) with key1
+  // the terrain id and key2 (ty << 16 | tx) as a 32-bit integer; InvalidArgument
+  // outside 0..65535.
+  static StatusOr<std::pair<int32_t, int32_t>> TileLockKey(const TileKey& key);
+  Status ClaimTile(const TileKey& key) override;
+  Status ReleaseTile(const TileKey& key) override;
+
  private:
   PgStore(std::unique_ptr<pqxx::connection> conn, std::string name, bool read_only);
   Status Migrate(int target);  // REQUIRES: mu_ held
@@ -103,6 +113,9 @@ class PgStore final : public Store {
   std::unique_ptr<pqxx::dbtransaction> tx_;       // GUARDED_BY(mu_): open from BeginWrite to Commit
   std::string name_;                              // the URI without its password
   bool read_only_;
+  bool shared_writer_ = false;
+  // The tiles this store has claimed (each locked once on the connection).
+  std::set<std::tuple<uint32_t, int32_t, int32_t>> claimed_;  // GUARDED_BY(mu_)
   // The connection ended (and with it a writer's lock): set once, never cleared.
   std::atomic<bool> connection_lost_{false};
   int schema_version_ = 0;

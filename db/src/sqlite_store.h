@@ -77,6 +77,9 @@ class SqliteStore final : public Store {
   Status ListStepTags(std::vector<StepTag>* out) override;
 
   Status CheckIntegrity() override;
+  // The file's one writer owns every tile.
+  Status ClaimTile(const TileKey&) override { return CheckWritable(); }
+  Status ReleaseTile(const TileKey&) override { return Status::Ok(); }
 
  private:
   SqliteStore(sqlite3* db, std::string path, bool read_only);

@@ -171,6 +171,10 @@ StatusOr<std::unique_ptr<Store>> SqliteStore::Open(const std::string& path, cons
   if (options.read_only && options.create_if_missing) {
     return Status::InvalidArgument("a store cannot be both read-only and created");
   }
+  if (options.shared_writer) {
+    return Status::InvalidArgument(path + ": an SQLite file has one writer; several servers share a PostgreSQL "
+                                          "database (shared_writer)");
+  }
   std::error_code ec;
   const bool exists = std::filesystem::exists(path, ec);
   if (!exists && !options.create_if_missing) return Status::NotFound(path + ": no such database file");

@@ -927,6 +927,95 @@ TEST(PostgresStore, AClosedStoreLeavesNoConnectionBehind) {
   }
 }
 
+// The first primitive of several servers on one terrain (docs/ARCHITECTURE.md,
+// "Several servers, one terrain"): shared writers coexist, an exclusive one is
+// refused beside them; a soil tile is owned by one connection at a time, a claim of
+// a tile owned elsewhere names the owner, and the ownership ends when the owner
+// gives the tile back, closes its store, or loses its connection.
+TEST(PostgresStore, ATileIsOwnedByOneConnectionAtATimeAndFreedWhenItEnds) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  const std::string uri = pg->NewDatabaseUri("owners");
+  uint32_t id = 0;
+  {
+    auto store = Create(uri);
+    ASSERT_TRUE(store);
+    id = WriteTerrain(store.get()).grid.terrain;
+  }
+  StoreOptions shared;
+  shared.shared_writer = true;
+  auto a = OpenOrDie(uri, shared), b = OpenOrDie(uri, shared);
+  ASSERT_TRUE(a && b) << "shared writers coexist";
+  const Status exclusive = Store::Open(uri).status();
+  EXPECT_EQ(exclusive.code(), Status::Code::kFailedPrecondition) << exclusive.ToString();
+  EXPECT_NE(exclusive.message().find("another writer"), std::string::npos) << exclusive.message();
+
+  const TileKey t12{id, 1, 2}, t22{id, 2, 2}, t33{id, 3, 3};
+  ASSERT_TRUE(a->ClaimTile(t12).ok());
+  ASSERT_TRUE(a->ClaimTile(t12).ok()) << "claiming an owned tile again";
+  const Status taken = b->ClaimTile(t12);
+  EXPECT_EQ(taken.code(), Status::Code::kFailedPrecondition) << taken.ToString();
+  EXPECT_NE(taken.message().find("tile (1, 2)"), std::string::npos) << taken.message();
+  EXPECT_NE(taken.message().find("owned by 'vtim pid " + std::to_string(getpid())), std::string::npos)
+      << taken.message();
+  EXPECT_TRUE(b->ClaimTile(t22).ok()) << "another tile is free";
+  EXPECT_EQ(a->ClaimTile(t22).code(), Status::Code::kFailedPrecondition);
+
+  // Given back: the other may take it.
+  ASSERT_TRUE(a->ReleaseTile(t12).ok());
+  EXPECT_TRUE(b->ClaimTile(t12).ok());
+  EXPECT_EQ(a->ClaimTile(t12).code(), Status::Code::kFailedPrecondition);
+  // A closed store's tiles are free.
+  b.reset();
+  EXPECT_TRUE(a->ClaimTile(t12).ok());
+  EXPECT_TRUE(a->ClaimTile(t22).ok());
+
+  // A connection that ends (a killed server's) takes its tiles' ownership with it,
+  // and that store writes nothing more.
+  auto c = OpenOrDie(uri, shared);
+  ASSERT_TRUE(c);
+  ASSERT_TRUE(c->ClaimTile(t33).ok());
+  EXPECT_EQ(a->ClaimTile(t33).code(), Status::Code::kFailedPrecondition);
+  EXPECT_EQ(pg->Query(uri, "SELECT count(pg_terminate_backend(pid)) FROM pg_locks WHERE locktype = 'advisory' "
+                           "AND objsubid = 2 AND objid = " + std::to_string((3 << 16) | 3)),
+            "1");
+  Status freed = a->ClaimTile(t33);
+  for (int i = 0; i < 100 && !freed.ok(); ++i) {
+    usleep(20000);
+    freed = a->ClaimTile(t33);
+  }
+  EXPECT_TRUE(freed.ok()) << freed.ToString();
+  EXPECT_FALSE(c->ClaimTile(TileKey{id, 0, 0}).ok()) << "its connection ended";
+  const SoilTile late = Soil(id, 0, 1300);
+  EXPECT_EQ(c->WriteSoilTiles({&late}, 3).code(), Status::Code::kFailedPrecondition);
+
+  EXPECT_EQ(a->ClaimTile(TileKey{id, 65536, 0}).code(), Status::Code::kInvalidArgument);
+  EXPECT_EQ(a->ClaimTile(TileKey{id, 0, -1}).code(), Status::Code::kInvalidArgument);
+  // An exclusive writer (an import, a lone server) keeps shared ones out.
+  a.reset();
+  c.reset();
+  auto lone = OpenOrDie(uri);
+  ASSERT_TRUE(lone);
+  EXPECT_EQ(Store::Open(uri, shared).status().code(), Status::Code::kFailedPrecondition);
+  EXPECT_TRUE(lone->ClaimTile(t33).ok()) << "a lone writer owns every tile";
+}
+
+// SQLite keeps one writer: shared writers are refused, and its writer owns every tile.
+TEST(Store, AnSqliteFileRefusesSharedWritersAndItsWriterOwnsEveryTile) {
+  TempDir dir;
+  const std::string path = dir.File("t.sqlite");
+  auto store = Create(path);
+  ASSERT_TRUE(store);
+  const uint32_t id = WriteTerrain(store.get()).grid.terrain;
+  EXPECT_TRUE(store->ClaimTile(TileKey{id, 1, 1}).ok());
+  EXPECT_TRUE(store->ReleaseTile(TileKey{id, 1, 1}).ok());
+  store.reset();
+  StoreOptions shared;
+  shared.shared_writer = true;
+  const Status s = Store::Open(path, shared).status();
+  EXPECT_EQ(s.code(), Status::Code::kInvalidArgument) << s.ToString();
+  EXPECT_NE(s.message().find("PostgreSQL"), std::string::npos) << s.message();
+}
+
 TEST(StoreNames, APostgresUriIsToldFromAFileAndItsPasswordIsNotRepeated) {
   EXPECT_TRUE(IsPostgresUri("postgresql://h/db"));
   EXPECT_TRUE(IsPostgresUri("postgres:///db?host=/tmp"));

@@ -52,6 +52,12 @@ struct StoreOptions {
   // How long a call waits for another connection's lock before it fails, ms (SQLite's
   // busy timeout; PostgreSQL's lock_timeout).
   int busy_timeout_ms = 5000;
+  // PostgreSQL only: one of several servers writing the database at once (docs/
+  // ARCHITECTURE.md, "Several servers, one terrain"): the writer lock is taken in
+  // shared mode, so shared writers coexist while an exclusive writer (an import, a
+  // lone server) is refused, and each soil tile is written by the store that claimed
+  // it (ClaimTile). SQLite refuses it: a file has one writer.
+  bool shared_writer = false;
   // Migrate no further than this version (tests of migration); 0 = kSchemaVersion.
   int target_schema_version = 0;
 };
@@ -168,6 +174,16 @@ class Store : public TileSource {
   // Every row of table step_tag (they name sessions, not terrains), by session; none
   // under schema versions before 5. Written back with WriteSoilTiles({}, step, tags).
   virtual Status ListStepTags(std::vector<StepTag>* out) = 0;
+
+  // --- Tile ownership among several servers (docs/ARCHITECTURE.md) ----------------
+  // Makes the soil tile this store's until ReleaseTile or the end of its connection:
+  // Ok where it is this store's (already, or now); FailedPrecondition naming the
+  // holder's application_name where another connection owns it. A writer that is
+  // not shared owns every tile (SQLite: always Ok). REQUIRES: a writable store;
+  // 0 <= tx, ty <= 65535.
+  virtual Status ClaimTile(const TileKey& key) = 0;
+  // Gives a claimed tile back (checkpoint it first); Ok for a tile not claimed.
+  virtual Status ReleaseTile(const TileKey& key) = 0;
 
   // SQLite: PRAGMA integrity_check. PostgreSQL: every stored payload decodes (magic,
   // version, checksum) and every soil version row belongs to a terrain. Corruption
