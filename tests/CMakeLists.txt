@@ -22,8 +22,8 @@ if(NOT VTIM_DEVICE_ONLY)
   vtim_test(soil_mass_test SOURCES cache/soil_mass_test.cc LIBS vtim_db vtim_cache)
   vtim_test(import_test SOURCES import/import_test.cc import/crg_import_test.cc import/crg_damaged_file_test.cc
                                     import/soil_map_import_test.cc import/crg_evaluation_test.cc
-                                    import/dem_geometry_test.cc
-            LIBS vtim_import_lib vtim_server_lib vtim_proto vtim_cache GDAL::GDAL)
+                                    import/dem_geometry_test.cc import/copy_test.cc
+            LIBS vtim_import_lib vtim_server_lib vtim_proto vtim_cache GDAL::GDAL SQLite::SQLite3)
   # The tests' own folder by an absolute path (__FILE__ may be relative: ccache's base_dir).
   target_compile_definitions(import_test PRIVATE VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>"
                                                  VTIM_INSPECT_BIN="$<TARGET_FILE:vtim-inspect>"
@@ -55,6 +55,7 @@ endif()
 
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(crash_test SOURCES server/crash_test.cc server/one_writer_test.cc server/exactly_once_test.cc
+                                   server/pg_server_test.cc
             LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
                                                 VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")

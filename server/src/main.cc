@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "vtim/cli/command_line.h"
+#include "vtim/db/store.h"
 #include "vtim/server/server.h"
 
 namespace {
@@ -68,7 +69,10 @@ Apply CountInto(std::function<void(vtim::ServerOptions*, long)> set) {
 
 const std::vector<OptionRow>& Rows() {
   static const std::vector<OptionRow> rows = {
-      {"--db", "FILE", "terrain database made by vtim-import", FileInto(&vtim::ServerOptions::db_path)},
+      {"--db", "DB",
+       "terrain database made by vtim-import: an SQLite file, or a PostgreSQL database "
+       "postgresql://[user@]host[:port]/name",
+       FileInto(&vtim::ServerOptions::db_path)},
       {"--read-only", nullptr, "serve the --db file without writing it: reads work, steps and other writes are refused",
        [](const std::string&, vtim::ServerOptions* o) -> std::string {
          o->read_only = true;
@@ -201,7 +205,8 @@ int main(int argc, char** argv) {
     return 1;
   }
   const std::string note = (*server)->backend_note();
-  std::cout << "vtim-server: serving " << options.db_path << " with the " << (*server)->backend_name() << " backend"
+  std::cout << "vtim-server: serving " << vtim::RedactUriPassword(options.db_path) << " with the "
+            << (*server)->backend_name() << " backend"
             << (note.empty() ? "" : " (" + note + ")") << "; " << (*server)->security() << "\nlistening on " << (*server)->address() << std::endl;
   int received = 0;
   sigwait(&signals, &received);

@@ -1,5 +1,6 @@
 // vtim-import: creates or extends a terrain database from real files.
-// Every command takes --db FILE; each runs in one transaction, so a failed command
+// Every command takes --db DB (an SQLite file or a PostgreSQL URI), copy --from and
+// --to; each runs in one transaction, so a failed command
 // leaves the database as it was (and removes a file it had just created).
 #include <filesystem>
 #include <iostream>
@@ -7,6 +8,7 @@
 #include <sstream>
 #include <string>
 
+#include "copy_terrain.h"
 #include "crg_resample.h"
 #include "demo_terrain.h"
 #include "nurbs_json.h"
@@ -34,7 +36,8 @@ CLI::Option* Opt(CLI::App* c, const std::string& name, const std::string& value,
 
 // --db and --terrain of every command; `terrain_required` where the command needs one.
 void DbAndTerrain(CLI::App* c, bool terrain_required, const std::string& terrain_help) {
-  Opt(c, "db", "FILE", "the terrain database (SQLite)")->required();
+  Opt(c, "db", "DB", "the terrain database: an SQLite file, or PostgreSQL: postgresql://[user@]host[:port]/name")
+      ->required();
   CLI::Option* t = Opt(c, "terrain", "NAME", terrain_help);
   if (terrain_required) t->required();
 }
@@ -114,6 +117,13 @@ void AddCommands(CLI::App* app) {
   c = cli::AddCommand(app, "nurbs", "NURBS detail patches on a terrain");
   DbAndTerrain(c, true, "the terrain");
   Opt(c, "file", "PATCHES.json", "the patches")->required();
+
+  c = cli::AddCommand(app, "copy",
+                      "terrains whole (every terrain when no --terrain) into another database, made where missing;\n"
+                      "verified by checksums and a digest before it commits");
+  Opt(c, "from", "DB", "the database copied from (an SQLite file or a PostgreSQL URI)")->required();
+  Opt(c, "to", "DB", "the database copied into (an SQLite file or a PostgreSQL URI)")->required();
+  Opt(c, "terrain", "NAME", "the terrain to copy (default: every terrain)");
 
   c = cli::AddCommand(app, "soil-grid", "soil columns and layers of a terrain");
   DbAndTerrain(c, true, "the terrain");
@@ -304,8 +314,14 @@ Status ChangeLayer(Store* store, const Args& args, bool rci, std::string* report
 }
 
 Status Run(const std::string& command, const Args& args, std::string* report) {
+  if (command == "copy") {
+    std::vector<std::string> names;
+    if (args.count("terrain")) names.push_back(args.at("terrain"));
+    return RunCopy(args.at("from"), args.at("to"), names, report);
+  }
   const std::string db = args.at("db");
-  const bool existed = std::filesystem::exists(db);
+  // A PostgreSQL database made by a failed import stays (empty): only files are removed.
+  const bool existed = IsPostgresUri(db) || std::filesystem::exists(db);
   const bool creates = command == "demo" || command == "dem" || command == "xyz" || command == "crg";
   StoreOptions options;
   options.create_if_missing = creates;

@@ -25,7 +25,7 @@ namespace vtim::inspect {
 namespace {
 
 const char* kDescription = R"(vtim-inspect: reads a vtim terrain database read-only (safe while
-vtim-server runs). Positions are world coordinates in m; SNAP is a snapshot's name or "current"
+vtim-server runs): an SQLite file, or a PostgreSQL database postgresql://[user@]host[:port]/name. Positions are world coordinates in m; SNAP is a snapshot's name or "current"
 (the present state as last written by the server; the default). The default box is the disturbed
 columns and 1 m around them; --px defaults to the soil column spacing.)";
 
@@ -37,7 +37,7 @@ struct OptionHelp {
   enum Check { kText, kNumber, kPositive } check = kText;  // checked by the parser (exit 2)
 };
 const OptionHelp kOptions[] = {
-    {"db", "FILE", "the terrain database (opened read-only)"},
+    {"db", "DB", "the terrain database, opened read-only: an SQLite file or a postgresql:// URI"},
     {"terrain", "NAME", "the terrain"},
     {"snapshot", "SNAP", "a snapshot, or current (default)"},
     {"layer", "LAYER",
