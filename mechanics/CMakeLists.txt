@@ -8,7 +8,7 @@ target_include_directories(vtim_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/inclu
 add_library(vtim_tile STATIC src/uscs.cc src/nurbs_patch.cc src/tile_codec.cc src/terrain_rasters.cc)
 target_link_libraries(vtim_tile PUBLIC vtim_base)
 
-add_library(vtim_mechanics STATIC src/soil_parameters.cc src/soil_state.cc src/soil_step.cc src/stress_batch.cc src/thread_pool.cc src/tire.cc)
+add_library(vtim_mechanics STATIC src/soil_parameters.cc src/soil_state.cc src/soil_step.cc src/cluster_hierarchy.cc src/stress_batch.cc src/thread_pool.cc src/tire.cc)
 target_link_libraries(vtim_mechanics PUBLIC vtim_tile)
 # The soil step's pair loop (stress_batch.cc) is written to be vectorised; -O3 lets GCC.
 set_source_files_properties(src/stress_batch.cc PROPERTIES COMPILE_OPTIONS "-O3")

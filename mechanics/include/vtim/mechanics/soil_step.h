@@ -12,6 +12,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "vtim/base/status.h"
@@ -106,6 +107,19 @@ struct ClusterCell {
   int32_t level = 0;
 };
 
+// The builder's working room (cluster_hierarchy.cc), kept with a hierarchy so that
+// building it again allocates nothing once the sizes settle.
+struct ClusterBuildBuffers {
+  std::vector<std::pair<long, long>> cell_keys;  // open addressing: a cell's key, per slot
+  std::vector<uint32_t> cell_cluster;            // its cluster, per slot
+  std::vector<int32_t> cluster_of;               // per load: its cluster at the level being built
+  std::vector<std::vector<int32_t>> parent;      // [level][cluster]: its cluster in the level above
+  std::vector<double> sums;                      // per cluster: its loads' sums (8 each)
+  std::vector<int32_t> order, start, new_position_up, sorted_parent;  // the reordering by parents
+  std::vector<SurfaceLoad> sorted_loads;
+  std::vector<std::vector<uint32_t>> sorted_members;
+};
+
 // Every level's clusters in flat arrays, level 0 (the loads) first.
 // Each level is ordered by its clusters' parents, so that the children of a cluster
 // are one run of the level below (child_first, child_count): the device walks the
@@ -118,9 +132,13 @@ struct ClusterHierarchy {
   std::vector<int32_t> child_first;   // [flat] flat index of the first child (level 0: none)
   std::vector<int32_t> child_count;   // [flat]
   int32_t top_first = 0, top_count = 0;  // the top level's clusters
+  ClusterBuildBuffers buffers;            // the builder's room, not part of the tree
 };
 // ratio 0: the loads alone, each used by every node (the direct sum).
 ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, float ratio);
+// The same into *h, reusing its room (a loop of steps allocates nothing once the sizes
+// settle): the same clusters in the same order, the same sums, whatever h held before.
+void BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, float ratio, ClusterHierarchy* h);
 // An upper bound of the clusters of one level that are not far enough for a patch of
 // the region (ClusterFar false), over the levels above 0: the device's frontier size.
 int32_t FrontierBound(const SoilRegionView& region, const ClusterHierarchy& h, float ratio);
@@ -188,6 +206,7 @@ struct SoilStepScratch {
   std::vector<float> stress;       // per node, Pa
   std::vector<float> compression;  // per node, m
   std::vector<float> energy;       // per node, J
+  ClusterHierarchy hierarchy;      // the step's clusters (StepSoilVertical), rebuilt in place each step
   // Per thread of the node loops: a patch's columns and node depths, the clusters it
   // sums and their stresses, the clusters' shares of node energy, the pairs summed.
   struct Thread {
