@@ -27,24 +27,25 @@ constexpr float kMaxLoadDisplacement = 1e3f;  // m, |shear|, |slip| and |bulldoz
 constexpr float kMinLoadArea = 1e-12f;
 
 Status CheckLoad(const SurfaceLoad& L, size_t i) {
-  const std::string at = "loads[" + std::to_string(i) + "].";
+  // The load's name, made only for an error (a step checks some 10^4 loads).
+  const auto at = [i] { return "loads[" + std::to_string(i) + "]."; };
   const float fields[] = {L.x, L.y, L.fz, L.fx, L.fy, L.area, L.shear_x, L.shear_y, L.slip_x, L.slip_y,
                           L.bulldoze_x, L.bulldoze_y};
   const char* names[] = {"x", "y", "fz", "fx", "fy", "area", "shear_x", "shear_y", "slip_x", "slip_y",
                          "bulldoze_x", "bulldoze_y"};
   for (size_t k = 0; k < std::size(fields); ++k) {
-    if (!Finite(fields[k])) return Status::InvalidArgument(at + names[k] + " is not finite");
+    if (!Finite(fields[k])) return Status::InvalidArgument(at() + names[k] + " is not finite");
   }
-  if (!(L.area >= kMinLoadArea && L.area <= 1.0f)) return Status::InvalidArgument(at + "area must be in [1e-12, 1] m^2");
-  if (L.fz < 0) return Status::InvalidArgument(at + "fz must be >= 0 N (a load presses down)");
+  if (!(L.area >= kMinLoadArea && L.area <= 1.0f)) return Status::InvalidArgument(at() + "area must be in [1e-12, 1] m^2");
+  if (L.fz < 0) return Status::InvalidArgument(at() + "fz must be >= 0 N (a load presses down)");
   if (L.fz > 1e7f || std::fabs(L.fx) > 1e7f || std::fabs(L.fy) > 1e7f) {
-    return Status::InvalidArgument(at + "forces must be below 1e7 N");
+    return Status::InvalidArgument(at() + "forces must be below 1e7 N");
   }
   // No contact moves a kilometre in a step (dt <= 1 s); beyond it the bulldozing
   // geometry overflows float (a push of 1e38 m reached infinity and NaN columns).
   for (float d : {L.shear_x, L.shear_y, L.slip_x, L.slip_y, L.bulldoze_x, L.bulldoze_y}) {
     if (std::fabs(d) > kMaxLoadDisplacement) {
-      return Status::InvalidArgument(at + "shear, slip and bulldoze displacements must be below 1e3 m");
+      return Status::InvalidArgument(at() + "shear, slip and bulldoze displacements must be below 1e3 m");
     }
   }
   return Status::Ok();

@@ -38,6 +38,19 @@ constexpr std::array<uint32_t, 256> MakeCrcTable() {
 }
 constexpr std::array<uint32_t, 256> kCrcTable = MakeCrcTable();
 
+// Slicing by 8: table k gives the CRC of a byte followed by k zero bytes, so eight
+// bytes are folded with eight lookups and no dependence between them (a soil tile's
+// 200 KiB at a checkpoint took 1.9 % of the drive's server time a byte at a time).
+constexpr std::array<std::array<uint32_t, 256>, 8> MakeCrcSlices() {
+  std::array<std::array<uint32_t, 256>, 8> t{};
+  t[0] = MakeCrcTable();
+  for (size_t k = 1; k < 8; ++k) {
+    for (uint32_t i = 0; i < 256; ++i) t[k][i] = t[0][t[k - 1][i] & 0xffu] ^ (t[k - 1][i] >> 8);
+  }
+  return t;
+}
+constexpr std::array<std::array<uint32_t, 256>, 8> kCrcSlices = MakeCrcSlices();
+
 void Append(std::string* out, const void* p, size_t n) { out->append(static_cast<const char*>(p), n); }
 
 void SealBlock(std::string* block) {
@@ -90,7 +103,17 @@ Status CheckKey(const BlockHeader& h, const TileKey& expected, const char* what)
 uint32_t Crc32(const void* data, size_t size, uint32_t crc) {
   const auto* p = static_cast<const uint8_t*>(data);
   crc = ~crc;
-  for (size_t i = 0; i < size; ++i) crc = kCrcTable[(crc ^ p[i]) & 0xffu] ^ (crc >> 8);
+  size_t i = 0;
+  for (; i + 8 <= size; i += 8) {
+    uint32_t lo, hi;  // little-endian words (static_assert above)
+    std::memcpy(&lo, p + i, 4);
+    std::memcpy(&hi, p + i + 4, 4);
+    lo ^= crc;
+    crc = kCrcSlices[7][lo & 0xffu] ^ kCrcSlices[6][(lo >> 8) & 0xffu] ^ kCrcSlices[5][(lo >> 16) & 0xffu] ^
+          kCrcSlices[4][lo >> 24] ^ kCrcSlices[3][hi & 0xffu] ^ kCrcSlices[2][(hi >> 8) & 0xffu] ^
+          kCrcSlices[1][(hi >> 16) & 0xffu] ^ kCrcSlices[0][hi >> 24];
+  }
+  for (; i < size; ++i) crc = kCrcTable[(crc ^ p[i]) & 0xffu] ^ (crc >> 8);
   return ~crc;
 }
 

@@ -1,6 +1,8 @@
 #include "vtim/tile/tile_codec.h"
 
 #include <gtest/gtest.h>
+
+#include <vector>
 #include <sys/resource.h>
 
 #include <cstring>
@@ -82,6 +84,29 @@ constexpr size_t kOneGiB = size_t(1) << 30;
 TEST(Crc32, MatchesTheStandardCheckValue) {
   // The CRC-32/IEEE check value of "123456789".
   EXPECT_EQ(Crc32("123456789", 9), 0xCBF43926u);
+}
+
+// Eight bytes at a time (the slices) gives the bit-at-a-time CRC for every length,
+// alignment and starting value, and a CRC continued over a second part that of the whole.
+TEST(Crc32, SlicedEqualsBitAtATimeAtEveryLengthAndAlignment) {
+  std::vector<uint8_t> bytes(300);
+  uint32_t seed = 12345;
+  for (uint8_t& b : bytes) b = uint8_t((seed = seed * 1103515245u + 12345u) >> 16);
+  auto bitwise = [](const uint8_t* p, size_t n, uint32_t crc) {
+    crc = ~crc;
+    for (size_t i = 0; i < n; ++i) {
+      crc ^= p[i];
+      for (int k = 0; k < 8; ++k) crc = (crc & 1u) ? 0xEDB88320u ^ (crc >> 1) : crc >> 1;
+    }
+    return ~crc;
+  };
+  for (size_t offset = 0; offset < 8; ++offset) {
+    for (size_t n = 0; n + offset <= 200; ++n) {
+      ASSERT_EQ(Crc32(bytes.data() + offset, n), bitwise(bytes.data() + offset, n, 0)) << offset << " " << n;
+      ASSERT_EQ(Crc32(bytes.data() + offset, n, 0xdeadbeefu), bitwise(bytes.data() + offset, n, 0xdeadbeefu));
+    }
+  }
+  EXPECT_EQ(Crc32(bytes.data() + 37, 263, Crc32(bytes.data(), 37)), Crc32(bytes.data(), 300));
 }
 
 TEST(SurfaceTileCodec, RoundTripsEveryValue) {
