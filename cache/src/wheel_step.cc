@@ -106,8 +106,8 @@ void TerrainEngine::RunWheelSteps(const std::vector<WheelStep*>& batch) {
   if (step_.wheels.size() < batch.size()) step_.wheels.resize(batch.size());
   std::vector<SoilPassStep> pass;
   std::vector<size_t> members;  // the batch's requests in the pass
-  std::vector<TireContactJob> jobs;
-  std::vector<std::vector<ElementContact>> contacts;
+  std::vector<TireContactJob>& jobs = step_.jobs;
+  std::vector<std::vector<ElementContact>>& contacts = step_.contacts;
   size_t next = 0;
   while (next < batch.size()) {
     // Before each pass, as before each step: a failed write (a pass's eviction may
@@ -246,7 +246,7 @@ Status TerrainEngine::SurfaceStage(WheelStep& step, WheelStage* stage, StepPhase
     cx[w] = std::clamp(wheels[w].state.center[0], 0.0, t.grid.width());
     cy[w] = std::clamp(wheels[w].state.center[1], 0.0, t.grid.height());
   }
-  QueryResult centre;
+  QueryResult& centre = k.centre;
   StepTraceSpan centre_span("surface.centre");
   VTIM_RETURN_IF_ERROR(QueryLocal(t, cx.data(), cy.data(), W, kQueryHeight | kQueryUscs, true, &centre));
   centre_span.End();
@@ -257,7 +257,10 @@ Status TerrainEngine::SurfaceStage(WheelStep& step, WheelStage* stage, StepPhase
   });
   candidates_span.End();
   StepTraceSpan points_span("surface.points");
-  std::vector<double> qx, qy;
+  std::vector<double>& qx = k.query_x;
+  std::vector<double>& qy = k.query_y;
+  qx.clear();
+  qy.clear();
   std::vector<size_t> first(W);
   for (size_t w = 0; w < W; ++w) {
     first[w] = qx.size();
@@ -287,7 +290,7 @@ Status TerrainEngine::SurfaceStage(WheelStep& step, WheelStage* stage, StepPhase
   }
   // 2. The deformed surface under every candidate of every wheel, in one query.
   points_span.End();
-  QueryResult under;
+  QueryResult& under = k.under;
   StepTraceSpan query_span("surface.query");
   if (!qx.empty()) {
     VTIM_RETURN_IF_ERROR(QueryLocal(t, qx.data(), qy.data(), qx.size(), kQueryHeight | kQueryNormal, true, &under));

@@ -220,6 +220,8 @@ class TerrainEngine : public Engine {
     std::vector<TireContactJob> jobs;  // per wheel, for the backend's contact stage
     std::vector<SurfaceLoad> loads;  // every wheel's, in wheel order
     std::vector<size_t> owner;       // the wheel of each load
+    std::vector<double> query_x, query_y;  // every wheel's candidates, the surface stage's one query
+    QueryResult centre, under;             // its answers (kept: their vectors keep their room)
     // The soil columns it reads (around its queries) or writes (its loads' regions
     // can reach): its wheels' and candidates' box widened by two columns and the
     // region margin. Requests whose reach is apart share a pass.
@@ -231,6 +233,10 @@ class TerrainEngine : public Engine {
     std::vector<SoilRegionView> views;
     std::vector<std::vector<SurfaceLoad>> parts;
     std::vector<WheelStage> wheels;  // by the requests of a batch
+    // A pass's tire contacts from the backend, per wheel job; swapped with the
+    // stages' (both keep their room, so a step allocates none of them).
+    std::vector<std::vector<ElementContact>> contacts;
+    std::vector<TireContactJob> jobs;
   };
   StepScratch step_;
   // StepWheels requests that arrived together run in one pass of the backend
