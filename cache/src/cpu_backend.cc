@@ -42,6 +42,11 @@ Status CpuBackend::StepVertical(const SoilStepInput& in, std::vector<RegionStep>
   scratch_.resize(std::max(scratch_.size(), regions));
   SoilStepOptions options = in.options;
   options.pool = pool_;
+  // The regions' cluster trees at once, a region a thread (each region's node loop
+  // then runs on the whole pool).
+  if (regions > 1) {
+    pool_->ParallelFor(regions, [&](size_t r, int) { BuildStepClusters((*in.loads)[r], options, &scratch_[r]); });
+  }
   for (size_t r = 0; r < regions; ++r) {
     RegionStep& step = (*out)[r];
     StepSoilVertical((*in.views)[r], (*in.loads)[r], in.dt, options, &scratch_[r], &step.loads, &step.vertical);
@@ -50,7 +55,11 @@ Status CpuBackend::StepVertical(const SoilStepInput& in, std::vector<RegionStep>
 }
 
 Status CpuBackend::StepContacts(const SoilStepInput& in, std::vector<RegionStep>* out) {
-  StepContactsOnHost(in, out);
+  // Regions share no column, so their contacts run side by side, a region a thread.
+  pool_->ParallelFor(in.views->size(), [&](size_t r, int) {
+    RegionStep& step = (*out)[r];
+    step.bulldozed_volume = StepSoilContacts((*in.views)[r], (*in.loads)[r], &step.loads);
+  });
   return Status::Ok();
 }
 

@@ -196,6 +196,13 @@ void ColumnSinkages(const SoilRegionView& r, VerticalResult* out) {
   }
 }
 
+void BuildStepClusters(const std::vector<SurfaceLoad>& loads, const SoilStepOptions& options, SoilStepScratch* scratch) {
+  BuildClusterHierarchy(loads, options.cluster_ratio, &scratch->hierarchy);
+  scratch->clusters_ready = true;
+  scratch->clusters_for = loads.data();
+  scratch->clusters_count = loads.size();
+}
+
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
                       VerticalResult* out) {
@@ -207,7 +214,10 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   scratch->energy.assign(nodes, 0.0f);
   per_load->assign(loads.size(), LoadResponse());
   const float ratio = options.cluster_ratio;
-  BuildClusterHierarchy(loads, ratio, &scratch->hierarchy);
+  if (!(scratch->clusters_ready && scratch->clusters_for == loads.data() && scratch->clusters_count == loads.size())) {
+    BuildClusterHierarchy(loads, ratio, &scratch->hierarchy);
+  }
+  scratch->clusters_ready = false;
   const ClusterHierarchy& h = scratch->hierarchy;
   const std::vector<float> layer_z = LayerMidDepths(r);
   const int32_t patches_x = SoilPatchesX(r), patches = patches_x * SoilPatchesY(r);

@@ -207,6 +207,11 @@ struct SoilStepScratch {
   std::vector<float> compression;  // per node, m
   std::vector<float> energy;       // per node, J
   ClusterHierarchy hierarchy;      // the step's clusters (StepSoilVertical), rebuilt in place each step
+  // Set by BuildStepClusters: the hierarchy holds the clusters of these loads, for the
+  // next StepSoilVertical of them (which clears it).
+  bool clusters_ready = false;
+  const SurfaceLoad* clusters_for = nullptr;
+  size_t clusters_count = 0;
   // Per thread of the node loops: a patch's columns and node depths, the clusters it
   // sums and their stresses, the clusters' shares of node energy, the pairs summed.
   struct Thread {
@@ -272,6 +277,11 @@ Status StepSoilRegion(const SoilRegionView& region, const std::vector<SurfaceLoa
 // region.column_sinkage (set it to the vertical result's) or, where null, from the
 // nodes. CheckRegion accepts a region without nodes where it has column_sinkage.
 Status CheckRegion(const SoilRegionView& region);
+// Optional, before StepSoilVertical: the clusters of `loads` (options.cluster_ratio)
+// into scratch->hierarchy, which the next StepSoilVertical of the same loads (the same
+// vector, unchanged) then uses instead of building them, so that a backend can build
+// several regions' clusters at once, a region a thread.
+void BuildStepClusters(const std::vector<SurfaceLoad>& loads, const SoilStepOptions& options, SoilStepScratch* scratch);
 void StepSoilVertical(const SoilRegionView& region, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
                       VerticalResult* out);
