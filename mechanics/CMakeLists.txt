@@ -11,4 +11,7 @@ target_link_libraries(vtim_tile PUBLIC vtim_base)
 add_library(vtim_mechanics STATIC src/soil_parameters.cc src/soil_state.cc src/soil_step.cc src/cluster_hierarchy.cc src/stress_batch.cc src/thread_pool.cc src/tire.cc)
 target_link_libraries(vtim_mechanics PUBLIC vtim_tile)
 # The soil step's pair loop (stress_batch.cc) is written to be vectorised; -O3 lets GCC.
-set_source_files_properties(src/stress_batch.cc PROPERTIES COMPILE_OPTIONS "-O3")
+# -fno-trapping-math lets it vectorise the loops that take a positive part (a compare
+# and a select per pair): the values are the same, only floating-point exception flags,
+# which nothing reads, may differ.
+set_source_files_properties(src/stress_batch.cc PROPERTIES COMPILE_OPTIONS "-O3;-fno-trapping-math")

@@ -101,6 +101,19 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void AddRow(size_t 
   for (size_t m = 0; m < nodes; ++m) sigma[m] += row[m];
 }
 
+// sum[m] += row[m]+ in double, one row. The positive part is chosen in float and then
+// widened: written as double(row > 0 ? row : 0), the widening sat in a branch (it may
+// trap, so GCC would not run it on both sides) and the loop stayed scalar, a branch
+// per pair. The same values.
+__attribute__((target_clones("avx512f", "avx2", "default"))) void AddPositiveRow(size_t nodes,
+                                                                                 const float* __restrict row,
+                                                                                 double* __restrict sum) {
+  for (size_t m = 0; m < nodes; ++m) {
+    const float positive = row[m] > 0.0f ? row[m] : 0.0f;
+    sum[m] += double(positive);
+  }
+}
+
 }  // namespace
 
 void PatchLoadStresses(const StressBatch& b, const SurfaceLoad* loads, size_t nodes, const float* cx,
@@ -138,10 +151,8 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) void SharePatchEner
     size_t clusters, size_t nodes, const float* __restrict part, const float* __restrict energy,
     const int32_t* __restrict used, double* __restrict sum, double* __restrict acc, double* __restrict to) {
   for (size_t m = 0; m < nodes; ++m) sum[m] = 0;
-  for (size_t u = 0; u < clusters; ++u) {
-    const float* row = part + u * nodes;
-    for (size_t m = 0; m < nodes; ++m) sum[m] += double(row[m] > 0.0f ? row[m] : 0.0f);
-  }
+  // Each node's positive parts in the clusters' order, a row of nodes at a time.
+  for (size_t u = 0; u < clusters; ++u) AddPositiveRow(nodes, part + u * nodes, sum);
   // Node by node (in order), every cluster's share at once: each cluster's total
   // takes its shares in the nodes' order.
   for (size_t u = 0; u < clusters; ++u) acc[u] = to[used[u]];
