@@ -27,24 +27,25 @@ constexpr float kMaxLoadDisplacement = 1e3f;  // m, |shear|, |slip| and |bulldoz
 constexpr float kMinLoadArea = 1e-12f;
 
 Status CheckLoad(const SurfaceLoad& L, size_t i) {
-  const std::string at = "loads[" + std::to_string(i) + "].";
+  // The load's name, made only for an error (a step checks some 10^4 loads).
+  const auto at = [i] { return "loads[" + std::to_string(i) + "]."; };
   const float fields[] = {L.x, L.y, L.fz, L.fx, L.fy, L.area, L.shear_x, L.shear_y, L.slip_x, L.slip_y,
                           L.bulldoze_x, L.bulldoze_y};
   const char* names[] = {"x", "y", "fz", "fx", "fy", "area", "shear_x", "shear_y", "slip_x", "slip_y",
                          "bulldoze_x", "bulldoze_y"};
   for (size_t k = 0; k < std::size(fields); ++k) {
-    if (!Finite(fields[k])) return Status::InvalidArgument(at + names[k] + " is not finite");
+    if (!Finite(fields[k])) return Status::InvalidArgument(at() + names[k] + " is not finite");
   }
-  if (!(L.area >= kMinLoadArea && L.area <= 1.0f)) return Status::InvalidArgument(at + "area must be in [1e-12, 1] m^2");
-  if (L.fz < 0) return Status::InvalidArgument(at + "fz must be >= 0 N (a load presses down)");
+  if (!(L.area >= kMinLoadArea && L.area <= 1.0f)) return Status::InvalidArgument(at() + "area must be in [1e-12, 1] m^2");
+  if (L.fz < 0) return Status::InvalidArgument(at() + "fz must be >= 0 N (a load presses down)");
   if (L.fz > 1e7f || std::fabs(L.fx) > 1e7f || std::fabs(L.fy) > 1e7f) {
-    return Status::InvalidArgument(at + "forces must be below 1e7 N");
+    return Status::InvalidArgument(at() + "forces must be below 1e7 N");
   }
   // No contact moves a kilometre in a step (dt <= 1 s); beyond it the bulldozing
   // geometry overflows float (a push of 1e38 m reached infinity and NaN columns).
   for (float d : {L.shear_x, L.shear_y, L.slip_x, L.slip_y, L.bulldoze_x, L.bulldoze_y}) {
     if (std::fabs(d) > kMaxLoadDisplacement) {
-      return Status::InvalidArgument(at + "shear, slip and bulldoze displacements must be below 1e3 m");
+      return Status::InvalidArgument(at() + "shear, slip and bulldoze displacements must be below 1e3 m");
     }
   }
   return Status::Ok();
@@ -101,157 +102,6 @@ Status StepSoilRegion(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   const double bulldozed = StepSoilContacts(after, loads, per_load);
   FinishSoilStep(after, loads, dt, vertical, bulldozed, per_load, totals);
   return Status::Ok();
-}
-
-namespace {
-struct CellHash {
-  size_t operator()(const std::pair<long, long>& k) const {
-    return std::hash<uint64_t>()(uint64_t(k.first) * 0x9E3779B97F4A7C15ull ^ uint64_t(k.second));
-  }
-};
-}  // namespace
-
-std::vector<LoadLevel> BuildLoadLevels(const std::vector<SurfaceLoad>& loads, int max_levels) {
-  std::vector<LoadLevel> levels(1);
-  levels[0].loads = loads;
-  levels[0].members.reserve(loads.size());
-  for (uint32_t i = 0; i < loads.size(); ++i) levels[0].members.push_back({i});
-  float side = 0;
-  for (const SurfaceLoad& L : loads) side = std::max(side, std::sqrt(L.area));
-  levels[0].cell = side;
-  // A cell no load lies in (its key would be floor(x / cell) of a position beyond any float).
-  const std::pair<long, long> kNoCell{std::numeric_limits<long>::min(), std::numeric_limits<long>::min()};
-  size_t table_size = 2;
-  while (table_size < 2 * loads.size()) table_size *= 2;
-  std::vector<std::pair<long, long>> cell_keys;
-  std::vector<uint32_t> cell_cluster(table_size);
-  for (int l = 1; l < max_levels && levels.back().loads.size() > 1; ++l) {
-    LoadLevel next;
-    next.cell = side * float(1 << l);
-    // The cells' clusters in order of first member, by open addressing: a table of
-    // twice the loads' number, rebuilt for each level (no node per cell).
-    cell_keys.assign(table_size, kNoCell);
-    struct Sum { double fz = 0, fx = 0, fy = 0, area = 0, wx = 0, wy = 0, x = 0, y = 0; };
-    std::vector<Sum> sums;
-    for (uint32_t i = 0; i < loads.size(); ++i) {
-      const SurfaceLoad& L = loads[i];
-      const std::pair<long, long> key{long(std::floor(L.x / next.cell)), long(std::floor(L.y / next.cell))};
-      size_t at = CellHash()(key) & (table_size - 1);
-      while (cell_keys[at] != kNoCell && !(cell_keys[at] == key)) at = (at + 1) & (table_size - 1);
-      if (cell_keys[at] == kNoCell) {
-        cell_keys[at] = key;
-        cell_cluster[at] = uint32_t(sums.size());
-        sums.emplace_back();
-        next.members.emplace_back();
-      }
-      const uint32_t cluster = cell_cluster[at];
-      Sum& s = sums[cluster];
-      s.fz += L.fz;
-      s.fx += L.fx;
-      s.fy += L.fy;
-      s.area += L.area;
-      s.wx += double(L.fz) * L.x;
-      s.wy += double(L.fz) * L.y;
-      s.x += L.x;
-      s.y += L.y;
-      next.members[cluster].push_back(i);
-    }
-    for (size_t c = 0; c < sums.size(); ++c) {
-      const Sum& s = sums[c];
-      SurfaceLoad L;
-      const double n = double(next.members[c].size());
-      L.x = float(s.fz > 0 ? s.wx / s.fz : s.x / n);  // the force-weighted centroid
-      L.y = float(s.fz > 0 ? s.wy / s.fz : s.y / n);
-      L.fz = float(s.fz);
-      L.fx = float(s.fx);
-      L.fy = float(s.fy);
-      L.area = float(std::min(s.area, double(next.cell) * next.cell));
-      next.loads.push_back(L);
-    }
-    levels.push_back(std::move(next));
-  }
-  return levels;
-}
-
-ClusterHierarchy BuildClusterHierarchy(const std::vector<SurfaceLoad>& loads, float ratio) {
-  ClusterHierarchy h;
-  if (ratio > 0) {
-    h.levels = BuildLoadLevels(loads);
-  } else {
-    h.levels.push_back(LoadLevel{0, loads, {}});
-  }
-  const size_t top = h.levels.size() - 1;
-  // Each cluster's parent (its index in the next level), from its first member.
-  std::vector<std::vector<int32_t>> parent(h.levels.size());
-  for (size_t l = 0; l < top; ++l) {
-    std::vector<int32_t> cluster_of(loads.size(), -1);
-    const LoadLevel& up = h.levels[l + 1];
-    for (size_t j = 0; j < up.members.size(); ++j) {
-      for (uint32_t i : up.members[j]) cluster_of[i] = int32_t(j);
-    }
-    const LoadLevel& lv = h.levels[l];
-    for (size_t j = 0; j < lv.loads.size(); ++j) parent[l].push_back(cluster_of[lv.members[j][0]]);
-  }
-  // Top down, each level in the order of its parents (stable), so that siblings are
-  // one run; parent[l] is then rewritten to the parents' new positions.
-  std::vector<int32_t> new_position_up;
-  for (size_t l = top + 1; l-- > 0;) {
-    LoadLevel& lv = h.levels[l];
-    std::vector<int32_t> order(lv.loads.size());
-    for (size_t j = 0; j < order.size(); ++j) order[j] = int32_t(j);
-    if (l < top) {
-      std::stable_sort(order.begin(), order.end(), [&](int32_t a, int32_t b) {
-        return new_position_up[size_t(parent[l][size_t(a)])] < new_position_up[size_t(parent[l][size_t(b)])];
-      });
-      LoadLevel sorted{lv.cell, {}, {}};
-      std::vector<int32_t> sorted_parent;
-      sorted.loads.reserve(order.size());
-      sorted.members.reserve(lv.members.size());
-      for (int32_t j : order) {
-        sorted.loads.push_back(lv.loads[size_t(j)]);
-        if (!lv.members.empty()) sorted.members.push_back(std::move(lv.members[size_t(j)]));
-        sorted_parent.push_back(new_position_up[size_t(parent[l][size_t(j)])]);
-      }
-      lv = std::move(sorted);
-      parent[l] = std::move(sorted_parent);
-    }
-    new_position_up.assign(order.size(), 0);
-    for (size_t k = 0; k < order.size(); ++k) new_position_up[size_t(order[k])] = int32_t(k);
-  }
-  for (size_t l = 0; l < h.levels.size(); ++l) {
-    const LoadLevel& lv = h.levels[l];
-    h.level_offset.push_back(int32_t(h.loads.size()));
-    h.loads.insert(h.loads.end(), lv.loads.begin(), lv.loads.end());
-    for (size_t j = 0; j < lv.loads.size(); ++j) {
-      ClusterCell c;
-      c.level = int32_t(l);
-      if (l == 0) {
-        c.x0 = c.x1 = lv.loads[j].x;
-        c.y0 = c.y1 = lv.loads[j].y;
-      } else {
-        // The cell of the grid that holds the members (the first one's, as they share it).
-        const SurfaceLoad& m = loads[lv.members[j][0]];
-        const float ix = std::floor(m.x / lv.cell), iy = std::floor(m.y / lv.cell);
-        c.x0 = ix * lv.cell;
-        c.y0 = iy * lv.cell;
-        c.x1 = c.x0 + lv.cell;
-        c.y1 = c.y0 + lv.cell;
-      }
-      h.cells.push_back(c);
-    }
-  }
-  h.child_first.assign(h.loads.size(), 0);
-  h.child_count.assign(h.loads.size(), 0);
-  for (size_t l = 0; l < top; ++l) {
-    for (size_t j = 0; j < h.levels[l].loads.size(); ++j) {
-      const int32_t self = h.level_offset[l] + int32_t(j), up = h.level_offset[l + 1] + parent[l][j];
-      h.cells[size_t(self)].parent = up;
-      if (h.child_count[size_t(up)]++ == 0) h.child_first[size_t(up)] = self;
-    }
-  }
-  h.top_first = h.level_offset[top];
-  h.top_count = int32_t(h.levels[top].loads.size());
-  return h;
 }
 
 int32_t FrontierBound(const SoilRegionView& r, const ClusterHierarchy& h, float ratio) {
@@ -346,6 +196,13 @@ void ColumnSinkages(const SoilRegionView& r, VerticalResult* out) {
   }
 }
 
+void BuildStepClusters(const std::vector<SurfaceLoad>& loads, const SoilStepOptions& options, SoilStepScratch* scratch) {
+  BuildClusterHierarchy(loads, options.cluster_ratio, &scratch->hierarchy);
+  scratch->clusters_ready = true;
+  scratch->clusters_for = loads.data();
+  scratch->clusters_count = loads.size();
+}
+
 void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                       const SoilStepOptions& options, SoilStepScratch* scratch, std::vector<LoadResponse>* per_load,
                       VerticalResult* out) {
@@ -357,7 +214,11 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
   scratch->energy.assign(nodes, 0.0f);
   per_load->assign(loads.size(), LoadResponse());
   const float ratio = options.cluster_ratio;
-  const ClusterHierarchy h = BuildClusterHierarchy(loads, ratio);
+  if (!(scratch->clusters_ready && scratch->clusters_for == loads.data() && scratch->clusters_count == loads.size())) {
+    BuildClusterHierarchy(loads, ratio, &scratch->hierarchy);
+  }
+  scratch->clusters_ready = false;
+  const ClusterHierarchy& h = scratch->hierarchy;
   const std::vector<float> layer_z = LayerMidDepths(r);
   const int32_t patches_x = SoilPatchesX(r), patches = patches_x * SoilPatchesY(r);
 
