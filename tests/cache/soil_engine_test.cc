@@ -357,17 +357,26 @@ TEST_F(SoilEngineTest, AQueryDuringALongStepIsAnsweredFromTheCommittedState) {
     done = true;
   });
   std::this_thread::sleep_for(std::chrono::milliseconds(100));  // past the plan and gather
-  int answered_during = 0;
+  // Each query sees a committed state: the one before the step, or (once it has
+  // committed, a moment before ApplyLoads returns and sets done) the one after it;
+  // and queries are answered before the step ends (the old engine's waited for it).
+  std::vector<double> seen;
   while (!done) {
     const double h = At(&engine, {10.0}, {10.0}).height[0];
-    if (done) break;  // the step may have committed while this query ran
-    EXPECT_EQ(h, rut) << "a query during the step sees the state before it";
-    ++answered_during;
+    if (done) break;
+    seen.push_back(h);
   }
   step.join();
   ASSERT_TRUE(stepped.ok()) << stepped.ToString();
-  EXPECT_GT(answered_during, 0) << "no query was answered while the step ran";
-  EXPECT_LT(At(&engine, {10.0}, {10.0}).height[0], rut) << "the step's rut, once committed";
+  const double after = At(&engine, {10.0}, {10.0}).height[0];
+  EXPECT_LT(after, rut) << "the step's rut, once committed";
+  int before_step = 0;
+  for (double h : seen) {
+    EXPECT_TRUE(h == rut || h == after) << h << " is neither the state before the step (" << rut << ") nor after it ("
+                                        << after << ")";
+    before_step += h == rut;
+  }
+  EXPECT_GT(before_step, 0) << "no query was answered from the state before the step while it ran";
 }
 
 // Steps of several sessions that arrive together run in one pass where their ground
