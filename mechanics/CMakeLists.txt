@@ -5,7 +5,7 @@
 add_library(vtim_base INTERFACE)
 target_include_directories(vtim_base INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
-add_library(vtim_tile STATIC src/uscs.cc src/nurbs_patch.cc src/tile_codec.cc src/terrain_rasters.cc)
+add_library(vtim_tile STATIC src/uscs.cc src/nurbs_patch.cc src/tile_codec.cc src/terrain_rasters.cc src/road_block.cc)
 target_link_libraries(vtim_tile PUBLIC vtim_base)
 
 add_library(vtim_mechanics STATIC src/soil_parameters.cc src/soil_state.cc src/soil_step.cc src/cluster_hierarchy.cc src/stress_batch.cc src/thread_pool.cc src/tire.cc)

@@ -256,4 +256,31 @@ Status DecodeNurbsPatch(std::string_view bytes, int64_t id, NurbsPatch* out) {
   return Status::Ok();
 }
 
+std::string EncodeRoadBlock(const TileKey& key, const std::vector<float>& block) {
+  const size_t body = block.size() * sizeof(float);
+  BlockHeader h{kRoadBlockMagic, kRoadBlockFormat, uint16_t(sizeof(BlockHeader)), uint32_t(body), 0, key.tx, key.ty,
+                key.terrain, 0, 0, 0};
+  std::string out;
+  out.reserve(sizeof(h) + body);
+  Append(&out, &h, sizeof(h));
+  Append(&out, block.data(), body);
+  SealBlock(&out);
+  return out;
+}
+
+Status DecodeRoadBlock(std::string_view bytes, const TileKey& expected, std::vector<float>* out) {
+  BlockHeader h;
+  VTIM_RETURN_IF_ERROR(OpenBlock(bytes, kRoadBlockMagic, kRoadBlockFormat, &h));
+  VTIM_RETURN_IF_ERROR(CheckKey(h, expected, "road block"));
+  if (h.cells != 0 || h.halo_low != 0 || h.halo_high != 0 || h.body_bytes % sizeof(float) != 0) {
+    return Status::Corruption("road block header: cells and halos must be 0, the body whole words");
+  }
+  std::vector<float> block(h.body_bytes / sizeof(float));
+  std::memcpy(block.data(), bytes.data() + sizeof(BlockHeader), h.body_bytes);
+  if (block.empty()) return Status::Corruption("empty road block");
+  VTIM_RETURN_IF_ERROR(ValidateRoadBlock(block));
+  *out = std::move(block);
+  return Status::Ok();
+}
+
 }  // namespace vtim

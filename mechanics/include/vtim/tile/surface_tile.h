@@ -5,7 +5,8 @@
 // tx*N - kHaloLow to tx*N + N + kHaloHigh - 1 in each direction, (N + 3)^2 samples,
 // so that every point of the tile can be interpolated bicubically from the tile alone
 // (no neighbour lookups inside a kernel). Nodes beyond the terrain's edge repeat the
-// edge node. RCI and USCS are per cell (the value at the cell centre).
+// edge node. RCI and USCS are per cell (the value at the cell centre). A tile under an
+// OpenCRG road also carries the road's pieces over it (road_block.h).
 //
 // Row-major: index = row * stride + column, rows going north. The stored (encoded)
 // form is in tile_codec.h; docs/STORE.md gives it byte by byte.
@@ -29,6 +30,9 @@ struct SurfaceTile {
   std::vector<float> height;      // (N+3)^2, m relative to the terrain's z_reference
   std::vector<float> rci;         // N^2, Rating Cone Index (dimensionless, as surveyed)
   std::vector<uint8_t> uscs;      // N^2, vtim::Uscs codes
+  // The OpenCRG road over the tile (road_block.h), which answers the points over it;
+  // empty where no road is. Not part of the tile's payload: stored beside it.
+  std::vector<float> road;
 
   void Resize(int32_t n) {
     cells = n;

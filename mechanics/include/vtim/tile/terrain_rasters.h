@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "vtim/base/status.h"
+#include "vtim/tile/road_block.h"
 #include "vtim/tile/surface_tile.h"
 #include "vtim/tile/terrain_grid.h"
 
@@ -20,6 +21,9 @@ struct TerrainRasters {
   // Per node, 1 where the height was filled (a DEM's NODATA), not measured; empty
   // when every node was measured. Resize empties it.
   std::vector<uint8_t> filled;
+  // The OpenCRG road's blocks of the tiles under it (road_block.h); empty for a terrain
+  // without a road. Resize empties it.
+  std::vector<TileRoadBlock> road_blocks;
 
   void Resize(int32_t nx, int32_t ny) {
     nodes_x = nx;
@@ -28,6 +32,7 @@ struct TerrainRasters {
     rci.assign(size_t(nx - 1) * (ny - 1), 0.0f);
     uscs.assign(size_t(nx - 1) * (ny - 1), 0);
     filled.clear();
+    road_blocks.clear();
   }
   int32_t cells_x() const { return nodes_x - 1; }
   int32_t cells_y() const { return nodes_y - 1; }

@@ -68,6 +68,15 @@ class TileSource {
     return Status::Ok();
   }
 
+  // The OpenCRG road over the surface tile at `key` (road_block.h): the pieces of its
+  // reference line and node heights that reach into the tile. Empty where no road is
+  // (the default: none). Corruption when it fails its checks.
+  virtual Status ReadRoadBlock(const TileKey& key, std::vector<float>* block) {
+    (void)key;
+    block->clear();
+    return Status::Ok();
+  }
+
   // The detail patches of `terrain` whose rectangle overlaps `box`, ordered by id.
   virtual Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) = 0;
 
