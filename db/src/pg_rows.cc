@@ -287,6 +287,39 @@ Status PgStore::ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) 
   });
 }
 
+Status PgStore::PutRoadBlock(const TileKey& key, const std::vector<float>& block) {
+  VTIM_RETURN_IF_ERROR(ValidateRoadBlock(block).WithContext("road block of tile (" + std::to_string(key.tx) + ", " +
+                                                            std::to_string(key.ty) + ")"));
+  if (block.empty()) return Status::InvalidArgument("an empty road block is not stored");
+  const std::string payload = EncodeRoadBlock(key, block);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < pg::kRoadSchema) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no road blocks; version 8 is needed");
+  }
+  return Atomically("writing road block", [&](Tx& tx) -> Status {
+    tx.exec_params(
+        "INSERT INTO road_block(terrain_id, tx, ty, payload) VALUES ($1, $2, $3, $4) "
+        "ON CONFLICT (terrain_id, tx, ty) DO UPDATE SET payload = EXCLUDED.payload",
+        int64_t(key.terrain), key.tx, key.ty, Bytes(payload));
+    return Status::Ok();
+  });
+}
+
+Status PgStore::ReadRoadBlock(const TileKey& key, std::vector<float>* block) {
+  block->clear();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < pg::kRoadSchema) return Status::Ok();
+  return Read("reading road block", [&](Tx& tx) -> Status {
+    const pqxx::result r = tx.exec_params(
+        "SELECT payload FROM road_block WHERE terrain_id = $1 AND tx = $2 AND ty = $3", int64_t(key.terrain), key.tx,
+        key.ty);
+    if (r.empty()) return Status::Ok();
+    Status d = DecodeRoadBlock(FieldBytes(r[0][0]), key, block);
+    return d.ok() ? d : d.WithContext(pg::TileName(tx, key));
+  });
+}
+
 Status PgStore::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
   VTIM_RETURN_IF_ERROR(ValidateNurbsPatch(*patch));
   const std::string payload = EncodeNurbsPatch(*patch);

@@ -163,7 +163,19 @@ CREATE TABLE filled_node (
 );
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7};
+// Version 8: OpenCRG roads in their own (u, v) frame (schema.cc's kV8): per surface
+// tile under a road, its road block.
+constexpr const char* kV8 = R"sql(
+CREATE TABLE road_block (
+  terrain_id BIGINT NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx         INTEGER NOT NULL,
+  ty         INTEGER NOT NULL,
+  payload    BYTEA NOT NULL,
+  PRIMARY KEY (terrain_id, tx, ty)
+);
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7, kV8};
 
 }  // namespace
 

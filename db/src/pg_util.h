@@ -53,6 +53,8 @@ Status Guarded(const std::string& context, F&& f) {
 // The schema version that added the source's geometry (terrain.interpolation,
 // edge_margin, filled_nodes and the filled_node table).
 constexpr int kGeometrySchema = 7;
+// The schema version that added the road_block table.
+constexpr int kRoadSchema = 8;
 
 // Inserts the default soil grid, layer profile and soil classes of a new terrain, in
 // the columns of a database at schema_version (pg_rows.cc).

@@ -174,7 +174,21 @@ CREATE TABLE filled_node (
 ) WITHOUT ROWID;
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7};
+// Version 8: OpenCRG roads evaluated in their own (u, v) frame (issue 14): per surface
+// tile the pieces of the road's reference line and node heights that reach into it
+// (mechanics' road_block.h), a row only for tiles under a road. Roads imported
+// before keep the grid they were resampled onto (no rows).
+constexpr const char* kV8 = R"sql(
+CREATE TABLE road_block (
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx INTEGER NOT NULL,
+  ty INTEGER NOT NULL,
+  payload BLOB NOT NULL,
+  PRIMARY KEY (terrain_id, tx, ty)
+) WITHOUT ROWID;
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7, kV8};
 
 }  // namespace
 

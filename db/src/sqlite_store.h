@@ -40,6 +40,7 @@ class SqliteStore final : public Store {
 
   Status PutSurfaceTile(const SurfaceTile& tile) override;
   Status PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) override;
+  Status PutRoadBlock(const TileKey& key, const std::vector<float>& block) override;
   Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) override;
 
   Status SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) override;
@@ -61,6 +62,7 @@ class SqliteStore final : public Store {
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
   Status ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) override;
+  Status ReadRoadBlock(const TileKey& key, std::vector<float>* block) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
   using TileSource::WriteSoilTiles;

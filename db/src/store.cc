@@ -33,6 +33,9 @@ namespace {
 // edge_margin, filled_nodes and the filled_node table).
 constexpr int kGeometrySchema = 7;
 
+// The schema version that added the road_block table (roads in their own frame).
+constexpr int kRoadSchema = 8;
+
 // The terrain.interpolation column's words (schema version 7).
 const char* InterpolationName(BaseInterpolation i) {
   return i == BaseInterpolation::kBilinear ? "bilinear" : "bicubic";
@@ -603,6 +606,36 @@ Status SqliteStore::ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bi
     bits->assign(b.begin(), b.end());
   }
   return s.status().WithContext(TileName(key));
+}
+
+Status SqliteStore::PutRoadBlock(const TileKey& key, const std::vector<float>& block) {
+  VTIM_RETURN_IF_ERROR(ValidateRoadBlock(block).WithContext("road block of tile (" + std::to_string(key.tx) + ", " +
+                                                            std::to_string(key.ty) + ")"));
+  if (block.empty()) return Status::InvalidArgument("an empty road block is not stored");
+  const std::string payload = EncodeRoadBlock(key, block);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < kRoadSchema) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no road blocks; version 8 is needed");
+  }
+  return Atomically("writing road block", [&]() -> Status {
+    Stmt s(db_, "INSERT OR REPLACE INTO road_block(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+    s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+    s.BindBlob(4, payload);
+    return s.Run();
+  });
+}
+
+Status SqliteStore::ReadRoadBlock(const TileKey& key, std::vector<float>* block) {
+  block->clear();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < kRoadSchema) return Status::Ok();
+  Stmt s(db_, "SELECT payload FROM road_block WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+  if (!s.Step()) return s.status().WithContext(TileName(key));
+  Status d = DecodeRoadBlock(s.Blob(0), key, block);
+  if (!d.ok()) return d.WithContext(TileName(key));
+  return Status::Ok();
 }
 
 Status SqliteStore::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {

@@ -520,8 +520,8 @@ TEST_P(StoreTest, MigratesAVersionSixDatabaseForwardKeepingItsTerrainsAsServed) 
   }
   EXPECT_EQ(TableCount(path, "filled_node"), "0");
   auto store = OpenOrDie(path);
-  EXPECT_EQ(store->schema_version(), 7);
-  EXPECT_EQ(Version(path), "7");
+  EXPECT_EQ(store->schema_version(), kSchemaVersion);
+  EXPECT_EQ(Version(path), std::to_string(kSchemaVersion));
   StatusOr<TerrainInfo> old = store->FindTerrain("v4");
   ASSERT_TRUE(old.ok()) << old.status().ToString();
   EXPECT_EQ(old->grid.interpolation, BaseInterpolation::kBicubic);
@@ -618,6 +618,63 @@ TEST_P(StoreTest, EverySoilClassColumnRoundTripsAlone) {
       EXPECT_EQ(c.get(all[size_t(Uscs::kCL)]), c.get(p)) << c.name << " read by ReadSoilClasses";
     }
   }
+}
+
+// Schema version 8 keeps OpenCRG roads in their own frame (road_block). A version 7
+// file refuses road blocks, migrates forward with its terrains answered as before (no
+// block), and then keeps them; a stored block is checked before it is read.
+TEST_P(StoreTest, RoadBlocksComeWithVersionEightAndAreCheckedWhenRead) {
+  const std::string path = Name("v7.sqlite");
+  RoadGrid road;
+  road.rows = 3;
+  road.cols = 2;
+  road.x = {1, 2, 3};
+  road.y = {1, 1, 1};
+  road.v = {-0.5, 0.5};
+  road.z = {0, 0.1, 0.2, 0.3, 0.4, 0.5};
+  uint32_t id = 0;
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 7;
+    auto store = OpenOrDie(path, o);
+    id = WriteTerrain(store.get(), "v7").grid.terrain;
+    TerrainGrid g;
+    g.spacing = 0.5;
+    g.nodes_x = g.nodes_y = 9;
+    g.tile_cells = 8;
+    const std::vector<TileRoadBlock> blocks = CutRoadBlocks(road, g);
+    ASSERT_EQ(blocks.size(), 1u);
+    EXPECT_EQ(store->PutRoadBlock(TileKey{id, 0, 0}, blocks[0].block).code(), Status::Code::kFailedPrecondition);
+  }
+  EXPECT_EQ(TableCount(path, "road_block"), "0");
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(store->schema_version(), 8);
+  std::vector<float> block = {1.0f};
+  ASSERT_TRUE(store->ReadRoadBlock(TileKey{id, 0, 0}, &block).ok());
+  EXPECT_TRUE(block.empty());  // a terrain of before: no road block
+  TerrainGrid g;
+  g.spacing = 0.5;
+  g.nodes_x = g.nodes_y = 9;
+  g.tile_cells = 8;
+  const std::vector<float> cut = CutRoadBlocks(road, g)[0].block;
+  ASSERT_TRUE(store->PutRoadBlock(TileKey{id, 0, 0}, cut).ok());
+  ASSERT_TRUE(store->ReadRoadBlock(TileKey{id, 0, 0}, &block).ok());
+  EXPECT_EQ(block, cut);
+  ASSERT_TRUE(store->ReadRoadBlock(TileKey{id, 1, 0}, &block).ok());
+  EXPECT_TRUE(block.empty());
+  // Not a block: refused before anything is written.
+  std::vector<float> bad = cut;
+  bad[2] = 1e9f;  // words
+  EXPECT_EQ(store->PutRoadBlock(TileKey{id, 1, 0}, bad).code(), Status::Code::kCorruption);
+  // A stored row that fails its checks: Corruption naming terrain and tile.
+  store.reset();
+  Scalar(path, pg() ? "UPDATE road_block SET payload = substring(payload from 1 for 40)"
+                    : "UPDATE road_block SET payload = substr(payload, 1, 40)");
+  store = OpenOrDie(path);
+  const Status s = store->ReadRoadBlock(TileKey{id, 0, 0}, &block);
+  EXPECT_EQ(s.code(), Status::Code::kCorruption) << s.ToString();
+  EXPECT_NE(s.message().find("tile (0, 0)"), std::string::npos) << s.ToString();
 }
 
 TEST_P(StoreTest, SessionRecordsAreReplacedByIdAndListedByTerrain) {

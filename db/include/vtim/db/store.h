@@ -35,7 +35,7 @@
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 7;
+constexpr int kSchemaVersion = 8;
 
 // Readers' name for a terrain's present soil state, beside its snapshots' names.
 constexpr const char* kCurrentState = "current";
@@ -125,6 +125,11 @@ class Store : public TileSource {
   virtual Status PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) = 0;
   // TileSource's, which every store implements (empty for a tile without a mask).
   Status ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) override = 0;
+  // Stores the road block of a surface tile (road_block.h; ValidateRoadBlock first);
+  // the importer writes one only for tiles under an OpenCRG road. Schema 8.
+  virtual Status PutRoadBlock(const TileKey& key, const std::vector<float>& block) = 0;
+  // TileSource's, which every store implements (empty for a tile without a road).
+  Status ReadRoadBlock(const TileKey& key, std::vector<float>* block) override = 0;
   // Stores a validated patch and indexes its rectangle; sets patch->id.
   virtual Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) = 0;
 
