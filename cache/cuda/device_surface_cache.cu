@@ -36,6 +36,7 @@ VTIM_HOSTDEV VTIM_INLINE unsigned long long BatchKey(const TileKey& k) {
 struct SlotMeta {
   int32_t patch_first = 0;
   int32_t patch_count = 0;
+  int64_t road_first = -1;  // the slot's road block in the float arena (words); -1: no road
 };
 
 // Pipeline kernel 1: each point's tile key into the batch's set (linear probing,
@@ -127,6 +128,7 @@ struct EvalArgs {
   const SlotMeta* meta;
   const NurbsPatchHeader* const* header_ptr;
   const float* const* data_ptr;
+  const float* floats;  // the arena's floats, where road blocks live (SlotMeta::road_first)
   float *out_height, *out_sx, *out_sy, *out_rci;
   uint8_t* out_uscs;
   uint32_t* error;  // set when a point's tile has no slot (a bug: the host then fails the query)
@@ -154,6 +156,7 @@ __global__ void EvaluateKernel(EvalArgs a) {
   view.patch_count = m.patch_count;
   view.patch_headers = a.header_ptr + m.patch_first;
   view.patch_data = a.data_ptr + m.patch_first;
+  view.road = m.road_first >= 0 ? a.floats + m.road_first : nullptr;
   const double x = a.lx[i], y = a.ly[i];
   if (a.out_height) {
     const SurfaceSample s = EvaluateUndisturbed(view, float(x), float(y));
@@ -201,6 +204,7 @@ struct DeviceSurfaceCache::Impl {
     uint64_t last_use = 0;
     uint64_t entry_first = 0, entry_count = 0;          // patch entries
     std::vector<std::pair<uint64_t, uint64_t>> floats;  // each patch's data range
+    std::pair<uint64_t, uint64_t> road{0, 0};           // the road block's range (size 0: none)
   };
   struct Pool {
     int32_t cells = 0, stride = 0;
@@ -418,8 +422,10 @@ struct DeviceSurfaceCache::Impl {
   void FreePatches(SlotInfo* s) {
     entries.Free(s->entry_first, s->entry_count);
     for (const auto& [offset, size] : s->floats) float_ranges.Free(offset, size);
+    if (s->road.second > 0) float_ranges.Free(s->road.first, s->road.second);
     s->entry_first = s->entry_count = 0;
     s->floats.clear();
+    s->road = {0, 0};
   }
 
   // A slot for a new tile: a free one, else the least recently used one not needed
@@ -528,14 +534,24 @@ struct DeviceSurfaceCache::Impl {
         }
         s.floats.push_back({fo, np.data.size()});
       }
+      // The road block: float words addressed by offset, so an arena growth keeps it.
+      const uint64_t words = t.tile.road.size();
+      if (words > 0) {
+        uint64_t ro = float_ranges.Allocate(words);
+        while (ro == RangeAllocator::kNone) {
+          VTIM_RETURN_IF_ERROR(GrowArena(entry_capacity, 2 * float_capacity + words));
+          ro = float_ranges.Allocate(words);
+        }
+        s.road = {ro, words};
+      }
     }
-    // Staging layout: for every tile its heights, rci, uscs, then its patches'
-    // headers, pointers and data; one segment each.
+    // Staging layout: for every tile its heights, rci, uscs, its road block, then its
+    // patches' headers, pointers and data; one segment each.
     const size_t hb = size_t(p->stride) * size_t(p->stride) * 4, vb = size_t(p->cells) * size_t(p->cells);
     size_t total = 0, segments = 0;
     for (const Incoming& t : in) {
-      total += Align16(hb) + Align16(vb * 4) + Align16(vb);
-      segments += 3;
+      total += Align16(hb) + Align16(vb * 4) + Align16(vb) + Align16(t.tile.road.size() * 4);
+      segments += 4;
       for (const NurbsPatch& np : t.patches) {
         total += Align16(sizeof(NurbsPatchHeader)) + Align16(2 * sizeof(void*)) + Align16(np.data.size() * 4);
         segments += 4;
@@ -557,6 +573,7 @@ struct DeviceSurfaceCache::Impl {
       put(t.tile.height.data(), hb, device(p->height + size_t(t.slot) * (hb / 4)));
       put(t.tile.rci.data(), vb * 4, device(p->rci + size_t(t.slot) * vb));
       put(t.tile.uscs.data(), vb, device(p->uscs + size_t(t.slot) * vb));
+      if (s.road.second > 0) put(t.tile.road.data(), s.road.second * 4, device(floats + s.road.first));
       for (size_t k = 0; k < t.patches.size(); ++k) {
         const NurbsPatch& np = t.patches[k];
         const uint64_t e = s.entry_first + k, fo = s.floats[k].first;
@@ -570,7 +587,8 @@ struct DeviceSurfaceCache::Impl {
         put(np.data.data(), np.data.size() * 4, device(floats + fo));
       }
       s.key = t.tile.key;
-      p->host_meta[t.slot] = SlotMeta{int32_t(s.entry_first), int32_t(s.entry_count)};
+      p->host_meta[t.slot] =
+          SlotMeta{int32_t(s.entry_first), int32_t(s.entry_count), s.road.second > 0 ? int64_t(s.road.first) : -1};
     }
     const size_t seg_at = at;
     std::memcpy(h_staging + seg_at, seg.data(), seg.size() * sizeof(Segment));
@@ -668,6 +686,7 @@ struct DeviceSurfaceCache::Impl {
                p->meta,
                header_ptr,
                data_ptr,
+               floats,
                heights ? d_height : nullptr,
                d_sx,
                d_sy,

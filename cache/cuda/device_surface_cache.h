@@ -5,9 +5,10 @@
 //   height[slot][(N+3)^2]  float, base heights with the halo (as SurfaceTile)
 //   rci[slot][N^2]         float
 //   uscs[slot][N^2]        uint8
-//   meta[slot]             first patch entry, patch count
+//   meta[slot]             first patch entry, patch count, road block offset
 // NURBS patches of all pools live in one arena: entries (header, pointer to the
-// header, pointer to its data) and the data floats, allocated per tile.
+// header, pointer to its data) and the data floats, allocated per tile. A tile's
+// OpenCRG road block (road_block.h) lives in the same floats, found by its offset.
 // The resident table maps TileKey -> slot: a TileHashTable kept on the host (the
 // pipeline's page-in decisions are the host's) and mirrored to the device after
 // every page-in, where kernels probe it (TileHashView).

@@ -23,8 +23,20 @@ uint32_t MemoryTileSource::AddTerrain(TerrainInfo info, const TerrainRasters& ra
       tiles_[t.key] = std::move(t);
     }
   }
+  for (const TileRoadBlock& b : rasters.road_blocks) roads_[TileKey{info.grid.terrain, b.tx, b.ty}] = b.block;
   terrains_.push_back(info);
   return info.grid.terrain;
+}
+
+Status MemoryTileSource::ReadRoadBlock(const TileKey& key, std::vector<float>* block) {
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = roads_.find(key);
+  if (it == roads_.end()) {
+    block->clear();
+  } else {
+    *block = it->second;
+  }
+  return Status::Ok();
 }
 
 void MemoryTileSource::AddPatch(uint32_t terrain, NurbsPatch patch) {

@@ -26,7 +26,7 @@ constexpr size_t kPooledQueryPoints = 8192;
 constexpr size_t kQueryBlock = 2048;
 
 size_t TileBytes(const SurfaceTile& t, const std::vector<NurbsPatch>& patches) {
-  size_t b = t.height.size() * 4 + t.rci.size() * 4 + t.uscs.size();
+  size_t b = t.height.size() * 4 + t.rci.size() * 4 + t.uscs.size() + t.road.size() * 4;
   for (const NurbsPatch& p : patches) b += sizeof(p.header) + p.data.size() * 4;
   return b;
 }
@@ -136,6 +136,7 @@ Status TerrainEngine::LoadTile(const TerrainGrid& grid, const TileKey& key, Load
     s = Status::Corruption("tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ") has " +
                            std::to_string(out->tile.cells) + " cells, its terrain " + std::to_string(grid.tile_cells));
   }
+  if (s.ok()) s = source_->ReadRoadBlock(key, &out->tile.road);
   if (s.ok()) {
     const double size = grid.tile_size();
     const LocalBox box{key.tx * size, key.ty * size, (key.tx + 1) * size, (key.ty + 1) * size};
@@ -335,6 +336,7 @@ Status TerrainEngine::EvaluateOnHost(const TerrainGrid& grid, const SurfacePoint
       view.patch_count = int(slot.patch_headers.size());
       view.patch_headers = slot.patch_headers.data();
       view.patch_data = slot.patch_data.data();
+      view.road = slot.tile.road.empty() ? nullptr : slot.tile.road.data();
       if (heights) {
         const SurfaceSample s = EvaluateUndisturbed(view, float(lx[i]), float(ly[i]));
         base[i] = grid.z_reference + double(s.height);

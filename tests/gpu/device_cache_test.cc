@@ -1,7 +1,8 @@
 // The device tile cache and query pipeline against the CPU engine: the same points on
 // the same terrains (two tile sizes, NURBS patches across tile edges) give the same
 // heights, normals, RCI and USCS; a small pool pages, evicts and reuses slots; a
-// batch over more tiles than half the pool is still answered. Skips without a device.
+// batch over more tiles than half the pool is still answered; an OpenCRG road's own
+// evaluation is the CPU's. Skips without a device.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -135,6 +136,39 @@ TEST_F(DeviceCacheTest, QueriesMatchTheCpuOnBothTileSizesWithPatches) {
   EXPECT_GT(s.evictions, 0u);
   EXPECT_LE(s.resident_tiles, 2u * 16u);  // one pool per tile size
   EXPECT_EQ(s.capacity_tiles, 16u);
+}
+
+// An OpenCRG road in its own frame (road blocks with the tiles): the device answers
+// the points over it, and around it, as the CPU does.
+TEST_F(DeviceCacheTest, AnOpenCrgRoadIsAnsweredAsOnTheCpu) {
+  TerrainInfo info = testing::MakeInfo("road", 161, 129, 0.25, 16);
+  info.grid.interpolation = BaseInterpolation::kBilinear;
+  TerrainRasters r = testing::MakeRasters(info.grid, Hills);
+  RoadGrid road;  // 61 cross sections 0.5 m apart on an arc of 15 m radius, 3 m wide
+  road.rows = 61;
+  road.v = {-1.5, -1.25, -1.0, 0.0, 1.0, 1.25, 1.5};
+  road.cols = int32_t(road.v.size());
+  for (int k = 0; k < road.rows; ++k) {
+    const double a = k * 0.5 / 15;
+    road.x.push_back(3 + 15 * std::sin(a));
+    road.y.push_back(2 + 15 * (1 - std::cos(a)));
+    for (int c = 0; c < road.cols; ++c) road.z.push_back(0.03 * std::sin(0.9 * k) + 0.02 * c - 0.5);
+  }
+  ASSERT_TRUE(ValidateRoadGrid(road).ok());
+  r.road_blocks = CutRoadBlocks(road, info.grid);
+  ASSERT_FALSE(r.road_blocks.empty());
+  const uint32_t id = cpu_source_.AddTerrain(info, r);
+  ASSERT_EQ(gpu_source_.AddTerrain(info, r), id);
+  info.grid.terrain = id;
+  std::vector<double> x, y;
+  Points(info, 0, 0, 30, 60000, &x, &y);
+  ExpectSame(info, x, y);
+  // The road answers its own nodes (here a node inside the road: row 20, v = 0).
+  QueryResult on;
+  const double nx = info.grid.origin_x + road.x[20], ny = info.grid.origin_y + road.y[20];
+  const QueryBatch batch{id, &nx, &ny, 1, kQueryAll};
+  ASSERT_TRUE(gpu_->Query(batch, &on).ok());
+  EXPECT_NEAR(on.undisturbed_height[0], info.grid.z_reference + 0.03 * std::sin(0.9 * 20) + 0.02 * 3 - 0.5, 1e-5);
 }
 
 TEST_F(DeviceCacheTest, ARepeatedBatchIsAnsweredWithoutPagingIn) {

@@ -21,6 +21,7 @@ StatusOr<SurfaceSampler::Tile*> SurfaceSampler::TileAt(double lx, double ly) {
     return Status::Corruption("terrain '" + terrain_.name + "' tile (" + std::to_string(key.tx) + ", " +
                               std::to_string(key.ty) + ") has " + std::to_string(t.surface.cells) + " cells");
   }
+  VTIM_RETURN_IF_ERROR(store_->ReadRoadBlock(key, &t.surface.road));
   const double size = g.tile_size();
   VTIM_RETURN_IF_ERROR(store_->FindPatches(
       g.terrain, LocalBox{key.tx * size, key.ty * size, (key.tx + 1) * size, (key.ty + 1) * size}, &t.patches));
@@ -46,6 +47,7 @@ StatusOr<double> SurfaceSampler::Undisturbed(double lx, double ly) {
   view.patch_count = int((*t)->headers.size());
   view.patch_headers = (*t)->headers.data();
   view.patch_data = (*t)->data.data();
+  view.road = s.road.empty() ? nullptr : s.road.data();
   return g.z_reference + double(EvaluateUndisturbed(view, float(lx), float(ly)).height);
 }
 

@@ -1,8 +1,9 @@
-// SurfaceSampler: the undisturbed surface of a terrain (bicubic base grid plus NURBS
-// detail, the same host/device functions the engine evaluates) and its cells' RCI and
-// USCS class, read tile by tile from a read-only Store and kept in a small cache. It
-// also gives the density a soil column starts at where no load has been, as the
-// engine would create it (docs/MODEL.md, "Initial state").
+// SurfaceSampler: the undisturbed surface of a terrain (bicubic base grid, or an OpenCRG
+// road's own evaluation over the road, plus NURBS detail: the same host/device
+// functions the engine evaluates) and its cells' RCI and USCS class, read tile by
+// tile from a read-only Store and kept in a small cache. It also gives the density a
+// soil column starts at where no load has been, as the engine would create it
+// (docs/MODEL.md, "Initial state").
 //
 // Thread safety: none. REQUIRES: the Store outlives the sampler.
 #pragma once

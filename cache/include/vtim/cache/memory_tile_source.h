@@ -15,7 +15,8 @@ namespace vtim {
 
 class MemoryTileSource : public TileSource {
  public:
-  // Adds a terrain and cuts `rasters` into its tiles. Sets info.grid.terrain to the
+  // Adds a terrain and cuts `rasters` into its tiles (with its road blocks, where
+  // rasters has them). Sets info.grid.terrain to the
   // new id (1, 2, ...) and returns it. REQUIRES: rasters match info.grid.
   uint32_t AddTerrain(TerrainInfo info, const TerrainRasters& rasters);
   // REQUIRES: ValidateNurbsPatch(patch).ok(). Sets patch.id.
@@ -25,6 +26,7 @@ class MemoryTileSource : public TileSource {
 
   Status ListTerrains(std::vector<TerrainInfo>* out) override;
   Status ReadSurfaceTile(const TileKey& key, SurfaceTile* out) override;
+  Status ReadRoadBlock(const TileKey& key, std::vector<float>* block) override;
   Status FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) override;
   Status ReadSoilTile(const TileKey& key, SoilTile* out) override;
   using TileSource::WriteSoilTiles;
@@ -43,6 +45,7 @@ class MemoryTileSource : public TileSource {
   std::vector<TerrainInfo> terrains_;
   std::map<TileKey, SurfaceTile> tiles_;
   std::vector<std::pair<uint32_t, NurbsPatch>> patches_;
+  std::map<TileKey, std::vector<float>> roads_;
   std::map<TileKey, SoilTile> soil_;
   std::map<std::pair<uint32_t, std::string>, std::map<TileKey, SoilTile>> snapshots_;  // full copies
   uint64_t tile_reads_ = 0;
