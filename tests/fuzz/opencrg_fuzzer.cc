@@ -2,7 +2,8 @@
 // binary (KRBI, KDBI): ParseCrg must refuse the bytes or give a road that keeps the
 // promises of opencrg.h, with and without the carriage-return repair; a road it gives
 // goes on through the reference line, the report and (where the grid is small) the
-// resampling onto the terrain's grid, whose heights must be finite.
+// resampling onto the terrain's grid, whose heights must be finite, and the road's own
+// blocks for the tiles under it, which must pass their checks.
 #include <algorithm>
 #include <cmath>
 
@@ -66,6 +67,11 @@ void Resample(const tools::CrgRoad& road, const tools::CrgReferenceLine& line) {
   }
   for (float h : r->height) {
     if (!std::isfinite(h)) fuzz::Fail("RastersFromCrg: a height that is not finite");
+  }
+  // The road's own grid for the tiles under it: blocks a kernel may read.
+  for (const TileRoadBlock& b : r->road_blocks) {
+    if (b.tx < 0 || b.ty < 0 || b.tx >= g.tiles_x() || b.ty >= g.tiles_y()) fuzz::Fail("a road block off the grid");
+    if (!ValidateRoadBlock(b.block).ok()) fuzz::Fail("RastersFromCrg: a road block that fails its checks");
   }
 }
 

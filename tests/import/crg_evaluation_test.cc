@@ -1,9 +1,13 @@
 // vtim-import crg, then a real server on loopback over the database it wrote: the
-// heights the server answers between the road's nodes against OpenCRG's evaluation,
-// bilinear in (u, v) within each cell of the road's grid. The reference here is the
-// test's own: the road's nodes (positions and heights, from the importer's reader and
-// reference line, whose node values crg_import_test checks against the files), and
-// inside a cell the bilinear patch of its four corners.
+// heights (and slopes) the server answers between the road's nodes against OpenCRG's
+// evaluation. The reference is the test's own reimplementation of OpenCRG's C API
+// (crgEvalxy2uv, then crgEvaluv2z), in double precision: a point's (u, v) from the
+// reference line's segments (from the nearest reference point, the cell between the
+// normals of the chords through its two cross sections; v the distance from the
+// segment's line, u by OpenCRG's ta / (ta + tb)), then z bilinear in (u, v) from the
+// file's grid values plus the reference line's z and banking, interpolated in u. The
+// test points are spread over the road's cells; the reader and the reference line
+// are the importer's (crg_import_test checks their node values against the files).
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
@@ -27,16 +31,78 @@ using testing::Import;
 using testing::TempDir;
 
 constexpr double kOpenCrgTolerance = 1e-3;  // m: the bound between vtim and OpenCRG
+// Slopes, relative to 1 + |slope|: float evaluation of cells 1 cm long (the Belgian block).
+constexpr double kSlopeTolerance = 1e-2;
 
 std::string Crg(const std::string& name) { return std::string(VTIM_SHARED_DATA_DIR) + "/opencrg/" + name; }
 
-// A point of the road between its nodes, and OpenCRG's height there.
+// A point of the road between its nodes, and OpenCRG's height and slopes there.
 struct RoadPoint {
   double x = 0, y = 0, z = 0;
+  double dzdx = 0, dzdy = 0;
 };
 
-// Points at (t, s) inside cells of the road's grid: world position and height from
-// the bilinear patch of the cell's four corners. `per_cell` random points in each of
+// OpenCRG's evaluation of a road, reimplemented from its C API's definition.
+class OpenCrgReference {
+ public:
+  OpenCrgReference(const tools::CrgRoad& road, const tools::CrgReferenceLine& line) : road_(road), line_(line) {}
+
+  // OpenCRG's z at (x, y); false where the point is beyond the road's ends or edges.
+  bool Height(double x, double y, double* z) const {
+    const std::vector<double>&X = line_.x, &Y = line_.y;
+    const size_t n = X.size();
+    // The globally nearest reference point, then up and down the line.
+    size_t i = 0;
+    double best = INFINITY;
+    for (size_t k = 0; k < n; ++k) {
+      const double d = (x - X[k]) * (x - X[k]) + (y - Y[k]) * (y - Y[k]);
+      if (d < best) best = d, i = k;
+    }
+    if (i < 1) i = 1;
+    while (i < n - 1 && (x - X[i]) * (X[i + 1] - X[i - 1]) + (y - Y[i]) * (Y[i + 1] - Y[i - 1]) > 0) ++i;
+    while (i > 1) {
+      const size_t i0 = i - 2;
+      if ((x - X[i - 1]) * (X[i] - X[i0]) + (y - Y[i - 1]) * (Y[i] - Y[i0]) < 0) --i; else break;
+    }
+    const size_t i0 = i >= 2 ? i - 2 : 0, i3 = std::min(i + 1, n - 1);
+    const double x1 = X[i - 1], y1 = Y[i - 1], x2 = X[i], y2 = Y[i];
+    const double ta = ((X[i] - X[i0]) * (x - x1) + (Y[i] - Y[i0]) * (y - y1)) /
+                      ((X[i] - X[i0]) * (x2 - x1) + (Y[i] - Y[i0]) * (y2 - y1));
+    const double tb = ((X[i3] - x1) * (x2 - x) + (Y[i3] - y1) * (y2 - y)) /
+                      ((X[i3] - x1) * (x2 - x1) + (Y[i3] - y1) * (y2 - y1));
+    const double inc = road_.u_increment;
+    const double u = (double(i) - 1) * inc + ta / (ta + tb) * inc;  // from the first cross section
+    const double v = ((x2 - x1) * (y - y1) - (y2 - y1) * (x - x1)) / std::hypot(x2 - x1, y2 - y1);
+    const std::vector<double>& V = road_.v;
+    if (!(u >= 0 && u <= (double(n) - 1) * inc && v >= V.front() && v <= V.back())) return false;
+    // crgEvaluv2z: the cell in u and v, bilinear grid values, then reference z and banking.
+    double fu = u / inc;
+    size_t iu = size_t(fu);
+    if (iu >= n - 1) {
+      iu = n - 2;
+      fu = 1;
+    } else {
+      fu -= double(iu);
+    }
+    size_t iv = 0;
+    while (iv + 2 < V.size() && v >= V[iv + 1]) ++iv;
+    const double fv = (v - V[iv]) / (V[iv + 1] - V[iv]);
+    const int r = int(iu), c = int(iv);
+    const double z00 = road_.Z(r, c), z10 = road_.Z(r + 1, c), z01 = road_.Z(r, c + 1), z11 = road_.Z(r + 1, c + 1);
+    *z = (1 - fu) * ((1 - fv) * z00 + fv * z01) + fu * ((1 - fv) * z10 + fv * z11);
+    *z += line_.z[iu] + fu * (line_.z[iu + 1] - line_.z[iu]);
+    *z += (line_.banking[iu] + fu * (line_.banking[iu + 1] - line_.banking[iu])) * v;
+    return true;
+  }
+
+ private:
+  const tools::CrgRoad& road_;
+  const tools::CrgReferenceLine& line_;
+};
+
+// Points at (t, s) inside cells of the road's grid (placed by the importer's
+// reference line: the cell's bilinear patch in x, y), and OpenCRG's height there and
+// its slopes (central differences 10 um apart). `per_cell` random points in each of
 // `cells` random cells (all cells when cells is 0). `repair`: --repair crlf.
 std::vector<RoadPoint> PointsBetweenNodes(const std::string& path, size_t cells, int per_cell, bool repair = false) {
   tools::CrgReadOptions read;
@@ -45,6 +111,7 @@ std::vector<RoadPoint> PointsBetweenNodes(const std::string& path, size_t cells,
   EXPECT_TRUE(road.ok()) << road.status().ToString();
   if (!road.ok()) return {};
   const tools::CrgReferenceLine line = tools::BuildReferenceLine(*road);
+  const OpenCrgReference opencrg(*road, line);
   const int rows = road->rows, nv = int(road->v.size());
   std::mt19937 rng(14);
   std::uniform_real_distribution<double> unit(0.02, 0.98);
@@ -58,6 +125,7 @@ std::vector<RoadPoint> PointsBetweenNodes(const std::string& path, size_t cells,
     for (size_t k = 0; k < cells; ++k) chosen.emplace_back(row(rng), col(rng));
   }
   std::vector<RoadPoint> points;
+  const double h = 1e-5;
   for (const auto& [r, c] : chosen) {
     // Corners: a = (r, c), b = (r + 1, c), cc = (r + 1, c + 1), d = (r, c + 1).
     const double ax = line.NodeX(size_t(r), road->v[size_t(c)]), ay = line.NodeY(size_t(r), road->v[size_t(c)]);
@@ -65,21 +133,33 @@ std::vector<RoadPoint> PointsBetweenNodes(const std::string& path, size_t cells,
     const double cx = line.NodeX(size_t(r + 1), road->v[size_t(c + 1)]);
     const double cy = line.NodeY(size_t(r + 1), road->v[size_t(c + 1)]);
     const double dx = line.NodeX(size_t(r), road->v[size_t(c + 1)]), dy = line.NodeY(size_t(r), road->v[size_t(c + 1)]);
-    const double za = tools::CrgNodeHeight(*road, line, r, c), zb = tools::CrgNodeHeight(*road, line, r + 1, c);
-    const double zc = tools::CrgNodeHeight(*road, line, r + 1, c + 1), zd = tools::CrgNodeHeight(*road, line, r, c + 1);
     for (int k = 0; k < per_cell; ++k) {
       const double t = unit(rng), s = unit(rng);  // t along u, s along v
       const double wa = (1 - t) * (1 - s), wb = t * (1 - s), wc = t * s, wd = (1 - t) * s;
-      points.push_back({wa * ax + wb * bx + wc * cx + wd * dx, wa * ay + wb * by + wc * cy + wd * dy,
-                        wa * za + wb * zb + wc * zc + wd * zd});
+      RoadPoint p;
+      p.x = wa * ax + wb * bx + wc * cx + wd * dx;
+      p.y = wa * ay + wb * by + wc * cy + wd * dy;
+      double e = 0, w = 0, nn = 0, so = 0;
+      const bool on = opencrg.Height(p.x, p.y, &p.z) && opencrg.Height(p.x + h, p.y, &e) &&
+                      opencrg.Height(p.x - h, p.y, &w) && opencrg.Height(p.x, p.y + h, &nn) &&
+                      opencrg.Height(p.x, p.y - h, &so);
+      EXPECT_TRUE(on) << "cell (" << r << ", " << c << ") at (" << p.x << ", " << p.y << ")";
+      if (!on) continue;
+      p.dzdx = (e - w) / (2 * h);
+      p.dzdy = (nn - so) / (2 * h);
+      points.push_back(p);
     }
   }
   return points;
 }
 
-// The undisturbed heights a real server answers for `points` on `terrain`.
-std::vector<double> ServedHeights(const std::string& db, const std::string& terrain,
-                                  const std::vector<RoadPoint>& points) {
+// What a real server answers for points: undisturbed heights, and slopes from its normals.
+struct Answers {
+  std::vector<double> height, dzdx, dzdy;
+};
+
+// The undisturbed heights and slopes a real server answers for `points` on `terrain`.
+Answers ServedHeights(const std::string& db, const std::string& terrain, const std::vector<RoadPoint>& points) {
   ServerOptions o;
   o.db_path = db;
   o.listen = "127.0.0.1:0";
@@ -88,15 +168,15 @@ std::vector<double> ServedHeights(const std::string& db, const std::string& terr
   auto server = Server::Start(o);
   EXPECT_TRUE(server.ok()) << server.status().ToString();
   if (!server.ok()) return {};
+  Answers out;
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
   auto stub = v1::Terrain::NewStub(
       grpc::CreateCustomChannel((*server)->address(), grpc::InsecureChannelCredentials(), args));
-  std::vector<double> heights;
   for (size_t first = 0; first < points.size(); first += 100000) {
     v1::QueryRequest req;
     req.set_terrain(terrain);
-    req.set_fields(v1::QUERY_FIELD_UNDISTURBED_HEIGHT);
+    req.set_fields(v1::QUERY_FIELD_UNDISTURBED_HEIGHT | v1::QUERY_FIELD_NORMAL);
     for (size_t k = first; k < std::min(points.size(), first + 100000); ++k) {
       req.add_x(points[k].x);
       req.add_y(points[k].y);
@@ -107,11 +187,15 @@ std::vector<double> ServedHeights(const std::string& db, const std::string& terr
     const grpc::Status s = stub->Query(&ctx, req, &resp);
     EXPECT_TRUE(s.ok()) << s.error_message();
     if (!s.ok()) break;
-    heights.insert(heights.end(), resp.undisturbed_height().begin(), resp.undisturbed_height().end());
+    out.height.insert(out.height.end(), resp.undisturbed_height().begin(), resp.undisturbed_height().end());
+    for (int k = 0; k < resp.normal_z_size(); ++k) {
+      out.dzdx.push_back(-double(resp.normal_x(k)) / resp.normal_z(k));
+      out.dzdy.push_back(-double(resp.normal_y(k)) / resp.normal_z(k));
+    }
   }
   (*server)->Shutdown();
   (*server)->Wait();
-  return heights;
+  return out;
 }
 
 // Whether the server answers each point's ground as filled (Query's ground_filled).
@@ -145,11 +229,25 @@ struct Deviation {
   size_t at = 0;     // index of the worst point
 };
 
-Deviation Compare(const std::vector<RoadPoint>& points, const std::vector<double>& served) {
+Deviation Compare(const std::vector<RoadPoint>& points, const Answers& served) {
   Deviation d;
-  EXPECT_EQ(served.size(), points.size());
-  for (size_t k = 0; k < std::min(points.size(), served.size()); ++k) {
-    const double e = std::fabs(served[k] - points[k].z);
+  EXPECT_EQ(served.height.size(), points.size());
+  for (size_t k = 0; k < std::min(points.size(), served.height.size()); ++k) {
+    const double e = std::fabs(served.height[k] - points[k].z);
+    if (e > d.worst) d = {e, k};
+  }
+  return d;
+}
+
+// The largest difference of the served slopes (from the normals) from OpenCRG's,
+// relative to 1 + |OpenCRG's slope|.
+Deviation CompareSlopes(const std::vector<RoadPoint>& points, const Answers& served) {
+  Deviation d;
+  EXPECT_EQ(served.dzdx.size(), points.size());
+  for (size_t k = 0; k < std::min(points.size(), served.dzdx.size()); ++k) {
+    const RoadPoint& p = points[k];
+    const double e = std::max(std::fabs(served.dzdx[k] - p.dzdx) / (1 + std::fabs(p.dzdx)),
+                              std::fabs(served.dzdy[k] - p.dzdy) / (1 + std::fabs(p.dzdy)));
     if (e > d.worst) d = {e, k};
   }
   return d;
@@ -203,9 +301,13 @@ TEST(ImportCrg, SharpStepIsServedAsOpenCrgEvaluatesIt) {
   EXPECT_EQ(ServedFilled(db, "step", where), (std::vector<bool>{false, false, false, true, true, true}));
 }
 
-// The largest difference from OpenCRG at points between the nodes of a real road,
+// The largest differences from OpenCRG at points between the nodes of a real road,
 // imported with `spacing` (0: the default, the road's smallest v spacing).
-double RealRoadDeviation(const std::string& name, double spacing) {
+struct RoadDeviation {
+  double height = INFINITY;  // m
+  double slope = INFINITY;   // relative to 1 + |slope|
+};
+RoadDeviation RealRoadDeviation(const std::string& name, double spacing) {
   const std::string path = Crg(name);
   TempDir dir;
   const std::string db = dir.File("t.sqlite");
@@ -214,46 +316,42 @@ double RealRoadDeviation(const std::string& name, double spacing) {
   if (spacing > 0) command += " --spacing " + std::to_string(spacing);
   const testing::CommandResult r = Import(command);
   EXPECT_EQ(r.code, 0) << name << ": " << r.output;
-  if (r.code != 0) return INFINITY;
+  if (r.code != 0) return {};
   const std::vector<RoadPoint> points = PointsBetweenNodes(path, large ? 20000 : 0, large ? 2 : 8, large);
   EXPECT_FALSE(points.empty()) << name;
-  const Deviation d = Compare(points, ServedHeights(db, "road", points));
-  std::printf("%s at %s: %zu points between the nodes, largest difference from OpenCRG %.3g mm at (%.4f, %.4f)\n",
+  if (points.empty()) return {};
+  const Answers served = ServedHeights(db, "road", points);
+  const Deviation d = Compare(points, served), ds = CompareSlopes(points, served);
+  std::printf("%s at %s: %zu points between the nodes, largest difference from OpenCRG %.3g mm at (%.4f, %.4f), "
+              "in slope %.3g (relative)\n",
               name.c_str(), spacing > 0 ? (std::to_string(spacing) + " m").c_str() : "the default spacing",
-              points.size(), d.worst * 1e3, points.empty() ? 0.0 : points[d.at].x, points.empty() ? 0.0 : points[d.at].y);
-  return d.worst;
+              points.size(), d.worst * 1e3, points[d.at].x, points[d.at].y, ds.worst);
+  return {d.worst, ds.worst};
 }
 
-// The smallest v spacing of a road: vtim-import crg's default grid spacing.
-double DefaultSpacing(const std::string& name) {
-  tools::CrgReadOptions read;
-  read.restore_carriage_returns = name == "belgian_block.crg";
-  StatusOr<tools::CrgRoad> road = tools::ReadCrgFile(Crg(name), read);
-  EXPECT_TRUE(road.ok()) << road.status().ToString();
-  double s = INFINITY;
-  for (size_t c = 0; road.ok() && c + 1 < road->v.size(); ++c) s = std::min(s, road->v[c + 1] - road->v[c]);
-  return s;
-}
-
-// Straight roads whose nodes fall on the grid's nodes (their reference line along an
-// axis, u and v increments equal): served as OpenCRG evaluates them.
-TEST(ImportCrg, RealStraightRoadsAreServedAsOpenCrgEvaluatesThem) {
-  for (const std::string name : {"handmade_straight.crg", "handmade_banked.crg", "handmade_sloped.crg"}) {
+// Every real road of the OpenCRG distribution, straight, banked, sloped, curved and
+// the measured Belgian block: the server answers OpenCRG's heights between the nodes
+// (within 1 mm) and OpenCRG's slopes (the normals come from the same evaluation).
+TEST(ImportCrg, RealRoadsAreServedAsOpenCrgEvaluatesThem) {
+  for (const std::string name : {"handmade_straight.crg", "handmade_banked.crg", "handmade_sloped.crg",
+                                 "handmade_curved.crg", "handmade_curved_minimalist.crg", "belgian_block.crg"}) {
     if (!std::filesystem::exists(Crg(name))) GTEST_SKIP() << "no real data at " << Crg(name);
-    EXPECT_LT(RealRoadDeviation(name, 0), kOpenCrgTolerance) << name;
+    const RoadDeviation d = RealRoadDeviation(name, 0);
+    EXPECT_LT(d.height, kOpenCrgTolerance) << name;
+    EXPECT_LT(d.slope, kSlopeTolerance) << name;
   }
 }
 
-// A curved road is resampled onto the terrain's axis-aligned grid, so between the
-// grid's nodes it is not OpenCRG's bilinear patch of the road's own cells; the
-// difference shrinks with the spacing (about in proportion: the road's slopes jump
-// at its cell edges, which the resampled grid smooths over one of its cells).
-TEST(ImportCrg, RealCurvedRoadsComeCloserToOpenCrgWithASmallerSpacing) {
-  for (const std::string name : {"handmade_curved.crg", "handmade_curved_minimalist.crg", "belgian_block.crg"}) {
-    if (!std::filesystem::exists(Crg(name))) GTEST_SKIP() << "no real data at " << Crg(name);
-    const double h = DefaultSpacing(name);
-    const double coarse = RealRoadDeviation(name, 0), fine = RealRoadDeviation(name, h / 2);
-    EXPECT_LT(fine, 0.75 * coarse) << name;
+// On the road the terrain's grid is not used: a curved road is OpenCRG's at a
+// spacing twice and four times the default as well (it was 8.2 mm off at the
+// default when the road was resampled onto the grid).
+TEST(ImportCrg, ACurvedRoadIsOpenCrgsWhateverTheGridSpacing) {
+  const std::string name = "handmade_curved.crg";
+  if (!std::filesystem::exists(Crg(name))) GTEST_SKIP() << "no real data at " << Crg(name);
+  for (double spacing : {0.5, 1.0}) {
+    const RoadDeviation d = RealRoadDeviation(name, spacing);
+    EXPECT_LT(d.height, kOpenCrgTolerance) << spacing;
+    EXPECT_LT(d.slope, kSlopeTolerance) << spacing;
   }
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <sstream>
 
@@ -222,12 +223,43 @@ StatusOr<TerrainRasters> RastersFromCrg(const CrgRoad& road, const CrgReferenceL
     rasters.filled.resize(height.size());
     for (size_t n = 0; n < height.size(); ++n) rasters.filled[n] = on_road[n] ? 0 : 1;
   }
+  // The road itself, in the terrain's frame, for the tiles under it: a point over the
+  // road is answered in the road's own (u, v) frame, as OpenCRG evaluates it.
+  RoadGrid grid_road;
+  grid_road.rows = rows;
+  grid_road.cols = nv;
+  for (int r = 0; r < rows; ++r) {
+    grid_road.x.push_back(line.x[size_t(r)] - g.origin_x);
+    grid_road.y.push_back(line.y[size_t(r)] - g.origin_y);
+  }
+  grid_road.v = road.v;
+  grid_road.z.resize(h.size());
+  for (size_t k = 0; k < h.size(); ++k) grid_road.z[k] = h[k] - g.z_reference;
+  // A road its own frame cannot hold (beyond 1e7 m, or a reference line that turns
+  // back) is served from the grid alone, as before schema version 8, and says so.
+  const Status valid = ValidateRoadGrid(grid_road);
+  if (valid.ok()) rasters.road_blocks = CutRoadBlocks(grid_road, g);
+  size_t pieces = 0, words = 0;
+  for (const TileRoadBlock& b : rasters.road_blocks) {
+    RoadBlockHeader bh;
+    std::memcpy(static_cast<void*>(&bh), b.block.data(), sizeof(bh));
+    pieces += size_t(bh.piece_count);
+    words += b.block.size();
+  }
   const auto [lo, hi] = std::minmax_element(h.begin(), h.end());
   std::ostringstream m;
   m.precision(10);
   m << "road heights " << *lo << " to " << *hi << " m; " << road_nodes << " grid nodes on the road, "
     << height.size() - road_nodes << " around it set to the nearest road node's height (up to " << farthest
     << " m away)\n";
+  m.precision(3);
+  if (valid.ok()) {
+    m << "the road's own grid for " << rasters.road_blocks.size() << " tiles (" << pieces << " pieces, "
+      << double(words) * 4 / (1 << 20) << " MiB): points over the road are evaluated as OpenCRG does\n";
+  } else {
+    m << "WARNING: the road is not kept in its own frame (" << valid.message()
+      << "): points over it are answered from the grid\n";
+  }
   *report += m.str();
   return rasters;
 }

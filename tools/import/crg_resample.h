@@ -35,6 +35,9 @@ struct CrgGridOptions {
 // rounded to whole metres; bilinear interpolation, as OpenCRG's) and returns the heights (RCI and USCS zero). Adds report
 // lines: nodes on the road, nodes filled around it and the farthest fill distance.
 // The nodes around the road are marked filled (rasters.filled, info->filled_nodes).
+// rasters.road_blocks: the road in its own frame for the tiles under it (a report
+// line says so); none, with a warning, for a road its frame cannot hold (coordinates
+// beyond 1e7 m, a reference line that turns back: ValidateRoadGrid).
 StatusOr<TerrainRasters> RastersFromCrg(const CrgRoad& road, const CrgReferenceLine& line,
                                         const CrgGridOptions& options, TerrainInfo* info, std::string* report);
 

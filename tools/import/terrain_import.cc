@@ -158,6 +158,10 @@ Status WriteNewTerrain(Store* store, TerrainInfo* info, const TerrainRasters& ra
       if (!bits.empty()) s = store->PutFilledNodes(TileKey{g.terrain, tx, ty}, bits);
     }
   }
+  for (size_t k = 0; s.ok() && k < rasters.road_blocks.size(); ++k) {
+    const TileRoadBlock& b = rasters.road_blocks[k];
+    s = store->PutRoadBlock(TileKey{g.terrain, b.tx, b.ty}, b.block);
+  }
   if (s.ok()) return store->Commit();
   store->Rollback();
   return s;

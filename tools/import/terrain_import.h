@@ -25,7 +25,8 @@ enum class NodataPolicy { kFill, kRefuse };
 StatusOr<TerrainRasters> RastersFromDem(const Raster& dem, TerrainInfo* info, std::string* report,
                                         NodataPolicy nodata = NodataPolicy::kFill);
 
-// Creates the terrain and writes all its tiles, its filled-node masks and its height range.
+// Creates the terrain and writes all its tiles, its filled-node masks, its road blocks
+// and its height range.
 Status WriteNewTerrain(Store* store, TerrainInfo* info, const TerrainRasters& rasters);
 
 // Reads every surface tile of a stored terrain back into rasters.
