@@ -3,6 +3,7 @@ if(NOT VTIM_DEVICE_ONLY AND benchmark_FOUND)
   add_executable(query_bench query_bench.cc)
   target_include_directories(query_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(query_bench PRIVATE vtim_server_lib vtim_import_lib vtim_proto benchmark::benchmark)
+  target_compile_definitions(query_bench PRIVATE VTIM_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   set_target_properties(query_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
   add_executable(store_bench store_bench.cc)

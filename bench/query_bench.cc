@@ -1,13 +1,19 @@
 // Query throughput: points per second for batches of 1, 1e3 and 1e5 points on the
 // demo terrain, in-process (TerrainEngine over the SQLite store, warm cache) and over
 // gRPC on loopback (a real server). Page-in: tiles per second from SQLite into a
-// cold cache. Results and their floors are in docs/PERFORMANCE.md.
+// cold cache. Over an OpenCRG road (the Belgian block of ../shared/data): points on
+// the road answered in the road's own frame, against the same points on the grid it
+// was resampled onto. Results and their floors are in docs/PERFORMANCE.md.
 #include <benchmark/benchmark.h>
 #include <grpcpp/grpcpp.h>
 
 #include <random>
 
+#include "crg_reference_line.h"
+#include "crg_resample.h"
 #include "demo_terrain.h"
+#include "opencrg.h"
+#include "terrain_import.h"
 #include "support/temp_dir.h"
 #include "vtim/cache/terrain_engine.h"
 #include "vtim/db/store.h"
@@ -123,6 +129,74 @@ void BM_PageInFromSqlite(benchmark::State& state) {
   state.SetBytesProcessed(int64_t(bytes));
 }
 BENCHMARK(BM_PageInFromSqlite)->Unit(benchmark::kMillisecond);
+
+// The Belgian block imported twice: "road" with its own grid for the tiles under it,
+// "grid" without (every point from the resampled grid, as before schema version 8);
+// and points on the road, spread over its cells.
+struct BelgianBlock {
+  testing::TempDir dir;
+  std::unique_ptr<Store> store;
+  uint32_t road = 0, grid = 0;
+  std::vector<double> x, y;  // world m, on the road
+  bool ok = false;
+  BelgianBlock() {
+    StoreOptions o;
+    o.create_if_missing = true;
+    store = std::move(Store::Open(dir.File("roads.sqlite"), o)).value();
+    tools::CrgReadOptions read;
+    read.restore_carriage_returns = true;
+    StatusOr<tools::CrgRoad> crg =
+        tools::ReadCrgFile(std::string(VTIM_SHARED_DATA_DIR) + "/opencrg/belgian_block.crg", read);
+    if (!crg.ok()) return;
+    const tools::CrgReferenceLine line = tools::BuildReferenceLine(*crg);
+    tools::CrgGridOptions grid_options;
+    grid_options.margin = 0.5;
+    for (const char* name : {"road", "grid"}) {
+      TerrainInfo info;
+      info.name = name;
+      std::string report;
+      StatusOr<TerrainRasters> r = tools::RastersFromCrg(*crg, line, grid_options, &info, &report);
+      if (!r.ok()) return;
+      if (std::string(name) == "grid") r->road_blocks.clear();
+      if (!tools::WriteNewTerrain(store.get(), &info, *r).ok()) return;
+      (std::string(name) == "road" ? road : grid) = info.grid.terrain;
+    }
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> unit(0, 1);
+    const size_t nv = crg->v.size();
+    for (int k = 0; k < 100000; ++k) {
+      const size_t r = size_t(unit(rng) * double(crg->rows - 1));
+      const double t = unit(rng), v = crg->v[0] + unit(rng) * (crg->v[nv - 1] - crg->v[0]);
+      x.push_back((1 - t) * line.NodeX(r, v) + t * line.NodeX(r + 1, v));
+      y.push_back((1 - t) * line.NodeY(r, v) + t * line.NodeY(r + 1, v));
+    }
+    ok = true;
+  }
+  static BelgianBlock& Get() {
+    static BelgianBlock b;
+    return b;
+  }
+};
+
+// Arg 0: the road's own frame; arg 1: the resampled grid. 1e5 points on the road.
+void BM_QueryOverARoad(benchmark::State& state) {
+  BelgianBlock& b = BelgianBlock::Get();
+  if (!b.ok) {
+    state.SkipWithError("no ../shared/data/opencrg/belgian_block.crg");
+    return;
+  }
+  TerrainEngine engine(b.store.get(), EngineOptions{});
+  QueryBatch batch{state.range(0) == 0 ? b.road : b.grid, b.x.data(), b.y.data(), b.x.size(), kQueryAll};
+  QueryResult r;
+  if (!engine.Query(batch, &r).ok()) state.SkipWithError("query failed");  // warms the cache
+  for (auto _ : state) {
+    engine.Query(batch, &r);
+    benchmark::DoNotOptimize(r.height.data());
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(b.x.size()));
+  state.SetLabel(state.range(0) == 0 ? "road frame" : "grid");
+}
+BENCHMARK(BM_QueryOverARoad)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace vtim
