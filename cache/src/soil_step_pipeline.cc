@@ -22,6 +22,12 @@ std::string Where(size_t i, const SurfaceLoad& L) {
   return m.str();
 }
 
+// The largest float not above v (v >= 0): a clamped load stays inside the rectangle.
+float FloatAtMost(double v) {
+  const float f = float(v);
+  return double(f) > v ? std::nextafter(f, 0.0f) : f;
+}
+
 }  // namespace
 
 Status TerrainEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
@@ -40,11 +46,25 @@ Status TerrainEngine::ApplyLoads(uint32_t terrain, const std::vector<SurfaceLoad
 Status TerrainEngine::StepSoil(const TerrainInfo& t, const std::vector<SurfaceLoad>& loads, float dt, ApplyResult* out,
                                StepPhaseTimes* phases, const StepTag* tag) {
   *out = ApplyResult();
+  // A load in the edge margin (a DEM's outer half pixel) acts where that ground is
+  // answered from: the nearest point of the nodes' rectangle, as queries there are
+  // (TerrainGrid). Loads inside are untouched.
+  std::vector<SurfaceLoad> at_edge;
+  const std::vector<SurfaceLoad>* use = &loads;
+  const TerrainGrid& g = t.grid;
+  for (size_t i = 0; i < loads.size(); ++i) {
+    const SurfaceLoad& L = loads[i];
+    if (g.ContainsLocal(L.x, L.y) || !g.ContainsServed(L.x, L.y)) continue;
+    if (at_edge.empty()) at_edge = loads;
+    at_edge[i].x = std::clamp(L.x, 0.0f, FloatAtMost(g.width()));
+    at_edge[i].y = std::clamp(L.y, 0.0f, FloatAtMost(g.height()));
+    use = &at_edge;
+  }
   SoilPassStep one;
-  one.loads = &loads;
+  one.loads = use;
   one.out = out;
   one.tag = tag;
-  VTIM_RETURN_IF_ERROR(PlanSoil(t, loads, dt, &one.plans, phases));
+  VTIM_RETURN_IF_ERROR(PlanSoil(t, *use, dt, &one.plans, phases));
   std::vector<SoilPassStep> pass = {std::move(one)};
   return RunSoilPass(t, dt, pass, phases);
 }

@@ -105,6 +105,34 @@ class Served {
     ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
     return stub_->Query(&ctx, req, out);
   }
+  // A session with no wheels on `terrain` (for ApplyLoads); its id, or empty.
+  std::string OpenSession(const std::string& terrain) {
+    v1::OpenSessionRequest req;
+    req.set_name("loads");
+    req.set_terrain(terrain);
+    v1::OpenSessionResponse resp;
+    grpc::ClientContext ctx;
+    const grpc::Status s = stub_->OpenSession(&ctx, req, &resp);
+    EXPECT_TRUE(s.ok()) << s.error_message();
+    return resp.session();
+  }
+  // Loads of 5 cm at 400 kPa at the points (world m).
+  grpc::Status ApplyLoads(const std::string& session, const std::vector<std::pair<double, double>>& at,
+                          v1::ApplyLoadsResponse* out) {
+    v1::ApplyLoadsRequest req;
+    req.set_session(session);
+    req.set_dt(0.05);
+    for (const auto& [x, y] : at) {
+      v1::SurfaceLoad* l = req.add_loads();
+      l->set_x(x);
+      l->set_y(y);
+      l->set_area(0.0025);
+      l->set_fz(0.0025 * 400e3);
+    }
+    grpc::ClientContext ctx;
+    ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    return stub_->ApplyLoads(&ctx, req, out);
+  }
   grpc::Status Info(const std::string& terrain, v1::TerrainInfo* out) {
     v1::GetTerrainInfoRequest req;
     req.set_terrain(terrain);
@@ -185,6 +213,66 @@ TEST(DemGeometry, TheOuterHalfCellOfARealDemIsServed) {
     EXPECT_EQ(refused.error_code(), grpc::StatusCode::OUT_OF_RANGE) << bx << ", " << by;
     EXPECT_NE(refused.error_message().find("x in [0, "), std::string::npos) << refused.error_message();
   }
+}
+
+// Loads in the outer half pixel, where queries are answered with the edge's ground,
+// are applied there too: ApplyLoads is accepted, the rut is there and queries at the
+// loads see it. A load there acts where that ground is answered from, the nearest
+// point of the nodes' rectangle: the step is the one of the same loads placed there
+// (same sinkage and energy), and the ground farther in is untouched.
+TEST(DemGeometry, ALoadInTheOuterHalfPixelOfARealDemIsApplied) {
+  const std::string path = Dem("bijou_gully_subset_5m.asc");
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no real data at " << path;
+  const AscGrid asc = ReadAscText(path);
+  TempDir dir;
+  const std::string margin_db = dir.File("margin.sqlite"), edge_db = dir.File("edge.sqlite");
+  for (const std::string& db : {margin_db, edge_db}) {
+    const CommandResult r = Import("dem --db " + db + " --terrain gully --file " + path);
+    ASSERT_EQ(r.code, 0) << r.output;
+  }
+  // A 4 x 4 patch in the west edge's outer half pixel, mid height: 0.1 to 0.13
+  // pixels in from the raster's edge (the edge pixel's centre is half a pixel in).
+  const double x = asc.x0 + 0.1 * asc.cell, y = asc.CentreY(asc.rows / 2);
+  const double edge_x = asc.CentreX(0);  // the nodes' rectangle's west edge
+  std::vector<std::pair<double, double>> margin, edge;
+  for (int j = 0; j < 4; ++j) {
+    for (int i = 0; i < 4; ++i) {
+      margin.emplace_back(x + 0.05 * i, y + 0.05 * j);
+      edge.emplace_back(edge_x, y + 0.05 * j);
+    }
+  }
+  v1::ApplyLoadsResponse in_margin, on_edge;
+  v1::QueryResponse seen, inside;
+  {
+    Served served(margin_db);
+    ASSERT_TRUE(served.ok());
+    const std::string session = served.OpenSession("gully");
+    ASSERT_FALSE(session.empty());
+    const grpc::Status s = served.ApplyLoads(session, margin, &in_margin);
+    ASSERT_TRUE(s.ok()) << s.error_code() << ": " << s.error_message();
+    ASSERT_EQ(in_margin.loads_size(), 16);
+    EXPECT_GT(in_margin.max_sinkage(), 1e-4);
+    EXPECT_GT(in_margin.vertical_energy(), 0);
+    std::vector<double> qx, qy;
+    for (const auto& [px, py] : margin) {
+      qx.push_back(px);
+      qy.push_back(py);
+    }
+    ASSERT_TRUE(served.Query("gully", qx, qy, v1::QUERY_FIELD_HEIGHT_CHANGE, &seen).ok());
+    // A metre in from the edge node line, beyond the loads' reach: untouched.
+    ASSERT_TRUE(served.Query("gully", {edge_x + 1.0}, {y + 0.1}, v1::QUERY_FIELD_HEIGHT_CHANGE, &inside).ok());
+  }
+  ASSERT_EQ(seen.height_change_size(), 16);
+  for (int k = 0; k < 16; ++k) EXPECT_LT(seen.height_change(k), -1e-4) << k;  // the rut, under the loads
+  EXPECT_EQ(inside.height_change(0), 0.0f);
+  {
+    Served served(edge_db);
+    ASSERT_TRUE(served.ok());
+    const std::string session = served.OpenSession("gully");
+    ASSERT_TRUE(served.ApplyLoads(session, edge, &on_edge).ok());
+  }
+  EXPECT_NEAR(in_margin.max_sinkage(), on_edge.max_sinkage(), 1e-6 * on_edge.max_sinkage());
+  EXPECT_NEAR(in_margin.vertical_energy(), on_edge.vertical_energy(), 1e-6 * on_edge.vertical_energy());
 }
 
 // Reads band 1 of a GeoTIFF: size, geotransform and values (row 0 north).
