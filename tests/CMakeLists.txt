@@ -16,7 +16,7 @@ vtim_test(mechanics_test SOURCES mechanics/bicubic_test.cc mechanics/nurbs_test.
           mechanics/soil_step_test.cc mechanics/cluster_hierarchy_test.cc mechanics/tire_test.cc mechanics/quote_test.cc
           mechanics/road_test.cc LIBS vtim_mechanics)
 vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/range_allocator_test.cc cache/cpu_engine_test.cc
-          cache/soil_engine_test.cc LIBS vtim_cache)
+          cache/soil_engine_test.cc cache/road_query_test.cc LIBS vtim_cache)
 
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(db_test SOURCES db/store_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)

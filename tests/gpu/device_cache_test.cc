@@ -160,8 +160,35 @@ TEST_F(DeviceCacheTest, AnOpenCrgRoadIsAnsweredAsOnTheCpu) {
   const uint32_t id = cpu_source_.AddTerrain(info, r);
   ASSERT_EQ(gpu_source_.AddTerrain(info, r), id);
   info.grid.terrain = id;
+  // Points inside the road's cells and inside the grid's cells, at least 1 % of a
+  // cell from its edges: slopes jump at cell edges (as OpenCRG's do), and a point a
+  // rounding away from one may fall in either cell on either side.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> inner(0.01, 0.99);
   std::vector<double> x, y;
-  Points(info, 0, 0, 30, 60000, &x, &y);
+  for (int k = 0; k < 40000; ++k) {
+    const int rr = int(rng() % uint32_t(road.rows - 1)), c = int(rng() % uint32_t(road.cols - 1));
+    const double s = inner(rng), v = road.v[c] + inner(rng) * (road.v[c + 1] - road.v[c]);
+    // OpenCRG's geometry: between the normals of the chords through the cell's cross
+    // sections, on the line at v from its segment.
+    const double dx = road.x[rr + 1] - road.x[rr], dy = road.y[rr + 1] - road.y[rr], len = std::hypot(dx, dy);
+    auto corner = [&](int at, int from, int to, double* cx, double* cy) {
+      const double tx = road.x[to] - road.x[from], ty = road.y[to] - road.y[from], tl = std::hypot(tx, ty);
+      const double cos = (-ty * -dy + tx * dx) / (tl * len);
+      *cx = road.x[at] + v * (-ty / tl) / cos;
+      *cy = road.y[at] + v * (tx / tl) / cos;
+    };
+    double ax, ay, bx, by;
+    corner(rr, std::max(rr - 1, 0), rr + 1, &ax, &ay);
+    corner(rr + 1, rr, std::min(rr + 2, road.rows - 1), &bx, &by);
+    x.push_back(info.grid.origin_x + (1 - s) * ax + s * bx);
+    y.push_back(info.grid.origin_y + (1 - s) * ay + s * by);
+  }
+  for (int k = 0; k < 20000; ++k) {
+    const double h = info.grid.spacing;
+    x.push_back(info.grid.origin_x + (double(rng() % 150) + inner(rng)) * h);
+    y.push_back(info.grid.origin_y + (double(rng() % 120) + inner(rng)) * h);
+  }
   ExpectSame(info, x, y);
   // The road answers its own nodes (here a node inside the road: row 20, v = 0).
   QueryResult on;
