@@ -137,7 +137,7 @@ struct BelgianBlock {
   testing::TempDir dir;
   std::unique_ptr<Store> store;
   uint32_t road = 0, grid = 0;
-  std::vector<double> x, y;  // world m, on the road
+  std::vector<double> x, y;  // world m, 8,000 points on the road
   bool ok = false;
   BelgianBlock() {
     StoreOptions o;
@@ -164,7 +164,7 @@ struct BelgianBlock {
     std::mt19937 rng(7);
     std::uniform_real_distribution<double> unit(0, 1);
     const size_t nv = crg->v.size();
-    for (int k = 0; k < 100000; ++k) {
+    for (int k = 0; k < 8000; ++k) {
       const size_t r = size_t(unit(rng) * double(crg->rows - 1));
       const double t = unit(rng), v = crg->v[0] + unit(rng) * (crg->v[nv - 1] - crg->v[0]);
       x.push_back((1 - t) * line.NodeX(r, v) + t * line.NodeX(r + 1, v));
@@ -178,7 +178,9 @@ struct BelgianBlock {
   }
 };
 
-// Arg 0: the road's own frame; arg 1: the resampled grid. 1e5 points on the road.
+// Arg 0: the road's own frame; arg 1: the resampled grid. 8,000 points on the road:
+// below the engine's pooled-query size, so one thread evaluates them all and the CPU
+// time is the evaluation's.
 void BM_QueryOverARoad(benchmark::State& state) {
   BelgianBlock& b = BelgianBlock::Get();
   if (!b.ok) {

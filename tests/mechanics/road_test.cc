@@ -201,6 +201,17 @@ TEST(RoadBlock, ARoadThatPassesATileTwiceGivesItTwoPieces) {
   ASSERT_TRUE(b.Evaluate(4.25, 7.0, &back));
   EXPECT_NEAR(out.height, 0.01 * 6.5 + 0.001, 1e-6);                 // row 6.5 of the way out, v = 0
   EXPECT_NEAR(back.height, 0.01 * (22 + 18 + 1 + 15.5) + 0.001, 1e-6);  // row 56.5 on the way back
+  // With tiles of 16 m the whole hairpin is one piece: OpenCRG's search from the
+  // nearest reference point still answers each branch from its own rows.
+  const Blocks whole = Cut(road, Grid(0.25, 64, 81));
+  std::memcpy(static_cast<void*>(&h), whole.At(0, 0), sizeof(h));
+  EXPECT_EQ(h.piece_count, 1);
+  for (double x = 1.1; x < 11.9; x += 0.37) {
+    ASSERT_TRUE(whole.Evaluate(x, 1.0, &out)) << x;
+    ASSERT_TRUE(whole.Evaluate(x, 7.0, &back)) << x;
+    EXPECT_NEAR(out.height, 0.01 * (x - 1) / 0.5 + 0.001, 1e-5) << x;
+    EXPECT_NEAR(back.height, 0.01 * (41 + (12 - x) / 0.5) + 0.001, 1e-5) << x;
+  }
 }
 
 TEST(RoadBlock, AStoredBlockIsCheckedBeforeItIsRead) {
