@@ -695,9 +695,12 @@ StatusOr<int64_t> PgStore::CountSoilStateTiles(uint32_t terrain) {
 Status PgStore::ScanTiles(uint32_t terrain, TileTable table, const std::function<Status(const StoredTile&)>& visit) {
   std::lock_guard<std::mutex> lock(mu_);
   if (table == TileTable::kFilledNodes && schema_version_ < pg::kGeometrySchema) return Status::Ok();
+  if (table == TileTable::kRoadBlocks && schema_version_ < pg::kRoadSchema) return Status::Ok();
   return Read("reading stored tiles", [&](Tx& tx) -> Status {
     const pqxx::result r = tx.exec_params(
-        table == TileTable::kSurface
+        table == TileTable::kRoadBlocks
+            ? "SELECT tx, ty, 0, true, payload FROM road_block WHERE terrain_id = $1 ORDER BY ty, tx"
+        : table == TileTable::kSurface
             ? "SELECT tx, ty, 0, true, payload FROM surface_tile WHERE terrain_id = $1 ORDER BY ty, tx"
         : table == TileTable::kSoil
             ? "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = $1 "
@@ -723,9 +726,18 @@ Status PgStore::PutStoredTiles(uint32_t terrain, TileTable table, const std::vec
     return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
                                       " keeps no filled nodes; version 7 is needed");
   }
+  if (table == TileTable::kRoadBlocks && schema_version_ < pg::kRoadSchema && !tiles.empty()) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no road blocks; version 8 is needed");
+  }
   return Atomically("writing stored tiles", [&](Tx& tx) -> Status {
     for (const StoredTile& t : tiles) {
-      if (table == TileTable::kFilledNodes) {
+      if (table == TileTable::kRoadBlocks) {
+        tx.exec_params(
+            "INSERT INTO road_block(terrain_id, tx, ty, payload) VALUES ($1, $2, $3, $4) "
+            "ON CONFLICT (terrain_id, tx, ty) DO UPDATE SET payload = EXCLUDED.payload",
+            int64_t(terrain), t.tx, t.ty, Bytes(t.payload));
+      } else if (table == TileTable::kFilledNodes) {
         tx.exec_params(
             "INSERT INTO filled_node(terrain_id, tx, ty, bits) VALUES ($1, $2, $3, $4) "
             "ON CONFLICT (terrain_id, tx, ty) DO UPDATE SET bits = EXCLUDED.bits",

@@ -1000,7 +1000,10 @@ Status SqliteStore::ScanTiles(uint32_t terrain, TileTable table,
                               const std::function<Status(const StoredTile&)>& visit) {
   std::lock_guard<std::mutex> lock(mu_);
   if (table == TileTable::kFilledNodes && schema_version_ < kGeometrySchema) return Status::Ok();
-  Stmt s(db_, table == TileTable::kSurface
+  if (table == TileTable::kRoadBlocks && schema_version_ < kRoadSchema) return Status::Ok();
+  Stmt s(db_, table == TileTable::kRoadBlocks
+                  ? "SELECT tx, ty, 0, 1, payload FROM road_block WHERE terrain_id = ? ORDER BY ty, tx"
+              : table == TileTable::kSurface
                   ? "SELECT tx, ty, 0, 1, payload FROM surface_tile WHERE terrain_id = ? ORDER BY ty, tx"
               : table == TileTable::kSoil
                   ? "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = ? "
@@ -1025,9 +1028,17 @@ Status SqliteStore::PutStoredTiles(uint32_t terrain, TileTable table, const std:
     return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
                                       " keeps no filled nodes; version 7 is needed");
   }
+  if (table == TileTable::kRoadBlocks && schema_version_ < kRoadSchema && !tiles.empty()) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no road blocks; version 8 is needed");
+  }
   return Atomically("writing stored tiles", [&]() -> Status {
     for (const StoredTile& t : tiles) {
-      if (table == TileTable::kFilledNodes) {
+      if (table == TileTable::kRoadBlocks) {
+        Stmt s(db_, "INSERT OR REPLACE INTO road_block(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+        s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).BindBlob(4, t.payload);
+        VTIM_RETURN_IF_ERROR(s.Run());
+      } else if (table == TileTable::kFilledNodes) {
         Stmt s(db_, "INSERT OR REPLACE INTO filled_node(terrain_id, tx, ty, bits) VALUES (?, ?, ?, ?)");
         s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).BindBlob(4, t.payload);
         VTIM_RETURN_IF_ERROR(s.Run());

@@ -74,10 +74,10 @@ std::unique_ptr<Store> OpenRead(const std::string& name) {
   return s.ok() ? std::move(s).value() : nullptr;
 }
 
-uint64_t Digest(const std::string& name, tools::TerrainCopy* counts = nullptr) {
+uint64_t Digest(const std::string& name, tools::TerrainCopy* counts = nullptr, const std::string& terrain = "demo") {
   auto store = OpenRead(name);
   if (!store) return 0;
-  StatusOr<TerrainInfo> t = store->FindTerrain("demo");
+  StatusOr<TerrainInfo> t = store->FindTerrain(terrain);
   EXPECT_TRUE(t.ok()) << t.status().ToString();
   if (!t.ok()) return 0;
   StatusOr<uint64_t> d = tools::TerrainDigest(store.get(), t->grid.terrain, counts);
@@ -163,6 +163,34 @@ TEST(ImportCopy, ATerrainMovesWholeBetweenTwoSqliteFiles) {
   auto copy = OpenRead(b);
   ASSERT_TRUE(copy);
   EXPECT_EQ(copy->LastStepTag("s-unrecorded")->sequence, 2u);
+}
+
+// An OpenCRG road's own grid (its road blocks, schema 8) goes with its terrain: the
+// copy answers the road as OpenCRG evaluates it, not from the grid alone.
+TEST(ImportCopy, AnOpenCrgRoadsOwnGridGoesWithIt) {
+  const std::string road = std::string(VTIM_SHARED_DATA_DIR) + "/opencrg/handmade_curved.crg";
+  if (!std::filesystem::exists(road)) GTEST_SKIP() << "no real data at " << road;
+  TempDir dir;
+  const std::string a = dir.File("a.sqlite"), b = dir.File("b.sqlite");
+  ASSERT_EQ(Import("crg --db " + a + " --terrain curved --file " + road).code, 0);
+  ASSERT_EQ(Import("demo --db " + b).code, 0);  // the copy gets another terrain id
+  const testing::CommandResult r = Import("copy --from " + a + " --to " + b);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("2 road blocks"), std::string::npos) << r.output;
+  tools::TerrainCopy counts;
+  EXPECT_EQ(Digest(a, &counts, "curved"), Digest(b, nullptr, "curved"));
+  EXPECT_EQ(counts.road_blocks, 2);
+  auto from = OpenRead(a), to = OpenRead(b);
+  ASSERT_TRUE(from && to);
+  const uint32_t src = from->FindTerrain("curved")->grid.terrain, dst = to->FindTerrain("curved")->grid.terrain;
+  EXPECT_NE(src, dst);
+  for (int32_t tx = 0; tx < 2; ++tx) {
+    std::vector<float> x, y;
+    ASSERT_TRUE(from->ReadRoadBlock(TileKey{src, tx, 0}, &x).ok());
+    ASSERT_TRUE(to->ReadRoadBlock(TileKey{dst, tx, 0}, &y).ok());
+    EXPECT_FALSE(x.empty()) << tx;
+    EXPECT_EQ(x, y) << tx;
+  }
 }
 
 // The digest covers the filled-node masks: a mask changed after a copy tells the copy

@@ -53,7 +53,8 @@ std::vector<double> SoilFields(const SoilParameters& p) {
 }
 
 // The tables of a terrain's stored rows, in the order they are copied and digested.
-constexpr TileTable kTables[] = {TileTable::kSurface, TileTable::kSoil, TileTable::kFilledNodes};
+constexpr TileTable kTables[] = {TileTable::kSurface, TileTable::kSoil, TileTable::kFilledNodes,
+                                 TileTable::kRoadBlocks};
 
 // Every NURBS patch of a terrain, by id.
 Status AllPatches(Store* store, uint32_t terrain, std::vector<NurbsPatch>* out) {
@@ -68,6 +69,11 @@ Status CheckPayloads(Store* to, uint32_t terrain) {
   Status s = to->ScanTiles(terrain, TileTable::kSurface, [&](const StoredTile& t) {
     SurfaceTile tile;
     return DecodeSurfaceTile(t.payload, TileKey{terrain, t.tx, t.ty}, &tile).WithContext("surface " + where(t));
+  });
+  VTIM_RETURN_IF_ERROR(s);
+  s = to->ScanTiles(terrain, TileTable::kRoadBlocks, [&](const StoredTile& t) {
+    std::vector<float> block;
+    return DecodeRoadBlock(t.payload, TileKey{terrain, t.tx, t.ty}, &block).WithContext("road block of " + where(t));
   });
   VTIM_RETURN_IF_ERROR(s);
   return to->ScanTiles(terrain, TileTable::kSoil, [&](const StoredTile& t) {
@@ -91,6 +97,12 @@ Status Rekey(TileTable table, uint32_t from, uint32_t to, StoredTile* t) {
     VTIM_RETURN_IF_ERROR(DecodeSurfaceTile(t->payload, key, &tile));
     tile.key.terrain = to;
     t->payload = EncodeSurfaceTile(tile);
+  } else if (table == TileTable::kRoadBlocks) {
+    std::vector<float> block;
+    VTIM_RETURN_IF_ERROR(DecodeRoadBlock(t->payload, key, &block)
+                             .WithContext("road block of tile (" + std::to_string(t->tx) + ", " +
+                                          std::to_string(t->ty) + ")"));
+    t->payload = EncodeRoadBlock(TileKey{to, t->tx, t->ty}, block);
   } else {
     SoilTile tile;
     VTIM_RETURN_IF_ERROR(DecodeSoilTile(t->payload, key, &tile)
@@ -201,7 +213,10 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
         std::memset(&payload[24], 0, 4);
       }
       d.Text(payload);
-      ++(table == TileTable::kSurface ? n.surface_tiles : table == TileTable::kSoil ? n.soil_rows : n.filled_tiles);
+      ++(table == TileTable::kSurface  ? n.surface_tiles
+         : table == TileTable::kSoil   ? n.soil_rows
+         : table == TileTable::kFilledNodes ? n.filled_tiles
+                                            : n.road_blocks);
       return Status::Ok();
     });
     VTIM_RETURN_IF_ERROR(s);
@@ -234,6 +249,7 @@ StatusOr<uint64_t> TerrainDigest(Store* store, uint32_t terrain, TerrainCopy* co
     counts->surface_tiles = n.surface_tiles;
     counts->soil_rows = n.soil_rows;
     counts->filled_tiles = n.filled_tiles;
+    counts->road_blocks = n.road_blocks;
     counts->patches = n.patches;
     counts->snapshots = n.snapshots;
     counts->sessions = n.sessions;
@@ -361,7 +377,8 @@ Status RunCopy(const std::string& from, const std::string& to, const std::vector
     *report += "copied terrain " + QuoteUserText(c.name) + " (id " + std::to_string(c.from_id) + " -> " +
                std::to_string(c.to_id) + "): " + std::to_string(c.surface_tiles) + " surface tiles, " +
                std::to_string(c.soil_rows) + " soil tile rows, " + std::to_string(c.filled_tiles) +
-               " filled-node masks, " + std::to_string(c.patches) + " NURBS patches, " +
+               " filled-node masks, " + std::to_string(c.road_blocks) + " road blocks, " +
+               std::to_string(c.patches) + " NURBS patches, " +
                std::to_string(c.snapshots) + " snapshots, " + std::to_string(c.sessions) +
                " sessions; every payload's checksum verified, digest " + Hex(c.digest) + " equals the source's\n";
   }

@@ -26,7 +26,8 @@ namespace vtim::tools {
 struct TerrainCopy {
   std::string name;
   uint32_t from_id = 0, to_id = 0;
-  int64_t surface_tiles = 0, soil_rows = 0, filled_tiles = 0, patches = 0, snapshots = 0, sessions = 0;
+  int64_t surface_tiles = 0, soil_rows = 0, filled_tiles = 0, road_blocks = 0, patches = 0, snapshots = 0,
+          sessions = 0;
   uint64_t digest = 0;
 };
 

@@ -74,8 +74,9 @@ constexpr double kMinSoilDepth = 0.6;             // m, the shallowest profile a
 // (vtim-import copy): the payload is the encoded tile of docs/STORE.md, its checksum
 // included, and is neither decoded nor re-encoded on the way.
 // kFilledNodes: the filled_node rows (schema 7), their payload the mask's bits (no
-// header, no checksum), version 0.
-enum class TileTable { kSurface, kSoil, kFilledNodes };
+// header, no checksum), version 0. kRoadBlocks: the road_block rows (schema 8), their
+// payload the encoded road block (header and checksum as a tile's), version 0.
+enum class TileTable { kSurface, kSoil, kFilledNodes, kRoadBlocks };
 struct StoredTile {
   int32_t tx = 0, ty = 0;
   int64_t version = 0;       // soil tiles: the soil version of the row; surface tiles: 0
