@@ -33,6 +33,9 @@ namespace {
 // edge_margin, filled_nodes and the filled_node table).
 constexpr int kGeometrySchema = 7;
 
+// The schema version that added the road_block table (roads in their own frame).
+constexpr int kRoadSchema = 8;
+
 // The terrain.interpolation column's words (schema version 7).
 const char* InterpolationName(BaseInterpolation i) {
   return i == BaseInterpolation::kBilinear ? "bilinear" : "bicubic";
@@ -605,6 +608,36 @@ Status SqliteStore::ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bi
   return s.status().WithContext(TileName(key));
 }
 
+Status SqliteStore::PutRoadBlock(const TileKey& key, const std::vector<float>& block) {
+  VTIM_RETURN_IF_ERROR(ValidateRoadBlock(block).WithContext("road block of tile (" + std::to_string(key.tx) + ", " +
+                                                            std::to_string(key.ty) + ")"));
+  if (block.empty()) return Status::InvalidArgument("an empty road block is not stored");
+  const std::string payload = EncodeRoadBlock(key, block);
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < kRoadSchema) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no road blocks; version 8 is needed");
+  }
+  return Atomically("writing road block", [&]() -> Status {
+    Stmt s(db_, "INSERT OR REPLACE INTO road_block(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+    s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+    s.BindBlob(4, payload);
+    return s.Run();
+  });
+}
+
+Status SqliteStore::ReadRoadBlock(const TileKey& key, std::vector<float>* block) {
+  block->clear();
+  std::lock_guard<std::mutex> lock(mu_);
+  if (schema_version_ < kRoadSchema) return Status::Ok();
+  Stmt s(db_, "SELECT payload FROM road_block WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
+  if (!s.Step()) return s.status().WithContext(TileName(key));
+  Status d = DecodeRoadBlock(s.Blob(0), key, block);
+  if (!d.ok()) return d.WithContext(TileName(key));
+  return Status::Ok();
+}
+
 Status SqliteStore::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
   VTIM_RETURN_IF_ERROR(ValidateNurbsPatch(*patch));
   const std::string payload = EncodeNurbsPatch(*patch);
@@ -967,7 +1000,10 @@ Status SqliteStore::ScanTiles(uint32_t terrain, TileTable table,
                               const std::function<Status(const StoredTile&)>& visit) {
   std::lock_guard<std::mutex> lock(mu_);
   if (table == TileTable::kFilledNodes && schema_version_ < kGeometrySchema) return Status::Ok();
-  Stmt s(db_, table == TileTable::kSurface
+  if (table == TileTable::kRoadBlocks && schema_version_ < kRoadSchema) return Status::Ok();
+  Stmt s(db_, table == TileTable::kRoadBlocks
+                  ? "SELECT tx, ty, 0, 1, payload FROM road_block WHERE terrain_id = ? ORDER BY ty, tx"
+              : table == TileTable::kSurface
                   ? "SELECT tx, ty, 0, 1, payload FROM surface_tile WHERE terrain_id = ? ORDER BY ty, tx"
               : table == TileTable::kSoil
                   ? "SELECT tx, ty, version, payload IS NOT NULL, payload FROM soil_tile WHERE terrain_id = ? "
@@ -992,9 +1028,17 @@ Status SqliteStore::PutStoredTiles(uint32_t terrain, TileTable table, const std:
     return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
                                       " keeps no filled nodes; version 7 is needed");
   }
+  if (table == TileTable::kRoadBlocks && schema_version_ < kRoadSchema && !tiles.empty()) {
+    return Status::FailedPrecondition("schema version " + std::to_string(schema_version_) +
+                                      " keeps no road blocks; version 8 is needed");
+  }
   return Atomically("writing stored tiles", [&]() -> Status {
     for (const StoredTile& t : tiles) {
-      if (table == TileTable::kFilledNodes) {
+      if (table == TileTable::kRoadBlocks) {
+        Stmt s(db_, "INSERT OR REPLACE INTO road_block(terrain_id, tx, ty, payload) VALUES (?, ?, ?, ?)");
+        s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).BindBlob(4, t.payload);
+        VTIM_RETURN_IF_ERROR(s.Run());
+      } else if (table == TileTable::kFilledNodes) {
         Stmt s(db_, "INSERT OR REPLACE INTO filled_node(terrain_id, tx, ty, bits) VALUES (?, ?, ?, ?)");
         s.Bind(1, int64_t(terrain)).Bind(2, int64_t(t.tx)).Bind(3, int64_t(t.ty)).BindBlob(4, t.payload);
         VTIM_RETURN_IF_ERROR(s.Run());

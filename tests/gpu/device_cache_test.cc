@@ -1,7 +1,8 @@
 // The device tile cache and query pipeline against the CPU engine: the same points on
 // the same terrains (two tile sizes, NURBS patches across tile edges) give the same
 // heights, normals, RCI and USCS; a small pool pages, evicts and reuses slots; a
-// batch over more tiles than half the pool is still answered. Skips without a device.
+// batch over more tiles than half the pool is still answered; an OpenCRG road's own
+// evaluation is the CPU's. Skips without a device.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -135,6 +136,66 @@ TEST_F(DeviceCacheTest, QueriesMatchTheCpuOnBothTileSizesWithPatches) {
   EXPECT_GT(s.evictions, 0u);
   EXPECT_LE(s.resident_tiles, 2u * 16u);  // one pool per tile size
   EXPECT_EQ(s.capacity_tiles, 16u);
+}
+
+// An OpenCRG road in its own frame (road blocks with the tiles): the device answers
+// the points over it, and around it, as the CPU does.
+TEST_F(DeviceCacheTest, AnOpenCrgRoadIsAnsweredAsOnTheCpu) {
+  TerrainInfo info = testing::MakeInfo("road", 161, 129, 0.25, 16);
+  info.grid.interpolation = BaseInterpolation::kBilinear;
+  TerrainRasters r = testing::MakeRasters(info.grid, Hills);
+  RoadGrid road;  // 61 cross sections 0.5 m apart on an arc of 15 m radius, 3 m wide
+  road.rows = 61;
+  road.v = {-1.5, -1.25, -1.0, 0.0, 1.0, 1.25, 1.5};
+  road.cols = int32_t(road.v.size());
+  for (int k = 0; k < road.rows; ++k) {
+    const double a = k * 0.5 / 15;
+    road.x.push_back(3 + 15 * std::sin(a));
+    road.y.push_back(2 + 15 * (1 - std::cos(a)));
+    for (int c = 0; c < road.cols; ++c) road.z.push_back(0.03 * std::sin(0.9 * k) + 0.02 * c - 0.5);
+  }
+  ASSERT_TRUE(ValidateRoadGrid(road).ok());
+  r.road_blocks = CutRoadBlocks(road, info.grid);
+  ASSERT_FALSE(r.road_blocks.empty());
+  const uint32_t id = cpu_source_.AddTerrain(info, r);
+  ASSERT_EQ(gpu_source_.AddTerrain(info, r), id);
+  info.grid.terrain = id;
+  // Points inside the road's cells and inside the grid's cells, at least 1 % of a
+  // cell from its edges: slopes jump at cell edges (as OpenCRG's do), and a point a
+  // rounding away from one may fall in either cell on either side.
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> inner(0.01, 0.99);
+  std::vector<double> x, y;
+  for (int k = 0; k < 40000; ++k) {
+    const int rr = int(rng() % uint32_t(road.rows - 1)), c = int(rng() % uint32_t(road.cols - 1));
+    const double s = inner(rng), v = road.v[c] + inner(rng) * (road.v[c + 1] - road.v[c]);
+    // OpenCRG's geometry: between the normals of the chords through the cell's cross
+    // sections, on the line at v from its segment.
+    const double dx = road.x[rr + 1] - road.x[rr], dy = road.y[rr + 1] - road.y[rr], len = std::hypot(dx, dy);
+    auto corner = [&](int at, int from, int to, double* cx, double* cy) {
+      const double tx = road.x[to] - road.x[from], ty = road.y[to] - road.y[from], tl = std::hypot(tx, ty);
+      const double cos = (-ty * -dy + tx * dx) / (tl * len);
+      *cx = road.x[at] + v * (-ty / tl) / cos;
+      *cy = road.y[at] + v * (tx / tl) / cos;
+    };
+    double ax, ay, bx, by;
+    corner(rr, std::max(rr - 1, 0), rr + 1, &ax, &ay);
+    corner(rr + 1, rr, std::min(rr + 2, road.rows - 1), &bx, &by);
+    x.push_back(info.grid.origin_x + (1 - s) * ax + s * bx);
+    y.push_back(info.grid.origin_y + (1 - s) * ay + s * by);
+  }
+  for (int k = 0; k < 20000; ++k) {
+    const double h = info.grid.spacing;
+    x.push_back(info.grid.origin_x + (double(rng() % 150) + inner(rng)) * h);
+    y.push_back(info.grid.origin_y + (double(rng() % 120) + inner(rng)) * h);
+  }
+  ExpectSame(info, x, y);
+  // The road answers its own nodes (here a node inside the road: row 20, v = 0).
+  QueryResult on;
+  const double nx = info.grid.origin_x + road.x[20], ny = info.grid.origin_y + road.y[20];
+  const QueryBatch batch{id, &nx, &ny, 1, kQueryAll};
+  ASSERT_TRUE(gpu_->Query(batch, &on).ok());
+  EXPECT_NEAR(on.undisturbed_height[0], info.grid.z_reference + 0.03 * std::sin(0.9 * 20) + 0.02 * 3 - 0.5, 1e-5);
 }
 
 TEST_F(DeviceCacheTest, ARepeatedBatchIsAnsweredWithoutPagingIn) {

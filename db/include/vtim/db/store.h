@@ -35,7 +35,7 @@
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 7;
+constexpr int kSchemaVersion = 8;
 
 // Readers' name for a terrain's present soil state, beside its snapshots' names.
 constexpr const char* kCurrentState = "current";
@@ -74,8 +74,9 @@ constexpr double kMinSoilDepth = 0.6;             // m, the shallowest profile a
 // (vtim-import copy): the payload is the encoded tile of docs/STORE.md, its checksum
 // included, and is neither decoded nor re-encoded on the way.
 // kFilledNodes: the filled_node rows (schema 7), their payload the mask's bits (no
-// header, no checksum), version 0.
-enum class TileTable { kSurface, kSoil, kFilledNodes };
+// header, no checksum), version 0. kRoadBlocks: the road_block rows (schema 8), their
+// payload the encoded road block (header and checksum as a tile's), version 0.
+enum class TileTable { kSurface, kSoil, kFilledNodes, kRoadBlocks };
 struct StoredTile {
   int32_t tx = 0, ty = 0;
   int64_t version = 0;       // soil tiles: the soil version of the row; surface tiles: 0
@@ -125,6 +126,11 @@ class Store : public TileSource {
   virtual Status PutFilledNodes(const TileKey& key, const std::vector<uint8_t>& bits) = 0;
   // TileSource's, which every store implements (empty for a tile without a mask).
   Status ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) override = 0;
+  // Stores the road block of a surface tile (road_block.h; ValidateRoadBlock first);
+  // the importer writes one only for tiles under an OpenCRG road. Schema 8.
+  virtual Status PutRoadBlock(const TileKey& key, const std::vector<float>& block) = 0;
+  // TileSource's, which every store implements (empty for a tile without a road).
+  Status ReadRoadBlock(const TileKey& key, std::vector<float>* block) override = 0;
   // Stores a validated patch and indexes its rectangle; sets patch->id.
   virtual Status AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) = 0;
 
