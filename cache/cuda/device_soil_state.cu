@@ -83,7 +83,7 @@ struct DeviceSoilState::Impl {
   }
   std::vector<std::unique_ptr<Work>> work;
   size_t pending = 0;  // regions stepped and not yet committed
-  std::unique_ptr<ThreadPool> pool;  // the regions' cluster trees, a region a task
+  std::unique_ptr<ThreadPool> pool;  // a step's regions, a region a task (trees and launches, results)
   ~Impl() {
     work.clear();
     for (SoilNode* p : slot_ptr) cudaFree(p);
@@ -296,12 +296,8 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
   };
   StepTraceSpan launch_span("vertical.launch");
   std::vector<Status> launches(regions.size());
-  if (regions.size() > 1) {
-    if (!m.pool) m.pool = std::make_unique<ThreadPool>(int(std::min<unsigned>(16, std::thread::hardware_concurrency())));
-    m.pool->ParallelFor(regions.size(), [&](size_t r, int) { launches[r] = launch(r); });
-  } else if (!regions.empty()) {
-    launches[0] = launch(0);
-  }
+  if (!m.pool) m.pool = std::make_unique<ThreadPool>(int(std::min<unsigned>(16, std::thread::hardware_concurrency())));
+  m.pool->ParallelFor(regions.size(), [&](size_t r, int) { launches[r] = launch(r); });
   Status launched;
   for (const Status& st : launches) {
     if (!st.ok() && launched.ok()) launched = st;
@@ -362,11 +358,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     // The stepped columns into the host's region buffer (every region succeeded).
     std::memcpy(regions[r].view.columns, host + k.at_columns, k.columns * sizeof(SoilColumn));
   };
-  if (regions.size() > 1) {
-    m.pool->ParallelFor(regions.size(), [&](size_t r, int) { results(r); });
-  } else if (!regions.empty()) {
-    results(0);
-  }
+  m.pool->ParallelFor(regions.size(), [&](size_t r, int) { results(r); });
   m.pending = regions.size();
   return Status::Ok();
 }

@@ -123,9 +123,14 @@ Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const doub
   // fractions fu, fv between them; they lie in the tiles (ta, tb) to (ta + 1, tb + 1)
   // where bit 0 (1) of `across` says that the second column (row) is the next tile's.
   StepTraceSpan corners_span("soil.corners");
-  std::vector<int32_t> ci(n), cj(n), ta(n), tb(n);
-  std::vector<float> cu(n), cv(n);
-  std::vector<uint8_t> across(n);
+  SoilSampleScratch& k = sample_scratch_;
+  for (std::vector<int32_t>* v : {&k.ci, &k.cj, &k.ta, &k.tb}) v->resize(n);
+  k.cu.resize(n);
+  k.cv.resize(n);
+  k.across.resize(n);
+  int32_t *ci = k.ci.data(), *cj = k.cj.data(), *ta = k.ta.data(), *tb = k.tb.data();
+  float *cu = k.cu.data(), *cv = k.cv.data();
+  uint8_t* across = k.across.data();
   in_blocks([&](size_t first, size_t last) {
     for (size_t p = first; p < last; ++p) {
       const double u = lx[p] / s - 0.5, v = ly[p] / s - 0.5;

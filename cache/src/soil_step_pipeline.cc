@@ -175,11 +175,7 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
     for (size_t r = 0; r < R; ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, *plans[r], &regions[r]));
     tiles_span.End();
     StepTraceSpan columns_span("gather.columns");
-    if (R > 1) {
-      pool_->ParallelFor(R, [&](size_t r, int) { CopyRegionColumns(&regions[r]); });
-    } else if (R == 1) {
-      CopyRegionColumns(&regions[0]);
-    }
+    pool_->ParallelFor(R, [&](size_t r, int) { CopyRegionColumns(&regions[r]); });
     columns_span.End();
     for (size_t r = 0; r < R; ++r) {
       RegionBuffers& b = regions[r];
@@ -243,11 +239,7 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   StepTraceSpan columns_span("scatter.columns");
   // Regions share no column (PlanSoil), so they write theirs in parallel; a tile two
   // regions share is marked dirty after.
-  if (R > 1) {
-    pool_->ParallelFor(R, [&](size_t r, int) { ScatterRegion(regions[r], step_.steps[r]); });
-  } else if (R == 1) {
-    ScatterRegion(regions[0], step_.steps[0]);
-  }
+  pool_->ParallelFor(R, [&](size_t r, int) { ScatterRegion(regions[r], step_.steps[r]); });
   for (RegionBuffers& b : regions) {
     for (SoilEntry* e : b.tiles) e->dirty = true;
   }

@@ -199,6 +199,13 @@ class TerrainEngine : public Engine {
   std::map<uint32_t, std::vector<uint8_t>> presence_;
   uint8_t* Presence(const TerrainInfo& terrain, const TileKey& key);  // REQUIRES: soil_mu_ held
   uint64_t soil_clock_ = 0;
+  // SampleHeightChanges' per-point corners and tiles, kept between queries (a step
+  // makes two; at most max_query_points each). GUARDED_BY(soil_mu_).
+  struct SoilSampleScratch {
+    std::vector<int32_t> ci, cj, ta, tb;
+    std::vector<float> cu, cv;
+    std::vector<uint8_t> across;
+  } sample_scratch_;
   // What a step works in, kept for the next one (GUARDED_BY(step_mu_)): a step of
   // the paper's 8 wheels would otherwise fault in 85 MB of fresh pages.
   // One StepWheels request's tire stage: per wheel, the activity array, the surface
