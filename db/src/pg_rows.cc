@@ -5,6 +5,7 @@
 
 #include "pg_store.h"
 #include "pg_util.h"
+#include "store_checks.h"
 #include "vtim/base/quote.h"
 #include "vtim/db/soil_columns.h"
 #include "vtim/tile/tile_codec.h"
@@ -139,21 +140,7 @@ using pg::Tx;
 
 StatusOr<uint32_t> PgStore::CreateTerrain(TerrainInfo* info) {
   const TerrainGrid& g = info->grid;
-  if (info->name.empty() || info->name.size() > 128) {
-    return Status::InvalidArgument("terrain name must have 1 to 128 characters");
-  }
-  if (!(std::isfinite(g.spacing) && g.spacing > 0)) return Status::InvalidArgument("spacing must be > 0 m");
-  if (g.nodes_x < 2 || g.nodes_y < 2) return Status::InvalidArgument("a terrain needs at least 2 x 2 nodes");
-  if (g.tile_cells < 4 || g.tile_cells > 1024) return Status::InvalidArgument("tile_cells must be in [4, 1024]");
-  if (!(std::isfinite(g.origin_x) && std::isfinite(g.origin_y) && std::isfinite(g.z_reference))) {
-    return Status::InvalidArgument("origin and z_reference must be finite");
-  }
-  if (!(g.edge_margin >= 0 && g.edge_margin <= 0.5 * g.spacing)) {
-    return Status::InvalidArgument("edge_margin must be in [0, spacing / 2]");
-  }
-  if (info->filled_nodes < 0 || info->filled_nodes > int64_t(g.nodes_x) * g.nodes_y) {
-    return Status::InvalidArgument("filled_nodes must be in [0, nodes]");
-  }
+  VTIM_RETURN_IF_ERROR(CheckNewTerrain(*info));
   std::lock_guard<std::mutex> lock(mu_);
   int64_t id = 0;
   Status s = Atomically("creating terrain", [&](Tx& tx) -> Status {
@@ -512,22 +499,7 @@ Status PgStore::ReadSoilClasses(uint32_t terrain, std::vector<SoilParameters>* o
 }
 
 Status PgStore::SetSoilGrid(uint32_t terrain, double spacing, const std::vector<double>& layers) {
-  if (!(std::isfinite(spacing) && spacing > 0 && spacing <= 1.0)) {
-    return Status::InvalidArgument("soil grid spacing must be in (0, 1] m");
-  }
-  if (layers.empty() || layers.size() > 255) return Status::InvalidArgument("the profile needs 1 to 255 layers");
-  double depth = 0;
-  for (size_t i = 0; i < layers.size(); ++i) {
-    if (!(std::isfinite(layers[i]) && layers[i] > 0)) {
-      return Status::InvalidArgument("layer " + std::to_string(i) + " thickness must be > 0 m");
-    }
-    depth += layers[i];
-  }
-  if (depth < kMinSoilDepth - 1e-9) {
-    std::ostringstream m;
-    m << "the layers reach " << depth << " m; the profile must reach at least " << kMinSoilDepth << " m";
-    return Status::InvalidArgument(m.str());
-  }
+  VTIM_RETURN_IF_ERROR(CheckSoilGrid(spacing, layers));
   std::lock_guard<std::mutex> lock(mu_);
   return Atomically("setting soil grid", [&](Tx& tx) -> Status {
     if (tx.exec_params1("SELECT count(*) FROM soil_tile WHERE terrain_id = $1", int64_t(terrain))[0].as<int64_t>() >
