@@ -97,6 +97,14 @@ class Packer {
     size_ = at + count * sizeof(T);
     return at;
   }
+  // Room for count T's, written by the caller into the packed buffer at the offset
+  // returned (CopyTo leaves it as it is).
+  template <typename T>
+  size_t Reserve(size_t count) {
+    const size_t at = (size_ + 15) & ~size_t(15);
+    size_ = at + count * sizeof(T);
+    return at;
+  }
   size_t size() const { return std::max<size_t>(size_, 16); }
   void CopyTo(char* out) const {
     for (const Piece& p : pieces_) {

@@ -182,7 +182,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
   auto launch = [&](size_t r) -> Status {
     {
       StepTraceSpan tree_span("vertical.region_tree");
-      m.work[r]->h = BuildClusterHierarchy(loads[r], cluster_ratio);
+      BuildClusterHierarchy(loads[r], cluster_ratio, &m.work[r]->h);  // in place: nothing allocated in steady state
     }
     const Region& g = regions[r];
     const SoilRegionView& v = g.view;

@@ -1,5 +1,7 @@
 #include "soil_kernels.cuh"
 
+#include <cstdlib>
+
 #include "vtim/mechanics/compaction.h"
 
 namespace vtim {
@@ -60,12 +62,12 @@ __global__ void ApplyContactMoves(SoilRegionView r, const ContactMove* moves, in
 constexpr int kList = 512;
 // pick(m) for m in [0, total): the cluster entry m stands for where it is used, else
 // -1 (in increasing cluster order as m grows).
-template <typename Pick, typename Consume>
+template <int BT, typename Pick, typename Consume>
 __device__ void ForPickedClusters(int total, Pick pick, int* list, int* count, int* warp_counts, Consume consume) {
   const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
   if (threadIdx.x == 0) *count = 0;
   __syncthreads();
-  for (int base = 0; base < total; base += kThreads) {
+  for (int base = 0; base < total; base += BT) {
     const int m = base + int(threadIdx.x);
     const int c = m < total ? pick(m) : -1;
     const bool used = c >= 0;
@@ -77,11 +79,11 @@ __device__ void ForPickedClusters(int total, Pick pick, int* list, int* count, i
     if (used) list[before + __popc(mask & ((1u << lane) - 1u))] = c;
     __syncthreads();
     if (threadIdx.x == 0) {
-      for (int w = 0; w < kThreads / 32; ++w) *count += warp_counts[w];
+      for (int w = 0; w < BT / 32; ++w) *count += warp_counts[w];
     }
     __syncthreads();
     const int n = *count;
-    if (n > kList - kThreads || (base + kThreads >= total && n > 0)) {
+    if (n > kList - BT || (base + BT >= total && n > 0)) {
       consume(list, n);
       __syncthreads();
       if (threadIdx.x == 0) *count = 0;
@@ -94,10 +96,10 @@ __device__ void ForPickedClusters(int total, Pick pick, int* list, int* count, i
 }
 
 // Every cluster tested (ClusterUsed over all of them, as the CPU's scan).
-template <typename Consume>
+template <int BT, typename Consume>
 __device__ void ForUsedClusters(const ClusterCell* cells, int total, const PatchBox& box, float z, float ratio,
                                 int* list, int* count, int* warp_counts, Consume consume) {
-  ForPickedClusters(
+  ForPickedClusters<BT>(
       total, [&](int i) { return ClusterUsed(cells, i, box, z, ratio) ? i : -1; }, list, count, warp_counts, consume);
 }
 
@@ -160,6 +162,7 @@ __global__ void PatchClusterRanges(SoilRegionView view, const ClusterCell* cells
 
 // Appends the threads' flagged values to out[*size] in thread order (deterministic).
 // Past `capacity` nothing is written and *error is set.
+template <int BT>
 __device__ void AppendInOrder(bool flag, int value, int* out, int* size, int capacity, int* warp_counts, int* error) {
   const int lane = int(threadIdx.x) & 31, warp = int(threadIdx.x) >> 5;
   const unsigned mask = __ballot_sync(0xffffffffu, flag);
@@ -177,7 +180,7 @@ __device__ void AppendInOrder(bool flag, int value, int* out, int* size, int cap
   }
   __syncthreads();
   if (threadIdx.x == 0) {
-    for (int w = 0; w < kThreads / 32; ++w) *size += warp_counts[w];
+    for (int w = 0; w < BT / 32; ++w) *size += warp_counts[w];
     if (*size > capacity) *size = capacity;
   }
   __syncthreads();
@@ -189,7 +192,7 @@ __device__ void AppendInOrder(bool flag, int value, int* out, int* size, int cap
 // every cluster (the CPU's scan), found by testing about as many clusters as are
 // used. consume(list, n) runs in every thread for each chunk of used clusters.
 // Shared: list[kList], and in `frontier` 3 x cap ints.
-template <typename Consume>
+template <int BT, typename Consume>
 __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z, float ratio, int* list, int* count,
                              int* frontier_shared, int* warp_counts, int* sizes, int* error, Consume consume) {
   int* frontier = frontier_shared;
@@ -209,16 +212,16 @@ __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z,
     } else {
       // Exclusive prefix of the frontier's child counts: each thread a stretch, then
       // the stretches' sums in order.
-      const int per = (f + kThreads - 1) / kThreads, first = int(threadIdx.x) * per;
+      const int per = (f + BT - 1) / BT, first = int(threadIdx.x) * per;
       const int last = min(f, first + per);
       int sum = 0;
       for (int k = first; k < last; ++k) sum += t.child_count[frontier[k]];
-      __shared__ int partial[kThreads];
+      __shared__ int partial[BT];
       partial[threadIdx.x] = sum;
       __syncthreads();
       if (threadIdx.x == 0) {
         int run = 0;
-        for (int k = 0; k < kThreads; ++k) {
+        for (int k = 0; k < BT; ++k) {
           const int v = partial[k];
           partial[k] = run;
           run += v;
@@ -237,7 +240,7 @@ __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z,
     if (total == 0) break;
     if (threadIdx.x == 0) sizes[1] = 0;
     __syncthreads();
-    for (int base = 0; base < total; base += kThreads) {
+    for (int base = 0; base < total; base += BT) {
       const int e = base + int(threadIdx.x);
       int c = -1;
       if (e < total) {
@@ -253,12 +256,12 @@ __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z,
         }
       }
       const bool far = c >= 0 && ClusterFar(t.cells[c], box, z, ratio);
-      AppendInOrder(far, c, list, count, kList, warp_counts, error);
+      AppendInOrder<BT>(far, c, list, count, kList, warp_counts, error);
       // The next frontier; its bound holds by construction (FrontierBound), an
       // overflow is reported rather than written past the end.
-      AppendInOrder(c >= 0 && !far, c, next, &sizes[1], t.cap, warp_counts, error);
+      AppendInOrder<BT>(c >= 0 && !far, c, next, &sizes[1], t.cap, warp_counts, error);
       const int n = *count;
-      if (n > kList - kThreads) {
+      if (n > kList - BT) {
         consume(list, n);
         __syncthreads();
         if (threadIdx.x == 0) *count = 0;
@@ -267,7 +270,7 @@ __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z,
     }
     // The next round walks the children of the clusters that were not far enough.
     const int nf = sizes[1];
-    for (int k = int(threadIdx.x); k < nf; k += kThreads) frontier[k] = next[k];
+    for (int k = int(threadIdx.x); k < nf; k += BT) frontier[k] = next[k];
     __syncthreads();
     if (threadIdx.x == 0) sizes[0] = nf;
     __syncthreads();
@@ -278,27 +281,39 @@ __device__ void WalkClusters(const ClusterTree& t, const PatchBox& box, float z,
   __syncthreads();
 }
 
-// One block per patch of kSoilPatch x kSoilPatch columns and layer (blockIdx.y), one
-// thread per node: the patch's clusters (ClusterUsed, as on the CPU) staged as lists
-// of indices in shared memory; stress, compaction, and the energy shared among the
-// clusters (reduced over the warp before the atomics);
-// the sums over the nodes, and where given, each node's stress, compression and energy.
-__global__ void StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree,
-                                    int total, float ratio, const float* layer_z, float dt, float* stress,
-                                    float* compression, float* energy_out, double* share, int* error,
-                                    unsigned long long* pairs, NodeSums* sums, long long* block_cycles) {
+// One block per patch of kSoilPatch x kSoilPatch columns and layer (blockIdx.y), and
+// S threads per node (S "slices"): the patch's clusters (ClusterUsed, as on the CPU)
+// staged as lists of indices in shared memory, the p-th cluster of the patch's list
+// summed by slice p % S (whatever the chunks: the same split in every mode); the
+// slices' partial stresses added in slice order, then the node's compaction, and the
+// energy shared among the clusters (reduced over the warp before the atomics); the
+// sums over the nodes, and where given, each node's stress, compression and energy.
+// A node under a tire sums some 200 clusters in the top layer, six of them near
+// pairs of 48 rays each: S > 1 spreads that over more threads, so that the blocks
+// under the tires, which set the kernel's length, end sooner.
+template <int S>
+__global__ void __launch_bounds__(kThreads * S)
+    StressAndCompaction(DeviceRegion r, const float* depths, const SurfaceLoad* loads, ClusterTree tree, int total,
+                        float ratio, const float* layer_z, float dt, float* stress, float* compression,
+                        float* energy_out, double* share, int* error, unsigned long long* pairs, NodeSums* sums,
+                        long long* block_cycles) {
+  constexpr int BT = kThreads * S;
   const long long started = clock64();
   __shared__ int list[kList];
   __shared__ int count;
-  __shared__ int warp_counts[kThreads / 32];
+  __shared__ int warp_counts[BT / 32];
   __shared__ int sizes[3];
+  __shared__ float partial_sigma[S > 1 ? BT : 1], partial_positive[S > 1 ? BT : 1];
+  __shared__ float node_scale[S > 1 ? kThreads : 1];
   extern __shared__ int frontier[];  // 3 x tree.cap ints
   const ClusterCell* cells = tree.cells;
   const int k = int(blockIdx.y);
   const SoilRegionView grid = GridOf(r);
   const int patches_x = SoilPatchesX(grid);
   const int px = int(blockIdx.x) % patches_x, py = int(blockIdx.x) / patches_x;
-  const int i = px * kSoilPatch + int(threadIdx.x) % kSoilPatch, j = py * kSoilPatch + int(threadIdx.x) / kSoilPatch;
+  const int at = int(threadIdx.x) % kThreads;  // the node in the patch
+  const int slice = int(threadIdx.x) / kThreads;  // uniform over a warp (kThreads is 64)
+  const int i = px * kSoilPatch + at % kSoilPatch, j = py * kSoilPatch + at / kSoilPatch;
   const bool live = i < r.nx && j < r.ny;
   const size_t column = live ? size_t(j) * size_t(r.nx) + size_t(i) : 0;
   const size_t node = column * size_t(r.layers) + size_t(k);
@@ -316,10 +331,10 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   float sigma = 0, positive = 0;
   auto walk = [&](auto consume) {
     if (tree.cap > 0) {
-      WalkClusters(tree, box, z_choice, ratio, list, &count, frontier, warp_counts, sizes, error, consume);
+      WalkClusters<BT>(tree, box, z_choice, ratio, list, &count, frontier, warp_counts, sizes, error, consume);
     } else if (tree.ranges) {
       const int2* mine = tree.ranges + size_t(blockIdx.x) * size_t(total);
-      ForPickedClusters(
+      ForPickedClusters<BT>(
           tree.range_count[blockIdx.x],
           [&](int m) {
             const int2 e = mine[m];
@@ -327,19 +342,24 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
           },
           list, &count, warp_counts, consume);
     } else {
-      ForUsedClusters(cells, total, box, z_choice, ratio, list, &count, warp_counts, consume);
+      ForUsedClusters<BT>(cells, total, box, z_choice, ratio, list, &count, warp_counts, consume);
     }
   };
+  // This slice's first entry of a chunk that follows `seen` entries of the list.
+  auto first_of = [&](int seen) { return S == 1 ? 0 : (slice - seen % S + S) % S; };
   // The first near pairs' stresses, for the energy pass (a near pair integrates the
   // square over 48 rays: the top layer's nodes spend most of their time there). Both
   // passes walk the same clusters in the same order, so the k-th near pair of the
   // second is the k-th of the first.
   float near_stress[kNearCache];
   int near_count = 0;
+  int seen = 0;
   walk([&](const int* l, int n) {
+    const int from = first_of(seen);
+    seen += n;
     used_here += n;
     if (!live) return;
-    for (int m = 0; m < n; ++m) {
+    for (int m = from; m < n; m += S) {
       const SurfaceLoad& L = loads[l[m]];
       const float p = LoadStress(L, v, vt, cx - L.x, cy - L.y, depth);
       if (near_count < kNearCache && NearFieldPair(L.area, cx - L.x, cy - L.y, depth)) near_stress[near_count++] = p;
@@ -347,10 +367,22 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
       positive += fmaxf(p, 0.0f);
     }
   });
+  if constexpr (S > 1) {
+    partial_sigma[threadIdx.x] = sigma;
+    partial_positive[threadIdx.x] = positive;
+    __syncthreads();
+    if (slice == 0) {
+      for (int q = 1; q < S; ++q) {
+        sigma += partial_sigma[q * kThreads + at];
+        positive += partial_positive[q * kThreads + at];
+      }
+    }
+  }
   float energy = 0;
   double compacted = 0;
   const float area = r.spacing * r.spacing;
-  if (live) {
+  const bool owner = live && slice == 0;  // the thread that steps the node
+  if (owner) {
     if (stress) stress[node] = sigma;
     const NodeStep step = UpdateSoilNode(s, r.layer_thickness[k], area, sigma, dt, &r.nodes[node]);
     energy = step.energy;
@@ -359,7 +391,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     if (energy_out) energy_out[node] = step.energy;
   }
   double energy_sum = energy;
-  float peak = live ? fmaxf(sigma, 0.0f) : 0.0f;
+  float peak = owner ? fmaxf(sigma, 0.0f) : 0.0f;
   for (int offset = 16; offset > 0; offset >>= 1) {
     compacted += __shfl_down_sync(0xffffffffu, compacted, offset);
     energy_sum += __shfl_down_sync(0xffffffffu, energy_sum, offset);
@@ -370,7 +402,7 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
     if (energy_sum != 0) atomicAdd(&sums->vertical_energy, energy_sum);
     if (peak > 0.0f) atomicMax(&sums->max_stress, __float_as_uint(peak));
   }
-  const int live_columns = __syncthreads_count(live);
+  const int live_columns = __syncthreads_count(owner);
   if (threadIdx.x == 0) atomicAdd(pairs, (unsigned long long)used_here * (unsigned long long)live_columns);
   // Where profiled: each block's cycles and clusters (VTIM_STRESS_PROFILE).
   const size_t block = size_t(blockIdx.y) * gridDim.x + blockIdx.x;
@@ -381,10 +413,18 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
   }
   // The energy's shares: a second pass over the clusters, only in blocks with energy.
   if (!__syncthreads_or(energy > 0.0f)) return;
-  const float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
+  float scale = (energy > 0.0f && positive > 0.0f) ? energy / positive : 0.0f;
+  if constexpr (S > 1) {
+    if (slice == 0) node_scale[at] = scale;
+    __syncthreads();
+    scale = node_scale[at];
+  }
   int near_seen = 0;
+  seen = 0;
   walk([&](const int* l, int n) {
-    for (int m = 0; m < n; ++m) {
+    const int from = first_of(seen);
+    seen += n;
+    for (int m = from; m < n; m += S) {
       const SurfaceLoad& L = loads[l[m]];
       float part = 0;
       if (scale > 0.0f) {
@@ -400,6 +440,15 @@ __global__ void StressAndCompaction(DeviceRegion r, const float* depths, const S
 }
 
 }  // namespace
+
+int StressSlices() {
+  static const int slices = [] {
+    const char* e = std::getenv("VTIM_STRESS_SLICES");
+    const int n = e ? std::atoi(e) : kDefaultStressSlices;
+    return n == 1 || n == 2 || n == 4 || n == 8 ? n : kDefaultStressSlices;
+  }();
+  return slices;
+}
 
 size_t RangeEntries(const SoilRegionView& r, size_t clusters) {
   const size_t entries = size_t(SoilPatchesX(r)) * size_t(SoilPatchesY(r)) * clusters;
@@ -440,13 +489,22 @@ Status LaunchVertical(cudaStream_t stream, const DeviceRegion& dr, float* d_dept
   }
   const dim3 grid(patches, unsigned(dr.layers));
   const size_t dynamic = size_t(tree.cap) * 3 * sizeof(int);
-  if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
-    VTIM_CUDA_OK(cudaFuncSetAttribute(StressAndCompaction, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
-                 "shared memory attribute");
+  auto launch = [&](auto kernel, int slices) -> Status {
+    if (dynamic > 48 * 1024) {  // beyond the default, on the current device, per launch
+      VTIM_CUDA_OK(cudaFuncSetAttribute(kernel, cudaFuncAttributeMaxDynamicSharedMemorySize, int(dynamic)),
+                   "shared memory attribute");
+    }
+    kernel<<<grid, unsigned(kThreads * slices), dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z,
+                                                                  dt, d_stress, d_compression, d_energy, d_share,
+                                                                  d_error, d_pairs, d_sums, d_block_cycles);
+    return Status::Ok();
+  };
+  switch (StressSlices()) {
+    case 1: VTIM_RETURN_IF_ERROR(launch(StressAndCompaction<1>, 1)); break;
+    case 2: VTIM_RETURN_IF_ERROR(launch(StressAndCompaction<2>, 2)); break;
+    case 8: VTIM_RETURN_IF_ERROR(launch(StressAndCompaction<8>, 8)); break;
+    default: VTIM_RETURN_IF_ERROR(launch(StressAndCompaction<4>, 4)); break;
   }
-  StressAndCompaction<<<grid, kThreads, dynamic, stream>>>(dr, d_depth, d_loads, tree, total, ratio, d_layer_z, dt,
-                                                           d_stress, d_compression, d_energy, d_share, d_error,
-                                                           d_pairs, d_sums, d_block_cycles);
   VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
   return Status::Ok();
 }

@@ -20,7 +20,8 @@
 namespace vtim {
 namespace soil_kernels {
 
-constexpr int kThreads = kSoilPatch * kSoilPatch;  // stress kernel: one patch of one layer a block
+constexpr int kThreads = kSoilPatch * kSoilPatch;  // stress kernel: one patch of one layer a block ...
+constexpr int kDefaultStressSlices = 4;             // ... with this many threads a node
 constexpr int kDepthThreads = 256;                 // a thread a node or a column
 constexpr int kContactThreads = 128;               // a thread a contact
 
@@ -82,6 +83,11 @@ struct NodeSums {
   unsigned int max_stress;   // bits of the largest stress, clamped at 0 (ordered as unsigned)
   unsigned int pad;
 };
+
+// Threads a node of the stress kernel: kDefaultStressSlices, or VTIM_STRESS_SLICES
+// (1, 2, 4 or 8) where set (to measure). The stresses differ between them only by
+// the order of the float sums.
+int StressSlices();
 
 // Entries of the patches' cluster ranges (PatchClusterRanges: patches x clusters), or
 // 0 where they would take more than 64 MiB (8 MiB for a paper wheel's region; every

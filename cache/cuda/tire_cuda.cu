@@ -4,10 +4,12 @@
 
 #include <algorithm>
 #include <cstring>
+#include <thread>
 #include <vector>
 
 #include "cuda_support.h"
 #include "vtim/cache/step_trace.h"
+#include "vtim/mechanics/thread_pool.h"
 
 namespace vtim {
 namespace {
@@ -63,9 +65,12 @@ struct DeviceTires::Impl {
   PinnedBuffer in, out;
   // Kept between steps, so that a step of the same size allocates nothing.
   std::vector<DeviceWheel> wheels;
-  std::vector<int32_t> candidates;
-  std::vector<TerrainSample> samples;
-  std::vector<TireElementState> before;
+  // The wheels' packing and unpacking, a wheel a task (made on first use).
+  std::unique_ptr<ThreadPool> pool;
+  ThreadPool& Pool() {
+    if (!pool) pool = std::make_unique<ThreadPool>(int(std::min<unsigned>(16, std::thread::hardware_concurrency())));
+    return *pool;
+  }
 };
 
 StatusOr<std::unique_ptr<DeviceTires>> DeviceTires::Create() {
@@ -102,28 +107,30 @@ Status DeviceTires::Contacts(const std::vector<TireContactJob>& jobs, float dt,
   }
   if (total == 0) return Status::Ok();
   StepTraceSpan pack_span("tire.pack");
-  // The candidates, their samples and their elements' state, flat.
-  std::vector<int32_t>& candidates = m.candidates;
-  std::vector<TerrainSample>& samples = m.samples;
-  std::vector<TireElementState>& before = m.before;
-  candidates.clear();
-  samples.clear();
-  before.clear();
-  candidates.reserve(total);
-  samples.reserve(total);
-  before.reserve(total);
-  for (const TireContactJob& j : jobs) {
-    candidates.insert(candidates.end(), j.candidates->begin(), j.candidates->end());
-    samples.insert(samples.end(), j.samples->begin(), j.samples->end());
-    for (int32_t e : *j.candidates) before.push_back(j.elements[e]);
-  }
+  // The candidates, their samples and their elements' state, flat, written straight
+  // into the pinned staging, a wheel a task (the elements' state is a gather from
+  // each wheel's 10,800 of the paper tire: cache misses, not bandwidth).
   Packer pack;
   const size_t at_wheels = pack.Add(wheels.data(), wheels.size());
-  const size_t at_candidates = pack.Add(candidates.data(), total);
-  const size_t at_samples = pack.Add(samples.data(), total);
-  const size_t at_before = pack.Add(before.data(), total);
+  const size_t at_candidates = pack.Reserve<int32_t>(total);
+  const size_t at_samples = pack.Reserve<TerrainSample>(total);
+  const size_t at_before = pack.Reserve<TireElementState>(total);
   VTIM_RETURN_IF_ERROR(m.in.Reserve(pack.size()));
-  pack.CopyTo(static_cast<char*>(m.in.p));
+  char* staged = static_cast<char*>(m.in.p);
+  pack.CopyTo(staged);
+  auto* candidates = reinterpret_cast<int32_t*>(staged + at_candidates);
+  auto* samples = reinterpret_cast<TerrainSample*>(staged + at_samples);
+  auto* before = reinterpret_cast<TireElementState*>(staged + at_before);
+  ThreadPool& pool = m.Pool();
+  pool.ParallelFor(jobs.size(), [&](size_t w, int) {
+    const TireContactJob& j = jobs[w];
+    const size_t first = size_t(wheels[w].first), n = j.candidates->size();
+    if (n == 0) return;
+    std::memcpy(candidates + first, j.candidates->data(), n * sizeof(int32_t));
+    std::memcpy(samples + first, j.samples->data(), n * sizeof(TerrainSample));
+    const int32_t* index = j.candidates->data();
+    for (size_t k = 0; k < n; ++k) before[first + k] = j.elements[index[k]];
+  });
   VTIM_RETURN_IF_ERROR(m.out.Reserve(total * sizeof(ElementContact)));
   char* d_in;
   float* d_length;
@@ -150,9 +157,9 @@ Status DeviceTires::Contacts(const std::vector<TireContactJob>& jobs, float dt,
   device_span.End();
   StepTraceSpan unpack_span("tire.unpack");
   const auto* back = static_cast<const ElementContact*>(m.out.p);
-  for (size_t w = 0; w < jobs.size(); ++w) {
+  pool.ParallelFor(jobs.size(), [&](size_t w, int) {
     (*out)[w].assign(back + wheels[w].first, back + wheels[w].first + wheels[w].count);
-  }
+  });
   return Status::Ok();
 }
 

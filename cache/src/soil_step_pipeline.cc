@@ -209,13 +209,20 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   contacts_span.End();
   StepTraceSpan totals_span("finish.totals");
   for (SoilPassStep& k : pass) k.out->loads.assign(k.loads->size(), LoadResponse());
-  for (size_t r = 0; r < R; ++r) {
+  // A region a task (each writes its own loads' responses: a load is in one region),
+  // then the totals summed in the regions' order.
+  std::vector<StepTotals>& region_totals = step_.totals;
+  region_totals.assign(R, StepTotals());
+  pool_->ParallelFor(R, [&](size_t r, int) {
     RegionStep& done = step_.steps[r];
-    StepTotals totals;
-    FinishSoilStep(step_.views[r], step_.parts[r], dt, done.vertical, done.bulldozed_volume, &done.loads, &totals);
+    FinishSoilStep(step_.views[r], step_.parts[r], dt, done.vertical, done.bulldozed_volume, &done.loads,
+                   &region_totals[r]);
     ApplyResult& out = *pass[owner[r]].out;
     for (size_t k = 0; k < plans[r]->loads.size(); ++k) out.loads[plans[r]->loads[k]] = done.loads[k];
-    StepTotals& sum = out.totals;
+  });
+  for (size_t r = 0; r < R; ++r) {
+    const StepTotals& totals = region_totals[r];
+    StepTotals& sum = pass[owner[r]].out->totals;
     sum.vertical_energy += totals.vertical_energy;
     sum.horizontal_energy += totals.horizontal_energy;
     sum.power += totals.power;

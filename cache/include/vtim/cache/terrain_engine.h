@@ -237,6 +237,7 @@ class TerrainEngine : public Engine {
   struct StepScratch {
     std::vector<RegionBuffers> regions;
     std::vector<RegionStep> steps;
+    std::vector<StepTotals> totals;  // by region, before they are summed
     std::vector<SoilRegionView> views;
     std::vector<std::vector<SurfaceLoad>> parts;
     std::vector<WheelStage> wheels;  // by the requests of a batch
