@@ -14,7 +14,7 @@ endfunction()
 vtim_test(mechanics_test SOURCES mechanics/bicubic_test.cc mechanics/nurbs_test.cc mechanics/tile_codec_test.cc
           mechanics/soil_parameters_test.cc mechanics/subsoil_stress_test.cc mechanics/compaction_test.cc
           mechanics/soil_step_test.cc mechanics/cluster_hierarchy_test.cc mechanics/tire_test.cc mechanics/quote_test.cc
-          mechanics/road_test.cc LIBS vtim_mechanics)
+          mechanics/road_test.cc mechanics/thread_pool_test.cc LIBS vtim_mechanics)
 vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/range_allocator_test.cc cache/cpu_engine_test.cc
           cache/soil_engine_test.cc cache/road_query_test.cc LIBS vtim_cache)
 

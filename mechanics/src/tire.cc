@@ -61,11 +61,17 @@ void WheelFrames::Compute(const TireParameters& t, const WheelState& w) {
 
 void TireCandidates(const TireParameters& t, const WheelState& w, double highest, std::vector<int32_t>* index,
                     std::vector<double>* x, std::vector<double>* y) {
-  index->clear();
-  x->clear();
-  y->clear();
   thread_local WheelFrames frames;
   thread_local std::vector<int32_t> downward;
+  // Found into this thread's own room, then copied out once: the callers' vectors of
+  // neighbouring wheels lie side by side, and a push_back a candidate into them (a
+  // wheel a thread) bounced their cache lines between the cores (5 times slower on
+  // 16 cores than on 2).
+  thread_local std::vector<int32_t> found;
+  thread_local std::vector<double> found_x, found_y;
+  found.clear();
+  found_x.clear();
+  found_y.clear();
   frames.Compute(t, w);
   // The places around a ring that point downward are the same on every ring.
   downward.clear();
@@ -78,11 +84,14 @@ void TireCandidates(const TireParameters& t, const WheelState& w, double highest
       const float* dir = &frames.dir[size_t(i) * 3];
       const double end_z = w.center[2] + hub[2] + t.radius * dir[2];
       if (end_z >= highest) continue;
-      index->push_back(ring * t.elements + i);
-      x->push_back(w.center[0] + hub[0] + t.radius * dir[0]);
-      y->push_back(w.center[1] + hub[1] + t.radius * dir[1]);
+      found.push_back(ring * t.elements + i);
+      found_x.push_back(w.center[0] + hub[0] + t.radius * dir[0]);
+      found_y.push_back(w.center[1] + hub[1] + t.radius * dir[1]);
     }
   }
+  index->assign(found.begin(), found.end());
+  x->assign(found_x.begin(), found_x.end());
+  y->assign(found_y.begin(), found_y.end());
 }
 
 void TireContacts(const TireParameters& t, const WheelState& w, const SoilConstants& soil, float dt,
@@ -107,9 +116,12 @@ void TireContacts(const TireParameters& t, const WheelState& w, const SoilConsta
 void FinishTireForces(const TireParameters& t, const std::vector<int32_t>& candidates,
                       const std::vector<ElementContact>& contacts, TireElementState* state,
                       std::vector<SurfaceLoad>* loads, std::vector<int32_t>* load_element, WheelForces* out) {
-  *out = WheelForces();
-  loads->clear();
-  load_element->clear();
+  // The loads into this thread's room, copied out once (as in TireCandidates).
+  thread_local std::vector<SurfaceLoad> found_loads;
+  thread_local std::vector<int32_t> found_elements;
+  found_loads.clear();
+  found_elements.clear();
+  WheelForces sums;  // summed here, written once (the callers' results lie side by side)
   const int32_t n = t.element_count();
   const float area = float(t.width / t.rings * t.radius * kTwoPi / t.elements);
   // Every element out of contact starts again (its shear displacement too); the
@@ -121,18 +133,21 @@ void FinishTireForces(const TireParameters& t, const std::vector<int32_t>& candi
     if (!c.active) continue;
     const int32_t e = candidates[k];
     state[e] = c.next;
-    for (int a = 0; a < 3; ++a) out->force[a] += c.tire[a];
-    out->moment[0] += c.rel[1] * c.tire[2] - c.rel[2] * c.tire[1];
-    out->moment[1] += c.rel[2] * c.tire[0] - c.rel[0] * c.tire[2];
-    out->moment[2] += c.rel[0] * c.tire[1] - c.rel[1] * c.tire[0];
-    out->contacts += 1;
-    out->contact_area += area;
-    out->slip_velocity += double(c.slip_speed) * c.pressing;
+    for (int a = 0; a < 3; ++a) sums.force[a] += c.tire[a];
+    sums.moment[0] += c.rel[1] * c.tire[2] - c.rel[2] * c.tire[1];
+    sums.moment[1] += c.rel[2] * c.tire[0] - c.rel[0] * c.tire[2];
+    sums.moment[2] += c.rel[0] * c.tire[1] - c.rel[1] * c.tire[0];
+    sums.contacts += 1;
+    sums.contact_area += area;
+    sums.slip_velocity += double(c.slip_speed) * c.pressing;
     slip_weight += c.pressing;
-    loads->push_back(c.load);
-    load_element->push_back(e);
+    found_loads.push_back(c.load);
+    found_elements.push_back(e);
   }
-  if (slip_weight > 0) out->slip_velocity /= slip_weight;
+  if (slip_weight > 0) sums.slip_velocity /= slip_weight;
+  *out = sums;
+  loads->assign(found_loads.begin(), found_loads.end());
+  load_element->assign(found_elements.begin(), found_elements.end());
 }
 
 void AddBulldozingResistance(const SurfaceLoad& L, float bulldozing_force, WheelForces* forces) {

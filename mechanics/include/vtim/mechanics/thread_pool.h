@@ -32,7 +32,10 @@ class ThreadPool {
 
   // Runs body(i, t) for every i in [0, n), handed out one at a time to the caller
   // (t = 0) and the workers (t in [1, size())); returns when all have run. Work of
-  // uneven size balances itself.
+  // uneven size balances itself. Only as many workers are woken as there are
+  // indices beyond the caller's first, and the call returns when the indices have
+  // run, not when every worker has woken (on a machine of many cores a step's dozen
+  // small loops each waited for the slowest of some 15 wake-ups).
   template <typename F>
   void ParallelFor(size_t n, F&& body) {
     Run(n, [](void* f, size_t i, int t) { (*static_cast<std::remove_reference_t<F>*>(f))(i, t); }, &body);
@@ -42,19 +45,25 @@ class ThreadPool {
   using Trampoline = void (*)(void*, size_t, int);
   void Run(size_t n, Trampoline call, void* body);
   void Work(int t);
-  void Drain(int t);
+  // Runs the indices of loop `loop` (a generation's low 32 bits) that are left.
+  void Drain(uint32_t loop, Trampoline call, void* body, size_t n, int t);
+  // The next index of loop `loop` into *i; false when it has none left or is over
+  // (a worker that woke late for a loop never runs an index of the next one).
+  bool Claim(uint32_t loop, size_t n, size_t* i);
 
   std::mutex call_mu_;  // one ParallelFor at a time
   std::mutex mu_;
-  std::condition_variable wake_, idle_;
-  // The loop under way (GUARDED_BY(mu_) while it is set up; read by the workers after wake_).
+  std::condition_variable wake_, done_cv_;
+  // The loop under way (GUARDED_BY(mu_); a worker copies them when it wakes).
   Trampoline call_ = nullptr;
   void* body_ = nullptr;
   size_t n_ = 0;
-  std::atomic<size_t> next_{0};
-  uint64_t generation_ = 0;  // GUARDED_BY(mu_): one per loop
-  int running_ = 0;          // GUARDED_BY(mu_): workers still in the loop
-  bool stop_ = false;        // GUARDED_BY(mu_)
+  uint64_t generation_ = 0;                // GUARDED_BY(mu_): one per loop
+  std::atomic<uint64_t> published_{0};     // generation_, for the workers' short spin
+  std::atomic<uint64_t> next_{0};          // (loop << 32) | the loop's next index
+  std::atomic<size_t> done_{0};            // indices of the loop under way that have run
+  bool stop_ = false;                      // GUARDED_BY(mu_)
+  int spin_us_ = 0;                        // how long an idle worker watches for the next loop
   std::vector<std::thread> workers_;
 };
 
