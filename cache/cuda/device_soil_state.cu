@@ -41,8 +41,9 @@ struct DeviceSoilState::Impl {
     SoilNode* d_nodes = nullptr;
     ClusterHierarchy h;
     size_t columns = 0;
-    size_t at_share = 0;  // where the clusters' energy lies in `out`, after the head and sinkage
-    size_t at_contacts = 0, at_columns = 0;  // then the contacts' responses, then the columns
+    // `out` (one copy back from the end of the inputs' buffer): the head, each
+    // column's sinkage, the clusters' energy, the contacts' responses, the columns.
+    size_t at_sinkage = 0, at_share = 0, at_contacts = 0, at_columns = 0;
     long long* d_cycles = nullptr;  // VTIM_STRESS_PROFILE: 3 per block (cycles, clusters, energy pass cycles)
     size_t profiled_blocks = 0, profiled_patches = 0;
   };
@@ -192,10 +193,6 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     k.columns = columns;
     const ClusterHierarchy& h = k.h;
     const size_t contacts = loads[r].size();
-    auto align = [](size_t at) { return (at + 15) & ~size_t(15); };
-    k.at_share = align(sizeof(RegionHead) + columns * sizeof(float));
-    k.at_contacts = align(k.at_share + h.loads.size() * sizeof(double));
-    k.at_columns = align(k.at_contacts + contacts * sizeof(LoadResponse));
     const std::vector<float> layer_z = LayerMidDepths(v);
     std::vector<SoilNode*> tile_ptr(g.slots.size());
     for (size_t t = 0; t < g.slots.size(); ++t) tile_ptr[t] = m.slot_ptr[size_t(g.slots[t])];
@@ -210,33 +207,40 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     const size_t at_const = pack.Add(v.constants, size_t(kUscsCount));
     const size_t at_tiles = pack.Add(tile_ptr.data(), tile_ptr.size());
     const size_t at_contact_loads = pack.Add(loads[r].data(), contacts);
-    const size_t at_columns = pack.Add(v.columns, columns);  // stepped in place there
+    // The outputs follow the inputs in the same buffer, zeroed by the host, with the
+    // columns (stepped in place) last: one copy in, one copy back, no memset (each
+    // runtime call costs microseconds, and 8 regions' threads share the driver).
+    const size_t at_head = pack.Reserve<RegionHead>(1);
+    const size_t at_sinkage = pack.Reserve<float>(columns);
+    const size_t at_share = pack.Reserve<double>(h.loads.size());
+    const size_t at_contacts = pack.Reserve<LoadResponse>(contacts);
+    const size_t at_columns = pack.Add(v.columns, columns);
+    k.at_sinkage = at_sinkage - at_head;
+    k.at_share = at_share - at_head;
+    k.at_contacts = at_contacts - at_head;
+    k.at_columns = at_columns - at_head;
+    const size_t back = pack.size() - at_head;
     VTIM_RETURN_IF_ERROR(k.in.Reserve(pack.size()));
-    pack.CopyTo(static_cast<char*>(k.in.p));
+    char* staged = static_cast<char*>(k.in.p);
+    pack.CopyTo(staged);
+    // ContactStep writes the contacts' forces and energy; the rest of each response
+    // is zero (the host fills in the vertical energy, sinkage and power).
+    std::memset(staged + at_head, 0, at_columns - at_head);
     char* d_in;
-    float *d_depth, *d_sinkage;
-    double* d_share;
-    RegionHead* d_head;
+    float* d_depth;
     VTIM_RETURN_IF_ERROR(w.Get(0, &k.d_nodes, nodes));
     VTIM_RETURN_IF_ERROR(w.Get(1, &d_in, pack.size()));
     VTIM_RETURN_IF_ERROR(w.Get(2, &d_depth, nodes));
-    VTIM_RETURN_IF_ERROR(w.Get(3, &d_sinkage, columns));
-    VTIM_RETURN_IF_ERROR(w.Get(4, &d_share, h.loads.size()));
-    VTIM_RETURN_IF_ERROR(w.Get(5, &d_head, 1));
+    auto* d_head = reinterpret_cast<RegionHead*>(d_in + at_head);
+    auto* d_sinkage = reinterpret_cast<float*>(d_in + at_sinkage);
+    auto* d_share = reinterpret_cast<double*>(d_in + at_share);
+    auto* d_contacts = reinterpret_cast<LoadResponse*>(d_in + at_contacts);
     ContactMove* d_moves;
-    LoadResponse* d_contacts;
     VTIM_RETURN_IF_ERROR(w.Get(6, &d_moves, contacts));
-    VTIM_RETURN_IF_ERROR(w.Get(7, &d_contacts, contacts));
-    VTIM_RETURN_IF_ERROR(k.out.Reserve(k.at_columns + columns * sizeof(SoilColumn)));
+    VTIM_RETURN_IF_ERROR(k.out.Reserve(back));
     cudaStream_t stream = w.stream;
     if (trace) cudaEventRecord(w.ev[0], stream);
     VTIM_CUDA_OK(cudaMemcpyAsync(d_in, k.in.p, pack.size(), cudaMemcpyHostToDevice, stream), "copy a region's inputs");
-    VTIM_CUDA_OK(cudaMemsetAsync(d_head, 0, sizeof(RegionHead), stream), "memset");
-    // ContactStep writes the contacts' forces and energy; the rest of each response
-    // is zero (the host fills in the vertical energy, sinkage and power).
-    VTIM_CUDA_OK(cudaMemsetAsync(d_contacts, 0, std::max<size_t>(1, contacts) * sizeof(LoadResponse), stream),
-                 "memset");
-    VTIM_CUDA_OK(cudaMemsetAsync(d_share, 0, std::max<size_t>(1, h.loads.size()) * sizeof(double), stream), "memset");
     auto in = [&](size_t at) { return static_cast<void*>(d_in + at); };
     k.tiles = RegionTiles{v.nx, v.ny, v.layers, g.I0, g.J0, g.C, g.tile_x0, g.tile_y0, g.tiles_x,
                           static_cast<SoilNode* const*>(in(at_tiles))};
@@ -278,20 +282,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     LaunchContacts(stream, cv, d_contact_loads, int(contacts), d_moves, d_contacts, &d_head->bulldozed_volume);
     VTIM_CUDA_OK(cudaGetLastError(), "kernel launch");
     if (trace) cudaEventRecord(w.ev[3], stream);
-    char* host = static_cast<char*>(k.out.p);
-    VTIM_CUDA_OK(cudaMemcpyAsync(host, d_head, sizeof(RegionHead), cudaMemcpyDeviceToHost, stream), "copy results");
-    VTIM_CUDA_OK(cudaMemcpyAsync(host + sizeof(RegionHead), d_sinkage, columns * sizeof(float), cudaMemcpyDeviceToHost,
-                                 stream), "copy sinkage");
-    if (!h.loads.empty()) {
-      VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_share, d_share, h.loads.size() * sizeof(double), cudaMemcpyDeviceToHost,
-                                   stream), "copy shares");
-    }
-    if (contacts > 0) {
-      VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_contacts, d_contacts, contacts * sizeof(LoadResponse),
-                                   cudaMemcpyDeviceToHost, stream), "copy contacts");
-    }
-    VTIM_CUDA_OK(cudaMemcpyAsync(host + k.at_columns, in(at_columns), columns * sizeof(SoilColumn),
-                                 cudaMemcpyDeviceToHost, stream), "copy columns");
+    VTIM_CUDA_OK(cudaMemcpyAsync(k.out.p, d_head, back, cudaMemcpyDeviceToHost, stream), "copy results");
     return Status::Ok();
   };
   StepTraceSpan launch_span("vertical.launch");
@@ -340,7 +331,7 @@ Status DeviceSoilState::StepRegions(const std::vector<Region>& regions,
     std::memcpy(&head, host, sizeof head);
     RegionResult& res = (*out)[r];
     res.sinkage.resize(k.columns);
-    std::memcpy(res.sinkage.data(), host + sizeof(RegionHead), k.columns * sizeof(float));
+    std::memcpy(res.sinkage.data(), host + k.at_sinkage, k.columns * sizeof(float));
     std::vector<double> shares(k.h.loads.size());
     if (!shares.empty()) std::memcpy(shares.data(), host + k.at_share, shares.size() * sizeof(double));
     res.per_load_energy.assign(loads[r].size(), 0.0);
