@@ -1,5 +1,6 @@
 #include "soil_kernels.cuh"
 
+#include <atomic>
 #include <cstdlib>
 
 #include "vtim/mechanics/compaction.h"
@@ -441,13 +442,22 @@ __global__ void __launch_bounds__(kThreads * S)
 
 }  // namespace
 
+namespace {
+std::atomic<int> slices_set{0};  // SetStressSlices's, where set
+}  // namespace
+
 int StressSlices() {
-  static const int slices = [] {
+  static const int from_env = [] {
     const char* e = std::getenv("VTIM_STRESS_SLICES");
     const int n = e ? std::atoi(e) : kDefaultStressSlices;
     return n == 1 || n == 2 || n == 4 || n == 8 ? n : kDefaultStressSlices;
   }();
-  return slices;
+  const int set = slices_set.load();
+  return set > 0 ? set : from_env;
+}
+
+void SetStressSlices(int slices) {
+  slices_set.store(slices == 1 || slices == 2 || slices == 4 || slices == 8 ? slices : 0);
 }
 
 size_t RangeEntries(const SoilRegionView& r, size_t clusters) {

@@ -88,6 +88,9 @@ struct NodeSums {
 // (1, 2, 4 or 8) where set (to measure). The stresses differ between them only by
 // the order of the float sums.
 int StressSlices();
+// Overrides it for this process (0: the default or the environment's again). For
+// tests and benchmarks (StressSlicesForTests in soil_step_cuda.h).
+void SetStressSlices(int slices);
 
 // Entries of the patches' cluster ranges (PatchClusterRanges: patches x clusters), or
 // 0 where they would take more than 64 MiB (8 MiB for a paper wheel's region; every

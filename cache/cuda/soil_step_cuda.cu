@@ -32,6 +32,8 @@ bool CudaDeviceAvailable(std::string* name) {
   return true;
 }
 
+void StressSlicesForTests(int slices) { soil_kernels::SetStressSlices(slices); }
+
 Status StepSoilRegionVerticalCuda(const SoilRegionView& r, const std::vector<SurfaceLoad>& loads, float dt,
                                   std::vector<float>* stress, std::vector<double>* per_load_energy,
                                   CudaStepTiming* timing, std::vector<float>* compression, std::vector<float>* energy,

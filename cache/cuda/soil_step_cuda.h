@@ -34,6 +34,11 @@ struct CudaStepTiming {
   int64_t pairs = 0;       // load-node pairs summed (as SoilStepScratch::pairs)
 };
 
+// The stress kernel's threads a node (1, 2, 4 or 8; 0: the default, 4, or
+// VTIM_STRESS_SLICES) for this process, from the next launch on. Only the order of the
+// float sums depends on it. For tests and benchmarks.
+void StressSlicesForTests(int slices);
+
 // cluster_ratio: as SoilStepOptions::cluster_ratio (0: the exact direct sum); the
 // clusters and their cells are built on the host by the CPU's function, and each
 // block chooses its clusters with the same ClusterUsed: by testing every cluster

@@ -189,6 +189,70 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
               "cluster %.3f ms)\n", timing.kernel_ms, scan_timing.kernel_ms);
 }
 
+TEST_F(GpuSoilStep, ThreadsANodeChangeOnlyTheOrderOfTheSums) {
+  // The tire-like contact of the clustered test: some 200 clusters a top-layer node,
+  // split among 1, 2, 4 or 8 threads a node.
+  std::vector<SurfaceLoad> loads;
+  for (int j = 0; j < 60; ++j) {
+    for (int i = 0; i < 60; ++i) {
+      SurfaceLoad L;
+      L.x = 0.25f + 0.005f * i;
+      L.y = 0.25f + 0.005f * j;
+      L.area = 0.005f * 0.005f;
+      const float u = (i - 29.5f) / 30.0f;
+      L.fz = 150e3f * std::max(0.0f, 1.0f - u * u) * L.area;
+      L.fx = 0.1f * L.fz;
+      loads.push_back(L);
+    }
+  }
+  struct Run {
+    int slices;
+    std::vector<float> stress;
+    std::vector<double> energy;
+    std::vector<SoilNode> nodes;
+    int64_t pairs = 0;
+  };
+  std::vector<Run> runs = {{1, {}, {}, {}}, {2, {}, {}, {}}, {4, {}, {}, {}}, {8, {}, {}, {}}, {4, {}, {}, {}}};
+  for (Run& run : runs) {
+    RandomRegion region(40, 40, 12, 5);
+    region.thickness.assign(12, 0.05f);
+    region.view.spacing = 0.02f;
+    StressSlicesForTests(run.slices);
+    CudaStepTiming timing;
+    ASSERT_TRUE(StepSoilRegionVerticalCuda(region.view, loads, 0.01f, &run.stress, &run.energy, &timing, nullptr,
+                                           nullptr, 0.25f).ok());
+    run.nodes = region.nodes;
+    run.pairs = timing.pairs;
+  }
+  StressSlicesForTests(0);
+  const Run& one = runs[0];
+  const float peak = *std::max_element(one.stress.begin(), one.stress.end());
+  double e_one = 0;
+  for (double e : one.energy) e_one += e;
+  ASSERT_GT(e_one, 0.0);
+  for (const Run& run : runs) {
+    SCOPED_TRACE(testing::Message() << run.slices << " threads a node");
+    EXPECT_EQ(run.pairs, one.pairs);
+    float worst = 0;
+    for (size_t n = 0; n < one.stress.size(); ++n) worst = std::max(worst, std::fabs(run.stress[n] - one.stress[n]));
+    EXPECT_LT(worst, 1e-5f * peak) << "only the order of the sums differs";
+    double e = 0;
+    for (double x : run.energy) e += x;
+    EXPECT_NEAR(e, e_one, 1e-5 * e_one);
+  }
+  // The same threads a node twice: the same sums in the same order, the same nodes
+  // to the bit (the energy's shares are summed by atomics, in any order).
+  const Run &a = runs[2], &b = runs[4];
+  size_t differ = 0;
+  for (size_t n = 0; n < a.stress.size(); ++n) {
+    differ += a.stress[n] != b.stress[n] || a.nodes[n].density != b.nodes[n].density;
+  }
+  EXPECT_EQ(differ, 0u);
+  for (size_t i = 0; i < a.energy.size(); ++i) {
+    ASSERT_NEAR(b.energy[i], a.energy[i], 1e-9 * std::max(1e-12, std::fabs(a.energy[i]))) << "load " << i;
+  }
+}
+
 TEST_F(GpuSoilStep, ManyStepsStayCloseToTheCpu) {
   RandomRegion cpu(24, 24, 10, 3), gpu(24, 24, 10, 3);
   SoilStepScratch scratch;
