@@ -10,6 +10,7 @@
 
 #include "vtim/mechanics/compaction.h"
 #include "vtim/mechanics/soil_step.h"
+#include "vtim/mechanics/stress_batch.h"
 
 namespace vtim {
 namespace {
@@ -126,6 +127,30 @@ void BM_NodeUpdates(benchmark::State& state) {
   state.counters["nodes_per_s"] = benchmark::Counter(double(n) * double(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_NodeUpdates)->Arg(334176)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The soil step's innermost loop alone (PatchLoadStresses): a patch of 8 x 8 nodes of
+// the demo's top layer (10 cm columns, 2.5 cm deep) under the paper wheel's 3,600
+// loads, every one a far pair. items/s are pairs.
+void BM_PatchLoadStresses(benchmark::State& state) {
+  const std::vector<SurfaceLoad> loads = TireLoads(1);
+  std::vector<int32_t> used(loads.size());
+  for (size_t i = 0; i < used.size(); ++i) used[i] = int32_t(i);
+  StressBatch b;
+  b.Assign(loads.data(), used.data(), used.size());
+  const size_t M = 64;
+  std::vector<float> cx(M), cy(M), z(M, 0.025f), v(M), part(M * used.size()), sigma(M);
+  for (size_t m = 0; m < M; ++m) {
+    cx[m] = 0.1f * float(m % 8) - 0.35f;
+    cy[m] = 0.1f * float(m / 8) - 0.35f;
+    v[m] = 4.0f + 0.01f * float(m);
+  }
+  for (auto _ : state) {
+    PatchLoadStresses(b, loads.data(), M, cx.data(), cy.data(), z.data(), v.data(), part.data(), sigma.data());
+    benchmark::DoNotOptimize(sigma.data());
+  }
+  state.SetItemsProcessed(int64_t(state.iterations()) * int64_t(M * used.size()));
+}
+BENCHMARK(BM_PatchLoadStresses);
 
 // One stress pair: Frohlich with a density-dependent v plus Cerruti (far field).
 void BM_StressPair(benchmark::State& state) {
