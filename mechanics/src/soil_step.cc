@@ -149,6 +149,61 @@ void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const s
   }
 }
 
+void ShareClusterEnergyByLoad(const ClusterHierarchy& h, const double* const* shares, size_t sets,
+                              const std::vector<SurfaceLoad>& loads, ThreadPool* pool, int threads,
+                              ShareByLoadBuffers* b, std::vector<double>* per_load) {
+  const size_t N = loads.size();
+  if (h.levels.empty() || N == 0) return;
+  // Blocks of loads (or clusters) a task, so that handing them out costs little.
+  constexpr size_t kBlock = 512;
+  const auto blocks = [&](size_t n, auto&& f) {
+    ParallelFor(pool, threads, (n + kBlock - 1) / kBlock, [&](size_t k, int) {
+      for (size_t i = k * kBlock; i < std::min(n, (k + 1) * kBlock); ++i) f(i);
+    });
+  };
+  if (h.levels[0].members.empty()) {
+    // The direct sum: cluster i is load i, its share its own.
+    blocks(N, [&](size_t i) {
+      for (size_t s = 0; s < sets; ++s) {
+        if (shares[s][i] != 0) (*per_load)[i] += shares[s][i];
+      }
+    });
+    return;
+  }
+  // Each load's level-0 cluster, and each cluster's normal force summed over its
+  // members in their order (as ShareClusterEnergy sums it).
+  b->leaf.resize(N);
+  b->cluster_fz.resize(h.loads.size());
+  const LoadLevel& base = h.levels[0];
+  blocks(base.members.size(), [&](size_t c) { b->leaf[base.members[c][0]] = int32_t(c); });
+  for (size_t l = 0; l < h.levels.size(); ++l) {
+    const LoadLevel& level = h.levels[l];
+    double* fz = b->cluster_fz.data() + h.level_offset[l];
+    blocks(level.members.size(), [&](size_t c) {
+      double sum = 0;
+      for (uint32_t i : level.members[c]) sum += loads[i].fz;
+      fz[c] = sum;
+    });
+  }
+  const size_t levels = h.levels.size();
+  blocks(N, [&](size_t i) {
+    double energy = (*per_load)[i];
+    for (size_t s = 0; s < sets; ++s) {
+      int32_t c = b->leaf[i];  // flat: level 0 comes first
+      for (size_t l = 0; l < levels && c >= 0; ++l) {
+        const double e = shares[s][size_t(c)];
+        if (e != 0) {
+          const double fz = b->cluster_fz[size_t(c)];
+          const size_t members = h.levels[l].members[size_t(c - h.level_offset[l])].size();
+          energy += fz > 0 ? e * loads[i].fz / fz : e / double(members);
+        }
+        c = h.cells[size_t(c)].parent;
+      }
+    }
+    (*per_load)[i] = energy;
+  });
+}
+
 void UsedClusters(const ClusterHierarchy& h, const PatchBox& p, float z, float ratio,
                   std::vector<std::vector<int32_t>>* walk, std::vector<std::vector<int32_t>>* walk_used,
                   std::vector<int32_t>* used) {
@@ -293,13 +348,19 @@ void StepSoilVertical(const SoilRegionView& r, const std::vector<SurfaceLoad>& l
                        to.data());
     }
   });
-  std::vector<double> energy(loads.size(), 0.0);
+  // The clusters' shares to their loads, every thread's in turn (as ShareClusterEnergy
+  // of one thread's after another), the loads side by side on the pool.
+  std::vector<double>& energy = scratch->load_energy;
+  energy.assign(loads.size(), 0.0);
   int64_t total_pairs = 0;
+  scratch->share_sets.clear();
   for (int t = 0; t < threads; ++t) {
     const SoilStepScratch::Thread& th = scratch->threads[size_t(t)];
-    ShareClusterEnergy(h, th.share.data(), loads, &energy);
+    scratch->share_sets.push_back(th.share.data());
     total_pairs += th.pairs;
   }
+  ShareClusterEnergyByLoad(h, scratch->share_sets.data(), scratch->share_sets.size(), loads, options.pool, threads,
+                           &scratch->share_by_load, &energy);
   for (size_t i = 0; i < loads.size(); ++i) (*per_load)[i].vertical_energy = float(energy[i]);
   out->pairs = total_pairs;
   SumVertical(r, *scratch, out);

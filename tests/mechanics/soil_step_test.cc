@@ -1,4 +1,5 @@
 #include "vtim/mechanics/soil_step.h"
+#include "vtim/mechanics/thread_pool.h"
 
 #include <gtest/gtest.h>
 
@@ -562,6 +563,44 @@ TEST(SoilStep, TheHostsWalkGivesTheScansClustersInItsOrder) {
       }
     }
     EXPECT_GT(compared, size_t(0));
+  }
+}
+
+// The energy shares to the loads load by load, on a pool (ShareClusterEnergyByLoad),
+// are the cluster-by-cluster loop's (ShareClusterEnergy of one set after another) to
+// the bit: for the tree code and the direct sum, with shares of zero and clusters
+// whose loads carry no normal force (shared equally), on a pool and on threads of
+// its own.
+TEST(SoilStep, SharingEnergyLoadByLoadOnAPoolIsTheClusterLoopToTheBit) {
+  std::vector<SurfaceLoad> loads = TireContact(0.4f, 0.4f);
+  for (size_t i = 0; i < loads.size(); ++i) {
+    if (i % 7 == 0 || (loads[i].x > 0.1f && loads[i].y > 0.1f)) loads[i].fz = 0;  // some clusters carry none
+  }
+  ThreadPool pool(2);
+  for (const float ratio : {0.0f, 0.25f, 0.5f}) {
+    const ClusterHierarchy h = BuildClusterHierarchy(loads, ratio);
+    std::vector<std::vector<double>> sets(3, std::vector<double>(h.loads.size()));
+    uint32_t seed = 11;
+    for (std::vector<double>& set : sets) {
+      for (double& e : set) {
+        seed = seed * 1664525u + 1013904223u;
+        e = seed % 5 == 0 ? 0.0 : double(seed >> 8) * 1e-9;
+      }
+    }
+    std::vector<double> loop(loads.size(), 0.0);
+    for (const std::vector<double>& set : sets) ShareClusterEnergy(h, set.data(), loads, &loop);
+    const double* pointers[3] = {sets[0].data(), sets[1].data(), sets[2].data()};
+    for (ThreadPool* p : {&pool, static_cast<ThreadPool*>(nullptr)}) {
+      ShareByLoadBuffers buffers;
+      std::vector<double> by_load(loads.size(), 0.0);
+      ShareClusterEnergyByLoad(h, pointers, 3, loads, p, 3, &buffers, &by_load);
+      for (size_t i = 0; i < loads.size(); ++i) {
+        ASSERT_EQ(by_load[i], loop[i]) << "ratio " << ratio << ", load " << i << (p ? ", pool" : ", threads");
+      }
+    }
+    double total = 0;
+    for (double e : loop) total += e;
+    EXPECT_GT(total, 0);
   }
 }
 

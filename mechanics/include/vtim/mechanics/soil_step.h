@@ -201,6 +201,21 @@ std::vector<float> LayerMidDepths(const SoilRegionView& region);
 void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const std::vector<SurfaceLoad>& loads,
                         std::vector<double>* per_load);
 
+// The buffers of ShareClusterEnergyByLoad, kept by its caller.
+struct ShareByLoadBuffers {
+  std::vector<int32_t> leaf;    // per load: its flat level-0 cluster
+  std::vector<double> cluster_fz;  // per flat cluster: its members' normal force, N (in member order)
+};
+
+// What ShareClusterEnergy gives, called once for each of `sets` share arrays
+// (shares[s], each over the flat clusters) in that order, into per_load: to the bit,
+// because each load takes the shares of its clusters (one a level, from level 0 up)
+// set by set, in the order the cluster-by-cluster loop adds them. Load by load, so
+// that the loads run side by side on `pool` (or `threads` threads; ParallelFor).
+void ShareClusterEnergyByLoad(const ClusterHierarchy& h, const double* const* shares, size_t sets,
+                              const std::vector<SurfaceLoad>& loads, ThreadPool* pool, int threads,
+                              ShareByLoadBuffers* buffers, std::vector<double>* per_load);
+
 // Buffers a step needs, kept by the caller so that a loop of steps allocates nothing.
 struct SoilStepScratch {
   std::vector<float> stress;       // per node, Pa
@@ -231,6 +246,9 @@ struct SoilStepScratch {
     int64_t pairs = 0;
   };
   std::vector<Thread> threads;
+  ShareByLoadBuffers share_by_load;  // the energy shares to the loads (ShareClusterEnergyByLoad)
+  std::vector<double> load_energy;   // per load, J
+  std::vector<const double*> share_sets;
 };
 
 // What the vertical stage (stress, compaction, energy of every node) computed, on
