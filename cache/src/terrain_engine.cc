@@ -302,8 +302,16 @@ Status TerrainEngine::EvaluateOnHost(const TerrainGrid& grid, const SurfacePoint
   std::vector<uint32_t> unique_of(n);
   std::vector<TileKey> unique;
   TileHashTable dedupe(uint32_t(std::min<size_t>(n, size_t(grid.tiles_x()) * grid.tiles_y()) + 1));
+  // A point in the tile of the point before (a tire's candidates lie in one or two)
+  // takes its number without a look-up: the same numbers in the same order.
+  TileKey last{};
   for (size_t i = 0; i < n; ++i) {
     const TileKey key = grid.TileOfLocal(lx[i], ly[i]);
+    if (i > 0 && key == last) {
+      unique_of[i] = unique_of[i - 1];
+      continue;
+    }
+    last = key;
     unique_of[i] = dedupe.Insert(key, uint32_t(unique.size()));
     if (unique_of[i] == unique.size()) unique.push_back(key);
   }
