@@ -149,58 +149,91 @@ void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const s
   }
 }
 
+// The most levels whose subtrees ShareClusterEnergyByLoad walks (BuildClusterHierarchy
+// builds 8).
+constexpr size_t kMaxClusterLevels = 16;
+
 void ShareClusterEnergyByLoad(const ClusterHierarchy& h, const double* const* shares, size_t sets,
                               const std::vector<SurfaceLoad>& loads, ThreadPool* pool, int threads,
                               ShareByLoadBuffers* b, std::vector<double>* per_load) {
   const size_t N = loads.size();
   if (h.levels.empty() || N == 0) return;
-  // Blocks of loads (or clusters) a task, so that handing them out costs little.
-  constexpr size_t kBlock = 512;
-  const auto blocks = [&](size_t n, auto&& f) {
-    ParallelFor(pool, threads, (n + kBlock - 1) / kBlock, [&](size_t k, int) {
-      for (size_t i = k * kBlock; i < std::min(n, (k + 1) * kBlock); ++i) f(i);
-    });
+  // One cluster's share of set s to its members: ShareClusterEnergy's body.
+  const auto share = [&](size_t s, size_t l, size_t c) {
+    const LoadLevel& level = h.levels[l];
+    const double energy = shares[s][size_t(h.level_offset[l]) + c];
+    if (energy == 0) return;
+    if (level.members.empty()) {
+      (*per_load)[c] += energy;
+      return;
+    }
+    const std::vector<uint32_t>& m = level.members[c];
+    double fz = 0;
+    for (uint32_t i : m) fz += loads[i].fz;
+    for (uint32_t i : m) (*per_load)[i] += fz > 0 ? energy * loads[i].fz / fz : energy / double(m.size());
   };
+  // The subtrees of one level (the highest with enough clusters to go round) hold
+  // disjoint sets of loads, and a subtree's clusters are one run of each level below
+  // (each level is ordered by its parents). A task takes one subtree: every set in
+  // turn, its clusters from level 0 up to the subtree's root, then the root's
+  // ancestors' shares to the root's members. Each load so takes its additions in the
+  // loop's order (set by set, level by level), and no two tasks touch one load.
+  const size_t levels = h.levels.size();
+  if (levels > kMaxClusterLevels) {  // not built by BuildClusterHierarchy: the loop itself
+    for (size_t s = 0; s < sets; ++s) ShareClusterEnergy(h, shares[s], loads, per_load);
+    return;
+  }
+  const size_t wanted = 4 * size_t(std::max(1, pool ? pool->size() : threads));
+  size_t root = 0;
+  for (size_t l = levels; l-- > 0;) {
+    if (h.levels[l].loads.size() >= wanted || l == 0) {
+      root = l;
+      break;
+    }
+  }
   if (h.levels[0].members.empty()) {
     // The direct sum: cluster i is load i, its share its own.
-    blocks(N, [&](size_t i) {
-      for (size_t s = 0; s < sets; ++s) {
-        if (shares[s][i] != 0) (*per_load)[i] += shares[s][i];
+    ParallelFor(pool, threads, (N + 511) / 512, [&](size_t k, int) {
+      for (size_t i = k * 512; i < std::min(N, (k + 1) * 512); ++i) {
+        for (size_t s = 0; s < sets; ++s) share(s, 0, i);
       }
     });
     return;
   }
-  // Each load's level-0 cluster, and each cluster's normal force summed over its
-  // members in their order (as ShareClusterEnergy sums it).
-  b->leaf.resize(N);
+  // The normal force of the clusters above the roots, over their members in order.
   b->cluster_fz.resize(h.loads.size());
-  const LoadLevel& base = h.levels[0];
-  blocks(base.members.size(), [&](size_t c) { b->leaf[base.members[c][0]] = int32_t(c); });
-  for (size_t l = 0; l < h.levels.size(); ++l) {
+  for (size_t l = root + 1; l < levels; ++l) {
     const LoadLevel& level = h.levels[l];
-    double* fz = b->cluster_fz.data() + h.level_offset[l];
-    blocks(level.members.size(), [&](size_t c) {
-      double sum = 0;
-      for (uint32_t i : level.members[c]) sum += loads[i].fz;
-      fz[c] = sum;
-    });
+    for (size_t c = 0; c < level.members.size(); ++c) {
+      double fz = 0;
+      for (uint32_t i : level.members[c]) fz += loads[i].fz;
+      b->cluster_fz[size_t(h.level_offset[l]) + c] = fz;
+    }
   }
-  const size_t levels = h.levels.size();
-  blocks(N, [&](size_t i) {
-    double energy = (*per_load)[i];
+  ParallelFor(pool, threads, h.levels[root].loads.size(), [&](size_t r, int) {
+    // The subtree's run at each level, from the root down.
+    int32_t first[kMaxClusterLevels], last[kMaxClusterLevels];
+    first[root] = int32_t(r);
+    last[root] = int32_t(r) + 1;
+    for (size_t l = root; l > 0; --l) {
+      const int32_t f = h.level_offset[l] + first[l], e = h.level_offset[l] + last[l] - 1;
+      first[l - 1] = h.child_first[size_t(f)] - h.level_offset[l - 1];
+      last[l - 1] = h.child_first[size_t(e)] + h.child_count[size_t(e)] - h.level_offset[l - 1];
+    }
+    const std::vector<uint32_t>& mine = h.levels[root].members[r];
     for (size_t s = 0; s < sets; ++s) {
-      int32_t c = b->leaf[i];  // flat: level 0 comes first
-      for (size_t l = 0; l < levels && c >= 0; ++l) {
-        const double e = shares[s][size_t(c)];
-        if (e != 0) {
-          const double fz = b->cluster_fz[size_t(c)];
-          const size_t members = h.levels[l].members[size_t(c - h.level_offset[l])].size();
-          energy += fz > 0 ? e * loads[i].fz / fz : e / double(members);
-        }
-        c = h.cells[size_t(c)].parent;
+      for (size_t l = 0; l <= root; ++l) {
+        for (int32_t c = first[l]; c < last[l]; ++c) share(s, l, size_t(c));
+      }
+      int32_t up = h.cells[size_t(h.level_offset[root]) + r].parent;
+      for (size_t l = root + 1; l < levels && up >= 0; ++l, up = h.cells[size_t(up)].parent) {
+        const double energy = shares[s][size_t(up)];
+        if (energy == 0) continue;
+        const double fz = b->cluster_fz[size_t(up)];
+        const size_t count = h.levels[l].members[size_t(up - h.level_offset[l])].size();
+        for (uint32_t i : mine) (*per_load)[i] += fz > 0 ? energy * loads[i].fz / fz : energy / double(count);
       }
     }
-    (*per_load)[i] = energy;
   });
 }
 

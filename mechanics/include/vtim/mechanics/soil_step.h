@@ -203,15 +203,15 @@ void ShareClusterEnergy(const ClusterHierarchy& h, const double* shares, const s
 
 // The buffers of ShareClusterEnergyByLoad, kept by its caller.
 struct ShareByLoadBuffers {
-  std::vector<int32_t> leaf;    // per load: its flat level-0 cluster
-  std::vector<double> cluster_fz;  // per flat cluster: its members' normal force, N (in member order)
+  std::vector<double> cluster_fz;  // per flat cluster above the subtrees' roots: its members' normal force, N
 };
 
 // What ShareClusterEnergy gives, called once for each of `sets` share arrays
-// (shares[s], each over the flat clusters) in that order, into per_load: to the bit,
-// because each load takes the shares of its clusters (one a level, from level 0 up)
-// set by set, in the order the cluster-by-cluster loop adds them. Load by load, so
-// that the loads run side by side on `pool` (or `threads` threads; ParallelFor).
+// (shares[s], each over the flat clusters) in that order, into per_load: to the bit.
+// The subtrees of one level hold disjoint loads; a task takes a subtree and gives
+// its loads their clusters' shares set by set, level by level, the order in which
+// the cluster-by-cluster loop adds them. The subtrees run side by side on `pool` (or
+// `threads` threads; ParallelFor).
 void ShareClusterEnergyByLoad(const ClusterHierarchy& h, const double* const* shares, size_t sets,
                               const std::vector<SurfaceLoad>& loads, ThreadPool* pool, int threads,
                               ShareByLoadBuffers* buffers, std::vector<double>* per_load);
