@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <numeric>
+#include <string>
 
 namespace vtim {
 namespace {
@@ -334,39 +335,53 @@ std::vector<SurfaceLoad> TireContact(float x0, float y0) {
   return loads;
 }
 
+// The tree code against the direct sum, at r = 0.25 and at the engines' default
+// r = 0.5, on three grids of soil under the paper tire's contact (3,600 loads of
+// 0.2 in): 2 cm columns of 5 cm layers, the demo's 10 cm columns of 5 cm layers and
+// the paper's 0.2 in columns of 1 in layers (the shallowest nodes, 12.7 mm deep).
+// Measured: at most 0.054 % (r = 0.25) and 0.375 % (r = 0.5) of the peak; r = 0.75
+// passes 1 % (1.5 to 2.4 %).
 TEST(SoilStep, ClusteredSuperpositionStaysWithinOnePercentOfThePeakStress) {
   const std::vector<SurfaceLoad> loads = TireContact(0.4f, 0.4f);
   ASSERT_EQ(loads.size(), 3600u);
-  SoilStepOptions exact;
-  exact.keep_stress = true;
-  Block reference(40, 40, 0.02f);
-  reference.thickness.assign(12, 0.05f);
-  SoilStepScratch direct;
-  std::vector<LoadResponse> r0;
-  StepTotals t0;
-  ASSERT_TRUE(StepSoilRegion(reference.view, loads, 0.01f, exact, &direct, &r0, &t0).ok());
-  const float peak = *std::max_element(direct.stress.begin(), direct.stress.end());
-  for (float ratio : {0.25f, 0.5f}) {
-    Block b(40, 40, 0.02f);
-    b.thickness.assign(12, 0.05f);
-    SoilStepOptions o = exact;
-    o.cluster_ratio = ratio;
-    SoilStepScratch scratch;
-    std::vector<LoadResponse> r;
-    StepTotals t;
-    ASSERT_TRUE(StepSoilRegion(b.view, loads, 0.01f, o, &scratch, &r, &t).ok());
-    float worst = 0;
-    for (size_t n = 0; n < scratch.stress.size(); ++n) worst = std::max(worst, std::fabs(scratch.stress[n] - direct.stress[n]));
-    if (ratio <= 0.25f) {  // the setting that meets the 1 % bound; coarser ones are reported only
-      EXPECT_LT(worst, 0.01f * peak) << "ratio " << ratio << ": " << worst << " Pa of a " << peak << " Pa peak";
-      EXPECT_LT(t.stress_pairs * 5, t0.stress_pairs) << "ratio " << ratio;
-      EXPECT_NEAR(t.vertical_energy, t0.vertical_energy, 0.02 * t0.vertical_energy) << "ratio " << ratio;
+  struct Grid {
+    int columns;
+    float spacing, layer;  // m
+  };
+  for (const Grid g : {Grid{40, 0.02f, 0.05f}, Grid{8, 0.1f, 0.05f}, Grid{158, 0.00508f, 0.0254f}}) {
+    SoilStepOptions exact;
+    exact.keep_stress = true;
+    Block reference(g.columns, g.columns, g.spacing);
+    reference.thickness.assign(12, g.layer);
+    SoilStepScratch direct;
+    std::vector<LoadResponse> r0;
+    StepTotals t0;
+    ASSERT_TRUE(StepSoilRegion(reference.view, loads, 0.01f, exact, &direct, &r0, &t0).ok());
+    const float peak = *std::max_element(direct.stress.begin(), direct.stress.end());
+    for (float ratio : {0.25f, 0.5f, 0.75f}) {
+      Block b(g.columns, g.columns, g.spacing);
+      b.thickness.assign(12, g.layer);
+      SoilStepOptions o = exact;
+      o.cluster_ratio = ratio;
+      SoilStepScratch scratch;
+      std::vector<LoadResponse> r;
+      StepTotals t;
+      ASSERT_TRUE(StepSoilRegion(b.view, loads, 0.01f, o, &scratch, &r, &t).ok());
+      float worst = 0;
+      for (size_t n = 0; n < scratch.stress.size(); ++n) worst = std::max(worst, std::fabs(scratch.stress[n] - direct.stress[n]));
+      const std::string at = "grid " + std::to_string(g.spacing) + " m x " + std::to_string(g.layer) + " m, ratio " +
+                             std::to_string(ratio);
+      if (ratio <= 0.5f) {  // the settings that meet the 1 % bound; coarser ones are reported only
+        EXPECT_LT(worst, 0.01f * peak) << at << ": " << worst << " Pa of a " << peak << " Pa peak";
+        EXPECT_LT(t.stress_pairs * 5, t0.stress_pairs) << at;
+        EXPECT_NEAR(t.vertical_energy, t0.vertical_energy, 0.02 * t0.vertical_energy) << at;
+      }
+      double shares = 0;
+      for (const LoadResponse& l : r) shares += l.vertical_energy;
+      EXPECT_NEAR(shares, t.vertical_energy, 1e-4 * t.vertical_energy);
+      std::printf("%s: %lld pairs of %lld direct, largest stress error %.3g%% of the peak\n", at.c_str(),
+                  static_cast<long long>(t.stress_pairs), static_cast<long long>(t0.stress_pairs), 100.0 * worst / peak);
     }
-    double shares = 0;
-    for (const LoadResponse& l : r) shares += l.vertical_energy;
-    EXPECT_NEAR(shares, t.vertical_energy, 1e-4 * t.vertical_energy);
-    std::printf("cluster ratio %.2f: %lld pairs of %lld direct, largest stress error %.3g%% of the peak\n", ratio,
-                static_cast<long long>(t.stress_pairs), static_cast<long long>(t0.stress_pairs), 100.0 * worst / peak);
   }
 }
 

@@ -94,9 +94,12 @@ struct EngineOptions {
   // for v >= 3, and less in shallower layers.
   double region_margin = 0.5;
   // Superposition of the soil steps (SoilStepOptions::cluster_ratio): 0 is the exact
-  // direct sum; 0.25 (the default) clusters loads by depth, 8 to 9 times fewer pairs
-  // for a tire's contact at under 1 % of the peak stress (0.65 % measured).
-  float cluster_ratio = 0.25f;
+  // direct sum; 0.5 (the default) clusters loads by depth: under the paper tire's
+  // contact at most 0.375 % of the peak stress from the direct sum on 2 cm, 10 cm and
+  // 0.2 in grids, for 3 to 4 times fewer pairs than 0.25 (0.054 %) and 30 to 140 times
+  // fewer than the direct sum. 0.75 passes the 1 % bound
+  // (SoilStep.ClusteredSuperpositionStaysWithinOnePercentOfThePeakStress).
+  float cluster_ratio = 0.5f;
   // Memory budget, bytes (--memory-budget-mb): the tile caches at full size, open
   // sessions' tires and each step's soil regions (memory_budget.h's estimates) must
   // fit, or the server does not start, OpenSession and steps are refused
