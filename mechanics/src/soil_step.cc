@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cfloat>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -75,8 +76,24 @@ Status ValidateDt(double dt, const char* field) {
   return Status::InvalidArgument(m.str());
 }
 
+// Whether CheckLoad accepts L, without a branch per field: a step checks some 10^4
+// loads, nearly always all good, and only a refused one needs CheckLoad's message.
+// (A comparison with NaN is false, so each bound also rejects what is not finite.)
+static bool LoadAccepted(const SurfaceLoad& L) {
+  bool ok = std::fabs(L.x) <= FLT_MAX && std::fabs(L.y) <= FLT_MAX;
+  ok &= L.area >= kMinLoadArea && L.area <= 1.0f;
+  ok &= L.fz >= 0.0f && L.fz <= 1e7f && std::fabs(L.fx) <= 1e7f && std::fabs(L.fy) <= 1e7f;
+  for (float d : {L.shear_x, L.shear_y, L.slip_x, L.slip_y, L.bulldoze_x, L.bulldoze_y}) {
+    ok &= std::fabs(d) <= kMaxLoadDisplacement;
+  }
+  return ok;
+}
+
 Status ValidateLoads(const std::vector<SurfaceLoad>& loads, float dt) {
   VTIM_RETURN_IF_ERROR(ValidateDt(dt));
+  bool all = true;
+  for (const SurfaceLoad& L : loads) all &= LoadAccepted(L);
+  if (all) return Status::Ok();
   for (size_t i = 0; i < loads.size(); ++i) VTIM_RETURN_IF_ERROR(CheckLoad(loads[i], i));
   return Status::Ok();
 }

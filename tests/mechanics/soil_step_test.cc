@@ -5,6 +5,7 @@
 
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <string>
 
@@ -453,6 +454,49 @@ TEST(SoilStep, BadLoadsAreRefusedNamingTheFieldAndNothingChanges) {
 // Found by server_request_fuzzer (tests/fuzz/regressions/server_request_fuzzer/
 // apply_loads_bulldoze_1e38): a finite bulldoze motion of 1e38 m made the push
 // infinite, the swept columns' bounds -inf, and their conversion to long undefined.
+// ValidateLoads at every field's bounds: the values on them are accepted, those just
+// outside, infinities and NaN refused naming the load (and the field where it is not
+// finite): its check of all loads at once refuses exactly what the field-by-field
+// check does.
+TEST(SoilStep, ValidateLoadsRefusesExactlyWhatLiesOutsideEachBound) {
+  struct Case {
+    float SurfaceLoad::*field;
+    const char* name;
+    float lo, hi;  // the accepted range, closed
+  };
+  const float big = std::numeric_limits<float>::max();
+  const Case cases[] = {{&SurfaceLoad::x, "x", -big, big},          {&SurfaceLoad::y, "y", -big, big},
+                        {&SurfaceLoad::fz, "fz", 0.0f, 1e7f},       {&SurfaceLoad::fx, "fx", -1e7f, 1e7f},
+                        {&SurfaceLoad::fy, "fy", -1e7f, 1e7f},      {&SurfaceLoad::area, "area", 1e-12f, 1.0f},
+                        {&SurfaceLoad::shear_x, "shear_x", -1e3f, 1e3f}, {&SurfaceLoad::shear_y, "shear_y", -1e3f, 1e3f},
+                        {&SurfaceLoad::slip_x, "slip_x", -1e3f, 1e3f},   {&SurfaceLoad::slip_y, "slip_y", -1e3f, 1e3f},
+                        {&SurfaceLoad::bulldoze_x, "bulldoze_x", -1e3f, 1e3f},
+                        {&SurfaceLoad::bulldoze_y, "bulldoze_y", -1e3f, 1e3f}};
+  const float inf = std::numeric_limits<float>::infinity();
+  for (const Case& c : cases) {
+    // named: whether the message names the field (not finite) or its group (a range).
+    const auto check = [&](float value, bool accepted, bool named = false) {
+      std::vector<SurfaceLoad> loads = Patch(0.25f, 0.25f);
+      loads[5].*c.field = value;
+      const Status s = ValidateLoads(loads, 0.01f);
+      if (accepted) {
+        EXPECT_TRUE(s.ok()) << c.name << " = " << value << ": " << s.message();
+      } else {
+        EXPECT_EQ(s.code(), Status::Code::kInvalidArgument) << c.name << " = " << value;
+        const std::string expected = named ? std::string("loads[5].") + c.name : std::string("loads[5].");
+        EXPECT_NE(s.message().find(expected), std::string::npos) << s.message();
+      }
+    };
+    check(c.lo, true);
+    check(c.hi, true);
+    check(std::nextafter(c.lo, -inf), false);
+    check(std::nextafter(c.hi, inf), false);
+    check(inf, false, true);
+    check(-inf, false, true);
+    check(NAN, false, true);
+  }
+}
+
 TEST(SoilStep, DisplacementsBeyondAKilometreAreRefused) {
   Block b(10, 10, 0.05f);
   const std::vector<SoilNode> before = b.nodes;
