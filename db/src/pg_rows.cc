@@ -383,11 +383,14 @@ Status PgStore::WriteSoilTiles(const std::vector<const SoilTile*>& tiles, uint64
           "ON CONFLICT (session) DO UPDATE SET sequence = EXCLUDED.sequence, step = EXCLUDED.step",
           t.session, int64_t(t.sequence), int64_t(t.step));
     }
-    // The step the tiles are the state after, committed with them.
-    tx.exec_params(
-        "INSERT INTO meta(key, value) VALUES ('durable_step', $1) "
-        "ON CONFLICT (key) DO UPDATE SET value = EXCLUDED.value",
-        std::to_string(durable_step));
+    // The step the tiles are the state after, committed with them. Shared writers
+    // number their steps from disjoint blocks: the row keeps the largest any wrote.
+    tx.exec_params(shared_writer_ ? "INSERT INTO meta(key, value) VALUES ('durable_step', $1) "
+                                    "ON CONFLICT (key) DO UPDATE SET value = "
+                                    "greatest(meta.value::numeric, EXCLUDED.value::numeric)::text"
+                                  : "INSERT INTO meta(key, value) VALUES ('durable_step', $1) "
+                                    "ON CONFLICT (key) DO UPDATE SET value = EXCLUDED.value",
+                   std::to_string(durable_step));
     return Status::Ok();
   });
 }

@@ -199,6 +199,7 @@ StatusOr<std::unique_ptr<Store>> PgStore::Open(const std::string& uri, const Sto
     }
     VTIM_RETURN_IF_ERROR(store->Migrate(target).WithContext(name));
   }
+  if (store->shared_writer_) VTIM_RETURN_IF_ERROR(store->PrepareStepBlocks().WithContext(name));
   return std::unique_ptr<Store>(std::move(store));
 }
 
@@ -237,7 +238,8 @@ StatusOr<std::pair<int32_t, int32_t>> PgStore::TileLockKey(const TileKey& key) {
   return std::make_pair(int32_t(key.terrain), int32_t((uint32_t(key.ty) << 16) | uint32_t(key.tx)));
 }
 
-Status PgStore::ClaimTile(const TileKey& key) {
+Status PgStore::ClaimTile(const TileKey& key, std::string* owner) {
+  if (owner) owner->clear();
   StatusOr<std::pair<int32_t, int32_t>> k = TileLockKey(key);
   if (!k.ok()) return k.status();
   std::lock_guard<std::mutex> lock(mu_);
@@ -258,6 +260,7 @@ Status PgStore::ClaimTile(const TileKey& key) {
         std::to_string(uint32_t(k->first)), std::to_string(uint32_t(k->second)));
     holder = r.empty() ? std::string("another connection (gone meanwhile)")
                        : QuoteUserText(r[0][0].c_str()) + " (PostgreSQL backend " + r[0][1].c_str() + ")";
+    if (owner) *owner = r.empty() ? std::string("another connection (gone meanwhile)") : std::string(r[0][0].c_str());
     return Status::FailedPrecondition(name_ + ": " + tile + " is owned by " + holder);
   });
   if (s.ok()) claimed_.insert({key.terrain, key.tx, key.ty});

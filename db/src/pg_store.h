@@ -92,8 +92,16 @@ class PgStore final : public Store {
   // the terrain id and key2 (ty << 16 | tx) as a 32-bit integer; InvalidArgument
   // outside 0..65535.
   static StatusOr<std::pair<int32_t, int32_t>> TileLockKey(const TileKey& key);
-  Status ClaimTile(const TileKey& key) override;
+  Status ClaimTile(const TileKey& key, std::string* owner = nullptr) override;
   Status ReleaseTile(const TileKey& key) override;
+  bool SharesSoilTiles() const override { return shared_writer_; }
+  // Step numbers of shared writers come in blocks of kStepBlock from the sequence
+  // step_block (block b: b * kStepBlock + 1 to (b + 1) * kStepBlock), which the
+  // first shared writer creates and moves above the durable step (pg_step_blocks.cc).
+  static constexpr int64_t kStepBlock = 4096;
+  Status ReserveStepNumbers(uint64_t* first, uint64_t* last) override;
+  Status SetClientName(const std::string& name) override;
+  Status CheckConnection() override;
 
  private:
   PgStore(std::unique_ptr<pqxx::connection> conn, std::string name, bool read_only);
@@ -107,6 +115,9 @@ class PgStore final : public Store {
   template <typename F>
   Status Read(const char* what, F&& body);        // REQUIRES: mu_ held
   Status CheckWritableLocked();                   // REQUIRES: mu_ held
+  // A shared writer's start: the sequence step_block made where missing and moved
+  // above meta.durable_step where an exclusive writer took that further.
+  Status PrepareStepBlocks();                     // REQUIRES: mu_ held
 
   std::mutex mu_;
   // The concrete type: pqxx 6's connection_base has no virtual destructor, and a

@@ -80,7 +80,10 @@ class SqliteStore final : public Store {
 
   Status CheckIntegrity() override;
   // The file's one writer owns every tile.
-  Status ClaimTile(const TileKey&) override { return CheckWritable(); }
+  Status ClaimTile(const TileKey&, std::string* owner = nullptr) override {
+    if (owner) owner->clear();
+    return CheckWritable();
+  }
   Status ReleaseTile(const TileKey&) override { return Status::Ok(); }
 
  private:

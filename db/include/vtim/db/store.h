@@ -182,14 +182,24 @@ class Store : public TileSource {
   virtual Status ListStepTags(std::vector<StepTag>* out) = 0;
 
   // --- Tile ownership among several servers (docs/ARCHITECTURE.md) ----------------
-  // Makes the soil tile this store's until ReleaseTile or the end of its connection:
-  // Ok where it is this store's (already, or now); FailedPrecondition naming the
-  // holder's application_name where another connection owns it. A writer that is
-  // not shared owns every tile (SQLite: always Ok). REQUIRES: a writable store;
-  // 0 <= tx, ty <= 65535.
-  virtual Status ClaimTile(const TileKey& key) = 0;
+  // TileSource's ClaimTile: makes the soil tile this store's until ReleaseTile or
+  // the end of its connection: Ok where it is this store's (already, or now);
+  // FailedPrecondition naming the holder's application_name (also into *owner)
+  // where another connection owns it. A writer that is not shared owns every tile
+  // (SQLite: always Ok). REQUIRES: a writable store; 0 <= tx, ty <= 65535.
+  Status ClaimTile(const TileKey& key, std::string* owner = nullptr) override = 0;
   // Gives a claimed tile back (checkpoint it first); Ok for a tile not claimed.
-  virtual Status ReleaseTile(const TileKey& key) = 0;
+  Status ReleaseTile(const TileKey& key) override = 0;
+  // The name other connections see this store's by (PostgreSQL's application_name,
+  // which a refused claim names: a server sets "vtim-server HOST:PORT pid N" once it
+  // knows its address). SQLite: nothing to do.
+  virtual Status SetClientName(const std::string& name) {
+    (void)name;
+    return Status::Ok();
+  }
+  // Ok while the store's connection lives (PostgreSQL: a round trip); once it has
+  // ended, FailedPrecondition, as every write then is. SQLite: always Ok.
+  virtual Status CheckConnection() { return Status::Ok(); }
 
   // SQLite: PRAGMA integrity_check. PostgreSQL: every stored payload decodes (magic,
   // version, checksum) and every soil version row belongs to a terrain. Corruption

@@ -111,6 +111,36 @@ class TileSource {
   virtual Status CreateSnapshot(uint32_t terrain, const std::string& name) = 0;
   virtual Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) = 0;
   virtual Status ResetToSnapshot(uint32_t terrain, const std::string& name) = 0;
+
+  // --- Soil tiles shared with other writers (docs/ARCHITECTURE.md, "Several
+  // servers, one terrain"). A source that is not shared (the default) is its
+  // writer's alone: every tile is owned, and the calls below are never needed. ---
+  // Whether other writers (servers) write this source's soil tiles beside this one.
+  // Then the engine claims a tile before a step writes it, reads a claimed tile
+  // from the source (its last checkpoint), reads the tiles it does not own again
+  // after a while, and numbers its steps from ReserveStepNumbers.
+  virtual bool SharesSoilTiles() const { return false; }
+  // Makes the soil tile this writer's until ReleaseTile or the writer's end: Ok where
+  // it is (already, or now); FailedPrecondition where another writer owns it, with
+  // *owner (where given) set to that writer's advertised name. REQUIRES: writable.
+  virtual Status ClaimTile(const TileKey& key, std::string* owner = nullptr) {
+    (void)key;
+    if (owner) owner->clear();
+    return Status::Ok();
+  }
+  // Gives a claimed tile back (write it first); Ok for a tile not claimed.
+  virtual Status ReleaseTile(const TileKey& key) {
+    (void)key;
+    return Status::Ok();
+  }
+  // A block of step numbers [*first, *last] that no other writer of the source is
+  // given, all above its durable step when the first writer shared it.
+  // Unimplemented where the source is not shared.
+  virtual Status ReserveStepNumbers(uint64_t* first, uint64_t* last) {
+    (void)first;
+    (void)last;
+    return Status::Unimplemented("step numbers are reserved only from a shared source");
+  }
 };
 
 }  // namespace vtim
