@@ -1,6 +1,6 @@
 # cache/: the engine. Tile cache and query pipeline over a TileSource; no SQLite,
 # gRPC or GDAL, so it builds on the GPU machine.
-add_library(vtim_cache STATIC src/terrain_engine.cc src/memory_budget.cc src/soil_cache.cc src/soil_step_pipeline.cc src/wheel_step.cc src/step_trace.cc
+add_library(vtim_cache STATIC src/terrain_engine.cc src/memory_budget.cc src/soil_cache.cc src/soil_step_pipeline.cc src/tile_ownership.cc src/wheel_step.cc src/step_trace.cc
                        src/cpu_backend.cc src/memory_tile_source.cc src/tile_quarantine.cc)
 target_include_directories(vtim_cache PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(vtim_cache PUBLIC vtim_mechanics Threads::Threads)

@@ -53,10 +53,16 @@ uint8_t* TerrainEngine::Presence(const TerrainInfo& terrain, const TileKey& key)
 StatusOr<SoilEntry*> TerrainEngine::SoilEntryFor(const TerrainInfo& terrain, const TileKey& key, bool create) {
   const uint64_t packed = PackTileKey(key);
   auto it = soil_.find(packed);
+  if (it != soil_.end() && StaleCopy(packed, it->second)) {  // owned by another server
+    backend_->DropNodes(&it->second);
+    soil_.erase(it);
+    it = soil_.end();
+  }
   if (it == soil_.end()) {
     // A tile that failed its checks is neither read again nor overwritten.
     VTIM_RETURN_IF_ERROR(quarantine_.Check(TileQuarantine::Kind::kSoil, key));
     SoilEntry e;
+    e.read_at = std::chrono::steady_clock::now();
     Status read = source_->ReadSoilTile(key, &e.tile);
     if (read.ok()) {
       e.exists = true;
@@ -148,6 +154,7 @@ Status TerrainEngine::SampleHeightChanges(const TerrainInfo& terrain, const doub
   corners_span.End();
   // 1. The tiles the points read, in the box of tiles around them.
   StepTraceSpan tiles_span("soil.tiles");
+  RefreshPresence();
   int32_t tx0 = INT32_MAX, tx1 = INT32_MIN, ty0 = INT32_MAX, ty1 = INT32_MIN;
   for (size_t p = 0; p < n; ++p) {
     tx0 = std::min(tx0, ta[p]);

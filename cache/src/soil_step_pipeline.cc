@@ -171,6 +171,9 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
     StatusOr<const SoilModel*> model = ModelFor(t.grid.terrain);
     if (!model.ok()) return model.status();
     const double s = t.soil_grid_spacing;
+    // A source shared with other servers: the tiles the pass writes become this
+    // engine's first (tile_ownership.cc), or the pass is refused whole.
+    if (shared_) VTIM_RETURN_IF_ERROR(ClaimPassTiles(t, plans, pass.size()));
     StepTraceSpan tiles_span("gather.tiles");
     for (size_t r = 0; r < R; ++r) VTIM_RETURN_IF_ERROR(GatherRegion(t, *plans[r], &regions[r]));
     tiles_span.End();
@@ -252,7 +255,7 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   }
   columns_span.End();
   for (SoilPassStep& k : pass) {
-    k.out->step = ++soil_stats_.steps;
+    k.out->step = TakeStepNumber();
     if (k.tag && k.tag->sequence != 0) unwritten_tags_[k.tag->session] = {k.tag->session, k.tag->sequence, k.out->step};
   }
   ++soil_stats_.soil_passes;

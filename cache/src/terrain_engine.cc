@@ -43,6 +43,7 @@ TerrainEngine::TerrainEngine(TileSource* source, const EngineOptions& options)
       query_pool_(std::make_unique<ThreadPool>(options.query_threads)),
       backend_(std::make_unique<CpuBackend>(pool_.get())) {
   stats_.capacity_tiles = options.cache_tiles;
+  shared_ = source_->SharesSoilTiles();
   StatusOr<uint64_t> durable = source_->DurableStep();
   if (durable.ok()) {
     soil_stats_.steps = soil_stats_.durable_step = written_step_ = *durable;
@@ -469,6 +470,9 @@ CacheStats TerrainEngine::stats() const {
     } else if (Status w = source_->CheckWritable(); !w.ok()) {
       soil.write_error = w.ToString();
     }
+    soil.owned_tiles = uint32_t(owned_.size());
+    soil.tiles_claimed = tiles_claimed_;
+    soil.tiles_released = tiles_released_;
     for (const auto& [key, entry] : soil_) {
       soil.soil_tiles += entry.exists ? 1 : 0;
       soil.dirty_soil_tiles += entry.dirty ? 1 : 0;
@@ -491,6 +495,9 @@ CacheStats TerrainEngine::stats() const {
   s.write_error = soil.write_error;
   s.soil_tiles = soil.soil_tiles;
   s.dirty_soil_tiles = soil.dirty_soil_tiles;
+  s.owned_tiles = soil.owned_tiles;
+  s.tiles_claimed = soil.tiles_claimed;
+  s.tiles_released = soil.tiles_released;
   s.quarantined = quarantine_.List();
   s.phases = soil.phases;
   backend_->AddStats(&s);

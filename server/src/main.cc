@@ -119,6 +119,24 @@ const std::vector<OptionRow>& Rows() {
          o->engine.batch_window_us = uint32_t(n);
          return "";
        }},
+      {"--shared", nullptr,
+       "one of several servers on one PostgreSQL terrain: each soil tile is written by the server that\n"
+       "claimed it; a step needing another's tile is ABORTED naming it (docs/ARCHITECTURE.md)",
+       [](const std::string&, vtim::ServerOptions* o) -> std::string {
+         o->shared = true;
+         return "";
+       }},
+      {"--advertise", "HOST:PORT", "--shared: the address others name to clients (default: the listening one)",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         if (v.empty() || v.rfind(':') == std::string::npos) return "needs HOST:PORT";
+         o->advertise = v;
+         return "";
+       }},
+      {"--tile-idle-release", "S",
+       "--shared: give back tiles no step wrote for S s, 0.1 to 3600 (default 5), written first",
+       [](const std::string& v, vtim::ServerOptions* o) -> std::string {
+         return NumberIn(v, 0.1, 3600, &o->tile_idle_release_s) ? "" : "must be in [0.1, 3600] s";
+       }},
       {"--tls-cert", "FILE", "PEM certificate (chain) of the server: serve TLS",
        FileInto(&vtim::ServerOptions::tls_cert_path)},
       {"--tls-key", "FILE", "PEM private key of that certificate, unencrypted",

@@ -4,7 +4,10 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/grpcpp.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdlib>
 #include <condition_variable>
 #include <iostream>
 #include <thread>
@@ -78,6 +81,23 @@ Status ServerOptions::Validate() const {
   if (max_inflight_steps < 1 || max_inflight_steps > 4096) {
     return Status::InvalidArgument("--max-inflight-steps must be in [1, 4096]");
   }
+  if (shared) {
+    if (!IsPostgresUri(db_path)) {
+      return Status::InvalidArgument("--shared needs a PostgreSQL --db postgresql://...: an SQLite file has one writer");
+    }
+    if (read_only) return Status::InvalidArgument("--shared and --read-only exclude each other: a shared server writes");
+    if (!(checkpoint_interval_s > 0)) {
+      return Status::InvalidArgument("--shared needs a --checkpoint-interval above 0: other servers read the checkpoints");
+    }
+    if (!(std::isfinite(tile_idle_release_s) && tile_idle_release_s >= 0.1 && tile_idle_release_s <= 3600)) {
+      return Status::InvalidArgument("--tile-idle-release must be in [0.1, 3600] s");
+    }
+  } else if (!advertise.empty()) {
+    return Status::InvalidArgument("--advertise is for a --shared server");
+  }
+  if (!advertise.empty() && (advertise.rfind(':') == std::string::npos || advertise.find(' ') != std::string::npos)) {
+    return Status::InvalidArgument("--advertise " + advertise + ": expected HOST:PORT");
+  }
   if (!(std::isfinite(shutdown_grace_s) && shutdown_grace_s >= 0 && shutdown_grace_s <= 600)) {
     return Status::InvalidArgument("--shutdown-grace must be in [0, 600] s");
   }
@@ -101,6 +121,7 @@ struct Server::Impl {
   std::string security;      // TransportSecurity::description
   double shutdown_grace_s = 5.0;
   bool read_only = false;    // --read-only: nothing to write at the end
+  bool shared = false;       // --shared: give every tile back at the end
 };
 
 Server::Server(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -121,6 +142,11 @@ Server::~Server() {
   if (impl_->engine && !impl_->read_only) {
     Status s = impl_->engine->Checkpoint();
     if (!s.ok()) std::cerr << "vtim-server: final checkpoint failed: " << s.ToString() << std::endl;
+    // A shared server's tiles go back written (the store's end would free them too).
+    if (s.ok() && impl_->shared) {
+      s = impl_->engine->ReleaseIdleTiles(0);
+      if (!s.ok()) std::cerr << "vtim-server: giving the tiles back failed: " << s.ToString() << std::endl;
+    }
   }
   if (impl_->sessions) {
     impl_->sessions->CloseAll("server stopped");
@@ -139,11 +165,15 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   impl->security = security->description;
   StoreOptions store_options;
   store_options.read_only = options.read_only;
+  store_options.shared_writer = options.shared;
   StatusOr<std::unique_ptr<Store>> store = Store::Open(options.db_path, store_options);
   if (!store.ok()) return store.status();
   impl->store = std::move(store).value();
+  EngineOptions engine_options = options.engine;
+  // Tiles owned by other servers are read again once a checkpoint interval old.
+  if (options.shared) engine_options.shared_refresh_s = options.checkpoint_interval_s;
   StatusOr<std::unique_ptr<Engine>> engine =
-      MakeEngine(options.backend, impl->store.get(), options.engine, &impl->backend_note);
+      MakeEngine(options.backend, impl->store.get(), engine_options, &impl->backend_note);
   if (!engine.ok() && options.backend == Backend::kCuda) return engine.status().WithContext("--backend cuda");
   if (!engine.ok()) return engine.status();
   impl->engine = std::move(engine).value();
@@ -156,6 +186,7 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   impl->service = std::make_unique<TerrainService>(impl->engine.get(), impl->sessions.get(),
                                                    options.engine.max_query_points, options.max_inflight_steps);
   impl->service->SetTokens(security->tokens);
+  impl->service->SetShared(options.shared);
   impl->shutdown_grace_s = options.shutdown_grace_s;
   if (Status w = impl->store->CheckWritable(); !w.ok()) {
     std::cerr << "vtim-server: " << w.message()
@@ -178,10 +209,20 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
   }
   impl->server->GetHealthCheckService()->SetServingStatus(true);
   impl->read_only = options.read_only;
+  impl->shared = options.shared;
+  impl->host = options.listen.substr(0, options.listen.rfind(':'));
+  if (options.shared) {
+    // Other servers name this one by it when they refuse a step that needs its tiles.
+    const std::string advertised =
+        options.advertise.empty() ? impl->host + ":" + std::to_string(impl->port) : options.advertise;
+    VTIM_RETURN_IF_ERROR(
+        impl->store->SetClientName("vtim-server " + advertised + " pid " + std::to_string(getpid())));
+  }
   if (options.checkpoint_interval_s > 0 && !options.read_only) {
     Impl* p = impl.get();
     const auto interval = std::chrono::duration<double>(options.checkpoint_interval_s);
-    impl->checkpointer = std::thread([p, interval] {
+    const double idle_release_s = options.shared ? options.tile_idle_release_s : 0;
+    impl->checkpointer = std::thread([p, interval, idle_release_s] {
       std::unique_lock<std::mutex> lock(p->mu);
       // The last failures said, so that a full disk is not a line a second.
       std::string failing, failing_records;
@@ -196,11 +237,21 @@ StatusOr<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
           std::cerr << "vtim-server: recording sessions failed: " << s.ToString() << std::endl;
         }
         failing_records = s.ok() ? std::string() : s.ToString();
+        if (p->shared) {
+          // Its connection is its tiles' ownership: once it ended, another server may
+          // have taken them, and this one can write nothing; it stops at once.
+          if (Status c = p->store->CheckConnection(); !c.ok()) {
+            std::cerr << "vtim-server: " << c.ToString() << "; a shared server cannot go on: exiting (status 3)"
+                      << std::endl;
+            std::_Exit(3);
+          }
+          s = p->engine->ReleaseIdleTiles(idle_release_s);
+          if (!s.ok()) std::cerr << "vtim-server: giving idle tiles back failed: " << s.ToString() << std::endl;
+        }
         lock.lock();
       }
     });
   }
-  impl->host = options.listen.substr(0, options.listen.rfind(':'));
   return std::unique_ptr<Server>(new Server(std::move(impl)));
 }
 

@@ -17,8 +17,20 @@ grpc::Status ToGrpcStatus(const Status& s) {
     case C::kFailedPrecondition: code = grpc::StatusCode::FAILED_PRECONDITION; break;
     case C::kUnimplemented: code = grpc::StatusCode::UNIMPLEMENTED; break;
     case C::kInternal: code = grpc::StatusCode::INTERNAL; break;
+    case C::kAborted: code = grpc::StatusCode::ABORTED; break;
   }
   return grpc::Status(code, s.message());
+}
+
+std::string TileOwnerAddress(const grpc::Status& status) {
+  if (status.error_code() != grpc::StatusCode::ABORTED) return "";
+  const std::string& m = status.error_message();
+  static const std::string kOwnedBy = "is owned by vtim-server ";
+  const size_t at = m.find(kOwnedBy);
+  if (at == std::string::npos) return "";
+  const size_t from = at + kOwnedBy.size();
+  const size_t end = m.find_first_of(" ;'\"", from);
+  return m.substr(from, end == std::string::npos ? std::string::npos : end - from);
 }
 
 }  // namespace vtim

@@ -381,9 +381,22 @@ grpc::Status TerrainService::Step(const std::string& caller, const v1::StepWheel
   return grpc::Status::OK;
 }
 
+grpc::Status TerrainService::Refused(grpc::ServerContext* ctx, grpc::Status status) {
+  const std::string owner = TileOwnerAddress(status);
+  if (!owner.empty()) ctx->AddTrailingMetadata(kTileOwnerMetadata, owner);
+  return status;
+}
+
+grpc::Status TerrainService::NotShared(const char* what) const {
+  if (!shared_) return grpc::Status::OK;
+  return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION,
+                      std::string(what) + " is refused on a terrain shared by several servers (--shared): it needs "
+                      "every server's tiles written at one instant; stop the others and serve it from one server");
+}
+
 grpc::Status TerrainService::StepWheels(grpc::ServerContext* ctx, const v1::StepWheelsRequest* request,
                                         v1::StepWheelsResponse* response) {
-  return Step(Caller(ctx), *request, response);
+  return Refused(ctx, Step(Caller(ctx), *request, response));
 }
 
 grpc::Status TerrainService::StreamWheels(
@@ -397,7 +410,7 @@ grpc::Status TerrainService::StreamWheels(
     }
     v1::StepWheelsResponse response;
     grpc::Status s = Step(caller, request, &response);
-    if (!s.ok()) return s;
+    if (!s.ok()) return Refused(ctx, s);
     if (!stream->Write(response)) break;  // the client went away
   }
   return grpc::Status::OK;
@@ -448,7 +461,7 @@ grpc::Status TerrainService::ApplyLoads(grpc::ServerContext* ctx, const v1::Appl
   ApplyResult r;
   const StepTag tag{s.id, request->sequence(), 0};
   Status st = engine_->ApplyLoads(s.terrain, loads, float(request->dt()), &r, &tag);
-  if (!st.ok()) return ToGrpcStatus(st);
+  if (!st.ok()) return Refused(ctx, ToGrpcStatus(st));
   response->set_step(r.step);
   sessions_->CountStep(*found, r.totals.vertical_energy + r.totals.horizontal_energy);
   for (const LoadResponse& l : r.loads) {
@@ -490,6 +503,7 @@ grpc::Status TerrainService::Checkpoint(grpc::ServerContext*, const v1::Checkpoi
 grpc::Status TerrainService::CreateSnapshot(grpc::ServerContext*, const v1::CreateSnapshotRequest* request,
                                             v1::CreateSnapshotResponse*) {
   if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
+  if (grpc::Status shared = NotShared("CreateSnapshot"); !shared.ok()) return shared;
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   if (request->name().empty() || request->name().size() > 128) return Invalid("name: 1 to 128 bytes");
   if (const size_t c = FirstControlCharacter(request->name()); c != std::string::npos) {
@@ -522,6 +536,7 @@ grpc::Status TerrainService::ListSnapshots(grpc::ServerContext*, const v1::ListS
 grpc::Status TerrainService::ResetToSnapshot(grpc::ServerContext*, const v1::ResetToSnapshotRequest* request,
                                              v1::ResetToSnapshotResponse*) {
   if (Status text = CheckTextFields(*request); !text.ok()) return ToGrpcStatus(text);
+  if (grpc::Status shared = NotShared("ResetToSnapshot"); !shared.ok()) return shared;
   if (request->terrain().empty()) return Invalid("terrain: a terrain name is required");
   StatusOr<TerrainInfo> t = engine_->FindTerrain(request->terrain());
   if (!t.ok()) return ToGrpcStatus(t.status().WithContext("terrain"));

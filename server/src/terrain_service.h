@@ -45,6 +45,9 @@ class TerrainService final : public v1::Terrain::Service {
   // UNAVAILABLE ("the server is shutting down"): every message it applied has had its
   // response written, so a client knows exactly which steps were applied.
   void BeginShutdown() { shutting_down_.store(true, std::memory_order_release); }
+  // One of several servers on a shared terrain (--shared): snapshots and resets,
+  // which need every server's tiles written at one instant, are refused.
+  void SetShared(bool shared) { shared_ = shared; }
 
   static constexpr int kMaxLoads = 100000;
   static constexpr double kMaxDt = kMaxStepDt;  // s, the engine's bound
@@ -54,6 +57,12 @@ class TerrainService final : public v1::Terrain::Service {
   // Which token called ("" without tokens).
   std::string Caller(grpc::ServerContext* ctx) const;
   grpc::Status Step(const std::string& caller, const v1::StepWheelsRequest& request, v1::StepWheelsResponse* response);
+
+  // `status` with, where it refuses a step because another server owns a tile it
+  // writes (ABORTED), the owner's address in the trailing metadata vtim-tile-owner.
+  static grpc::Status Refused(grpc::ServerContext* ctx, grpc::Status status);
+  // FAILED_PRECONDITION for snapshots and resets on a shared terrain; OK otherwise.
+  grpc::Status NotShared(const char* what) const;
 
   // RESOURCE_EXHAUSTED when the ticket was refused.
   grpc::Status Busy() const;
@@ -68,6 +77,7 @@ class TerrainService final : public v1::Terrain::Service {
   uint32_t max_query_points_;
   StepAdmission admission_;
   std::atomic<bool> shutting_down_{false};
+  bool shared_ = false;
 };
 
 }  // namespace vtim

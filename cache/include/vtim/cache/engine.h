@@ -97,6 +97,11 @@ struct EngineOptions {
   // direct sum; 0.25 (the default) clusters loads by depth, 8 to 9 times fewer pairs
   // for a tire's contact at under 1 % of the peak stress (0.65 % measured).
   float cluster_ratio = 0.25f;
+  // Tiles shared with other servers (a source that SharesSoilTiles): a soil tile
+  // this engine does not own is read from the source again once its copy is this
+  // old, s, so that ruts another server checkpointed are seen here within it (the
+  // server sets its checkpoint interval). Unused with a source of one writer.
+  double shared_refresh_s = 1.0;
   // Memory budget, bytes (--memory-budget-mb): the tile caches at full size, open
   // sessions' tires and each step's soil regions (memory_budget.h's estimates) must
   // fit, or the server does not start, OpenSession and steps are refused
@@ -114,6 +119,9 @@ struct EngineOptions {
     if (!(cluster_ratio >= 0 && cluster_ratio <= 1)) return Status::InvalidArgument("cluster_ratio must be in [0, 1]");
     if (max_batch_steps < 1) return Status::InvalidArgument("max_batch_steps must be >= 1");
     if (batch_window_us > 1000000) return Status::InvalidArgument("batch_window_us must be at most 1e6 us");
+    if (!(shared_refresh_s >= 0.001 && shared_refresh_s <= 3600)) {
+      return Status::InvalidArgument("shared_refresh_s must be in [0.001, 3600] s");
+    }
     return Status::Ok();
   }
 };
@@ -167,6 +175,11 @@ struct CacheStats {
   uint64_t checkpoints = 0;      // completed checkpoints (explicit, periodic, by eviction)
   uint64_t durable_step = 0;     // the last step a checkpoint made durable
   uint64_t write_failures = 0;   // soil-state writes that failed
+  // A source shared with other servers (docs/ARCHITECTURE.md): the soil tiles this
+  // engine owns now, and how many it claimed and gave back since it started.
+  uint32_t owned_tiles = 0;
+  uint64_t tiles_claimed = 0;
+  uint64_t tiles_released = 0;
   // Why steps are refused now (the last write failed, or the source cannot be
   // written); empty while they are accepted.
   std::string write_error;
@@ -271,6 +284,17 @@ class Engine {
   virtual Status CreateSnapshot(uint32_t terrain, const std::string& name) = 0;
   virtual Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) = 0;
   virtual Status ResetToSnapshot(uint32_t terrain, const std::string& name) = 0;
+
+  // A source shared with other servers: gives back the soil tiles no step has
+  // written for idle_seconds (every owned tile with 0), each written first (a
+  // checkpoint), so that the next owner reads what this one wrote; the number given
+  // back into *released. A failed checkpoint gives nothing back. Ok with nothing to
+  // do where the source is not shared.
+  virtual Status ReleaseIdleTiles(double idle_seconds, size_t* released = nullptr) {
+    (void)idle_seconds;
+    if (released) *released = 0;
+    return Status::Ok();
+  }
 
   // The soil tiles with state that overlap the local box, cut to it. ResourceExhausted
   // for a box of more than 4096 soil tiles.

@@ -18,6 +18,7 @@
 // the surface stage and ReadRegion may call fetch. A backend makes those safe.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -44,6 +45,9 @@ struct SoilEntry {
   std::vector<float> sinkage;  // [columns^2]: always where nodes_elsewhere; where not,
                                // empty or the sinkage of tile.nodes (kept for queries)
   uint64_t last_use = 0;
+  // When it was read from the source (a tile owned by another server is read again
+  // after EngineOptions::shared_refresh_s).
+  std::chrono::steady_clock::time_point read_at{};
 };
 
 // Fills the entry's sinkage from its host nodes where it has none (h0: the layers'

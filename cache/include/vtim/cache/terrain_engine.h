@@ -72,6 +72,7 @@ class TerrainEngine : public Engine {
   Status ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>* out) override;
   Status ResetToSnapshot(uint32_t terrain, const std::string& name) override;
   Status ReadRegion(uint32_t terrain, const LocalBox& box, std::vector<RegionTile>* out) override;
+  Status ReleaseIdleTiles(double idle_seconds, size_t* released = nullptr) override;
 
  private:
   // A surface tile and the NURBS patches over it, read from the source.
@@ -292,6 +293,30 @@ class TerrainEngine : public Engine {
   // Sessions' numbered steps applied since the write that holds them: each goes to
   // the source with the first write whose durable step reaches its step.
   std::map<std::string, StepTag> unwritten_tags_;
+  // --- A source shared with other servers (tile_ownership.cc) ----------------------
+  // REQUIRES for all: soil_mu_ held. None of it is used where !shared_.
+  // Claims the tiles the regions write that this engine does not own (each read from
+  // the source afterwards, not from an older copy here) and reserves step numbers
+  // for `steps` steps: Aborted naming the tile, the terrain and its owner where
+  // another server owns one (nothing was applied).
+  Status ClaimPassTiles(const TerrainInfo& t, const std::vector<const StepPlan*>& plans, size_t steps);
+  // The next step's number: up by one, or from the reserved block where shared.
+  uint64_t TakeStepNumber();
+  // True where `e` is a copy of a tile owned elsewhere older than shared_refresh_s
+  // (it is then read again).
+  bool StaleCopy(uint64_t packed, const SoilEntry& e) const;
+  // Forgets where no soil state was, every shared_refresh_s (another server may have made some).
+  void RefreshPresence();
+  using SteadyClock = std::chrono::steady_clock;
+  bool shared_ = false;                                        // source_->SharesSoilTiles()
+  struct OwnedTile {
+    TileKey key;
+    SteadyClock::time_point last_step;  // of the last step that wrote it
+  };
+  std::unordered_map<uint64_t, OwnedTile> owned_;              // by PackTileKey
+  uint64_t block_next_ = 1, block_last_ = 0;                   // step numbers left to use
+  SteadyClock::time_point presence_read_at_;
+  uint64_t tiles_claimed_ = 0, tiles_released_ = 0;
   Status start_error_;                 // reading the source's durable step failed
   TileQuarantine quarantine_;
   // The soil counters as stats() last read them, for a call while a step runs.

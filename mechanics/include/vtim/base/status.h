@@ -24,6 +24,8 @@ class Status {
     kFailedPrecondition, // the call is valid but not in this state
     kUnimplemented,      // not built into this binary
     kInternal,           // a bug: an invariant did not hold
+    kAborted,            // another writer holds what the call needs; nothing was changed,
+                         // and the call may be sent again (to that writer, or later)
   };
 
   Status() = default;
@@ -38,6 +40,7 @@ class Status {
   static Status FailedPrecondition(std::string m) { return Status(Code::kFailedPrecondition, std::move(m)); }
   static Status Unimplemented(std::string m) { return Status(Code::kUnimplemented, std::move(m)); }
   static Status Internal(std::string m) { return Status(Code::kInternal, std::move(m)); }
+  static Status Aborted(std::string m) { return Status(Code::kAborted, std::move(m)); }
 
   bool ok() const { return code_ == Code::kOk; }
   Code code() const { return code_; }
@@ -71,6 +74,7 @@ inline const char* CodeName(Status::Code code) {
     case Status::Code::kFailedPrecondition: return "FailedPrecondition";
     case Status::Code::kUnimplemented: return "Unimplemented";
     case Status::Code::kInternal: return "Internal";
+    case Status::Code::kAborted: return "Aborted";
   }
   return "Unknown";
 }

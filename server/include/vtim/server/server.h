@@ -46,6 +46,20 @@ struct ServerOptions {
   // included, before it cancels them (0 to 600); then the last checkpoint runs.
   double shutdown_grace_s = 5.0;
 
+  // Several servers on one PostgreSQL terrain (--shared; docs/ARCHITECTURE.md,
+  // "Several servers, one terrain"): the database is opened as a shared writer, each
+  // soil tile is written by the server that claimed it, and a step that needs a tile
+  // another server owns is refused with ABORTED naming that server's address.
+  // Needs a postgresql:// --db, a checkpoint interval and no --read-only.
+  bool shared = false;
+  // --advertise HOST:PORT: the address other servers name to clients whose steps
+  // need this server's tiles (default: the address it listens on).
+  std::string advertise;
+  // --tile-idle-release S: a shared server gives back (checkpoints, then releases)
+  // the tiles no step has written for this long, so another server may take them;
+  // every tile at shutdown. (0.1 to 3600 s; checked each checkpoint interval.)
+  double tile_idle_release_s = 5.0;
+
   // Transport security (docs/API.md, "Security"). All empty: plaintext, no tokens,
   // allowed on loopback addresses only. Any other address needs tls_cert_path,
   // tls_key_path and tokens_path. On loopback, what is given is enforced.
