@@ -61,6 +61,12 @@ if(NOT VTIM_DEVICE_ONLY)
   target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
                                                 VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
   add_dependencies(crash_test vtim-server vtim-import)
+  # Several servers on one PostgreSQL terrain (issue 17): refusals, ownership moving,
+  # a kill -9 mid-drive against the same drives through one server.
+  vtim_test(multiserver_test SOURCES server/multiserver_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
+  target_compile_definitions(multiserver_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
+                                                      VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
+  add_dependencies(multiserver_test vtim-server vtim-import)
   vtim_test(security_test SOURCES server/security_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(security_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
   add_dependencies(security_test vtim-server)
