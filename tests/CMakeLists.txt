@@ -65,7 +65,10 @@ if(NOT VTIM_DEVICE_ONLY)
   # a kill -9 mid-drive against the same drives through one server.
   vtim_test(multiserver_test SOURCES server/multiserver_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(multiserver_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
-                                                      VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
+                                                      VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>"
+                                                      VTIM_DEBIAN_PYTHON="${VTIM_DEBIAN_PYTHON}"
+                                                      VTIM_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+                                                      VTIM_PYTHON_PACKAGE="${PROJECT_SOURCE_DIR}/clients/python")
   add_dependencies(multiserver_test vtim-server vtim-import)
   vtim_test(security_test SOURCES server/security_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(security_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")

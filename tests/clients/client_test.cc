@@ -12,6 +12,7 @@
 #include "support/demo_database.h"
 #include "support/process.h"
 #include "support/tcp_proxy.h"
+#include "support/pg_server.h"
 #include "support/temp_dir.h"
 #include "vtim/client/client.h"
 
@@ -378,6 +379,85 @@ TEST(ClientTlsTest, ConnectsWithACaFileAndATokenFile) {
   EXPECT_EQ(terrains.status().code(), Status::Code::kIOError);
   EXPECT_NE(terrains.status().message().find("ListTerrains: UNAUTHENTICATED"), std::string::npos)
       << terrains.status().message();
+}
+
+
+// Several servers on one PostgreSQL terrain: a step on ground another server owns is
+// refused there with ABORTED naming the owner; the Session follows it, opening a
+// session on the owner and sending the step there with its number.
+std::vector<vc::SurfaceLoad> Patch(double x, double y) {
+  std::vector<vc::SurfaceLoad> loads;
+  for (int j = 0; j < 4; ++j) {
+    for (int i = 0; i < 4; ++i) {
+      vc::SurfaceLoad l;
+      l.x = x + 0.05 * i;
+      l.y = y + 0.05 * j;
+      l.area = 0.0025;
+      l.fz = 0.0025 * 400e3;
+      loads.push_back(l);
+    }
+  }
+  return loads;
+}
+
+TEST(ClientSharedTest, AStepOnAnotherServersGroundFollowsItsOwner) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  const std::string uri = pg->NewDatabaseUri("client");
+  ASSERT_TRUE(testing::MakeDemoDatabase(uri).ok());
+  const std::vector<std::string> shared = {"--db", uri, "--backend", "cpu", "--shared", "--checkpoint-interval", "0.25",
+                                           "--tile-idle-release", "60"};
+  ServerProcess a(VTIM_SERVER_BIN, shared), b(VTIM_SERVER_BIN, shared);
+  ASSERT_FALSE(a.address().empty());
+  ASSERT_FALSE(b.address().empty());
+  StatusOr<std::unique_ptr<vc::Client>> ca = vc::Client::Connect(a.address());
+  ASSERT_TRUE(ca.ok()) << ca.status().ToString();
+  vc::SessionOptions no_wheels = OneCoarseWheel();
+  no_wheels.wheels.clear();
+  StatusOr<std::unique_ptr<vc::Session>> on_a = (*ca)->OpenSession(no_wheels);
+  ASSERT_TRUE(on_a.ok()) << on_a.status().ToString();
+  vc::LoadsResult r;
+  ASSERT_TRUE((*on_a)->ApplyLoads(0.05, Patch(100.1, 100.05), &r).ok());  // A owns that ground now
+
+  // Not followed (follow_owner 0): the ABORTED, naming A.
+  vc::ConnectOptions stay;
+  stay.follow_owner = 0;
+  StatusOr<std::unique_ptr<vc::Client>> cb_stay = vc::Client::Connect(b.address(), stay);
+  ASSERT_TRUE(cb_stay.ok());
+  StatusOr<std::unique_ptr<vc::Session>> stays = (*cb_stay)->OpenSession(no_wheels);
+  ASSERT_TRUE(stays.ok());
+  const Status refused = (*stays)->ApplyLoads(0.05, Patch(100.1, 100.05), &r);
+  EXPECT_EQ(refused.code(), Status::Code::kAborted) << refused.ToString();
+  EXPECT_NE(refused.message().find("ApplyLoads: ABORTED: tile ("), std::string::npos) << refused.ToString();
+  EXPECT_NE(refused.message().find("is owned by vtim-server " + a.address()), std::string::npos) << refused.ToString();
+  EXPECT_EQ((*stays)->address(), b.address());
+
+  // Followed (the default): the session moves to A, the step applied there once with
+  // its number, and the next one goes there directly.
+  StatusOr<std::unique_ptr<vc::Client>> cb = vc::Client::Connect(b.address());
+  ASSERT_TRUE(cb.ok());
+  StatusOr<std::unique_ptr<vc::Session>> moving = (*cb)->OpenSession(no_wheels);
+  ASSERT_TRUE(moving.ok());
+  const std::string first_id = (*moving)->id();
+  ASSERT_TRUE((*moving)->ApplyLoads(0.05, Patch(140.1, 140.05), &r).ok());  // B's own ground
+  EXPECT_EQ(r.sequence, 1u);
+  const Status followed = (*moving)->ApplyLoads(0.05, Patch(100.1, 100.05), &r);
+  ASSERT_TRUE(followed.ok()) << followed.ToString();
+  EXPECT_EQ(r.sequence, 2u);
+  EXPECT_EQ((*moving)->address(), a.address());
+  EXPECT_EQ((*moving)->moves(), 1);
+  EXPECT_NE((*moving)->id(), first_id);
+  ASSERT_TRUE((*moving)->ApplyLoads(0.05, Patch(100.2, 100.05), &r).ok());
+  EXPECT_EQ(r.sequence, 3u);
+  EXPECT_EQ((*moving)->moves(), 1);
+  // A holds the moved session beside its own; on B the old one was closed (the one
+  // that stayed is left).
+  StatusOr<vc::Stats> stats = (*ca)->GetStats();
+  ASSERT_TRUE(stats.ok());
+  EXPECT_EQ(stats->sessions, 2u) << "the moved session and A's own";
+  stats = (*cb)->GetStats();
+  ASSERT_TRUE(stats.ok());
+  EXPECT_EQ(stats->sessions, 1u) << "the session that moved was not closed on B";
+  EXPECT_TRUE((*moving)->Close().ok());
 }
 
 }  // namespace

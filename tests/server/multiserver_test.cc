@@ -169,6 +169,27 @@ TEST(SharedServers, AStepOnAnotherServersTileIsRefusedNamingItAndRutsAreSeenEver
   EXPECT_NE(on_file.log().find("--shared needs a PostgreSQL --db"), std::string::npos) << on_file.log();
 }
 
+// The Python client follows the owner as the C++ one does (tests/clients/client_test.cc):
+// tests/python/follow_owner_test.py on two shared servers, A owning the ground.
+TEST(SharedServers, ThePythonClientFollowsTheOwner) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  const std::string uri = pg->NewDatabaseUri("python");
+  ASSERT_EQ(RunCommand(std::string(VTIM_IMPORT_BIN) + " demo --db '" + uri + "'").first, 0);
+  ServerProcessOptions o;  // A keeps its ground through the test
+  o.args = {"--shared", "--checkpoint-interval", std::to_string(kInterval), "--tile-idle-release", "60"};
+  ServerProcess a(VTIM_SERVER_BIN, uri, o), b(VTIM_SERVER_BIN, uri, o);
+  ASSERT_FALSE(a.address().empty()) << a.log();
+  ASSERT_FALSE(b.address().empty()) << b.log();
+  auto sa = testing::Connect(a.address());
+  const std::string session = testing::OpenSession(sa.get(), "a", 0);
+  v1::ApplyLoadsResponse r;
+  ASSERT_TRUE(Apply(sa.get(), testing::LoadPatch(session, 100.1, 100.05), &r).ok());
+  const auto [code, output] =
+      RunCommand(std::string(VTIM_DEBIAN_PYTHON) + " " + VTIM_TESTS_DIR + "/python/follow_owner_test.py --package " +
+                 VTIM_PYTHON_PACKAGE + " --a " + a.address() + " --b " + b.address());
+  EXPECT_EQ(code, 0) << output;
+}
+
 // A shared server's connection is its tiles' ownership: once PostgreSQL ended it,
 // another server may own them, so this one writes nothing more and exits (status 3).
 TEST(SharedServers, AServerWhoseConnectionEndedExits) {

@@ -18,6 +18,8 @@ struct Client::Channel {
   double call_timeout_s = 30;
   int step_retries = 3;
   double retry_backoff_s = 0.1;
+  std::string address;      // HOST:PORT it connects to
+  ConnectOptions options;   // as Connect resolved them (files read): for other servers
 
   // A context whose deadline is call_timeout_s from now.
   std::unique_ptr<grpc::ClientContext> Context() const {
@@ -27,6 +29,14 @@ struct Client::Channel {
     return c;
   }
 };
+
+// A channel to `address`, connected (client.cc): Client::Connect's, and a Session's
+// moving to the server that owns its ground.
+StatusOr<std::shared_ptr<Client::Channel>> OpenChannel(const std::string& address, const ConnectOptions& options);
+
+// The owner a step refused with ABORTED names (trailing metadata vtim-tile-owner),
+// or empty.
+std::string TileOwner(const grpc::ClientContext& ctx, const grpc::Status& status);
 
 // "OUT_OF_RANGE" and so on.
 const char* GrpcCodeName(grpc::StatusCode code);

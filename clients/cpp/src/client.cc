@@ -28,6 +28,12 @@ Client::Client(std::shared_ptr<Channel> channel) : channel_(std::move(channel)) 
 Client::~Client() = default;
 
 StatusOr<std::unique_ptr<Client>> Client::Connect(const std::string& address, const ConnectOptions& options) {
+  StatusOr<std::shared_ptr<Channel>> channel = OpenChannel(address, options);
+  if (!channel.ok()) return channel.status();
+  return std::unique_ptr<Client>(new Client(std::move(channel).value()));
+}
+
+StatusOr<std::shared_ptr<Client::Channel>> OpenChannel(const std::string& address, const ConnectOptions& options) {
   ConnectOptions o = options;
   VTIM_RETURN_IF_ERROR(ReadFileInto("ca_file", o.ca_file, &o.ca_pem, false));
   VTIM_RETURN_IF_ERROR(ReadFileInto("token_file", o.token_file, &o.token, true));
@@ -43,6 +49,7 @@ StatusOr<std::unique_ptr<Client>> Client::Connect(const std::string& address, co
   if (o.step_retries < 0 || o.step_retries > 100 || !(o.retry_backoff_s >= 0) || o.retry_backoff_s > 60) {
     return Status::InvalidArgument("step_retries must be in [0, 100] and retry_backoff_s in [0, 60] s");
   }
+  if (o.follow_owner < 0 || o.follow_owner > 100) return Status::InvalidArgument("follow_owner must be in [0, 100]");
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(kMaxReceiveBytes);
   // A server that comes back is found within a second (gRPC's default waits up to 2 min).
@@ -60,7 +67,9 @@ StatusOr<std::unique_ptr<Client>> Client::Connect(const std::string& address, co
       credentials = grpc::CompositeChannelCredentials(credentials, grpc::AccessTokenCredentials(o.token));
     }
   }
-  auto channel = std::make_shared<Channel>();
+  auto channel = std::make_shared<Client::Channel>();
+  channel->address = address;
+  channel->options = o;
   channel->channel = grpc::CreateCustomChannel(address, credentials, args);
   channel->stub = v1::Terrain::NewStub(channel->channel);
   channel->call_timeout_s = o.call_timeout_s;
@@ -72,7 +81,7 @@ StatusOr<std::unique_ptr<Client>> Client::Connect(const std::string& address, co
       std::chrono::system_clock::now() + std::chrono::milliseconds(int64_t(o.connect_timeout_s * 1000));
   grpc::Channel& c = *channel->channel;
   for (grpc_connectivity_state state = c.GetState(true);; state = c.GetState(true)) {
-    if (state == GRPC_CHANNEL_READY) return std::unique_ptr<Client>(new Client(std::move(channel)));
+    if (state == GRPC_CHANNEL_READY) return channel;
     const bool failed = state == GRPC_CHANNEL_TRANSIENT_FAILURE || state == GRPC_CHANNEL_SHUTDOWN;
     if (failed || !c.WaitForStateChange(state, deadline)) {
       std::ostringstream wait;
@@ -190,7 +199,7 @@ StatusOr<std::unique_ptr<Session>> Client::OpenSession(const SessionOptions& opt
   VTIM_RETURN_IF_ERROR(FromGrpc("OpenSession", channel_->stub->OpenSession(ctx.get(), ToProto(options), &resp)));
   std::vector<uint32_t> elements(resp.elements().begin(), resp.elements().end());
   elements.resize(options.wheels.size());
-  return std::unique_ptr<Session>(new Session(channel_, resp.session(), std::move(elements)));
+  return std::unique_ptr<Session>(new Session(channel_, resp.session(), std::move(elements), options));
 }
 
 }  // namespace vtim::client

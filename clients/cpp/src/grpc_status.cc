@@ -25,6 +25,13 @@ const char* GrpcCodeName(grpc::StatusCode code) {
   }
 }
 
+std::string TileOwner(const grpc::ClientContext& ctx, const grpc::Status& status) {
+  if (status.error_code() != grpc::StatusCode::ABORTED) return "";
+  const auto& trailing = ctx.GetServerTrailingMetadata();
+  auto it = trailing.find("vtim-tile-owner");
+  return it == trailing.end() ? "" : std::string(it->second.data(), it->second.size());
+}
+
 Status FromGrpc(const char* call, const grpc::Status& status) {
   if (status.ok()) return Status::Ok();
   std::string m = std::string(call) + ": " + GrpcCodeName(status.error_code()) + ": " + status.error_message();
@@ -38,6 +45,7 @@ Status FromGrpc(const char* call, const grpc::Status& status) {
     case grpc::StatusCode::UNIMPLEMENTED: return Status::Unimplemented(std::move(m));
     case grpc::StatusCode::INTERNAL: return Status::Internal(std::move(m));
     case grpc::StatusCode::DATA_LOSS: return Status::Corruption(std::move(m));
+    case grpc::StatusCode::ABORTED: return Status::Aborted(std::move(m));
     default: return Status::IOError(std::move(m));  // UNAVAILABLE, DEADLINE_EXCEEDED, UNAUTHENTICATED, ...
   }
 }

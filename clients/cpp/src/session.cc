@@ -29,8 +29,34 @@ Status Closed(const char* call) { return Status::FailedPrecondition(std::string(
 
 }  // namespace
 
-Session::Session(std::shared_ptr<Client::Channel> channel, std::string id, std::vector<uint32_t> elements)
-    : channel_(std::move(channel)), id_(std::move(id)), elements_(std::move(elements)) {}
+Session::Session(std::shared_ptr<Client::Channel> channel, std::string id, std::vector<uint32_t> elements,
+                 SessionOptions options)
+    : channel_(std::move(channel)), id_(std::move(id)), elements_(std::move(elements)), options_(std::move(options)) {}
+
+const std::string& Session::address() const { return channel_->address; }
+
+Status Session::MoveTo(const std::string& owner) {
+  StatusOr<std::shared_ptr<Client::Channel>> there = OpenChannel(owner, channel_->options);
+  if (!there.ok()) return there.status().WithContext("moving the session to the owner of its ground");
+  v1::OpenSessionResponse resp;
+  auto ctx = (*there)->Context();
+  VTIM_RETURN_IF_ERROR(FromGrpc("OpenSession", (*there)->stub->OpenSession(ctx.get(), ToProto(options_), &resp))
+                           .WithContext("moving the session to " + owner));
+  // The old session ends (its steps stay in the soil); a failure there changes nothing.
+  EndStream();
+  v1::CloseSessionRequest close;
+  close.set_session(id_);
+  v1::CloseSessionResponse closed;
+  auto close_ctx = channel_->Context();
+  channel_->stub->CloseSession(close_ctx.get(), close, &closed);
+  channel_ = std::move(there).value();
+  id_ = resp.session();
+  std::vector<uint32_t> elements(resp.elements().begin(), resp.elements().end());
+  elements.resize(options_.wheels.size());
+  elements_ = std::move(elements);
+  ++moves_;
+  return Status::Ok();
+}
 
 Session::~Session() {
   if (!closed_) Close();
@@ -70,10 +96,18 @@ Status Session::Step(double dt, const std::vector<WheelState>& wheels, StepResul
   v1::StepWheelsRequest req;
   FillStep(id_, dt, wheels, NextSequence(sequence), &req);
   v1::StepWheelsResponse resp;
-  for (int attempt = 0;; ++attempt) {
+  for (int attempt = 0, moves = 0;; ++attempt) {
     auto ctx = channel_->Context();
     const grpc::Status g = channel_->stub->StepWheels(ctx.get(), req, &resp);
     if (g.ok()) break;
+    // Another server owns ground the step writes: it goes there, with its number.
+    if (const std::string owner = TileOwner(*ctx, g); !owner.empty() && moves < channel_->options.follow_owner) {
+      ++moves;
+      --attempt;
+      if (Status moved = MoveTo(owner); !moved.ok()) return Numbered(previous, moved);
+      req.set_session(id_);
+      continue;
+    }
     // UNAVAILABLE: the request may or may not have reached the server; the same
     // sequence goes again, so that a server with exactly-once steps applies it once.
     if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= channel_->step_retries) {
@@ -99,7 +133,7 @@ Status Session::StreamOnce(const void* request, StepResult* result) {
     FromProto(resp, result);
     return Status::Ok();
   }
-  // The server ended the stream: its status says why.
+  // The server ended the stream: its status says why (and who owns the ground).
   Status s = EndStream();
   return s.ok() ? Status::IOError("StreamWheels: UNAVAILABLE: the server ended the stream") : s;
 }
@@ -110,8 +144,16 @@ Status Session::StreamStep(double dt, const std::vector<WheelState>& wheels, Ste
   const uint64_t previous = last_sequence_;
   v1::StepWheelsRequest req;
   FillStep(id_, dt, wheels, NextSequence(sequence), &req);
-  for (int attempt = 0;; ++attempt) {
+  for (int attempt = 0, moves = 0;; ++attempt) {
     Status s = StreamOnce(&req, result);
+    if (!s.ok() && !stream_owner_.empty() && moves < channel_->options.follow_owner) {
+      ++moves;
+      --attempt;
+      const std::string owner = stream_owner_;
+      if (Status moved = MoveTo(owner); !moved.ok()) return Numbered(previous, moved);
+      req.set_session(id_);
+      continue;
+    }
     // A stream that failed UNAVAILABLE is ended; the step goes again on a new one.
     if (s.ok() || s.message().find("StreamWheels: UNAVAILABLE") != 0 || attempt >= channel_->step_retries) {
       return Numbered(previous, std::move(s));
@@ -130,10 +172,17 @@ Status Session::ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, Loa
   req.set_sequence(NextSequence(sequence));
   for (const SurfaceLoad& l : loads) ToProto(l, req.add_loads());
   v1::ApplyLoadsResponse resp;
-  for (int attempt = 0;; ++attempt) {
+  for (int attempt = 0, moves = 0;; ++attempt) {
     auto ctx = channel_->Context();
     const grpc::Status g = channel_->stub->ApplyLoads(ctx.get(), req, &resp);
     if (g.ok()) break;
+    if (const std::string owner = TileOwner(*ctx, g); !owner.empty() && moves < channel_->options.follow_owner) {
+      ++moves;
+      --attempt;
+      if (Status moved = MoveTo(owner); !moved.ok()) return Numbered(previous, moved);
+      req.set_session(id_);
+      continue;
+    }
     if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= channel_->step_retries) {
       return Numbered(previous, FromGrpc("ApplyLoads", g));
     }
@@ -144,9 +193,12 @@ Status Session::ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, Loa
 }
 
 Status Session::EndStream() {
+  stream_owner_.clear();
   if (!stream_) return Status::Ok();
   stream_->call->WritesDone();
-  Status s = FromGrpc("StreamWheels", stream_->call->Finish());
+  const grpc::Status g = stream_->call->Finish();
+  stream_owner_ = TileOwner(*stream_->context, g);
+  Status s = FromGrpc("StreamWheels", g);
   stream_.reset();
   return s;
 }

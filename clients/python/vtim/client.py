@@ -35,9 +35,28 @@ class VtimError(Exception):
     """A failed call: `call` ("Query"), `code` (the gRPC code's name, "OUT_OF_RANGE"),
     `details` (the server's message, which names the field and its bound)."""
 
-    def __init__(self, call: str, code: str, details: str):
+    def __init__(self, call: str, code: str, details: str, owner: str = ""):
         super().__init__(f"{call}: {code}: {details}")
         self.call, self.code, self.details = call, code, details
+        # ABORTED because another server owns ground the step writes: its HOST:PORT
+        # (trailing metadata vtim-tile-owner), else "".
+        self.owner = owner
+
+
+TILE_OWNER_METADATA = "vtim-tile-owner"
+
+
+def _owner(e) -> str:
+    """The owner an ABORTED step names (several servers on one terrain), or ""."""
+    try:
+        if e.code() != grpc.StatusCode.ABORTED:
+            return ""
+        for key, value in e.trailing_metadata() or ():
+            if key == TILE_OWNER_METADATA:
+                return value
+    except Exception:  # an error raised before any call was made has no metadata
+        pass
+    return ""
 
 
 def _invoke(call: str, fn, *args, **kwargs):
@@ -250,8 +269,12 @@ def _read(what: str, path: Optional[str], binary: bool) -> Optional[Union[str, b
 class Client:
     """One channel to a vtim server. Use connect()."""
 
-    def __init__(self, channel: grpc.Channel, timeout: float, step_retries: int = 3, retry_backoff: float = 0.1):
+    def __init__(self, channel: grpc.Channel, timeout: float, step_retries: int = 3, retry_backoff: float = 0.1,
+                 address: str = "", options: Optional[dict] = None, follow_owner: int = 3):
         self._channel = channel
+        self.address = address                              # HOST:PORT
+        self._options = options or {}                       # connect()'s, to reach another server
+        self.follow_owner = follow_owner                    # moves of a session for one step at most
         self.stub = terrain_pb2_grpc.TerrainStub(channel)  # the raw stub, for calls the wrapper lacks
         self.timeout = timeout                              # s per unary call
         self.step_retries = step_retries                    # tries again of a step that failed UNAVAILABLE
@@ -339,7 +362,8 @@ class Client:
         r = _invoke("OpenSession", self.stub.OpenSession,
                     pb.OpenSessionRequest(name=name, terrain=terrain, wheels=specs, idle_timeout_s=idle_timeout_s),
                     timeout=self.timeout)
-        return Session(self, r.session, list(r.elements))
+        return Session(self, r.session, list(r.elements),
+                       pb.OpenSessionRequest(name=name, terrain=terrain, wheels=specs, idle_timeout_s=idle_timeout_s))
 
 
 class _Stream:
@@ -356,7 +380,7 @@ class _Stream:
         except StopIteration:
             raise VtimError("StreamWheels", "UNAVAILABLE", "the server ended the stream") from None
         except grpc.RpcError as e:
-            raise VtimError("StreamWheels", e.code().name, e.details()) from None
+            raise VtimError("StreamWheels", e.code().name, e.details(), _owner(e)) from None
 
     def close(self) -> None:
         self._requests.put(None)
@@ -370,8 +394,11 @@ class _Stream:
 class Session:
     """One vehicle's wheels on one terrain. Use Client.open_session; closes on `with` exit."""
 
-    def __init__(self, client: Client, session_id: str, elements: List[int]):
+    def __init__(self, client: Client, session_id: str, elements: List[int],
+                 open_request: Optional[pb.OpenSessionRequest] = None):
         self._client = client
+        self._open_request = open_request  # to open it again on the owner of its ground
+        self.moves = 0  # how often steps moved it to another server
         self.id = session_id
         self.elements = elements  # tire elements per wheel
         self._stream: Optional[_Stream] = None
@@ -418,36 +445,82 @@ class Session:
         (1, 2, 3, ...). A step that fails UNAVAILABLE is sent again with the same number
         (connect(step_retries=...))."""
         req = self._request(dt, wheels, sequence)
-        return self._result(self._unary("StepWheels", self._client.stub.StepWheels, req))
+        return self._result(self._unary("StepWheels", lambda stub: stub.StepWheels, req))
 
-    def _unary(self, call: str, fn, req):
-        """fn(req), sent again with the same number after UNAVAILABLE."""
-        for attempt in range(self._client.step_retries + 1):
+    @property
+    def address(self) -> str:
+        """The server the session is on now: its client's, or the owner of the ground a
+        step moved it to."""
+        return self._client.address
+
+    def _move_to(self, owner: str) -> None:
+        """A session with the same options on `owner` replaces this one, which is closed
+        (its steps stay in the soil). The tires start with fresh element memory there."""
+        there = connect(owner, **self._client._options)
+        r = _invoke("OpenSession", there.stub.OpenSession, self._open_request, timeout=there.timeout)
+        stream, self._stream = self._stream, None
+        try:
+            if stream is not None:
+                stream.close()
+            self._client.stub.CloseSession(pb.CloseSessionRequest(session=self.id), timeout=self._client.timeout)
+        except (grpc.RpcError, VtimError):
+            pass  # the old session ends by itself; nothing of it is lost
+        self._client, self.id, self.elements = there, r.session, list(r.elements)
+        self.moves += 1
+
+    def _follows(self, owner: str, moves: int) -> bool:
+        return bool(owner) and self._open_request is not None and moves < self._client.follow_owner
+
+    def _unary(self, call: str, fn_of, req):
+        """fn_of(stub)(req), sent again with the same number after UNAVAILABLE, and to the
+        owner of the ground (same number, a session there) after ABORTED naming it."""
+        attempt = moves = 0
+        while True:
             try:
-                return fn(req, timeout=self._client.timeout)
+                return fn_of(self._client.stub)(req, timeout=self._client.timeout)
             except grpc.RpcError as e:
+                owner = _owner(e)
+                if self._follows(owner, moves):
+                    moves += 1
+                    try:
+                        self._move_to(owner)
+                    except VtimError:
+                        self._unnumber()
+                        raise
+                    req.session = self.id
+                    continue
                 if e.code() != grpc.StatusCode.UNAVAILABLE or attempt == self._client.step_retries:
                     self._unnumber()
-                    raise VtimError(call, e.code().name, e.details()) from None
-            self._client._wait_before_retry(attempt + 1)
-        raise AssertionError("unreachable")
+                    raise VtimError(call, e.code().name, e.details(), owner) from None
+            attempt += 1
+            self._client._wait_before_retry(attempt)
 
     def stream_step(self, dt: float, wheels, sequence: Optional[int] = None) -> StepResult:
         """The same on the session's stream (opened by the first call), for 1 kHz loops; a
         stream that fails UNAVAILABLE is ended and the step sent again on a new one."""
         req = self._request(dt, wheels, sequence)
-        for attempt in range(self._client.step_retries + 1):
+        attempt = moves = 0
+        while True:
             if self._stream is None:
                 self._stream = _Stream(self._client.stub)
             try:
                 return self._result(self._stream.step(req))
             except VtimError as e:
                 self._stream = None
+                if self._follows(e.owner, moves):
+                    moves += 1
+                    try:
+                        self._move_to(e.owner)
+                    except VtimError:
+                        self._unnumber()
+                        raise
+                    req.session = self.id
+                    continue
                 if e.code != "UNAVAILABLE" or attempt == self._client.step_retries:
                     self._unnumber()
                     raise
-            self._client._wait_before_retry(attempt + 1)
-        raise AssertionError("unreachable")
+            attempt += 1
+            self._client._wait_before_retry(attempt)
 
     def apply_loads(self, dt: float, loads, sequence: Optional[int] = None) -> LoadsResult:
         """The soil's answer to the simulator's own contact patch: `loads` SurfaceLoad
@@ -457,7 +530,7 @@ class Session:
             raise VtimError("ApplyLoads", "FAILED_PRECONDITION", "the session is closed")
         msgs = [pb.SurfaceLoad(**r) for r in _rows(loads, SURFACE_LOAD_COLUMNS, SurfaceLoad)]
         req = pb.ApplyLoadsRequest(session=self.id, dt=float(dt), loads=msgs, sequence=self._number(sequence))
-        r = self._unary("ApplyLoads", self._client.stub.ApplyLoads, req)
+        r = self._unary("ApplyLoads", lambda stub: stub.ApplyLoads, req)
         lo = r.loads
         return LoadsResult(r.step, r.sequence, _array(o.sinkage for o in lo), _array(o.vertical_energy for o in lo),
                            _array(o.horizontal_energy for o in lo), _array(o.shear_force for o in lo),
@@ -482,11 +555,15 @@ def connect(address: str, *, ca_file: Optional[str] = None, ca_pem: Optional[byt
             token: Optional[str] = None, token_file: Optional[str] = None,
             client_cert_file: Optional[str] = None, client_key_file: Optional[str] = None,
             timeout: float = 30.0, connect_timeout: float = 10.0, step_retries: int = 3,
-            retry_backoff: float = 0.1) -> Client:
+            retry_backoff: float = 0.1, follow_owner: int = 3) -> Client:
     """Connects to HOST:PORT: plaintext, or TLS with the CA (ca_file or ca_pem) and a
     bearer token (token, or the first line of token_file; sent over TLS only).
     step_retries: how often a step that failed UNAVAILABLE is sent again (same
     sequence), waiting retry_backoff s, then twice that, ... and for the connection.
+    follow_owner: several servers on one PostgreSQL terrain: a step refused ABORTED
+    because another server owns ground it writes goes to that server (a session
+    there with the same options, the same sequence number), at most this many moves
+    a step; 0 raises the VtimError (its .owner names the server).
     Raises ValueError for an unreadable file (named) or a token without TLS, and
     VtimError("Connect", "UNAVAILABLE", ...) when the server cannot be reached."""
     ca = ca_pem if ca_pem is not None else _read("ca_file", ca_file, True)
@@ -497,6 +574,11 @@ def connect(address: str, *, ca_file: Optional[str] = None, ca_pem: Optional[byt
         raise ValueError("a token needs TLS (ca_file or ca_pem): tokens are never sent in plaintext")
     if not 0 <= step_retries <= 100 or not 0 <= retry_backoff <= 60:
         raise ValueError("step_retries must be in [0, 100] and retry_backoff in [0, 60] s")
+    if not 0 <= follow_owner <= 100:
+        raise ValueError("follow_owner must be in [0, 100]")
+    kept = dict(ca_pem=ca, token=token, client_cert_file=client_cert_file, client_key_file=client_key_file,
+                timeout=timeout, connect_timeout=connect_timeout, step_retries=step_retries,
+                retry_backoff=retry_backoff, follow_owner=follow_owner)
     # A server that comes back is found within a second (gRPC's default waits up to 2 min).
     options = [("grpc.max_receive_message_length", MAX_RECEIVE_BYTES),
                ("grpc.initial_reconnect_backoff_ms", 100), ("grpc.min_reconnect_backoff_ms", 100),
@@ -514,4 +596,4 @@ def connect(address: str, *, ca_file: Optional[str] = None, ca_pem: Optional[byt
         channel.close()
         raise VtimError("Connect", "UNAVAILABLE", f"cannot reach vtim-server at {address} within {connect_timeout:g} s; "
                         f"is it running there, and does it serve {'TLS' if ca is not None else 'plaintext'}?") from None
-    return Client(channel, timeout, step_retries, retry_backoff)
+    return Client(channel, timeout, step_retries, retry_backoff, address, kept, follow_owner)

@@ -44,6 +44,16 @@ struct ConnectOptions {
   // answered from its record instead of being applied twice (docs/API.md).
   int step_retries = 3;
   double retry_backoff_s = 0.1;
+  // Several servers on one PostgreSQL terrain (docs/ARCHITECTURE.md, "Several
+  // servers, one terrain"): a step refused with ABORTED because another server owns
+  // ground it writes names that server (trailing metadata vtim-tile-owner). The
+  // Session then connects there with these options, opens a session with the same
+  // SessionOptions, closes the old one, and sends the step there with the same
+  // sequence number (a refused step applied nothing, and a session's first number
+  // may be any). At most this many moves for one step; 0: the ABORTED is returned.
+  // The new session's tires start with fresh element memory (it stays on the server
+  // that held the old session).
+  int follow_owner = 3;
   // TLS: the CA certificates that signed the server's certificate, as PEM text or a
   // file that Connect reads. Neither: plaintext (loopback).
   std::string ca_pem;
@@ -104,6 +114,11 @@ class VTIM_CLIENT_API Session {
   Session& operator=(const Session&) = delete;
 
   const std::string& id() const { return id_; }
+  // The server the session is on now (HOST:PORT): the Client's, or the owner of the
+  // ground a step moved it to (ConnectOptions::follow_owner).
+  const std::string& address() const;
+  // How often steps moved the session to another server.
+  int moves() const { return moves_; }
   size_t wheel_count() const { return elements_.size(); }
   // Tire elements per wheel.
   const std::vector<uint32_t>& elements() const { return elements_; }
@@ -136,7 +151,10 @@ class VTIM_CLIENT_API Session {
  private:
   friend class Client;
   struct Stream;
-  Session(std::shared_ptr<Client::Channel> channel, std::string id, std::vector<uint32_t> elements);
+  Session(std::shared_ptr<Client::Channel> channel, std::string id, std::vector<uint32_t> elements,
+          SessionOptions options);
+  // A refused step named `owner`: a session there (same options) replaces this one.
+  Status MoveTo(const std::string& owner);
   Status EndStream();
   uint64_t NextSequence(std::optional<uint64_t> sequence);
   Status Numbered(uint64_t previous, Status s);
@@ -148,6 +166,9 @@ class VTIM_CLIENT_API Session {
   std::unique_ptr<Stream> stream_;
   bool closed_ = false;
   uint64_t last_sequence_ = 0;  // the last step's number (sent and answered, or being sent)
+  SessionOptions options_;      // to open the session again on another server
+  std::string stream_owner_;    // the owner the stream's ABORTED named (EndStream)
+  int moves_ = 0;
 };
 
 }  // namespace vtim::client
