@@ -1056,6 +1056,57 @@ TEST(PostgresStore, ATileIsOwnedByOneConnectionAtATimeAndFreedWhenItEnds) {
   EXPECT_TRUE(lone->ClaimTile(t33).ok()) << "a lone writer owns every tile";
 }
 
+// Shared writers number their steps from blocks of the sequence step_block: disjoint
+// between writers, above the durable step a lone writer left, and the durable step
+// row keeps the largest any shared writer wrote. A refused claim names the owner.
+TEST(PostgresStore, SharedWritersNumberStepsFromDisjointBlocksAboveTheDurableStep) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  const std::string uri = pg->NewDatabaseUri("blocks");
+  uint32_t id = 0;
+  {
+    auto lone = Create(uri);
+    ASSERT_TRUE(lone);
+    id = WriteTerrain(lone.get()).grid.terrain;
+    const SoilTile t = Soil(id, 0, 1300);
+    ASSERT_TRUE(lone->WriteSoilTiles({&t}, 10000).ok());  // a lone server's steps went to 10000
+    uint64_t first = 0, last = 0;
+    EXPECT_EQ(lone->ReserveStepNumbers(&first, &last).code(), Status::Code::kUnimplemented);
+    EXPECT_FALSE(lone->SharesSoilTiles());
+  }
+  StoreOptions shared;
+  shared.shared_writer = true;
+  auto a = OpenOrDie(uri, shared), b = OpenOrDie(uri, shared);
+  ASSERT_TRUE(a && b);
+  EXPECT_TRUE(a->SharesSoilTiles());
+  uint64_t a0 = 0, a1 = 0, b0 = 0, b1 = 0, c0 = 0, c1 = 0;
+  ASSERT_TRUE(a->ReserveStepNumbers(&a0, &a1).ok());
+  ASSERT_TRUE(b->ReserveStepNumbers(&b0, &b1).ok());
+  ASSERT_TRUE(a->ReserveStepNumbers(&c0, &c1).ok());
+  EXPECT_GT(a0, 10000u) << "a block below the lone writer's durable step";
+  EXPECT_EQ(a1 - a0 + 1, 4096u);
+  EXPECT_TRUE(b0 > a1 || b1 < a0) << "blocks overlap";
+  EXPECT_TRUE(c0 > b1 && c0 > a1);
+  // A third writer, opened now, does not move the sequence back.
+  auto c = OpenOrDie(uri, shared);
+  ASSERT_TRUE(c);
+  uint64_t d0 = 0, d1 = 0;
+  ASSERT_TRUE(c->ReserveStepNumbers(&d0, &d1).ok());
+  EXPECT_GT(d0, c1);
+  // Durable steps: the largest written stays.
+  const SoilTile t = Soil(id, 1, 1300);
+  ASSERT_TRUE(b->WriteSoilTiles({&t}, b1).ok());
+  ASSERT_TRUE(a->WriteSoilTiles({&t}, a0).ok());
+  EXPECT_EQ(*a->DurableStep(), std::max(a0, b1));
+  // A claim refused names the owner's application_name, which a server sets.
+  ASSERT_TRUE(a->SetClientName("vtim-server 127.0.0.1:1234 pid 7").ok());
+  ASSERT_TRUE(a->ClaimTile(TileKey{id, 4, 4}).ok());
+  std::string owner;
+  const Status taken = b->ClaimTile(TileKey{id, 4, 4}, &owner);
+  EXPECT_EQ(taken.code(), Status::Code::kFailedPrecondition);
+  EXPECT_EQ(owner, "vtim-server 127.0.0.1:1234 pid 7");
+  EXPECT_TRUE(a->CheckConnection().ok());
+}
+
 // SQLite keeps one writer: shared writers are refused, and its writer owns every tile.
 TEST(Store, AnSqliteFileRefusesSharedWritersAndItsWriterOwnsEveryTile) {
   TempDir dir;
