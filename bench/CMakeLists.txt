@@ -11,6 +11,13 @@ if(NOT VTIM_DEVICE_ONLY AND benchmark_FOUND)
   target_link_libraries(store_bench PRIVATE vtim_import_lib benchmark::benchmark)
   set_target_properties(store_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
+  # Several shared servers on one PostgreSQL terrain (issue 17): throughput with 1, 2
+  # and 3 servers and the cost of a tile changing hands.
+  add_executable(multiserver_bench multiserver_bench.cc)
+  target_include_directories(multiserver_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(multiserver_bench PRIVATE vtim_import_lib vtim_proto)
+  set_target_properties(multiserver_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
   add_executable(step_bench step_bench.cc)
   target_include_directories(step_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(step_bench PRIVATE vtim_server_lib vtim_import_lib vtim_proto)
