@@ -69,7 +69,7 @@ if(NOT VTIM_DEVICE_ONLY)
                                                       VTIM_DEBIAN_PYTHON="${VTIM_DEBIAN_PYTHON}"
                                                       VTIM_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
                                                       VTIM_PYTHON_PACKAGE="${PROJECT_SOURCE_DIR}/clients/python")
-  add_dependencies(multiserver_test vtim-server vtim-import)
+  add_dependencies(multiserver_test vtim-server vtim-import vtim-drive vtim-inspect)
   vtim_test(security_test SOURCES server/security_test.cc LIBS vtim_server_lib vtim_import_lib vtim_proto)
   target_compile_definitions(security_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>")
   add_dependencies(security_test vtim-server)

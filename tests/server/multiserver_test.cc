@@ -8,12 +8,19 @@
 // whose ground moves between them, one server killed with kill -9 mid-drive: no
 // acknowledged checkpoint lost, no step applied twice, the database's integrity
 // checks clean, and the final ruts those of the same drives through one server.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <map>
+#include <sstream>
 #include <memory>
 #include <set>
 #include <string>
@@ -40,6 +47,19 @@ std::pair<int, std::string> RunCommand(const std::string& command) {
   for (size_t n; (n = fread(buffer, 1, sizeof buffer, p)) > 0;) output.append(buffer, n);
   const int status = pclose(p);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+}
+
+// A loopback port nothing listens on now.
+int FreePort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in a{};
+  a.sin_family = AF_INET;
+  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t n = sizeof a;
+  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
+  close(fd);
+  return ntohs(a.sin_port);
 }
 
 // Checkpoints every 0.25 s, so other servers see ruts within that; tiles idle for
@@ -218,6 +238,37 @@ TEST(SharedServers, AServerWhoseConnectionEndedExits) {
   auto sb = testing::Connect(b.address());
   const std::string there = testing::OpenSession(sb.get(), "b", 0);
   EXPECT_TRUE(Apply(sb.get(), testing::LoadPatch(there, 100.1, 100.05), &r).ok());
+}
+
+// The README's "Several servers, one terrain" lines, as written there, on the test's
+// PostgreSQL and free ports: three servers, a drive moved to the owner of its ground.
+TEST(SharedServers, TheReadmesThreeServersRun) {
+  VTIM_REQUIRE_POSTGRES(pg);
+  std::ifstream in(std::string(VTIM_TESTS_DIR) + "/../README.md");
+  std::stringstream readme;
+  readme << in.rdbuf();
+  std::string text = readme.str();
+  const size_t marker = text.find("<!-- three-servers");
+  ASSERT_NE(marker, std::string::npos) << "README.md has no three-servers block";
+  const size_t begin = text.find("```sh\n", marker) + 6, end = text.find("```", begin);
+  std::string script = text.substr(begin, end - begin);
+  auto replace_all = [&script](const std::string& from, const std::string& to) {
+    for (size_t at = script.find(from); at != std::string::npos; at = script.find(from, at + to.size())) {
+      script.replace(at, from.size(), to);
+    }
+  };
+  const std::string bin = std::filesystem::path(VTIM_SERVER_BIN).parent_path().string() + "/";
+  replace_all("postgresql:///site?host=/run/postgresql", pg->NewDatabaseUri("readme"));
+  replace_all("build/bin/", bin);
+  for (const char* port : {"50061", "50062", "50063"}) replace_all(port, std::to_string(FreePort()));
+  testing::TempDir dir;
+  std::ofstream(dir.path() / "three.sh") << "set -e\n" << script;
+  const auto [code, output] =
+      RunCommand("cd " + dir.path().string() + " && timeout 300 bash three.sh");
+  EXPECT_EQ(code, 0) << script << "\n" << output;
+  EXPECT_NE(output.find("moved        1 time to the server owning its ground"), std::string::npos) << output;
+  EXPECT_EQ(output.find("moved        ", output.find("moved        ") + 1), std::string::npos)
+      << "the third drive, on ground of its own, moved: " << output;
 }
 
 // A vehicle of the drive test: a patch of loads moving along a line, one numbered

@@ -357,6 +357,10 @@ Status Run(const DriveOptions& o, std::FILE* progress, RunSummary* sum) {
   sum->simulated_s = t;
   sum->end_position = vehicle.position();
   sum->end_heading = vehicle.Heading();
+  if (session.moves() > 0) {
+    sum->moved_to = session.address();
+    sum->moves = session.moves();
+  }
   Status closed = session.Close();
   if (csv) {
     sum->csv_rows = csv->rows();
@@ -375,6 +379,10 @@ void PrintSummary(const RunSummary& s, std::FILE* out) {
                std::max(s.passes, 1));
   std::fprintf(out, "  vehicle      %s, %zu wheels, %.0f kg; session %s on the %s backend\n", s.vehicle.c_str(),
                s.wheels, s.mass, s.session.c_str(), s.backend.c_str());
+  if (s.moves > 0) {
+    std::fprintf(out, "  moved        %d time%s to the server owning its ground, ending on %s\n", s.moves,
+                 s.moves == 1 ? "" : "s", s.moved_to.c_str());
+  }
   std::fprintf(out, "  distance     %.2f m in %.3f s simulated, mean speed %.2f m/s\n", s.distance, s.simulated_s, mean);
   std::fprintf(out, "  steps        %llu in %.1f s wall: %.1f steps/s, real-time factor %.4f\n",
                static_cast<unsigned long long>(s.steps), s.wall_s, s.wall_s > 0 ? double(s.steps) / s.wall_s : 0,

@@ -19,6 +19,10 @@ namespace vtim::drive {
 
 struct RunSummary {
   std::string vehicle, session, backend;
+  // Several servers on one terrain: the server the session ended on, where steps
+  // moved it to the owner of its ground (how often in `moves`), else empty.
+  std::string moved_to;
+  int moves = 0;
   size_t wheels = 0;
   double mass = 0;             // kg
   std::string ended_by;        // "the path's end", "--duration", "--distance", or the error
