@@ -97,7 +97,7 @@ struct EngineOptions {
   // direct sum; 0.5 (the default) clusters loads by depth: under the paper tire's
   // contact at most 0.375 % of the peak stress from the direct sum on 2 cm, 10 cm and
   // 0.2 in grids, for 3 to 4 times fewer pairs than 0.25 (0.054 %) and 30 to 140 times
-  // fewer than the direct sum. 0.75 passes the 1 % bound
+  // fewer than the direct sum. 0.75 exceeds the 1 % bound (2.38 %)
   // (SoilStep.ClusteredSuperpositionStaysWithinOnePercentOfThePeakStress).
   float cluster_ratio = 0.5f;
   // Tiles shared with other servers (a source that SharesSoilTiles): a soil tile
