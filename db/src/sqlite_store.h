@@ -1,6 +1,7 @@
 // SqliteStore: the Store in one SQLite file (WAL mode, foreign keys on, schema version
 // in PRAGMA user_version, migrations in schema.cc). Private to db/; callers use
-// Store::Open. Thread safety: as Store (one connection, serialised by mu_).
+// Store::Open. Thread safety: as Store (one connection, serialised by mu_; a writable
+// store reads tiles on a second, read-only connection, serialised by read_mu_).
 #pragma once
 
 #include <atomic>
@@ -96,6 +97,16 @@ class SqliteStore final : public Store {
   // The default soil rows of a terrain, in the columns of `schema_version`.
   Status WriteDefaultSoil(uint32_t terrain, int schema_version);  // REQUIRES: mu_ held
   std::string TileName(const TileKey& key);             // REQUIRES: mu_ held
+  static std::string TileName(sqlite3* db, const TileKey& key);
+  // The connection a tile read uses, locked: the reader while no explicit write
+  // transaction (BeginWrite) is open, so that a read never waits behind a long write
+  // (WAL lets it read the last commit meanwhile); else the writer, whose open
+  // transaction the read must see.
+  struct Reading {
+    std::unique_lock<std::mutex> lock;
+    sqlite3* db;
+  };
+  Reading ForReading();
   Status CheckWritableLocked();                         // REQUIRES: mu_ held
   // Runs `body` inside a savepoint: released on success, rolled back on failure.
   template <typename F>
@@ -103,6 +114,11 @@ class SqliteStore final : public Store {
 
   std::mutex mu_;
   sqlite3* db_;  // GUARDED_BY(mu_)
+  // A read-only second connection for the tile reads of a writable store (a server's
+  // steps page tiles in while a checkpoint writes); null where the store only reads.
+  std::mutex read_mu_;
+  sqlite3* reader_ = nullptr;  // GUARDED_BY(read_mu_)
+  std::atomic<int> explicit_writes_{0};  // BeginWrite transactions open (0 or 1)
   std::string path_;
   bool read_only_;
   int busy_timeout_ms_ = 5000;

@@ -244,13 +244,32 @@ StatusOr<std::unique_ptr<Store>> SqliteStore::Open(const std::string& path, cons
     }
     VTIM_RETURN_IF_ERROR(store->Migrate(target).WithContext(path));
   }
+  if (!options.read_only && writable) {
+    // Tile reads on a connection of their own (WAL: they read the last commit while a
+    // write is under way). Without one they share the writer's, as before.
+    sqlite3* reader = nullptr;
+    if (sqlite3_open_v2(path.c_str(), &reader, SQLITE_OPEN_FULLMUTEX | SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK &&
+        Configure(reader, false, options.busy_timeout_ms).ok()) {
+      store->reader_ = reader;
+    } else {
+      sqlite3_close(reader);
+    }
+  }
   return std::unique_ptr<Store>(std::move(store));
 }
 
 SqliteStore::SqliteStore(sqlite3* db, std::string path, bool read_only)
     : db_(db), path_(std::move(path)), read_only_(read_only) {}
 
-SqliteStore::~SqliteStore() { sqlite3_close(db_); }
+SqliteStore::~SqliteStore() {
+  sqlite3_close(reader_);  // first: the writer, closing last, folds the WAL into the file
+  sqlite3_close(db_);
+}
+
+SqliteStore::Reading SqliteStore::ForReading() {
+  if (reader_ && explicit_writes_.load(std::memory_order_acquire) == 0) return {std::unique_lock(read_mu_), reader_};
+  return {std::unique_lock(mu_), db_};
+}
 
 Status SqliteStore::Migrate(int target) {
   while (schema_version_ < target) {
@@ -353,19 +372,23 @@ Status SqliteStore::Atomically(const char* name, F&& body) {
 Status SqliteStore::BeginWrite() {
   std::lock_guard<std::mutex> lock(mu_);
   VTIM_RETURN_IF_ERROR(CheckWritableLocked());
-  return Exec(db_, "BEGIN IMMEDIATE");
+  VTIM_RETURN_IF_ERROR(Exec(db_, "BEGIN IMMEDIATE"));
+  explicit_writes_.store(1, std::memory_order_release);
+  return Status::Ok();
 }
 
 Status SqliteStore::Commit() {
   std::lock_guard<std::mutex> lock(mu_);
   Status s = Exec(db_, "COMMIT");
   if (!s.ok()) Exec(db_, "ROLLBACK");
+  explicit_writes_.store(0, std::memory_order_release);
   return s;
 }
 
 void SqliteStore::Rollback() {
   std::lock_guard<std::mutex> lock(mu_);
   if (!sqlite3_get_autocommit(db_)) Exec(db_, "ROLLBACK");
+  explicit_writes_.store(0, std::memory_order_release);
 }
 
 Status SqliteStore::WriteDefaultSoil(uint32_t terrain, int schema_version) {
@@ -536,9 +559,11 @@ Status SqliteStore::SetHeightRange(uint32_t terrain, double min_height, double m
   });
 }
 
-std::string SqliteStore::TileName(const TileKey& key) {
+std::string SqliteStore::TileName(const TileKey& key) { return TileName(db_, key); }
+
+std::string SqliteStore::TileName(sqlite3* db, const TileKey& key) {
   std::string name = "#" + std::to_string(key.terrain);
-  Stmt s(db_, "SELECT name FROM terrain WHERE id = ?");
+  Stmt s(db, "SELECT name FROM terrain WHERE id = ?");
   s.Bind(1, int64_t(key.terrain));
   if (s.Step()) name = s.Text(0);
   return "terrain " + Quote(name) + " tile (" + std::to_string(key.tx) + ", " + std::to_string(key.ty) + ")";
@@ -556,15 +581,15 @@ Status SqliteStore::PutSurfaceTile(const SurfaceTile& tile) {
 }
 
 Status SqliteStore::ReadSurfaceTile(const TileKey& key, SurfaceTile* out) {
-  std::lock_guard<std::mutex> lock(mu_);
-  Stmt s(db_, "SELECT payload FROM surface_tile WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  Reading r = ForReading();
+  Stmt s(r.db, "SELECT payload FROM surface_tile WHERE terrain_id = ? AND tx = ? AND ty = ?");
   s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
   if (!s.Step()) {
-    VTIM_RETURN_IF_ERROR(s.status().WithContext(TileName(key)));
-    return Status::NotFound(TileName(key) + " is not stored");
+    VTIM_RETURN_IF_ERROR(s.status().WithContext(TileName(r.db, key)));
+    return Status::NotFound(TileName(r.db, key) + " is not stored");
   }
   Status d = DecodeSurfaceTile(s.Blob(0), key, out);
-  if (!d.ok()) return d.WithContext(TileName(key));
+  if (!d.ok()) return d.WithContext(TileName(r.db, key));
   return Status::Ok();
 }
 
@@ -584,15 +609,15 @@ Status SqliteStore::PutFilledNodes(const TileKey& key, const std::vector<uint8_t
 
 Status SqliteStore::ReadFilledNodes(const TileKey& key, std::vector<uint8_t>* bits) {
   bits->clear();
-  std::lock_guard<std::mutex> lock(mu_);
+  Reading r = ForReading();
   if (schema_version_ < kGeometrySchema) return Status::Ok();
-  Stmt s(db_, "SELECT bits FROM filled_node WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  Stmt s(r.db, "SELECT bits FROM filled_node WHERE terrain_id = ? AND tx = ? AND ty = ?");
   s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
   if (s.Step()) {
     const std::string_view b = s.Blob(0);
     bits->assign(b.begin(), b.end());
   }
-  return s.status().WithContext(TileName(key));
+  return s.status().WithContext(TileName(r.db, key));
 }
 
 Status SqliteStore::PutRoadBlock(const TileKey& key, const std::vector<float>& block) {
@@ -615,13 +640,13 @@ Status SqliteStore::PutRoadBlock(const TileKey& key, const std::vector<float>& b
 
 Status SqliteStore::ReadRoadBlock(const TileKey& key, std::vector<float>* block) {
   block->clear();
-  std::lock_guard<std::mutex> lock(mu_);
+  Reading r = ForReading();
   if (schema_version_ < kRoadSchema) return Status::Ok();
-  Stmt s(db_, "SELECT payload FROM road_block WHERE terrain_id = ? AND tx = ? AND ty = ?");
+  Stmt s(r.db, "SELECT payload FROM road_block WHERE terrain_id = ? AND tx = ? AND ty = ?");
   s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
-  if (!s.Step()) return s.status().WithContext(TileName(key));
+  if (!s.Step()) return s.status().WithContext(TileName(r.db, key));
   Status d = DecodeRoadBlock(s.Blob(0), key, block);
-  if (!d.ok()) return d.WithContext(TileName(key));
+  if (!d.ok()) return d.WithContext(TileName(r.db, key));
   return Status::Ok();
 }
 
@@ -643,9 +668,9 @@ Status SqliteStore::AddNurbsPatch(uint32_t terrain, NurbsPatch* patch) {
 }
 
 Status SqliteStore::FindPatches(uint32_t terrain, const LocalBox& box, std::vector<NurbsPatch>* out) {
-  std::lock_guard<std::mutex> lock(mu_);
+  Reading r = ForReading();
   out->clear();
-  Stmt s(db_,
+  Stmt s(r.db,
          "SELECT p.id, p.payload FROM nurbs_patch_rtree r JOIN nurbs_patch p ON p.id = r.id "
          "WHERE p.terrain_id = ? AND r.max_x >= ? AND r.min_x <= ? AND r.max_y >= ? AND r.min_y <= ? ORDER BY p.id");
   s.Bind(1, int64_t(terrain)).Bind(2, box.min_x).Bind(3, box.max_x).Bind(4, box.min_y).Bind(5, box.max_y);
@@ -661,17 +686,17 @@ Status SqliteStore::FindPatches(uint32_t terrain, const LocalBox& box, std::vect
 }
 
 Status SqliteStore::ReadSoilTile(const TileKey& key, SoilTile* out) {
-  std::lock_guard<std::mutex> lock(mu_);
-  Stmt s(db_,
+  Reading r = ForReading();
+  Stmt s(r.db,
          "SELECT payload FROM soil_tile WHERE terrain_id = ?1 AND tx = ?2 AND ty = ?3 AND version <= "
          "(SELECT soil_version FROM terrain WHERE id = ?1) ORDER BY version DESC LIMIT 1");
   s.Bind(1, int64_t(key.terrain)).Bind(2, int64_t(key.tx)).Bind(3, int64_t(key.ty));
   if (!s.Step() || s.Blob(0).empty()) {
     VTIM_RETURN_IF_ERROR(s.status());
-    return Status::NotFound("no soil state at " + TileName(key));
+    return Status::NotFound("no soil state at " + TileName(r.db, key));
   }
   Status d = DecodeSoilTile(s.Blob(0), key, out);
-  if (!d.ok()) return d.WithContext("soil state of " + TileName(key));
+  if (!d.ok()) return d.WithContext("soil state of " + TileName(r.db, key));
   return Status::Ok();
 }
 
