@@ -21,6 +21,7 @@ vtim_test(cache_test SOURCES cache/tile_hash_test.cc cache/range_allocator_test.
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(db_test SOURCES db/store_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)
   vtim_test(soil_mass_test SOURCES cache/soil_mass_test.cc LIBS vtim_db vtim_cache)
+  vtim_test(checkpoint_test SOURCES cache/checkpoint_test.cc LIBS vtim_db vtim_cache SQLite::SQLite3)
   vtim_test(import_test SOURCES import/import_test.cc import/crg_import_test.cc import/crg_damaged_file_test.cc
                                     import/soil_map_import_test.cc import/crg_evaluation_test.cc
                                     import/dem_geometry_test.cc import/copy_test.cc
@@ -57,7 +58,7 @@ endif()
 if(NOT VTIM_DEVICE_ONLY)
   vtim_test(crash_test SOURCES server/crash_test.cc server/one_writer_test.cc server/exactly_once_test.cc
                                    server/pg_server_test.cc
-            LIBS vtim_server_lib vtim_import_lib vtim_proto)
+            LIBS vtim_server_lib vtim_import_lib vtim_proto SQLite::SQLite3)
   target_compile_definitions(crash_test PRIVATE VTIM_SERVER_BIN="$<TARGET_FILE:vtim-server>"
                                                 VTIM_IMPORT_BIN="$<TARGET_FILE:vtim-import>")
   add_dependencies(crash_test vtim-server vtim-import)

@@ -63,7 +63,9 @@ StatusOr<SoilEntry*> TerrainEngine::SoilEntryFor(const TerrainInfo& terrain, con
     VTIM_RETURN_IF_ERROR(quarantine_.Check(TileQuarantine::Kind::kSoil, key));
     SoilEntry e;
     e.read_at = std::chrono::steady_clock::now();
+    StepTraceSpan lookup_span("soil.lookup");
     Status read = source_->ReadSoilTile(key, &e.tile);
+    lookup_span.End();
     if (read.ok()) {
       e.exists = true;
       if (e.tile.layers != int32_t(terrain.layer_thickness.size()) || e.tile.columns != terrain.soil_columns_per_tile) {
@@ -94,7 +96,10 @@ StatusOr<SoilEntry*> TerrainEngine::SoilEntryFor(const TerrainInfo& terrain, con
     }
   }
   QueryResult place;
+  StepTraceSpan place_span("soil.create.place");
   VTIM_RETURN_IF_ERROR(QueryLocal(terrain, x.data(), y.data(), x.size(), kQueryRci | kQueryUscs, false, &place));
+  place_span.End();
+  StepTraceSpan fill_span("soil.create.fill");
   SoilTile tile;
   tile.key = key;
   tile.Resize(C, L);
@@ -106,6 +111,7 @@ StatusOr<SoilEntry*> TerrainEngine::SoilEntryFor(const TerrainInfo& terrain, con
   e.tile = std::move(tile);
   e.exists = true;
   e.dirty = true;
+  e.generation = ++soil_generation_;
   if (uint8_t* p = Presence(terrain, key)) *p = 2;
   ++soil_stats_.soil_tiles_created;
   return &e;
@@ -272,19 +278,33 @@ void KeepSinkage(SoilEntry* e, const float* h0) {
   }
 }
 
-Status TerrainEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step) {
-  std::vector<const SoilTile*> tiles;
-  for (SoilEntry* e : entries) tiles.push_back(&e->tile);
-  if (tiles.empty() && durable_step == written_step_ && write_error_.ok()) return Status::Ok();
-  // Nodes kept elsewhere (the device) come back first; failing that is a failed write.
-  Status written = backend_->FetchNodes(entries);
-  std::vector<StepTag> tags;  // the numbered steps that this state holds
+Status TerrainEngine::TakeWrite(const std::vector<SoilEntry*>& entries, uint64_t durable_step, bool checkpoint,
+                                SoilWrite* w) {
+  w->ticket = ++write_ticket_;
+  w->durable_step = durable_step;
+  w->checkpoint = checkpoint;
+  w->tiles.clear();
+  w->written.clear();
+  w->tags.clear();
   for (const auto& [session, tag] : unwritten_tags_) {
-    if (tag.step <= durable_step) tags.push_back(tag);
+    if (tag.step <= durable_step) w->tags.push_back(tag);
   }
-  if (written.ok()) written = source_->WriteSoilTiles(tiles, durable_step, tags);
+  // Nodes kept elsewhere (the device) come back first; failing that is a failed write.
+  VTIM_RETURN_IF_ERROR(backend_->FetchNodes(entries));
+  for (SoilEntry* e : entries) {
+    w->tiles.push_back(&e->tile);
+    w->written.emplace_back(PackTileKey(e->tile.key), e->generation);
+  }
+  return Status::Ok();
+}
+
+void TerrainEngine::FinishWrite(const SoilWrite& w, const Status& written) {
+  // A later write that already ended holds all this one held: its outcome stands.
+  const bool latest = w.ticket > ended_ticket_;
+  if (latest) ended_ticket_ = w.ticket;
   if (!written.ok()) {
     ++soil_stats_.write_failures;
+    if (!latest) return;
     if (write_error_.ok()) {
       std::cerr << "vtim: writing the soil state failed; steps are refused until a write succeeds "
                    "(Query and ReadRegion are served): "
@@ -292,18 +312,49 @@ Status TerrainEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durab
     }
     write_error_ = written;
     write_failed_at_ = std::chrono::steady_clock::now();
-    return written;
+    return;
   }
-  if (!write_error_.ok()) {
-    std::cerr << "vtim: the soil state was written again (through step " << durable_step
+  if (latest && !write_error_.ok()) {
+    std::cerr << "vtim: the soil state was written again (through step " << w.durable_step
               << "); steps are accepted" << std::endl;
     write_error_ = Status::Ok();
   }
-  for (SoilEntry* e : entries) e->dirty = false;
-  for (const StepTag& t : tags) unwritten_tags_.erase(t.session);
-  soil_stats_.soil_tiles_written += tiles.size();
-  written_step_ = durable_step;
-  return Status::Ok();
+  // A tile a step changed after it was taken stays dirty: the next write has it.
+  for (const auto& [packed, generation] : w.written) {
+    auto it = soil_.find(packed);
+    if (it != soil_.end() && it->second.generation == generation) it->second.dirty = false;
+  }
+  // A session that stepped again meanwhile keeps its newer tag for the next write.
+  for (const StepTag& t : w.tags) {
+    auto it = unwritten_tags_.find(t.session);
+    if (it != unwritten_tags_.end() && it->second.sequence == t.sequence && it->second.step == t.step) {
+      unwritten_tags_.erase(it);
+    }
+  }
+  soil_stats_.soil_tiles_written += w.tiles.size();
+  written_step_ = std::max(written_step_, w.durable_step);
+  if (w.checkpoint) {
+    ++soil_stats_.checkpoints;
+    soil_stats_.durable_step = std::max(soil_stats_.durable_step, w.durable_step);
+  }
+}
+
+Status TerrainEngine::WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step, bool checkpoint) {
+  bool tags = false;
+  for (const auto& [session, tag] : unwritten_tags_) tags = tags || tag.step <= durable_step;
+  if (entries.empty() && !tags && durable_step == written_step_ && write_error_.ok()) {
+    if (checkpoint) {
+      ++soil_stats_.checkpoints;
+      soil_stats_.durable_step = std::max(soil_stats_.durable_step, durable_step);
+    }
+    return Status::Ok();
+  }
+  std::lock_guard<std::mutex> write(write_mu_);
+  SoilWrite w;
+  Status written = TakeWrite(entries, durable_step, checkpoint, &w);
+  if (written.ok()) written = source_->WriteSoilTiles(w.tiles, w.durable_step, w.tags);
+  FinishWrite(w, written);
+  return written;
 }
 
 Status TerrainEngine::WriteAllDirty(size_t* written) {
@@ -311,9 +362,7 @@ Status TerrainEngine::WriteAllDirty(size_t* written) {
   for (auto& [key, e] : soil_) {
     if (e.dirty) dirty.push_back(&e);
   }
-  VTIM_RETURN_IF_ERROR(WriteBack(dirty, soil_stats_.steps));
-  ++soil_stats_.checkpoints;
-  soil_stats_.durable_step = soil_stats_.steps;
+  VTIM_RETURN_IF_ERROR(WriteBack(dirty, soil_stats_.steps, true));
   if (written) *written = dirty.size();
   return Status::Ok();
 }
@@ -337,37 +386,109 @@ Status TerrainEngine::EvictSoil() {
   if (soil_.size() - existing > 65536) {  // forget where there is no soil state; it is cheap to ask again
     for (auto it = soil_.begin(); it != soil_.end();) it = it->second.exists ? std::next(it) : soil_.erase(it);
   }
-  if (existing <= options_.soil_cache_tiles) return Status::Ok();
+  // The soil clock kWorkingSetPasses passes ago: tiles used since are the steps'
+  // working set.
+  uint64_t& ring = pass_clock_[soil_stats_.soil_passes % kWorkingSetPasses];
+  const uint64_t working_since = ring;
+  ring = soil_clock_;
+  const size_t cap = options_.soil_cache_tiles;
+  if (existing <= cap) return Status::Ok();
   std::vector<std::pair<uint64_t, uint64_t>> by_age;  // (last use, key) of the tiles with state
   for (const auto& [key, e] : soil_) {
     if (e.exists) by_age.emplace_back(e.last_use, key);
   }
   std::sort(by_age.begin(), by_age.end());
-  const size_t drop = existing - options_.soil_cache_tiles / 2;  // down to half
-  // Eviction is a checkpoint: every changed tile is written in one transaction, so the
-  // file always holds the state after one whole step, never a mix of steps.
-  // A failed write keeps everything in memory; WriteBack said so, and steps are
-  // refused until a write succeeds (StepsAllowed).
-  if (!WriteAllDirty().ok()) return Status::Ok();
-  for (size_t k = 0; k < drop; ++k) {
-    auto it = soil_.find(by_age[k].second);
+  const size_t drop = existing - cap / 2;  // down to half
+  // The least recently used tiles that the source holds as they are (not dirty) go
+  // without a write: the file keeps the state after one whole step.
+  std::vector<uint64_t> victims;
+  for (const auto& [use, key] : by_age) {
+    if (victims.size() == drop) break;
+    if (!soil_.at(key).dirty) victims.push_back(key);
+  }
+  if (victims.size() < existing - cap) {
+    // Too few: a checkpoint, every changed tile in one transaction, then the least
+    // recently used go. A failed write keeps everything in memory; FinishWrite said
+    // so, and steps are refused until a write succeeds (StepsAllowed).
+    if (!WriteAllDirty().ok()) return Status::Ok();
+    victims.clear();
+    for (size_t k = 0; k < drop; ++k) victims.push_back(by_age[k].second);
+  }
+  size_t working = 0;  // victims the last passes used: they will be read again soon
+  for (uint64_t key : victims) {
+    auto it = soil_.find(key);
+    working += it->second.last_use > working_since ? 1 : 0;
     backend_->DropNodes(&it->second);
     soil_.erase(it);
   }
-  soil_stats_.evictions_soil += drop;
+  soil_stats_.evictions_soil += victims.size();
+  const auto now = std::chrono::steady_clock::now();
+  if (working > 0 && (!small_cache_warned_ || now - small_cache_warned_at_ > std::chrono::seconds(60))) {
+    small_cache_warned_ = true;
+    small_cache_warned_at_ = now;
+    std::cerr << "vtim: the soil cache (--soil-cache-tiles " << cap << ") is smaller than the steps' working set: "
+              << "an eviction dropped " << working << " of " << victims.size() << " soil tiles used in the last "
+              << kWorkingSetPasses << " passes, which will be read (and written) again; raise --soil-cache-tiles"
+              << std::endl;
+  }
   return Status::Ok();
 }
 
 Status TerrainEngine::Checkpoint(CheckpointResult* result) {
   // A source that cannot be written says so, also when nothing is waiting to be written.
   VTIM_RETURN_IF_ERROR(source_->CheckWritable());
-  std::lock_guard<std::mutex> step(step_mu_);  // no step half-applied
+  std::lock_guard<std::mutex> one(checkpoint_mu_);
+  // Under the step and soil locks (no step half-applied), the state after the last
+  // step is copied out; the write lock is taken before they are released, so that
+  // writes reach the source in the order their state was taken. The write itself
+  // holds neither: steps, queries and ReadRegion go on meanwhile.
+  SoilWrite w;
+  std::vector<SoilTile> copies;
+  MemoryReservation copy_memory;
+  std::unique_lock<std::mutex> write(write_mu_, std::defer_lock);
+  Status written;
+  {
+    std::lock_guard<std::mutex> step(step_mu_);
+    std::lock_guard<std::mutex> lock(soil_mu_);
+    std::vector<SoilEntry*> dirty;
+    uint64_t bytes = 0;
+    for (auto& [key, e] : soil_) {
+      if (!e.dirty) continue;
+      dirty.push_back(&e);
+      bytes += e.tile.nodes.size() * sizeof(SoilNode) + e.tile.column.size() * sizeof(SoilColumn) +
+               e.tile.soil_class.size();
+    }
+    const uint64_t durable = soil_stats_.steps;
+    // Where the copy does not fit the memory budget, the tiles are written from where
+    // they are, under the locks, as an eviction writes them.
+    Status room = budget_.Reserve(bytes, "a checkpoint's copy of " + std::to_string(dirty.size()) + " soil tiles");
+    if (!room.ok() || dirty.empty()) {
+      VTIM_RETURN_IF_ERROR(WriteBack(dirty, durable, true));
+      if (result) {
+        result->durable_step = durable;
+        result->tiles_written = dirty.size();
+      }
+      return Status::Ok();
+    }
+    copy_memory = MemoryReservation(&budget_, bytes);
+    written = TakeWrite(dirty, durable, true, &w);
+    if (written.ok()) {
+      copies.reserve(dirty.size());
+      for (size_t i = 0; i < dirty.size(); ++i) {
+        copies.push_back(dirty[i]->tile);
+        w.tiles[i] = &copies.back();
+      }
+    }
+    write.lock();
+  }
+  if (written.ok()) written = source_->WriteSoilTiles(w.tiles, w.durable_step, w.tags);
+  write.unlock();
   std::lock_guard<std::mutex> lock(soil_mu_);
-  size_t written = 0;
-  VTIM_RETURN_IF_ERROR(WriteAllDirty(&written));
+  FinishWrite(w, written);
+  VTIM_RETURN_IF_ERROR(written);
   if (result) {
-    result->durable_step = soil_stats_.steps;
-    result->tiles_written = written;
+    result->durable_step = w.durable_step;
+    result->tiles_written = w.tiles.size();
   }
   return Status::Ok();
 }
@@ -383,9 +504,11 @@ StatusOr<StepTag> TerrainEngine::LastStepTag(const std::string& session) {
 
 Status TerrainEngine::CreateSnapshot(uint32_t terrain, const std::string& name) {
   VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  std::lock_guard<std::mutex> one(checkpoint_mu_);
   std::lock_guard<std::mutex> step(step_mu_);
   std::lock_guard<std::mutex> lock(soil_mu_);
   VTIM_RETURN_IF_ERROR(WriteAllDirty());
+  std::lock_guard<std::mutex> write(write_mu_);
   return source_->CreateSnapshot(terrain, name);
 }
 
@@ -396,6 +519,7 @@ Status TerrainEngine::ListSnapshots(uint32_t terrain, std::vector<SnapshotInfo>*
 
 Status TerrainEngine::ResetToSnapshot(uint32_t terrain, const std::string& name) {
   VTIM_RETURN_IF_ERROR(TerrainById(terrain).status());
+  std::lock_guard<std::mutex> one(checkpoint_mu_);
   std::lock_guard<std::mutex> step(step_mu_);
   std::lock_guard<std::mutex> lock(soil_mu_);
   // Write the other terrains' changes first: the reset must not lose them.
@@ -405,7 +529,10 @@ Status TerrainEngine::ResetToSnapshot(uint32_t terrain, const std::string& name)
   }
   // Not a checkpoint: this terrain's changes are not written, so the durable step stays.
   VTIM_RETURN_IF_ERROR(WriteBack(others, written_step_));
-  VTIM_RETURN_IF_ERROR(source_->ResetToSnapshot(terrain, name));
+  {
+    std::lock_guard<std::mutex> write(write_mu_);
+    VTIM_RETURN_IF_ERROR(source_->ResetToSnapshot(terrain, name));
+  }
   quarantine_.ReleaseSoil(terrain);
   presence_.erase(terrain);
   for (auto it = soil_.begin(); it != soil_.end();) {

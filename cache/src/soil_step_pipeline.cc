@@ -250,8 +250,12 @@ Status TerrainEngine::RunSoilPass(const TerrainInfo& t, float dt, std::vector<So
   // Regions share no column (PlanSoil), so they write theirs in parallel; a tile two
   // regions share is marked dirty after.
   pool_->ParallelFor(R, [&](size_t r, int) { ScatterRegion(regions[r], step_.steps[r]); });
+  const uint64_t generation = ++soil_generation_;
   for (RegionBuffers& b : regions) {
-    for (SoilEntry* e : b.tiles) e->dirty = true;
+    for (SoilEntry* e : b.tiles) {
+      e->dirty = true;
+      e->generation = generation;
+    }
   }
   columns_span.End();
   for (SoilPassStep& k : pass) {

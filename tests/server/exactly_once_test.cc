@@ -3,12 +3,13 @@
 // of numbered and unnumbered steps is refused naming both numbers; and after the
 // server is stopped (SIGTERM) or killed (kill -9) in the middle of the steps, the
 // restarted server says of each retried step whether the file holds it, exactly as
-// the soil state does.
+// the soil state does; also for a step that lands while a checkpoint writes.
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <iostream>
 #include <string>
@@ -16,6 +17,7 @@
 #include <vector>
 
 #include "support/demo_database.h"
+#include "support/raw_store.h"
 #include "support/server_process.h"
 #include "support/temp_dir.h"
 #include "support/terrain_client.h"
@@ -250,6 +252,94 @@ TEST(ExactlyOnce, AfterKillNineTheRetriedStepsAreAnsweredAsTheLastCheckpointHold
                 {"its last applied step was 3, so step 5 was not applied: open a new session"});
   ExpectRefused(Step(stub.get(), session, 4, 4, &resp), grpc::StatusCode::NOT_FOUND,
                 {"its last applied step was 3, so step 4 was not applied"});
+  EXPECT_EQ(Steps(stub.get()), steps);
+}
+
+// A checkpoint writes without the step lock: a numbered step that lands during its
+// write is applied and answered at once, is not in that checkpoint, stays the
+// session's last step (the checkpoint forgets only the tag it wrote), and is in the
+// next one. A kill -9 during a write keeps the last acknowledged checkpoint.
+TEST(ExactlyOnce, AStepDuringACheckpointsWriteIsAnsweredOnRetryAsTheFileHoldsIt) {
+  TempDir dir;
+  const std::string db = dir.File("demo.sqlite");
+  ASSERT_TRUE(testing::MakeDemoDatabase(db).ok());
+  testing::ServerProcessOptions o;
+  o.args = {"--checkpoint-interval", "0"};
+  // A Checkpoint call whose write waits: another connection holds the file's write
+  // lock (the store waits up to its busy timeout of 5 s for it).
+  struct SlowCheckpoint {
+    std::atomic<bool> done{false};
+    grpc::Status status;
+    std::thread call;
+  };
+  auto start_slow_checkpoint = [](v1::Terrain::Stub* stub, testing::RawStore* raw, SlowCheckpoint* c) {
+    ASSERT_TRUE(raw->Exec("BEGIN IMMEDIATE")) << raw->error();
+    c->call = std::thread([stub, c] {
+      c->status = testing::Checkpoint(stub);
+      c->done = true;
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // its state is copied; its write waits
+    EXPECT_FALSE(c->done) << c->status.error_message();
+  };
+  std::string session, other;
+  std::vector<float> at_checkpoint;
+  {
+    testing::ServerProcess server(VTIM_SERVER_BIN, db, o);
+    ASSERT_FALSE(server.address().empty()) << server.log();
+    auto stub = testing::Connect(server.address());
+    session = testing::OpenSession(stub.get(), "during a write");
+    v1::StepWheelsResponse resp;
+    for (int k = 1; k <= 3; ++k) ASSERT_TRUE(Step(stub.get(), session, k, uint64_t(k), &resp).ok());
+    testing::RawStore raw(db);
+
+    // Step 4 lands during the write of the state after step 3.
+    SlowCheckpoint first;
+    start_slow_checkpoint(stub.get(), &raw, &first);
+    EXPECT_TRUE(Step(stub.get(), session, 4, 4, &resp).ok());
+    // Queries and ReadRegion are answered too, also over ground the server has not read.
+    EXPECT_TRUE(Moved(HeightChange(stub.get(), kX - 0.2, kY - 0.2, 9, 0.05)));
+    EXPECT_TRUE(testing::ReadRegion(stub.get(), kX - 1, kY - 1, kX + 1, kY + 1).status.ok());
+    EXPECT_TRUE(testing::ReadRegion(stub.get(), 20, 20, 22, 22).status.ok());
+    EXPECT_FALSE(first.done) << "step 4, a query and two reads were answered while the checkpoint waited for the file";
+    ASSERT_TRUE(raw.Exec("COMMIT")) << raw.error();
+    first.call.join();
+    ASSERT_TRUE(first.status.ok()) << first.status.error_message();
+    EXPECT_EQ(raw.DurableStep(), Steps(stub.get()) - 1) << "the checkpoint holds the state it copied, before step 4";
+    // Closed, the session is answered from what the engine and the file hold: step 4
+    // is its last applied step.
+    {
+      v1::CloseSessionRequest req;
+      req.set_session(session);
+      grpc::ClientContext ctx;
+      v1::CloseSessionResponse closed;
+      ASSERT_TRUE(stub->CloseSession(&ctx, req, &closed).ok());
+    }
+    ExpectRefused(Step(stub.get(), session, 4, 4, &resp), grpc::StatusCode::ALREADY_EXISTS, {"its step 4 was applied"});
+    v1::CheckpointResponse cp;
+    ASSERT_TRUE(testing::Checkpoint(stub.get(), &cp).ok());
+    EXPECT_EQ(cp.step(), Steps(stub.get()));
+    at_checkpoint = HeightChange(stub.get(), kX - 0.2, kY - 0.2, 9, 0.05);
+
+    // Another session steps during a write that never ends: the server is killed.
+    other = testing::OpenSession(stub.get(), "killed during a write");
+    SlowCheckpoint second;
+    start_slow_checkpoint(stub.get(), &raw, &second);
+    EXPECT_TRUE(Step(stub.get(), other, 30, 1, &resp).ok());
+    EXPECT_FALSE(second.done) << "the step was answered while the checkpoint waited for the file";
+    server.Kill();
+    second.call.join();
+    EXPECT_FALSE(second.status.ok()) << "the killed server's checkpoint was not acknowledged";
+    ASSERT_TRUE(raw.Exec("ROLLBACK")) << raw.error();
+  }
+  testing::ServerProcess server(VTIM_SERVER_BIN, db);
+  ASSERT_FALSE(server.address().empty()) << server.log();
+  auto stub = testing::Connect(server.address());
+  EXPECT_EQ(HeightChange(stub.get(), kX - 0.2, kY - 0.2, 9, 0.05), at_checkpoint) << "the acknowledged checkpoint";
+  ASSERT_TRUE(Moved(at_checkpoint));
+  const uint64_t steps = Steps(stub.get());
+  v1::StepWheelsResponse resp;
+  ExpectRefused(Step(stub.get(), session, 4, 4, &resp), grpc::StatusCode::ALREADY_EXISTS, {"its step 4 was applied"});
+  ExpectRefused(Step(stub.get(), other, 30, 1, &resp), grpc::StatusCode::NOT_FOUND, {"step 1 was not applied"});
   EXPECT_EQ(Steps(stub.get()), steps);
 }
 

@@ -38,6 +38,10 @@ struct SoilEntry {
   SoilTile tile;
   bool exists = false;  // false: no soil state there (not in the source either)
   bool dirty = false;   // changed since it was last written to the source
+  // The engine's change count when the tile last changed (unique across entries): a
+  // checkpoint written without the soil lock clears `dirty` only where it is still
+  // the generation it copied.
+  uint64_t generation = 0;
   // The nodes' present values are the backend's (the device's copy); tile.nodes is
   // older, and `sinkage` holds each column's compaction sinkage. FetchNodes brings
   // them back before anything reads them on the host.

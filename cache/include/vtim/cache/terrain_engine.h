@@ -9,7 +9,9 @@
 // all succeeded are the soil tiles and the wheels' element state written. Steps run
 // one at a time (step_mu_). Queries and ReadRegion read the last committed state: the
 // soil lock (soil_mu_) is held while a step gathers its regions and while it commits
-// them, never while the backend computes the vertical and contact stages.
+// them, never while the backend computes the vertical and contact stages. A
+// checkpoint copies the changed tiles under both locks and writes the copy holding
+// neither (write_mu_ keeps the writes in order); see docs/ARCHITECTURE.md, "Threads".
 //
 // Thread safety: all public methods are thread-safe. mu_ guards the resident table,
 // slot metadata and counters; a query pins the slots it reads, and a pinned slot's
@@ -118,11 +120,34 @@ class TerrainEngine : public Engine {
   Status SampleHeightChanges(const TerrainInfo& terrain, const double* lx, const double* ly, size_t n, float* change,
                              float* slope_x, float* slope_y);
   StatusOr<const SoilModel*> ModelFor(uint32_t terrain);
-  // Writes the entries with the durable step; records a failure in write_error_ (and
-  // clears it on success), saying so on stderr when the state changes.
-  Status WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step);
-  // Every changed tile, with the present step: a checkpoint.
+  // One write of soil state to the source: which tiles at which generation, the
+  // step they are the state after, and the sessions' numbered steps that state holds.
+  struct SoilWrite {
+    uint64_t ticket = 0;  // the order the state was taken in (write_ticket_)
+    uint64_t durable_step = 0;
+    bool checkpoint = false;  // every changed tile: the durable step moves
+    std::vector<const SoilTile*> tiles;
+    std::vector<std::pair<uint64_t, uint64_t>> written;  // (PackTileKey, generation)
+    std::vector<StepTag> tags;
+  };
+  // Takes the entries' state into *w (their nodes fetched from the backend first).
+  // REQUIRES: soil_mu_ held.
+  Status TakeWrite(const std::vector<SoilEntry*>& entries, uint64_t durable_step, bool checkpoint, SoilWrite* w);
+  // After the write `w` ended with `written`: clears `dirty` where a tile is still at
+  // the generation written, forgets the tags written where they are still the
+  // session's last, and records a failure in write_error_ (or clears it) unless a
+  // later write already ended, saying so on stderr when the state changes.
+  // REQUIRES: soil_mu_ held.
+  void FinishWrite(const SoilWrite& w, const Status& written);
+  // Writes the entries with the durable step, holding the soil lock throughout.
+  // REQUIRES: soil_mu_ held (write_mu_ is taken here: a checkpoint's write in
+  // flight ends first).
+  Status WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step, bool checkpoint = false);
+  // Every changed tile, with the present step: a checkpoint. REQUIRES: soil_mu_ held.
   Status WriteAllDirty(size_t* written = nullptr);
+  // Brings the tiles with state back to half the soil cache when it is over: the
+  // least recently used tiles the source already holds go without a write; only
+  // where those are too few is every changed tile written first. REQUIRES: soil_mu_.
   Status EvictSoil();
   // Ok when a step may be applied now; else why not (see Engine::ApplyLoads). May
   // retry the failed write. REQUIRES: step_mu_ held, soil_mu_ not held.
@@ -191,8 +216,26 @@ class TerrainEngine : public Engine {
   std::mutex filled_mu_;
   std::map<TileKey, std::shared_ptr<const std::vector<uint8_t>>> filled_masks_;  // GUARDED_BY(filled_mu_)
 
+  // Checkpoints, snapshots and resets one at a time, taken before step_mu_: a second
+  // checkpoint waits here, holding nothing, while the first one writes.
+  std::mutex checkpoint_mu_;
   std::mutex step_mu_;                 // one soil step at a time, each whole
   mutable std::mutex soil_mu_;         // guards the soil state below
+  // Serialises the soil state's writes to the source, in the order their state was
+  // taken: taken with soil_mu_ held (the order is step, soil, write) and held through
+  // the write. A checkpoint writes holding it alone; an eviction's write, inside a
+  // step, waits for it.
+  std::mutex write_mu_;
+  uint64_t soil_generation_ = 0;  // GUARDED_BY(soil_mu_): tile changes so far (SoilEntry::generation)
+  uint64_t write_ticket_ = 0;     // GUARDED_BY(soil_mu_): soil writes taken so far
+  uint64_t ended_ticket_ = 0;     // GUARDED_BY(soil_mu_): the latest write that ended (FinishWrite)
+  // GUARDED_BY(soil_mu_): the soil clock at the end of each of the last
+  // kWorkingSetPasses passes (a tile used since the oldest is in the steps' working
+  // set), and when the cache-size warning was last given.
+  static constexpr size_t kWorkingSetPasses = 16;
+  std::array<uint64_t, kWorkingSetPasses> pass_clock_{};
+  bool small_cache_warned_ = false;
+  std::chrono::steady_clock::time_point small_cache_warned_at_;
   std::unordered_map<uint64_t, SoilEntry> soil_;   // by PackTileKey
   std::map<uint32_t, SoilModel> models_;
   // Per terrain and soil tile: 0 not known yet, 1 no soil state, 2 soil state exists.
