@@ -175,7 +175,13 @@ CREATE TABLE road_block (
 );
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7, kV8};
+// Version 9 changed SQLite's soil_tile to a rowid table (schema.cc); PostgreSQL keeps
+// its payloads out of the key's index already (TOAST): nothing changes here.
+constexpr const char* kV9 = R"sql(
+SELECT 1;
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7, kV8, kV9};
 
 }  // namespace
 

@@ -188,7 +188,27 @@ CREATE TABLE road_block (
 ) WITHOUT ROWID;
 )sql";
 
-constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7, kV8};
+// Version 9: soil_tile as a rowid table. WITHOUT ROWID kept each 0.4 to 10 MB payload
+// in the primary key's b-tree, so every seek compared (read) whole payloads of
+// neighbouring rows: looking up a tile with no row took about 7 ms and a checkpoint
+// wrote about 50 ms a tile on the 2-core development machine; with the key in an
+// index of its own the lookup takes 0.02 ms (docs/PERFORMANCE.md).
+constexpr const char* kV9 = R"sql(
+CREATE TABLE soil_tile_v9 (
+  terrain_id INTEGER NOT NULL REFERENCES terrain(id) ON DELETE CASCADE,
+  tx         INTEGER NOT NULL,
+  ty         INTEGER NOT NULL,
+  version    INTEGER NOT NULL CHECK (version >= 1),
+  payload    BLOB,
+  PRIMARY KEY (terrain_id, tx, ty, version)
+);
+INSERT INTO soil_tile_v9(terrain_id, tx, ty, version, payload)
+  SELECT terrain_id, tx, ty, version, payload FROM soil_tile;
+DROP TABLE soil_tile;
+ALTER TABLE soil_tile_v9 RENAME TO soil_tile;
+)sql";
+
+constexpr const char* kMigrations[] = {kV1, kV2, kV3, kV4, kV5, kV6, kV7, kV8, kV9};
 
 }  // namespace
 

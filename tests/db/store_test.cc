@@ -428,6 +428,54 @@ TEST_P(StoreTest, MigratesAVersionThreeDatabaseForwardWithAnEmptySessionTable) {
   EXPECT_TRUE(store->CheckIntegrity().ok());
 }
 
+// Schema version 9: soil_tile is a rowid table, so its payloads stay out of the key's
+// b-tree (a WITHOUT ROWID table read whole payloads at every seek). Migrating keeps
+// every row, versions and reset (NULL) rows too, byte for byte.
+TEST(Store, MigrationNineKeepsEverySoilRowAndTakesThePayloadsOutOfTheKeysBTree) {
+  TempDir dir;
+  const std::string path = dir.File("v8.sqlite");
+  const char* rows =
+      "SELECT group_concat(r, ';') FROM (SELECT terrain_id || ',' || tx || ',' || ty || ',' || version || ',' || "
+      "CASE WHEN payload IS NULL THEN 'NULL' ELSE hex(payload) END AS r FROM soil_tile ORDER BY terrain_id, tx, ty, version)";
+  const char* table = "SELECT sql FROM sqlite_master WHERE name = 'soil_tile'";
+  uint32_t id = 0;
+  std::string before;
+  {
+    StoreOptions o;
+    o.create_if_missing = true;
+    o.target_schema_version = 8;
+    auto store = OpenOrDie(path, o);
+    ASSERT_EQ(store->schema_version(), 8);
+    id = WriteTerrain(store.get(), "v8").grid.terrain;
+    const SoilTile a1 = Soil(id, 0, 1300), b1 = Soil(id, 1, 1310), a2 = Soil(id, 0, 1400);
+    ASSERT_TRUE(store->WriteSoilTiles({&a1, &b1}, 1).ok());
+    ASSERT_TRUE(store->CreateSnapshot(id, "first").ok());
+    ASSERT_TRUE(store->WriteSoilTiles({&a2}, 2).ok());
+    ASSERT_TRUE(store->CreateSnapshot(id, "second").ok());
+    ASSERT_TRUE(store->ResetToSnapshot(id, "first").ok());  // NULL rows where a tile had no state then
+    const SoilTile c = Soil(id, 2, 1500);
+    ASSERT_TRUE(store->WriteSoilTiles({&c}, 3).ok());
+    ASSERT_TRUE(store->ResetToSnapshot(id, "second").ok());
+    before = Pragma(path, rows);
+  }
+  ASSERT_NE(Pragma(path, table).find("WITHOUT ROWID"), std::string::npos);
+  ASSERT_NE(before.find("NULL"), std::string::npos);
+  auto store = OpenOrDie(path);
+  ASSERT_EQ(store->schema_version(), kSchemaVersion);
+  EXPECT_EQ(Pragma(path, table).find("WITHOUT ROWID"), std::string::npos) << Pragma(path, table);
+  EXPECT_TRUE(Pragma(path, rows) == before) << "every row, byte for byte";
+  // Read as before: the snapshots' states, and no state at a tile with no row.
+  ASSERT_TRUE(store->ResetToSnapshot(id, "first").ok());
+  SoilTile got;
+  ASSERT_TRUE(store->ReadSoilTile(TileKey{id, 0, 0}, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1300);
+  ASSERT_TRUE(store->ResetToSnapshot(id, "second").ok());
+  ASSERT_TRUE(store->ReadSoilTile(TileKey{id, 0, 0}, &got).ok());
+  EXPECT_FLOAT_EQ(got.nodes[0].density, 1400);
+  EXPECT_EQ(store->ReadSoilTile(TileKey{id, 2, 0}, &got).code(), Status::Code::kNotFound);
+  EXPECT_TRUE(store->CheckIntegrity().ok());
+}
+
 TEST_P(StoreTest, StepTagsAreWrittenWithTheTilesAndAFailedWriteWritesNone) {
   const std::string path = Name("tags.sqlite");
   uint32_t id = 0;
@@ -649,7 +697,7 @@ TEST_P(StoreTest, RoadBlocksComeWithVersionEightAndAreCheckedWhenRead) {
   }
   EXPECT_EQ(TableCount(path, "road_block"), "0");
   auto store = OpenOrDie(path);
-  EXPECT_EQ(store->schema_version(), 8);
+  EXPECT_EQ(store->schema_version(), kSchemaVersion);
   std::vector<float> block = {1.0f};
   ASSERT_TRUE(store->ReadRoadBlock(TileKey{id, 0, 0}, &block).ok());
   EXPECT_TRUE(block.empty());  // a terrain of before: no road block

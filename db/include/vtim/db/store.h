@@ -35,7 +35,7 @@
 
 namespace vtim {
 
-constexpr int kSchemaVersion = 8;
+constexpr int kSchemaVersion = 9;
 
 // Readers' name for a terrain's present soil state, beside its snapshots' names.
 constexpr const char* kCurrentState = "current";
