@@ -100,7 +100,7 @@ StatusOr<SoilEntry*> TerrainEngine::SoilEntryFor(const TerrainInfo& terrain, con
   VTIM_RETURN_IF_ERROR(QueryLocal(terrain, x.data(), y.data(), x.size(), kQueryRci | kQueryUscs, false, &place));
   place_span.End();
   StepTraceSpan fill_span("soil.create.fill");
-  SoilTile tile;
+  SoilTile tile = TakeSpareTile();
   tile.key = key;
   tile.Resize(C, L);
   for (size_t c = 0; c < size_t(C) * C; ++c) {
@@ -278,6 +278,30 @@ void KeepSinkage(SoilEntry* e, const float* h0) {
   }
 }
 
+namespace {
+uint64_t CapacityBytes(const SoilTile& t) {
+  return t.soil_class.capacity() + t.column.capacity() * sizeof(SoilColumn) + t.nodes.capacity() * sizeof(SoilNode);
+}
+}  // namespace
+
+SoilTile TerrainEngine::TakeSpareTile() {
+  if (spare_tiles_.empty()) return SoilTile();
+  SoilTile t = std::move(spare_tiles_.back());
+  spare_tiles_.pop_back();
+  const uint64_t bytes = CapacityBytes(t);
+  spare_bytes_ -= bytes;
+  budget_.Release(bytes);
+  return t;
+}
+
+void TerrainEngine::KeepSpareTile(SoilTile&& tile) {
+  const uint64_t bytes = CapacityBytes(tile);
+  if (bytes == 0 || spare_bytes_ + bytes > kKeptSpareBytes) return;
+  if (!budget_.Reserve(bytes, "kept soil tile buffers").ok()) return;
+  spare_bytes_ += bytes;
+  spare_tiles_.push_back(std::move(tile));
+}
+
 Status TerrainEngine::TakeWrite(const std::vector<SoilEntry*>& entries, uint64_t durable_step, bool checkpoint,
                                 SoilWrite* w) {
   w->ticket = ++write_ticket_;
@@ -419,6 +443,7 @@ Status TerrainEngine::EvictSoil() {
     auto it = soil_.find(key);
     working += it->second.last_use > working_since ? 1 : 0;
     backend_->DropNodes(&it->second);
+    KeepSpareTile(std::move(it->second.tile));
     soil_.erase(it);
   }
   soil_stats_.evictions_soil += victims.size();
@@ -473,18 +498,35 @@ Status TerrainEngine::Checkpoint(CheckpointResult* result) {
     copy_memory = MemoryReservation(&budget_, bytes);
     written = TakeWrite(dirty, durable, true, &w);
     if (written.ok()) {
-      copies.reserve(dirty.size());
-      for (size_t i = 0; i < dirty.size(); ++i) {
-        copies.push_back(dirty[i]->tile);
-        w.tiles[i] = &copies.back();
-      }
+      // Into kept buffers where there are (no page faults), on the step pool, which
+      // no step uses while the step lock is held.
+      copies.resize(dirty.size());
+      for (SoilTile& c : copies) c = TakeSpareTile();
+      pool_->ParallelFor(dirty.size(), [&](size_t i, int) { copies[i] = dirty[i]->tile; });
+      for (size_t i = 0; i < dirty.size(); ++i) w.tiles[i] = &copies[i];
     }
     write.lock();
   }
   if (written.ok()) written = source_->WriteSoilTiles(w.tiles, w.durable_step, w.tags);
   write.unlock();
-  std::lock_guard<std::mutex> lock(soil_mu_);
+  std::unique_lock<std::mutex> lock(soil_mu_);
   FinishWrite(w, written);
+  copy_memory.Reset();  // the copies' room goes to the kept buffers
+  const int32_t columns = copies.empty() ? 0 : copies[0].columns, layers = copies.empty() ? 0 : copies[0].layers;
+  for (SoilTile& c : copies) KeepSpareTile(std::move(c));
+  // As many buffers again as tiles were first touched since the last checkpoint,
+  // faulted in here, off every lock: the next first touches and the next copy take
+  // them (a step that finds none faults its own in under the soil lock).
+  const uint64_t created = soil_stats_.soil_tiles_created - created_at_checkpoint_;
+  created_at_checkpoint_ = soil_stats_.soil_tiles_created;
+  const uint64_t tile_bytes = uint64_t(columns) * uint64_t(columns) * (1 + sizeof(SoilColumn) + uint64_t(layers) * sizeof(SoilNode));
+  const uint64_t room = tile_bytes == 0 || spare_bytes_ >= kKeptSpareBytes ? 0 : (kKeptSpareBytes - spare_bytes_) / tile_bytes;
+  std::vector<SoilTile> fresh(std::min(created, room));
+  lock.unlock();
+  for (SoilTile& t : fresh) t.Resize(columns, layers);
+  lock.lock();
+  for (SoilTile& t : fresh) KeepSpareTile(std::move(t));
+  lock.unlock();
   VTIM_RETURN_IF_ERROR(written);
   if (result) {
     result->durable_step = w.durable_step;

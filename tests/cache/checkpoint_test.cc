@@ -27,30 +27,34 @@ class CheckpointTest : public ::testing::Test {
  protected:
   void SetUp() override {
     path_ = dir_.File("flat.sqlite");
+    MakeFlatTerrain(path_, &store_, &info_);
+    terrain_ = info_.grid.terrain;
+  }
+  // A 40 m x 40 m flat terrain of clay at RCI 40 in a new SQLite file, with a soil
+  // grid of 5 cm columns, 160 to an 8 m tile, and 12 layers of 5 cm.
+  static void MakeFlatTerrain(const std::string& path, std::unique_ptr<Store>* store, TerrainInfo* out) {
     StoreOptions so;
     so.create_if_missing = true;
-    StatusOr<std::unique_ptr<Store>> opened = Store::Open(path_, so);
+    StatusOr<std::unique_ptr<Store>> opened = Store::Open(path, so);
     ASSERT_TRUE(opened.ok()) << opened.status().ToString();
-    store_ = std::move(*opened);
-    TerrainInfo info = testing::MakeInfo("flat", 81, 81, 0.5, 16);  // 40 m x 40 m
+    *store = std::move(*opened);
+    TerrainInfo info = testing::MakeInfo("flat", 81, 81, 0.5, 16);
     TerrainRasters rasters = testing::MakeRasters(info.grid, [](double, double) { return 0.0; });
     for (auto& c : rasters.uscs) c = uint8_t(Uscs::kCL);
     for (auto& v : rasters.rci) v = 40.0f;
-    ASSERT_TRUE(store_->BeginWrite().ok());
-    StatusOr<uint32_t> id = store_->CreateTerrain(&info);
+    ASSERT_TRUE((*store)->BeginWrite().ok());
+    StatusOr<uint32_t> id = (*store)->CreateTerrain(&info);
     ASSERT_TRUE(id.ok()) << id.status().ToString();
     for (int ty = 0; ty < info.grid.tiles_y(); ++ty) {
       for (int tx = 0; tx < info.grid.tiles_x(); ++tx) {
-        ASSERT_TRUE(store_->PutSurfaceTile(CutSurfaceTile(info.grid, rasters, tx, ty)).ok());
+        ASSERT_TRUE((*store)->PutSurfaceTile(CutSurfaceTile(info.grid, rasters, tx, ty)).ok());
       }
     }
-    // 5 cm columns, 32 to a 1.6 m tile, 12 layers.
-    ASSERT_TRUE(store_->SetSoilGrid(*id, 0.05, std::vector<double>(12, 0.05)).ok());
-    ASSERT_TRUE(store_->Commit().ok());
-    terrain_ = *id;
-    StatusOr<TerrainInfo> stored = store_->GetTerrain(terrain_);
+    ASSERT_TRUE((*store)->SetSoilGrid(*id, 0.05, std::vector<double>(12, 0.05)).ok());
+    ASSERT_TRUE((*store)->Commit().ok());
+    StatusOr<TerrainInfo> stored = (*store)->GetTerrain(*id);
     ASSERT_TRUE(stored.ok());
-    info_ = *stored;
+    *out = *stored;
   }
 
   // A 20 cm x 20 cm patch of 16 loads of 300 kPa centred at local (x, y).
@@ -195,6 +199,39 @@ TEST_F(CheckpointTest, AnEvictionDropsTilesTheFileHoldsWithoutWritingAgain) {
     EXPECT_FLOAT_EQ(ChangeInFile(x, y), change[size_t(k)]) << k;
     EXPECT_FLOAT_EQ(Change(&engine, x, y), change[size_t(k)]) << k;
   }
+}
+
+// A checkpoint keeps its copies' buffers (and as many again as tiles were first
+// touched since the last one) for the next first touches, which then fault in no
+// fresh pages. A tile made in a buffer that held a rut starts at rest all the same:
+// a step there answers, bit for bit, as on an engine that never reused a buffer.
+TEST_F(CheckpointTest, AFirstTouchInAKeptBufferStartsAtRestAsAFreshTileDoes) {
+  TerrainEngine reused(store_.get(), EngineOptions());
+  ApplyResult r;
+  for (int k = 0; k < 5; ++k) ASSERT_TRUE(reused.ApplyLoads(terrain_, Patch(4, 4), 0.05f, &r).ok());
+  const uint64_t before = reused.memory_budget().used();
+  ASSERT_TRUE(reused.Checkpoint().ok());
+  const uint64_t kept = reused.memory_budget().used();
+  EXPECT_GT(kept, before) << "the copy's buffer is kept, counted in the budget";
+  ApplyResult a;
+  ASSERT_TRUE(reused.ApplyLoads(terrain_, Patch(20, 20), 0.05f, &a).ok());
+  EXPECT_LT(reused.memory_budget().used(), kept) << "the first touch took a kept buffer";
+
+  std::unique_ptr<Store> other;
+  TerrainInfo other_info;
+  MakeFlatTerrain(dir_.File("other.sqlite"), &other, &other_info);
+  TerrainEngine fresh(other.get(), EngineOptions());
+  ApplyResult b;
+  ASSERT_TRUE(fresh.ApplyLoads(other_info.grid.terrain, Patch(20, 20), 0.05f, &b).ok());
+  ASSERT_EQ(a.loads.size(), b.loads.size());
+  for (size_t i = 0; i < a.loads.size(); ++i) {
+    EXPECT_EQ(a.loads[i].sinkage, b.loads[i].sinkage) << i;
+    EXPECT_EQ(a.loads[i].vertical_energy, b.loads[i].vertical_energy) << i;
+  }
+  EXPECT_EQ(a.totals.max_stress, b.totals.max_stress);
+  EXPECT_EQ(a.totals.compacted_volume, b.totals.compacted_volume);
+  EXPECT_EQ(Change(&reused, 20, 20), Change(&fresh, 20, 20));
+  EXPECT_EQ(Change(&reused, 19.9, 20.1), Change(&fresh, 19.9, 20.1));
 }
 
 }  // namespace

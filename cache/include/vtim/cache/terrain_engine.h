@@ -145,6 +145,12 @@ class TerrainEngine : public Engine {
   Status WriteBack(std::vector<SoilEntry*>& entries, uint64_t durable_step, bool checkpoint = false);
   // Every changed tile, with the present step: a checkpoint. REQUIRES: soil_mu_ held.
   Status WriteAllDirty(size_t* written = nullptr);
+  // Soil tiles' buffers kept for reuse (a checkpoint's copies after their write, the
+  // tiles an eviction dropped): a fresh 1.5 MB tile faults in 380 pages, so a first
+  // touch or a checkpoint's copy under the locks takes one of these where it can.
+  // Both REQUIRE soil_mu_ held. At most kKeptSpareBytes, counted in the budget.
+  SoilTile TakeSpareTile();
+  void KeepSpareTile(SoilTile&& tile);
   // Brings the tiles with state back to half the soil cache when it is over: the
   // least recently used tiles the source already holds go without a write; only
   // where those are too few is every changed tile written first. REQUIRES: soil_mu_.
@@ -229,6 +235,10 @@ class TerrainEngine : public Engine {
   uint64_t soil_generation_ = 0;  // GUARDED_BY(soil_mu_): tile changes so far (SoilEntry::generation)
   uint64_t write_ticket_ = 0;     // GUARDED_BY(soil_mu_): soil writes taken so far
   uint64_t ended_ticket_ = 0;     // GUARDED_BY(soil_mu_): the latest write that ended (FinishWrite)
+  static constexpr uint64_t kKeptSpareBytes = uint64_t(256) << 20;
+  std::vector<SoilTile> spare_tiles_;  // GUARDED_BY(soil_mu_)
+  uint64_t spare_bytes_ = 0;           // GUARDED_BY(soil_mu_): their capacity, reserved in budget_
+  uint64_t created_at_checkpoint_ = 0; // GUARDED_BY(soil_mu_): soil_tiles_created at the last checkpoint
   // GUARDED_BY(soil_mu_): the soil clock at the end of each of the last
   // kWorkingSetPasses passes (a tile used since the oldest is in the steps' working
   // set), and when the cache-size warning was last given.
