@@ -163,17 +163,22 @@ TEST_F(SoilEngineTest, EvictedTilesAreWrittenBackAndComeBackTheSame) {
   auto engine = MakeCpu(4);
   ApplyResult r;
   std::vector<float> change;
-  uint64_t evictions = 0;
+  uint64_t evictions = 0, durable = 0, writing_evictions = 0;
   for (int k = 0; k < 8; ++k) {  // eight places 3.2 m apart: more tiles than the cache holds
     ASSERT_TRUE(engine->ApplyLoads(terrain_, Patch(2.0f + 3.2f * k, 2.0f), 0.1f, &r).ok());
     const CacheStats s = engine->stats();
-    if (s.evictions_soil > evictions) {
-      // An eviction is a checkpoint: nothing is left dirty, the source holds this step whole.
+    if (s.evictions_soil > evictions && s.durable_step != durable) {
+      // An eviction that writes is a checkpoint: nothing is left dirty, the source
+      // holds this step whole. (One that finds enough tiles the source holds as they
+      // are drops those without a write: CheckpointTest.)
       EXPECT_EQ(s.dirty_soil_tiles, 0u) << "step " << r.step;
       EXPECT_EQ(s.durable_step, r.step);
-      evictions = s.evictions_soil;
+      ++writing_evictions;
     }
+    evictions = s.evictions_soil;
+    durable = s.durable_step;
   }
+  EXPECT_GT(writing_evictions, 0u) << "the first eviction found every tile changed";
   for (int k = 0; k < 8; ++k) change.push_back(At(engine.get(), {2.0 + 3.2 * k}, {2.0}).height_change[0]);
   EXPECT_GT(source_.soil_tile_count(), 0u) << "eviction wrote tiles back";
   EXPECT_GT(engine->stats().evictions_soil, 0u);
