@@ -88,6 +88,8 @@ void TerrainEngine::RefreshPresence() {
 Status TerrainEngine::ReleaseIdleTiles(double idle_seconds, size_t* released) {
   if (released) *released = 0;
   if (!shared_) return Status::Ok();
+  // A checkpoint writing meanwhile ends first, while this holds nothing.
+  std::lock_guard<std::mutex> one(checkpoint_mu_);
   std::lock_guard<std::mutex> step(step_mu_);  // no step half-applied
   std::lock_guard<std::mutex> lock(soil_mu_);
   const SteadyClock::time_point now = SteadyClock::now();

@@ -222,8 +222,8 @@ class TerrainEngine : public Engine {
   std::mutex filled_mu_;
   std::map<TileKey, std::shared_ptr<const std::vector<uint8_t>>> filled_masks_;  // GUARDED_BY(filled_mu_)
 
-  // Checkpoints, snapshots and resets one at a time, taken before step_mu_: a second
-  // checkpoint waits here, holding nothing, while the first one writes.
+  // Checkpoints, snapshots, resets and releases of idle tiles one at a time, taken
+  // before step_mu_: a second waits here, holding nothing, while a checkpoint writes.
   std::mutex checkpoint_mu_;
   std::mutex step_mu_;                 // one soil step at a time, each whole
   mutable std::mutex soil_mu_;         // guards the soil state below
