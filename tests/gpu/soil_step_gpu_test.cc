@@ -58,6 +58,25 @@ std::vector<SurfaceLoad> RandomLoads(int n, float extent, unsigned seed) {
   return loads;
 }
 
+// A tire-like contact: 60 x 60 loads at 5 mm, a parabolic pressure across, some 200
+// clusters a top-layer node of a 2 cm grid.
+std::vector<SurfaceLoad> TireLikeLoads() {
+  std::vector<SurfaceLoad> loads;
+  for (int j = 0; j < 60; ++j) {
+    for (int i = 0; i < 60; ++i) {
+      SurfaceLoad L;
+      L.x = 0.25f + 0.005f * i;
+      L.y = 0.25f + 0.005f * j;
+      L.area = 0.005f * 0.005f;
+      const float u = (i - 29.5f) / 30.0f;
+      L.fz = 150e3f * std::max(0.0f, 1.0f - u * u) * L.area;
+      L.fx = 0.1f * L.fz;
+      loads.push_back(L);
+    }
+  }
+  return loads;
+}
+
 class GpuSoilStep : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -105,19 +124,7 @@ TEST_F(GpuSoilStep, OneStepMatchesTheCpuReference) {
 
 TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSum) {
   // A tire-like contact: 60 x 60 loads at 5 mm over a 40 x 40 region of 2 cm columns.
-  std::vector<SurfaceLoad> loads;
-  for (int j = 0; j < 60; ++j) {
-    for (int i = 0; i < 60; ++i) {
-      SurfaceLoad L;
-      L.x = 0.25f + 0.005f * i;
-      L.y = 0.25f + 0.005f * j;
-      L.area = 0.005f * 0.005f;
-      const float u = (i - 29.5f) / 30.0f;
-      L.fz = 150e3f * std::max(0.0f, 1.0f - u * u) * L.area;
-      L.fx = 0.1f * L.fz;
-      loads.push_back(L);
-    }
-  }
+  const std::vector<SurfaceLoad> loads = TireLikeLoads();
   RandomRegion direct(40, 40, 12, 5), cpu(40, 40, 12, 5), gpu(40, 40, 12, 5), walk(40, 40, 12, 5);
   for (RandomRegion* r : {&direct, &cpu, &gpu, &walk}) {
     r->thickness.assign(12, 0.05f);
@@ -192,19 +199,7 @@ TEST_F(GpuSoilStep, ClusteredSumsMatchTheCpuAndStayWithinOnePercentOfTheDirectSu
 TEST_F(GpuSoilStep, ThreadsANodeChangeOnlyTheOrderOfTheSums) {
   // The tire-like contact of the clustered test: some 200 clusters a top-layer node,
   // split among 1, 2, 4 or 8 threads a node.
-  std::vector<SurfaceLoad> loads;
-  for (int j = 0; j < 60; ++j) {
-    for (int i = 0; i < 60; ++i) {
-      SurfaceLoad L;
-      L.x = 0.25f + 0.005f * i;
-      L.y = 0.25f + 0.005f * j;
-      L.area = 0.005f * 0.005f;
-      const float u = (i - 29.5f) / 30.0f;
-      L.fz = 150e3f * std::max(0.0f, 1.0f - u * u) * L.area;
-      L.fx = 0.1f * L.fz;
-      loads.push_back(L);
-    }
-  }
+  const std::vector<SurfaceLoad> loads = TireLikeLoads();
   struct Run {
     int slices;
     std::vector<float> stress;

@@ -288,6 +288,23 @@ TEST(ImportCrgDamage, ALongSectionNumberedBeyondIntIsRefused) {
       << r.output;
 }
 
+// Found by opencrg_fuzzer (tests/fuzz/regressions/opencrg_fuzzer/
+// duplicate_banking_channel.crg): a second "reference line banking" channel doubled
+// the banking values, two a cross section.
+TEST(ImportCrgDamage, ASecondReferenceLineChannelOfOneKindIsRefused) {
+  TempDir dir;
+  const std::string bad = dir.File("twice.crg"), db = dir.File("t.sqlite");
+  std::ofstream(bad) << "$ROAD_CRG\nREFERENCE_LINE_INCREMENT = 1.0\nLONG_SECTION_V_RIGHT = -1.0\n"
+                        "LONG_SECTION_V_LEFT = 1.0\n$\n$KD_Definition\n#:LRFI\nD:reference line banking,m/m\n"
+                        "D:long section 1,m\nD:long section 2,m\nD:reference line banking,m/m\n$\n$$$$\n"
+                        "0.0 0.0 0.0 0.0\n0.0 0.0 0.0 0.0\n";
+  CommandResult r = Import("crg --db " + db + " --terrain twice --file " + bad);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find(bad + ":11: a second channel 'reference line banking' (the first is on line 8)"),
+            std::string::npos)
+      << r.output;
+}
+
 }  // namespace
 }  // namespace vtim
 

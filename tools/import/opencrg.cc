@@ -203,6 +203,16 @@ Status ParseCrgHeader(const std::string& path, const std::string& file, CrgParse
         } else if (tag == "D:") {
           CrgChannel c;
           VTIM_RETURN_IF_ERROR(ParseChannel(path, line_no, rest, &c));
+          // A reference-line channel (heading, slope, banking, x, y, u) holds one value
+          // a cross section; a second one of the same kind would double them.
+          if (c.kind != CrgChannel::Kind::kLongSection && c.kind != CrgChannel::Kind::kOther) {
+            for (const CrgChannel& earlier : h->channels) {
+              if (earlier.kind == c.kind) {
+                return Status::InvalidArgument(At(path, line_no) + ": a second channel '" + c.name +
+                                               "' (the first is on line " + std::to_string(earlier.line) + ")");
+              }
+            }
+          }
           h->channels.push_back(c);
         } else {
           return Status::InvalidArgument(At(path, line_no) + ": expected #:, U: or D: in $KD_Definition, found '" +
