@@ -34,8 +34,8 @@ class ThreadPool {
   // (t = 0) and the workers (t in [1, size())); returns when all have run. Work of
   // uneven size balances itself. Only as many workers are woken as there are
   // indices beyond the caller's first, and the call returns when the indices have
-  // run, not when every worker has woken (on a machine of many cores a step's dozen
-  // small loops each waited for the slowest of some 15 wake-ups).
+  // run, not when every worker has woken (a loop of 8 wheels on a pool of 16 need
+  // not wait for the wake-up of workers that have nothing to do).
   template <typename F>
   void ParallelFor(size_t n, F&& body) {
     Run(n, [](void* f, size_t i, int t) { (*static_cast<std::remove_reference_t<F>*>(f))(i, t); }, &body);
