@@ -12,6 +12,7 @@
 #include <memory>
 #include <string>
 
+#include "support/commands.h"
 #include "terrain_import.h"
 #include "vtim/db/store.h"
 
@@ -24,14 +25,8 @@ struct CommandResult {
 
 // Runs a shell command, returning its exit code and its output.
 inline CommandResult Shell(const std::string& command) {
-  CommandResult r;
-  FILE* p = ::popen((command + " 2>&1").c_str(), "r");
-  char buf[4096];
-  size_t n;
-  while ((n = std::fread(buf, 1, sizeof(buf), p)) > 0) r.output.append(buf, n);
-  const int status = ::pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
+  auto [code, output] = RunCommand(command);
+  return CommandResult{code, std::move(output)};
 }
 
 inline CommandResult Import(const std::string& args) { return Shell(std::string(VTIM_IMPORT_BIN) + " " + args); }

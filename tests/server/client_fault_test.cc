@@ -4,8 +4,6 @@
 // exactly the steps the server applied, in its order, on a fresh copy of the terrain:
 // no step is half applied, none lost, none applied twice.
 #include <gtest/gtest.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
 
 #include <atomic>
 #include <cstdio>
@@ -13,6 +11,7 @@
 #include <mutex>
 #include <thread>
 
+#include "support/commands.h"
 #include "support/demo_database.h"
 #include "support/server_process.h"
 #include "support/temp_dir.h"
@@ -22,6 +21,7 @@
 namespace vtim {
 namespace {
 
+using testing::FreePort;
 using testing::TempDir;
 
 // Steps and the sessions they belong to, in the server's order.
@@ -222,20 +222,6 @@ TEST(ClientFault, ASessionThatIsNeverClosedExpiresAndItsStreamEndsWithNotFoundRu
   ExpectSameTerrain(Ground(stub.get()), Soil(stub.get()), steps);
   server->Shutdown();
   server->Wait();
-}
-
-// A port free now on 127.0.0.1, for a server that must come back on the same address.
-int FreePort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  a.sin_port = 0;
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof(a));
-  socklen_t n = sizeof(a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  close(fd);
-  return ntohs(a.sin_port);
 }
 
 // A simulator that keeps driving through server restarts: it streams its steps, and

@@ -8,10 +8,7 @@
 // whose ground moves between them, one server killed with kill -9 mid-drive: no
 // acknowledged checkpoint lost, no step applied twice, the database's integrity
 // checks clean, and the final ruts those of the same drives through one server.
-#include <arpa/inet.h>
 #include <gtest/gtest.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -28,6 +25,7 @@
 #include <vector>
 
 #include "support/pg_server.h"
+#include "support/commands.h"
 #include "support/server_process.h"
 #include "support/temp_dir.h"
 #include "support/terrain_client.h"
@@ -37,30 +35,9 @@ namespace vtim {
 namespace {
 
 using testing::ServerProcess;
+using testing::RunCommand;
+using testing::FreePort;
 using testing::ServerProcessOptions;
-
-std::pair<int, std::string> RunCommand(const std::string& command) {
-  std::string output;
-  FILE* p = popen((command + " 2>&1").c_str(), "r");
-  if (!p) return {-1, ""};
-  char buffer[4096];
-  for (size_t n; (n = fread(buffer, 1, sizeof buffer, p)) > 0;) output.append(buffer, n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
-}
-
-// A loopback port nothing listens on now.
-int FreePort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t n = sizeof a;
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &n);
-  close(fd);
-  return ntohs(a.sin_port);
-}
 
 // Checkpoints every 0.25 s, so other servers see ruts within that; tiles idle for
 // 0.5 s go back.

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "support/demo_database.h"
+#include "support/commands.h"
 #include "support/server_process.h"
 #include "support/temp_dir.h"
 #include "support/terrain_client.h"
@@ -17,18 +18,8 @@ namespace vtim {
 namespace {
 
 using testing::ServerProcess;
+using testing::RunCommand;
 using testing::TempDir;
-
-// The command's exit status and its output (stdout and stderr).
-std::pair<int, std::string> RunCommand(const std::string& command) {
-  std::string output;
-  FILE* p = popen((command + " 2>&1").c_str(), "r");
-  if (!p) return {-1, ""};
-  char buffer[4096];
-  for (size_t n; (n = fread(buffer, 1, sizeof buffer, p)) > 0;) output.append(buffer, n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
-}
 
 TEST(OneWriter, ASecondServerOrAnImportOnAServedDatabaseIsRefusedNamingTheHolder) {
   TempDir dir;

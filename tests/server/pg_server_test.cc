@@ -8,6 +8,7 @@
 #include <string>
 
 #include "support/pg_server.h"
+#include "support/commands.h"
 #include "support/server_process.h"
 #include "support/terrain_client.h"
 #include "vtim/db/store.h"
@@ -16,16 +17,7 @@ namespace vtim {
 namespace {
 
 using testing::ServerProcess;
-
-std::pair<int, std::string> RunCommand(const std::string& command) {
-  std::string output;
-  FILE* p = popen((command + " 2>&1").c_str(), "r");
-  if (!p) return {-1, ""};
-  char buffer[4096];
-  for (size_t n; (n = fread(buffer, 1, sizeof buffer, p)) > 0;) output.append(buffer, n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
-}
+using testing::RunCommand;
 
 TEST(PostgresServer, ServesAnImportedTerrainAndItsCheckpointedRutsSurviveAKill) {
   VTIM_REQUIRE_POSTGRES(pg);
