@@ -87,6 +87,31 @@ void Backoff(const Client::Channel& channel, int attempt) {
                                     std::chrono::microseconds(int64_t(channel.call_timeout_s * 1e6)));
 }
 
+
+// A unary numbered call and its retries. A refusal that names the owner of the
+// ground moves the session there (move(owner)) and sends the call again, at most
+// follow_owner times; UNAVAILABLE (the request may or may not have reached the
+// server) sends it again with the same number, so that a server with exactly-once
+// steps applies it once, at most step_retries times. channel() is the session's
+// channel of the moment (a move replaces it); send(channel, context) makes the call.
+template <typename ChannelOf, typename Send, typename Move>
+Status CallNumbered(const char* method, ChannelOf channel, Send send, Move move) {
+  for (int attempt = 0, moves = 0;; ++attempt) {
+    const Client::Channel& c = channel();
+    auto ctx = c.Context();
+    const grpc::Status g = send(c, ctx.get());
+    if (g.ok()) return Status::Ok();
+    if (const std::string owner = TileOwner(*ctx, g); !owner.empty() && moves < c.options.follow_owner) {
+      ++moves;
+      --attempt;
+      VTIM_RETURN_IF_ERROR(move(owner));
+      continue;
+    }
+    if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= c.step_retries) return FromGrpc(method, g);
+    Backoff(c, attempt + 1);
+  }
+}
+
 }  // namespace
 
 Status Session::Step(double dt, const std::vector<WheelState>& wheels, StepResult* result,
@@ -96,25 +121,15 @@ Status Session::Step(double dt, const std::vector<WheelState>& wheels, StepResul
   v1::StepWheelsRequest req;
   FillStep(id_, dt, wheels, NextSequence(sequence), &req);
   v1::StepWheelsResponse resp;
-  for (int attempt = 0, moves = 0;; ++attempt) {
-    auto ctx = channel_->Context();
-    const grpc::Status g = channel_->stub->StepWheels(ctx.get(), req, &resp);
-    if (g.ok()) break;
-    // Another server owns ground the step writes: it goes there, with its number.
-    if (const std::string owner = TileOwner(*ctx, g); !owner.empty() && moves < channel_->options.follow_owner) {
-      ++moves;
-      --attempt;
-      if (Status moved = MoveTo(owner); !moved.ok()) return Numbered(previous, moved);
-      req.set_session(id_);
-      continue;
-    }
-    // UNAVAILABLE: the request may or may not have reached the server; the same
-    // sequence goes again, so that a server with exactly-once steps applies it once.
-    if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= channel_->step_retries) {
-      return Numbered(previous, FromGrpc("StepWheels", g));
-    }
-    Backoff(*channel_, attempt + 1);
-  }
+  Status s = CallNumbered(
+      "StepWheels", [&]() -> const Client::Channel& { return *channel_; },
+      [&](const Client::Channel& c, grpc::ClientContext* ctx) { return c.stub->StepWheels(ctx, req, &resp); },
+      [&](const std::string& owner) {
+        VTIM_RETURN_IF_ERROR(MoveTo(owner));
+        req.set_session(id_);
+        return Status::Ok();
+      });
+  if (!s.ok()) return Numbered(previous, std::move(s));
   FromProto(resp, result);
   return Status::Ok();
 }
@@ -172,22 +187,15 @@ Status Session::ApplyLoads(double dt, const std::vector<SurfaceLoad>& loads, Loa
   req.set_sequence(NextSequence(sequence));
   for (const SurfaceLoad& l : loads) ToProto(l, req.add_loads());
   v1::ApplyLoadsResponse resp;
-  for (int attempt = 0, moves = 0;; ++attempt) {
-    auto ctx = channel_->Context();
-    const grpc::Status g = channel_->stub->ApplyLoads(ctx.get(), req, &resp);
-    if (g.ok()) break;
-    if (const std::string owner = TileOwner(*ctx, g); !owner.empty() && moves < channel_->options.follow_owner) {
-      ++moves;
-      --attempt;
-      if (Status moved = MoveTo(owner); !moved.ok()) return Numbered(previous, moved);
-      req.set_session(id_);
-      continue;
-    }
-    if (g.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= channel_->step_retries) {
-      return Numbered(previous, FromGrpc("ApplyLoads", g));
-    }
-    Backoff(*channel_, attempt + 1);
-  }
+  Status s = CallNumbered(
+      "ApplyLoads", [&]() -> const Client::Channel& { return *channel_; },
+      [&](const Client::Channel& c, grpc::ClientContext* ctx) { return c.stub->ApplyLoads(ctx, req, &resp); },
+      [&](const std::string& owner) {
+        VTIM_RETURN_IF_ERROR(MoveTo(owner));
+        req.set_session(id_);
+        return Status::Ok();
+      });
+  if (!s.ok()) return Numbered(previous, std::move(s));
   FromProto(resp, result);
   return Status::Ok();
 }
