@@ -1,25 +1,11 @@
 #include "vtim/mechanics/thread_pool.h"
 
-#include <algorithm>
-#include <chrono>
-#include <cstdlib>
 #include <limits>
 
 namespace vtim {
 
 ThreadPool::ThreadPool(int threads) {
-  const int cores = int(std::max(1u, std::thread::hardware_concurrency()));
-  if (threads <= 0) threads = cores;
-  // VTIM_POOL_SPIN_US=N (to measure; default 0): a worker that ran a loop watches
-  // for the next one for N microseconds before it sleeps. A step's loops follow each
-  // other within microseconds, and a wake-up from sleep costs tens of them on a
-  // virtual machine; but spinning threads slow the ones with work where they share
-  // a core's hyperthreads (measured on the GPU machine: docs/PERFORMANCE.md).
-  static const int spin = [] {
-    const char* e = std::getenv("VTIM_POOL_SPIN_US");
-    return e ? std::clamp(std::atoi(e), 0, 10000) : 0;
-  }();
-  spin_us_ = cores > 1 ? spin : 0;
+  if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
   for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { Work(t); });
 }
 
@@ -27,7 +13,6 @@ ThreadPool::~ThreadPool() {
   {
     std::lock_guard<std::mutex> lock(mu_);
     stop_ = true;
-    published_.store(~uint64_t(0), std::memory_order_release);
   }
   wake_.notify_all();
   for (std::thread& th : workers_) th.join();
@@ -72,7 +57,6 @@ void ThreadPool::Run(size_t n, Trampoline call, void* body) {
     n_ = n;
     done_.store(0, std::memory_order_relaxed);
     next_.store(uint64_t(loop) << 32, std::memory_order_relaxed);
-    published_.store(generation_, std::memory_order_release);
   }
   const size_t helpers = std::min(n - 1, workers_.size());
   if (helpers == workers_.size()) {
@@ -87,21 +71,9 @@ void ThreadPool::Run(size_t n, Trampoline call, void* body) {
 }
 
 void ThreadPool::Work(int t) {
-  using Clock = std::chrono::steady_clock;
   uint64_t seen = 0;
+  std::unique_lock<std::mutex> lock(mu_);
   while (true) {
-    if (spin_us_ > 0) {
-      const Clock::time_point until = Clock::now() + std::chrono::microseconds(spin_us_);
-      for (int k = 0; published_.load(std::memory_order_acquire) == seen; ++k) {
-        if ((k & 63) == 63 && Clock::now() >= until) break;
-#if defined(__x86_64__) || defined(__i386__)
-        __builtin_ia32_pause();
-#else
-        std::this_thread::yield();
-#endif
-      }
-    }
-    std::unique_lock<std::mutex> lock(mu_);
     wake_.wait(lock, [&] { return stop_ || generation_ != seen; });
     if (stop_) return;
     seen = generation_;
@@ -110,6 +82,7 @@ void ThreadPool::Work(int t) {
     const size_t n = n_;
     lock.unlock();
     Drain(uint32_t(seen), call, body, n, t);
+    lock.lock();
   }
 }
 

@@ -59,11 +59,9 @@ class ThreadPool {
   void* body_ = nullptr;
   size_t n_ = 0;
   uint64_t generation_ = 0;                // GUARDED_BY(mu_): one per loop
-  std::atomic<uint64_t> published_{0};     // generation_, for the workers' short spin
   std::atomic<uint64_t> next_{0};          // (loop << 32) | the loop's next index
   std::atomic<size_t> done_{0};            // indices of the loop under way that have run
   bool stop_ = false;                      // GUARDED_BY(mu_)
-  int spin_us_ = 0;                        // how long an idle worker watches for the next loop
   std::vector<std::thread> workers_;
 };
 
